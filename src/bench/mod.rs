@@ -1,0 +1,6 @@
+//! Kernel benchmarks shared by `explore bench` and `cargo bench`. Each kernel runs on a world's
+//! own grid at its native resolution and checks its answer before it is timed.
+
+mod kernels;
+
+pub use kernels::{BenchError, KernelReport, run_kernels};

@@ -1,0 +1,235 @@
+use super::TrialFile;
+use crate::geometry::Pose2;
+use crate::grid::TraversabilityParams;
+use crate::nodes::{DriveConfig, ExplorerConfig, LaserConfig, MapConfig};
+use crate::strategy::{StrategyKind, UnknownStrategy};
+use serde::Serialize;
+
+/// Default tick length: 0.1 s, a 10 Hz control and scan cycle (the LMS 200 scans at up to 75 Hz;
+/// 10 Hz is the rate of the paper-era Player/Stage setups).
+pub const TICK_DT_DEFAULT_S: f64 = 0.1;
+/// Default cap on simulated time, one hour: far beyond what any strategy needs on the paper's worlds.
+pub const SIM_TIME_CAP_DEFAULT_S: f64 = 3600.0;
+/// The world explored when none is named.
+pub const WORLD_DEFAULT: &str = "cave";
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    #[error("{key} must be {what}, got {value}")]
+    Invalid { key: &'static str, what: &'static str, value: String },
+    #[error(transparent)]
+    Strategy(#[from] UnknownStrategy),
+}
+
+/// A fully resolved, validated trial configuration.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TrialConfig {
+    pub world: String,
+    /// `None`: the world's own start pose.
+    pub start: Option<Pose2>,
+    pub strategy: StrategyKind,
+    pub seed: u64,
+    pub dt_s: f64,
+    pub sim_time_cap_s: f64,
+    pub laser: LaserConfig,
+    pub drive: DriveConfig,
+    pub map: MapConfig,
+    pub explorer: ExplorerConfig,
+}
+
+fn positive(key: &'static str, v: f64) -> Result<f64, ConfigError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(ConfigError::Invalid { key, what: "a positive number", value: v.to_string() })
+    }
+}
+
+fn non_negative(key: &'static str, v: f64) -> Result<f64, ConfigError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(ConfigError::Invalid { key, what: "a non-negative number", value: v.to_string() })
+    }
+}
+
+fn finite(key: &'static str, v: f64) -> Result<f64, ConfigError> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(ConfigError::Invalid { key, what: "a finite number", value: v.to_string() })
+    }
+}
+
+impl TrialConfig {
+    /// Defaults, overridden by what `file` sets, validated.
+    pub fn resolve(file: &TrialFile) -> Result<Self, ConfigError> {
+        let t = &file.trial;
+        let start = match t.start {
+            Some([x, y, th]) => Some(Pose2::new(
+                finite("trial.start x", x)?,
+                finite("trial.start y", y)?,
+                finite("trial.start theta_deg", th)?.to_radians(),
+            )),
+            None => None,
+        };
+        let strategy = match &t.strategy {
+            Some(s) => s.parse()?,
+            None => StrategyKind::Closest,
+        };
+
+        let mut laser = LaserConfig::default();
+        let l = &file.laser;
+        if let Some(n) = l.beam_count {
+            if !(2..=100_000).contains(&n) {
+                return Err(ConfigError::Invalid {
+                    key: "laser.beam_count",
+                    what: "between 2 and 100000",
+                    value: n.to_string(),
+                });
+            }
+            laser.beam_count = n;
+        }
+        if let Some(v) = l.fov_deg {
+            laser.fov_deg = positive("laser.fov_deg", v)?;
+            if v > 360.0 {
+                return Err(ConfigError::Invalid {
+                    key: "laser.fov_deg",
+                    what: "at most 360",
+                    value: v.to_string(),
+                });
+            }
+        }
+        if let Some(v) = l.range_max_m {
+            laser.range_max_m = positive("laser.range_max_m", v)?;
+        }
+        if let Some(v) = l.range_noise_sigma_m {
+            laser.range_noise_sigma_m = non_negative("laser.range_noise_sigma_m", v)?;
+        }
+
+        let mut drive = DriveConfig::default();
+        let d = &file.drive;
+        if let Some(v) = d.footprint_radius_m {
+            drive.footprint_radius_m = positive("drive.footprint_radius_m", v)?;
+        }
+        if let Some(v) = d.v_max_m_s {
+            drive.v_max_m_s = positive("drive.v_max_m_s", v)?;
+        }
+        if let Some(v) = d.omega_max_rad_s {
+            drive.omega_max_rad_s = positive("drive.omega_max_rad_s", v)?;
+        }
+        if let Some(v) = d.accel_max_m_s2 {
+            drive.accel_max_m_s2 = positive("drive.accel_max_m_s2", v)?;
+        }
+        if let Some(v) = d.angular_accel_max_rad_s2 {
+            drive.angular_accel_max_rad_s2 = positive("drive.angular_accel_max_rad_s2", v)?;
+        }
+        if let Some(v) = d.lookahead_m {
+            drive.follower.lookahead_m = positive("drive.lookahead_m", v)?;
+        }
+        let o = &file.odometry;
+        let n = &mut drive.odometry_noise;
+        if let Some(v) = o.translation_sigma_frac {
+            n.translation_sigma_frac = non_negative("odometry.translation_sigma_frac", v)?;
+        }
+        if let Some(v) = o.translation_bias_frac {
+            n.translation_bias_frac = finite("odometry.translation_bias_frac", v)?;
+        }
+        if let Some(v) = o.rotation_sigma_rad_per_m {
+            n.rotation_sigma_rad_per_m = non_negative("odometry.rotation_sigma_rad_per_m", v)?;
+        }
+        if let Some(v) = o.rotation_sigma_frac {
+            n.rotation_sigma_frac = non_negative("odometry.rotation_sigma_frac", v)?;
+        }
+        if let Some(v) = o.rotation_bias_rad_per_m {
+            n.rotation_bias_rad_per_m = finite("odometry.rotation_bias_rad_per_m", v)?;
+        }
+
+        let mut map = MapConfig::default();
+        if let Some(v) = file.map.resolution_m {
+            map.resolution_m = positive("map.resolution_m", v)?;
+        }
+        if let Some(v) = file.map.margin_m {
+            map.margin_m = non_negative("map.margin_m", v)?;
+        }
+
+        let e = &file.explorer;
+        let mut traversability = TraversabilityParams::default();
+        if let Some(v) = e.p_free {
+            if !(v.is_finite() && (0.0..0.5).contains(&v)) {
+                return Err(ConfigError::Invalid {
+                    key: "explorer.p_free",
+                    what: "a number in [0, 0.5)",
+                    value: v.to_string(),
+                });
+            }
+            traversability.p_free = v as f32;
+        }
+        if let Some(v) = e.d_max_m {
+            traversability.clearance_m = non_negative("explorer.d_max_m", v)?;
+        }
+        let mut explorer = ExplorerConfig {
+            strategy,
+            traversability,
+            footprint_radius_m: drive.footprint_radius_m,
+            ..ExplorerConfig::default()
+        };
+        if let Some(v) = e.goal_tolerance_m {
+            explorer.goal_tolerance_m = positive("explorer.goal_tolerance_m", v)?;
+        }
+        if let Some(v) = e.goal_timeout_min_s {
+            explorer.goal_timeout_min_s = positive("explorer.goal_timeout_min_s", v)?;
+        }
+        if let Some(v) = e.goal_timeout_per_m_s {
+            explorer.goal_timeout_per_m_s = non_negative("explorer.goal_timeout_per_m_s", v)?;
+        }
+
+        Ok(Self {
+            world: t.world.clone().unwrap_or_else(|| WORLD_DEFAULT.to_string()),
+            start,
+            strategy,
+            seed: t.seed.unwrap_or(1),
+            dt_s: positive("trial.dt_s", t.dt_s.unwrap_or(TICK_DT_DEFAULT_S))?,
+            sim_time_cap_s: positive(
+                "trial.sim_time_cap_s",
+                t.sim_time_cap_s.unwrap_or(SIM_TIME_CAP_DEFAULT_S),
+            )?,
+            laser,
+            drive,
+            map,
+            explorer,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn empty_file_gives_the_paper_defaults() {
+        let c = TrialConfig::resolve(&TrialFile::default()).unwrap();
+        assert_eq!(c.world, "cave");
+        assert_eq!(c.explorer.traversability.p_free, 0.25);
+        assert_eq!(c.explorer.traversability.clearance_m, 0.30);
+        assert_eq!(c.laser.beam_count, 181);
+        assert_eq!(c.map.resolution_m, 0.05);
+    }
+
+    #[test]
+    fn bad_values_name_their_key() {
+        let f = TrialFile::from_toml("[laser]\nrange_max_m = -1.0\n").unwrap();
+        let e = TrialConfig::resolve(&f).unwrap_err().to_string();
+        assert!(e.contains("laser.range_max_m") && e.contains("-1"), "{e}");
+        let f = TrialFile::from_toml("[trial]\nstrategy = \"nope\"\n").unwrap();
+        assert!(TrialConfig::resolve(&f).unwrap_err().to_string().contains("unknown strategy 'nope'"));
+        assert!(TrialFile::from_toml("[laser]\nbeams = 3\n").is_err());
+    }
+
+    #[test]
+    fn shipped_default_config_parses_to_the_defaults() {
+        let text = include_str!("../../config/trial.toml");
+        let c = TrialConfig::resolve(&TrialFile::from_toml(text).unwrap()).unwrap();
+        assert_eq!(c, TrialConfig::resolve(&TrialFile::default()).unwrap());
+    }
+}

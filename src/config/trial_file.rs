@@ -1,0 +1,85 @@
+use serde::Deserialize;
+
+/// The raw trial configuration as written in a TOML file: every key optional.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrialFile {
+    #[serde(default)]
+    pub trial: TrialSection,
+    #[serde(default)]
+    pub laser: LaserSection,
+    #[serde(default)]
+    pub drive: DriveSection,
+    #[serde(default)]
+    pub odometry: OdometrySection,
+    #[serde(default)]
+    pub map: MapSection,
+    #[serde(default)]
+    pub explorer: ExplorerSection,
+}
+
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrialSection {
+    pub world: Option<String>,
+    /// `[x_m, y_m, theta_deg]`
+    pub start: Option<[f64; 3]>,
+    pub strategy: Option<String>,
+    pub seed: Option<u64>,
+    pub dt_s: Option<f64>,
+    pub sim_time_cap_s: Option<f64>,
+}
+
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LaserSection {
+    pub beam_count: Option<usize>,
+    pub fov_deg: Option<f64>,
+    pub range_max_m: Option<f64>,
+    pub range_noise_sigma_m: Option<f64>,
+}
+
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DriveSection {
+    pub footprint_radius_m: Option<f64>,
+    pub v_max_m_s: Option<f64>,
+    pub omega_max_rad_s: Option<f64>,
+    pub accel_max_m_s2: Option<f64>,
+    pub angular_accel_max_rad_s2: Option<f64>,
+    pub lookahead_m: Option<f64>,
+}
+
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OdometrySection {
+    pub translation_sigma_frac: Option<f64>,
+    pub translation_bias_frac: Option<f64>,
+    pub rotation_sigma_rad_per_m: Option<f64>,
+    pub rotation_sigma_frac: Option<f64>,
+    pub rotation_bias_rad_per_m: Option<f64>,
+}
+
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MapSection {
+    pub resolution_m: Option<f64>,
+    pub margin_m: Option<f64>,
+}
+
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExplorerSection {
+    pub p_free: Option<f64>,
+    pub d_max_m: Option<f64>,
+    pub goal_tolerance_m: Option<f64>,
+    pub goal_timeout_min_s: Option<f64>,
+    pub goal_timeout_per_m_s: Option<f64>,
+}
+
+impl TrialFile {
+    /// Parses TOML text; `origin` names the file in errors.
+    pub fn from_toml(text: &str) -> Result<Self, toml::de::Error> {
+        toml::from_str(text)
+    }
+}

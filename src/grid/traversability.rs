@@ -1,0 +1,200 @@
+//! The traversability map of Holz et al. 2010, sec. 2.2 (Fig. 3, step 1): a cell is traversable
+//! if its reflection probability is at most `p_free` and its distance to the nearest obstacle cell
+//! is at least `d_max`.
+
+use super::{DistanceTransform, ReflectionGrid};
+use serde::{Deserialize, Serialize};
+
+/// The largest reflection probability of a traversable cell: `p_free = 0.25` in Holz et al. 2010,
+/// sec. 2.2.
+pub const P_FREE_DEFAULT: f32 = 0.25;
+
+/// The smallest distance from a traversable cell to the closest obstacle: `d_max = 30 cm` in
+/// Holz et al. 2010, sec. 2.2.
+pub const D_MAX_DEFAULT_M: f64 = 0.30;
+
+/// Slack subtracted from the squared clearance threshold (in cells²) before rounding it up to an
+/// integer, so that a clearance that is an exact multiple of the resolution in decimal (0.30 m at
+/// 0.05 m = 6 cells) is not lost to binary rounding.
+const THRESHOLD_SLACK_SQ_CELLS: f64 = 1e-6;
+
+/// Parameters of the traversability test (Holz et al. 2010, sec. 2.2).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TraversabilityParams {
+    /// Cells with a reflection probability above this are obstacles (if observed) and never
+    /// traversable.
+    pub p_free: f32,
+    /// Minimum distance between the centre of a traversable cell and the centre of the nearest
+    /// obstacle cell, in metres (the paper's `d_max`).
+    pub clearance_m: f64,
+}
+
+impl Default for TraversabilityParams {
+    fn default() -> Self {
+        Self { p_free: P_FREE_DEFAULT, clearance_m: D_MAX_DEFAULT_M }
+    }
+}
+
+/// Which cells are traversable, with the distance transform over obstacle cells that decided it.
+///
+/// Obstacle cells are the observed cells with `p > p_free`. Unknown cells are *not* obstacles for
+/// the distance transform (otherwise no cell next to unknown space, i.e. no frontier, could ever
+/// be traversable), but they are never traversable themselves.
+#[derive(Debug, Clone, Default)]
+pub struct TraversabilityMap {
+    distance_transform: DistanceTransform,
+    traversable: Vec<bool>,
+    resolution_m: f64,
+}
+
+impl TraversabilityMap {
+    /// Recomputes the map for `grid`, reusing the buffers of the previous call.
+    pub fn compute(&mut self, grid: &ReflectionGrid, params: &TraversabilityParams) {
+        let geometry = grid.geometry();
+        let (width, height) = (geometry.width as usize, geometry.height as usize);
+        self.resolution_m = geometry.resolution_m;
+        let counts = grid.counts();
+        let p_free = params.p_free;
+        self.distance_transform.compute(width, height, |flat| {
+            let c = counts[flat];
+            !c.is_unknown() && c.probability() > p_free
+        });
+        let threshold_sq_cells = clearance_threshold_sq_cells(params.clearance_m, self.resolution_m);
+        let distances = self.distance_transform.squared_distance_cells();
+        self.traversable.clear();
+        self.traversable.extend(counts.iter().zip(distances).map(|(c, &d_sq_cells)| {
+            !c.is_unknown() && c.probability() <= p_free && d_sq_cells >= threshold_sq_cells
+        }));
+    }
+
+    /// Traversability of every cell, by flat index.
+    pub fn traversable(&self) -> &[bool] {
+        &self.traversable
+    }
+
+    /// Whether cell `flat` is traversable (`false` outside the grid).
+    pub fn is_traversable(&self, flat: usize) -> bool {
+        self.traversable.get(flat).copied().unwrap_or(false)
+    }
+
+    /// Distance in metres from the centre of cell `flat` to the centre of the nearest obstacle
+    /// cell (`f64::INFINITY` if there is none, 0 outside the grid).
+    pub fn clearance_m(&self, flat: usize) -> f64 {
+        self.distance_transform
+            .squared_distance_cells()
+            .get(flat)
+            .map_or(0.0, |&d_sq_cells| f64::from(d_sq_cells).sqrt() * self.resolution_m)
+    }
+
+    /// The distance transform over obstacle cells from the last [`TraversabilityMap::compute`].
+    pub fn distance_transform(&self) -> &DistanceTransform {
+        &self.distance_transform
+    }
+}
+
+/// The smallest integer squared distance in cells² that satisfies `clearance_m`: squared distances
+/// between cell centres are integers, so comparing against this is exact.
+fn clearance_threshold_sq_cells(clearance_m: f64, resolution_m: f64) -> f32 {
+    let clearance_cells = (clearance_m / resolution_m).max(0.0);
+    (clearance_cells * clearance_cells - THRESHOLD_SLACK_SQ_CELLS).ceil().max(0.0) as f32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::WorldPoint;
+    use crate::grid::reflection::grid_from_picture;
+    use crate::grid::{CellCounts, GridGeometry};
+
+    /// Renders the traversable cells as a picture (top row first): `T` traversable, `-` not.
+    fn picture_of(map: &TraversabilityMap, width: usize, height: usize) -> Vec<String> {
+        (0..height)
+            .rev()
+            .map(|y| (0..width).map(|x| if map.is_traversable(y * width + x) { 'T' } else { '-' }).collect())
+            .collect()
+    }
+
+    #[test]
+    fn defaults_are_the_papers() {
+        let p = TraversabilityParams::default();
+        assert_eq!(p.p_free, 0.25);
+        assert_eq!(p.clearance_m, 0.30);
+    }
+
+    #[test]
+    fn threshold_is_exact_in_cells() {
+        assert_eq!(clearance_threshold_sq_cells(0.30, 0.05), 36.0);
+        assert_eq!(clearance_threshold_sq_cells(0.35, 0.05), 49.0);
+        assert_eq!(clearance_threshold_sq_cells(0.29, 0.05), 34.0);
+        assert_eq!(clearance_threshold_sq_cells(0.0, 0.05), 0.0);
+        assert_eq!(clearance_threshold_sq_cells(-1.0, 0.05), 0.0);
+        assert_eq!(clearance_threshold_sq_cells(1.5, 1.0), 3.0);
+    }
+
+    #[test]
+    fn hand_drawn_map() {
+        #[rustfmt::skip]
+        let picture = [
+            "??????????",
+            "?........?",
+            "?.######.?",
+            "?........?",
+            "?........?",
+            "??????????",
+        ];
+        let grid = grid_from_picture(&picture, 1.0);
+        let mut map = TraversabilityMap::default();
+        // Clearance 1.5 cells: squared distance ≥ 3, i.e. not in the 8-neighbourhood of a wall.
+        map.compute(&grid, &TraversabilityParams { p_free: 0.25, clearance_m: 1.5 });
+        #[rustfmt::skip]
+        let expected = [
+            "----------",
+            "----------",
+            "----------",
+            "----------",
+            "-TTTTTTTT-",
+            "----------",
+        ];
+        assert_eq!(picture_of(&map, 10, 6), expected);
+        // The wall is at y = 3; cell (4, 1) is two rows below it.
+        assert!((map.clearance_m(14) - 2.0).abs() < 1e-12);
+        assert_eq!(map.clearance_m(3 * 10 + 4), 0.0);
+        assert_eq!(map.clearance_m(1000), 0.0);
+        assert!(!map.is_traversable(1000));
+
+        // Zero clearance: every free cell is traversable, walls and unknown cells are not.
+        map.compute(&grid, &TraversabilityParams { p_free: 0.25, clearance_m: 0.0 });
+        #[rustfmt::skip]
+        let expected = [
+            "----------",
+            "-TTTTTTTT-",
+            "-T------T-",
+            "-TTTTTTTT-",
+            "-TTTTTTTT-",
+            "----------",
+        ];
+        assert_eq!(picture_of(&map, 10, 6), expected);
+
+        // Unknown cells stay untraversable even with a permissive p_free.
+        map.compute(&grid, &TraversabilityParams { p_free: 0.6, clearance_m: 0.0 });
+        assert!(!map.is_traversable(0));
+    }
+
+    #[test]
+    fn p_free_boundary_and_exact_default_clearance() {
+        // A single row at 0.05 m: obstacle at x = 0, free cells 1..=9 with p = 0.25 exactly.
+        let geometry = GridGeometry::new(WorldPoint::new(0.0, 0.0), 0.05, 10, 1);
+        let mut grid = ReflectionGrid::new(geometry);
+        grid.set(0, CellCounts { hits: 3, misses: 1 });
+        for flat in 1..10 {
+            grid.set(flat, CellCounts { hits: 1, misses: 3 });
+        }
+        let mut map = TraversabilityMap::default();
+        map.compute(&grid, &TraversabilityParams::default());
+        let t: Vec<bool> = map.traversable().to_vec();
+        // Exactly 6 cells (0.30 m) from the obstacle is enough.
+        assert_eq!(t, [false, false, false, false, false, false, true, true, true, true]);
+        assert!((map.clearance_m(6) - 0.30).abs() < 1e-12);
+        assert_eq!(map.distance_transform().squared_distance_cells()[6], 36.0);
+    }
+}

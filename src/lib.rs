@@ -1,0 +1,19 @@
+//! Frontier-based exploration after Holz, Basilico, Amigoni and Behnke, "Evaluating the Efficiency
+//! of Frontier-based Exploration Strategies" (ISR/ROBOTIK 2010).
+//!
+//! The algorithms (grid, planning, strategies, the simulated world) do no I/O and link neither
+//! zenoh nor tokio; nodes are a state plus a step function from input messages to output
+//! messages, and runtimes move the messages.
+
+pub mod bench;
+pub mod config;
+pub mod evaluation;
+pub mod geometry;
+pub mod grid;
+pub mod mapping;
+pub mod message;
+pub mod nodes;
+pub mod output;
+pub mod runtime;
+pub mod strategy;
+pub mod world;

@@ -1,0 +1,38 @@
+use super::{Scan, Tick};
+use crate::geometry::Pose2;
+use crate::grid::CellCounts;
+use serde::{Deserialize, Serialize};
+
+/// The localization's (or SLAM's) estimate of the robot pose.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PoseEstimate {
+    pub tick: Tick,
+    pub pose_in_map: Pose2,
+}
+
+/// One cell's new counts. Counts are absolute, not increments, so applying an update twice is
+/// harmless.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct CellUpdate {
+    pub flat_index: u32,
+    pub counts: CellCounts,
+}
+
+/// A scan that the map owner integrated at a pose. Every reflection-grid replica integrates it
+/// with the same ray model ([`crate::mapping::integrate_scan`]) and so stays identical to the
+/// owner's grid: about 0.8 kB per tick instead of the ~10⁴ cells that one scan touches.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScanInsertion {
+    pub sensor_pose_in_map: Pose2,
+    pub scan: Scan,
+}
+
+/// What changed in the map during one tick: scans inserted (in order), then cells set outright
+/// (for corrections that are not scan insertions). The grid geometry is fixed for a trial and
+/// known to every node from the trial configuration.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct MapUpdate {
+    pub tick: Tick,
+    pub insertions: Vec<ScanInsertion>,
+    pub cells: Vec<CellUpdate>,
+}

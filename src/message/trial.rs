@@ -1,0 +1,38 @@
+use super::Tick;
+use serde::{Deserialize, Serialize};
+
+/// Why a trial ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Termination {
+    /// No reachable frontier was left (the paper's termination criterion).
+    NoFrontier,
+    /// The configured cap on simulated time was reached first.
+    TimeCap,
+}
+
+impl Termination {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Termination::NoFrontier => "no_frontier",
+            Termination::TimeCap => "time_cap",
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrialState {
+    Running,
+    Finished(Termination),
+}
+
+/// The trial's progress, published by the runtime once per tick.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TrialStatus {
+    pub tick: Tick,
+    pub sim_time_s: f64,
+    pub path_length_m: f64,
+    pub goals: u32,
+    pub state: TrialState,
+}

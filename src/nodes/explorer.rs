@@ -1,0 +1,338 @@
+use super::rng_stream;
+use crate::geometry::{Pose2, WorldPoint};
+use crate::grid::{
+    CellIndex, GridGeometry, ReachabilityMap, ReflectionGrid, TraversabilityMap, TraversabilityParams,
+    extract_frontiers,
+};
+use crate::mapping::apply_map_update;
+use crate::message::{ExplorerState, ExplorerStatus, Goal, GoalReason, MapUpdate, Path, PoseEstimate, Tick};
+use crate::strategy::{ExplorationView, Strategy, StrategyKind};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// The robot has reached its goal when its estimate is this close to the goal cell's centre.
+pub const GOAL_TOLERANCE_DEFAULT_M: f64 = 0.15;
+/// A newly mapped obstacle closer than footprint radius plus this margin to the planned path
+/// makes the explorer replan (0: exactly where the footprint would touch it).
+pub const PATH_BLOCK_MARGIN_DEFAULT_M: f64 = 0.0;
+/// A goal not reached within `min + per_m · path length` seconds of sim time is given up.
+pub const GOAL_TIMEOUT_PER_M_DEFAULT_S: f64 = 6.0;
+/// See [`GOAL_TIMEOUT_PER_M_DEFAULT_S`].
+pub const GOAL_TIMEOUT_MIN_DEFAULT_S: f64 = 20.0;
+/// Frontier cells within this distance of a goal that was reached (or given up) while still a
+/// frontier are not chosen again: their unknown neighbours cannot be observed from there.
+pub const UNOBSERVABLE_RADIUS_DEFAULT_M: f64 = 0.25;
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ExplorerConfig {
+    pub strategy: StrategyKind,
+    pub traversability: TraversabilityParams,
+    pub footprint_radius_m: f64,
+    pub goal_tolerance_m: f64,
+    pub path_block_margin_m: f64,
+    pub goal_timeout_per_m_s: f64,
+    pub goal_timeout_min_s: f64,
+    pub unobservable_radius_m: f64,
+}
+
+impl Default for ExplorerConfig {
+    fn default() -> Self {
+        Self {
+            strategy: StrategyKind::Closest,
+            traversability: TraversabilityParams::default(),
+            footprint_radius_m: super::drive::FOOTPRINT_RADIUS_DEFAULT_M,
+            goal_tolerance_m: GOAL_TOLERANCE_DEFAULT_M,
+            path_block_margin_m: PATH_BLOCK_MARGIN_DEFAULT_M,
+            goal_timeout_per_m_s: GOAL_TIMEOUT_PER_M_DEFAULT_S,
+            goal_timeout_min_s: GOAL_TIMEOUT_MIN_DEFAULT_S,
+            unobservable_radius_m: UNOBSERVABLE_RADIUS_DEFAULT_M,
+        }
+    }
+}
+
+/// What the explorer publishes for one tick: a goal and path when it chose a new one, and its
+/// status always.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExplorerOutput {
+    pub goal: Option<Goal>,
+    pub path: Option<Path>,
+    pub status: ExplorerStatus,
+}
+
+struct ActiveGoal {
+    flat: usize,
+    center: WorldPoint,
+    deadline_tick: Tick,
+}
+
+/// The frontier explorer (Holz et al. 2010, sec. 2.2, Fig. 3). It keeps a replica of the
+/// reflection grid from the map updates it receives, and plans only when it needs a goal: at the
+/// start, when the goal is reached, given up, abandoned by the strategy, or its path blocked.
+pub struct ExplorerNode {
+    config: ExplorerConfig,
+    dt_s: f64,
+    grid: ReflectionGrid,
+    traversability: TraversabilityMap,
+    reachability: ReachabilityMap,
+    passable: Vec<bool>,
+    frontiers: Vec<u32>,
+    unobservable: Vec<bool>,
+    /// `corridor[i] == goal_revision` marks cells near the current path.
+    corridor: Vec<u32>,
+    path_blocked: bool,
+    strategy: Box<dyn Strategy>,
+    rng: ChaCha8Rng,
+    goal: Option<ActiveGoal>,
+    goal_revision: u32,
+    state: ExplorerState,
+    plans: u64,
+}
+
+impl ExplorerNode {
+    pub fn new(config: ExplorerConfig, dt_s: f64, geometry: GridGeometry, seed: u64) -> Self {
+        let n = geometry.len();
+        Self {
+            config,
+            dt_s,
+            grid: ReflectionGrid::new(geometry),
+            traversability: TraversabilityMap::default(),
+            reachability: ReachabilityMap::default(),
+            passable: vec![false; n],
+            frontiers: Vec::new(),
+            unobservable: vec![false; n],
+            corridor: vec![0; n],
+            path_blocked: false,
+            strategy: config.strategy.build(),
+            rng: rng_stream::rng(seed, rng_stream::EXPLORER),
+            goal: None,
+            goal_revision: 0,
+            state: ExplorerState::Exploring,
+            plans: 0,
+        }
+    }
+
+    pub fn grid(&self) -> &ReflectionGrid {
+        &self.grid
+    }
+
+    /// How many times the explorer computed traversability, reachability and frontiers.
+    pub fn plans(&self) -> u64 {
+        self.plans
+    }
+
+    pub fn step(&mut self, estimate: &PoseEstimate, update: &MapUpdate) -> ExplorerOutput {
+        let tick = estimate.tick;
+        self.apply(update);
+        let mut output = ExplorerOutput { goal: None, path: None, status: self.status(tick) };
+        if self.state == ExplorerState::NoFrontier {
+            return output;
+        }
+        let pose = estimate.pose_in_map;
+        let Some(robot_flat) = self.grid.geometry().flat_index(self.grid.geometry().cell_of(pose.position()))
+        else {
+            return output;
+        };
+        let reason = match &self.goal {
+            None => Some(GoalReason::NewGoal),
+            Some(goal) if pose.position().distance_m(goal.center) <= self.config.goal_tolerance_m => {
+                let flat = goal.flat;
+                self.finish_goal(flat);
+                Some(GoalReason::NewGoal)
+            }
+            Some(goal) if tick >= goal.deadline_tick => {
+                let flat = goal.flat;
+                self.finish_goal(flat);
+                Some(GoalReason::NewGoal)
+            }
+            Some(goal) if !self.strategy.keep_goal(&self.grid, goal.flat) => Some(GoalReason::Recheck),
+            Some(_) if self.path_blocked => Some(GoalReason::Replan),
+            Some(_) => None,
+        };
+        if let Some(reason) = reason {
+            self.plan(tick, pose, robot_flat, reason, &mut output);
+            output.status = self.status(tick);
+        }
+        output
+    }
+
+    fn status(&self, tick: Tick) -> ExplorerStatus {
+        ExplorerStatus {
+            tick,
+            state: self.state,
+            goal_revision: self.goal_revision,
+            frontier_cells: self.frontiers.len() as u32,
+        }
+    }
+
+    /// Brings the replica up to date. A hit inside the corridor of the current path means an
+    /// obstacle within the footprint of the path (at planning time every obstacle was at least
+    /// d_max away): the path is blocked.
+    fn apply(&mut self, update: &MapUpdate) {
+        let p_free = self.config.traversability.p_free;
+        let revision = self.goal_revision;
+        let active = self.goal.is_some();
+        let corridor = &self.corridor;
+        let mut hits_in_corridor: Vec<usize> = Vec::new();
+        apply_map_update(&mut self.grid, update, |flat| {
+            if active && corridor[flat] == revision {
+                hits_in_corridor.push(flat);
+            }
+        });
+        if hits_in_corridor.iter().any(|&f| {
+            let c = self.grid.get(f);
+            !c.is_unknown() && c.probability() > p_free
+        }) {
+            self.path_blocked = true;
+        }
+        for cell in &update.cells {
+            let flat = cell.flat_index as usize;
+            if active
+                && flat < corridor.len()
+                && corridor[flat] == revision
+                && !cell.counts.is_unknown()
+                && cell.counts.probability() > p_free
+            {
+                self.path_blocked = true;
+            }
+        }
+    }
+
+    /// A goal ends (reached or timed out). If it is still a frontier, the cells around it are
+    /// marked unobservable so that the robot does not pick them again and again.
+    fn finish_goal(&mut self, flat: usize) {
+        self.goal = None;
+        if self.grid.has_unknown_neighbour(flat) {
+            let geometry = *self.grid.geometry();
+            let r = (self.config.unobservable_radius_m / geometry.resolution_m).ceil() as i32;
+            let c = geometry.cell_at(flat);
+            for dy in -r..=r {
+                for dx in -r..=r {
+                    if dx * dx + dy * dy <= r * r {
+                        if let Some(i) = geometry.flat_index(c.offset(dx, dy)) {
+                            self.unobservable[i] = true;
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    fn plan(
+        &mut self,
+        tick: Tick,
+        pose: Pose2,
+        robot_flat: usize,
+        reason: GoalReason,
+        output: &mut ExplorerOutput,
+    ) {
+        self.plans += 1;
+        self.traversability.compute(&self.grid, &self.config.traversability);
+        self.fill_passable(robot_flat);
+        let geometry = *self.grid.geometry();
+        self.reachability.compute(
+            geometry.width as usize,
+            geometry.height as usize,
+            &self.passable,
+            robot_flat,
+        );
+        extract_frontiers(&self.grid, &self.traversability, &self.reachability, &mut self.frontiers);
+        let unobservable = &self.unobservable;
+        self.frontiers.retain(|&f| !unobservable[f as usize]);
+        self.goal = None;
+        self.path_blocked = false;
+        if self.frontiers.is_empty() {
+            self.state = ExplorerState::NoFrontier;
+            return;
+        }
+        let view = ExplorationView {
+            grid: &self.grid,
+            traversability: &self.traversability,
+            reachability: &self.reachability,
+            frontiers: &self.frontiers,
+            robot_flat,
+            pose_in_map: pose,
+        };
+        let Some(choice) = self.strategy.select_goal(&view, reason, &mut self.rng) else {
+            self.state = ExplorerState::NoFrontier;
+            return;
+        };
+        let goal_flat = choice.flat as usize;
+        let Some(cells) = self.reachability.path_to(goal_flat) else {
+            self.state = ExplorerState::NoFrontier;
+            return;
+        };
+        self.goal_revision += 1;
+        let revision = self.goal_revision;
+        let path_cost_m = f64::from(self.reachability.cost_cells(goal_flat)) * geometry.resolution_m;
+        let timeout_s = self.config.goal_timeout_min_s + self.config.goal_timeout_per_m_s * path_cost_m;
+        let goal_cell = geometry.cell_at(goal_flat);
+        let center = geometry.center_of(goal_cell);
+        self.goal = Some(ActiveGoal {
+            flat: goal_flat,
+            center,
+            deadline_tick: tick + (timeout_s / self.dt_s).ceil() as Tick,
+        });
+        self.mark_corridor(&cells, revision);
+        let mut waypoints_in_map: Vec<WorldPoint> =
+            cells.iter().map(|&c| geometry.center_of(geometry.cell_at(c))).collect();
+        if let Some(first) = waypoints_in_map.first_mut() {
+            *first = pose.position();
+        }
+        output.goal =
+            Some(Goal { tick, revision, goal_cell, goal_in_map: center, path_cost_m, reason: choice.reason });
+        output.path = Some(Path { tick, revision, waypoints_in_map });
+    }
+
+    /// Traversable cells, plus, when the robot itself stands on a cell that is not traversable
+    /// (closer than d_max to an obstacle), the known-free cells around it where its footprint fits,
+    /// so that it can get back to traversable space.
+    fn fill_passable(&mut self, robot_flat: usize) {
+        self.passable.copy_from_slice(self.traversability.traversable());
+        if self.passable[robot_flat] {
+            return;
+        }
+        let geometry = *self.grid.geometry();
+        let res = geometry.resolution_m;
+        let p_free = self.config.traversability.p_free;
+        let r = ((self.config.traversability.clearance_m + 2.0 * res) / res).ceil() as i32;
+        let c = geometry.cell_at(robot_flat);
+        for dy in -r..=r {
+            for dx in -r..=r {
+                let Some(i) = geometry.flat_index(c.offset(dx, dy)) else {
+                    continue;
+                };
+                let counts = self.grid.get(i);
+                if !counts.is_unknown()
+                    && counts.probability() <= p_free
+                    && self.traversability.clearance_m(i) >= self.config.footprint_radius_m + res
+                {
+                    self.passable[i] = true;
+                }
+            }
+        }
+    }
+
+    /// Marks the cells within footprint radius plus margin of the path.
+    fn mark_corridor(&mut self, cells: &[usize], revision: u32) {
+        let geometry = *self.grid.geometry();
+        let r_m = self.config.footprint_radius_m + self.config.path_block_margin_m;
+        let r = (r_m / geometry.resolution_m).ceil() as i32;
+        let mut last: Option<CellIndex> = None;
+        for &flat in cells {
+            let c = geometry.cell_at(flat);
+            if last.is_some_and(|l| (l.x - c.x).abs() + (l.y - c.y).abs() == 0) {
+                continue;
+            }
+            last = Some(c);
+            for dy in -r..=r {
+                for dx in -r..=r {
+                    if dx * dx + dy * dy <= r * r {
+                        if let Some(i) = geometry.flat_index(c.offset(dx, dy)) {
+                            self.corridor[i] = revision;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}

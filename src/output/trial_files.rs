@@ -1,0 +1,70 @@
+use super::map_image::render_map;
+use crate::runtime::TrialResult;
+use std::fmt::Write as _;
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    #[error("cannot write {path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("cannot encode {path}: {message}")]
+    Encode { path: PathBuf, message: String },
+}
+
+/// Writes `bytes` to `dir/name` through a temporary file and a rename.
+pub(crate) fn write_atomically(dir: &Path, name: &str, bytes: &[u8]) -> Result<PathBuf, OutputError> {
+    let path = dir.join(name);
+    let tmp = dir.join(format!(".{name}.tmp"));
+    let io = |source| OutputError::Io { path: path.clone(), source };
+    let mut f = fs::File::create(&tmp).map_err(io)?;
+    f.write_all(bytes).map_err(io)?;
+    f.sync_all().map_err(io)?;
+    fs::rename(&tmp, &path).map_err(io)?;
+    Ok(path)
+}
+
+/// Writes all of a trial's files into `dir` (created if missing); returns their paths.
+pub fn write_trial_outputs(dir: &Path, result: &TrialResult) -> Result<Vec<PathBuf>, OutputError> {
+    fs::create_dir_all(dir).map_err(|source| OutputError::Io { path: dir.to_path_buf(), source })?;
+    let mut written = Vec::new();
+
+    let json = serde_json::to_string_pretty(&result.summary)
+        .map_err(|e| OutputError::Encode { path: dir.join("summary.json"), message: e.to_string() })?;
+    written.push(write_atomically(dir, "summary.json", format!("{json}\n").as_bytes())?);
+
+    let mut csv = String::from("tick,true_x_m,true_y_m,true_theta_rad,est_x_m,est_y_m,est_theta_rad\n");
+    for r in &result.trajectory {
+        let (t, e) = (r.true_pose_in_world, r.pose_in_map);
+        let _ = writeln!(
+            csv,
+            "{},{},{},{},{},{},{}",
+            r.tick, t.x_m, t.y_m, t.theta_rad, e.x_m, e.y_m, e.theta_rad
+        );
+    }
+    written.push(write_atomically(dir, "trajectory.csv", csv.as_bytes())?);
+
+    let mut goals = String::from("tick,revision,cell_x,cell_y,x_m,y_m,path_cost_m,reason\n");
+    for g in &result.goals {
+        let _ = writeln!(
+            goals,
+            "{},{},{},{},{},{},{},{}",
+            g.tick,
+            g.revision,
+            g.goal_cell.x,
+            g.goal_cell.y,
+            g.goal_in_map.x_m,
+            g.goal_in_map.y_m,
+            g.path_cost_m,
+            g.reason.as_str()
+        );
+    }
+    written.push(write_atomically(dir, "goals.csv", goals.as_bytes())?);
+
+    let image = render_map(&result.final_map, &result.trajectory, &result.goals);
+    let png_path = dir.join("map.png");
+    let png = image.encode_png().map_err(|message| OutputError::Encode { path: png_path, message })?;
+    written.push(write_atomically(dir, "map.png", &png)?);
+    Ok(written)
+}

@@ -1,0 +1,39 @@
+use super::{ExplorationView, GoalChoice, Strategy, StrategyKind};
+use crate::message::GoalReason;
+use rand_chacha::ChaCha8Rng;
+
+/// The frontier cell with the shortest path from the robot (Holz et al. 2010, Fig. 3, eq. 3);
+/// ties go to the lowest flat index.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ClosestFrontier;
+
+/// The closest of `candidates` by path cost, ties to the lowest flat index.
+pub fn closest_of(view: &ExplorationView<'_>, candidates: impl Iterator<Item = u32>) -> Option<u32> {
+    let mut best: Option<(f32, u32)> = None;
+    for flat in candidates {
+        let cost = view.reachability.cost_cells(flat as usize);
+        if !cost.is_finite() {
+            continue;
+        }
+        match best {
+            Some((c, f)) if c < cost || (c == cost && f < flat) => {}
+            _ => best = Some((cost, flat)),
+        }
+    }
+    best.map(|(_, flat)| flat)
+}
+
+impl Strategy for ClosestFrontier {
+    fn kind(&self) -> StrategyKind {
+        StrategyKind::Closest
+    }
+
+    fn select_goal(
+        &mut self,
+        view: &ExplorationView<'_>,
+        reason: GoalReason,
+        _rng: &mut ChaCha8Rng,
+    ) -> Option<GoalChoice> {
+        closest_of(view, view.frontiers.iter().copied()).map(|flat| GoalChoice { flat, reason })
+    }
+}

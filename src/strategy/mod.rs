@@ -1,0 +1,100 @@
+//! Exploration strategies: how the explorer picks the next best view among the frontier cells,
+//! and whether it keeps an active goal. The explorer node computes traversability, reachability
+//! and frontiers (Holz et al. 2010, Fig. 3 steps 1–4); a strategy does step 5.
+
+mod closest;
+
+pub use closest::ClosestFrontier;
+
+use crate::geometry::Pose2;
+use crate::grid::{ReachabilityMap, ReflectionGrid, TraversabilityMap};
+use crate::message::GoalReason;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+
+/// What a strategy sees when it chooses a goal.
+pub struct ExplorationView<'a> {
+    pub grid: &'a ReflectionGrid,
+    pub traversability: &'a TraversabilityMap,
+    pub reachability: &'a ReachabilityMap,
+    /// Reachable, traversable cells with an unknown neighbour, ascending flat index; never empty.
+    pub frontiers: &'a [u32],
+    pub robot_flat: usize,
+    pub pose_in_map: Pose2,
+}
+
+/// A chosen goal cell and why.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct GoalChoice {
+    pub flat: u32,
+    pub reason: GoalReason,
+}
+
+/// One exploration strategy. Implementations must be deterministic given the generator.
+pub trait Strategy: Send {
+    fn kind(&self) -> StrategyKind;
+
+    /// Chooses the next goal among `view.frontiers`. `reason` is why a goal is needed now.
+    fn select_goal(
+        &mut self,
+        view: &ExplorationView<'_>,
+        reason: GoalReason,
+        rng: &mut ChaCha8Rng,
+    ) -> Option<GoalChoice>;
+
+    /// Called on every tick while a goal is active; returning false abandons the goal and asks for
+    /// a new one. Must be cheap (it runs per tick). The default keeps the goal until it is reached.
+    fn keep_goal(&mut self, _grid: &ReflectionGrid, _goal_flat: usize) -> bool {
+        true
+    }
+}
+
+/// The strategies by CLI name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum StrategyKind {
+    /// Closest frontier (Yamauchi 1997; Holz et al. 2010, Fig. 3).
+    #[serde(rename = "closest")]
+    Closest,
+}
+
+impl StrategyKind {
+    pub const ALL: &'static [StrategyKind] = &[StrategyKind::Closest];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            StrategyKind::Closest => "closest",
+        }
+    }
+
+    pub fn build(self) -> Box<dyn Strategy> {
+        match self {
+            StrategyKind::Closest => Box::new(ClosestFrontier),
+        }
+    }
+}
+
+impl fmt::Display for StrategyKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown strategy '{name}' (known: {known})")]
+pub struct UnknownStrategy {
+    pub name: String,
+    pub known: String,
+}
+
+impl FromStr for StrategyKind {
+    type Err = UnknownStrategy;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        StrategyKind::ALL.iter().copied().find(|k| k.as_str() == s).ok_or_else(|| UnknownStrategy {
+            name: s.to_string(),
+            known: StrategyKind::ALL.iter().map(|k| k.as_str()).collect::<Vec<_>>().join(", "),
+        })
+    }
+}

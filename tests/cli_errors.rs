@@ -1,0 +1,93 @@
+//! Bad input on the command line: one clear line naming what is wrong, a non-zero exit, no panic.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn explore(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_explore")).args(args).output().expect("binary runs");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("explore-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn assert_fails_with(args: &[&str], needles: &[&str]) {
+    let (ok, _, err) = explore(args);
+    assert!(!ok, "{args:?} should fail");
+    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    for n in needles {
+        assert!(err.contains(n), "{args:?}: error should mention {n:?}, got: {err}");
+    }
+}
+
+#[test]
+fn unknown_world_and_strategy() {
+    assert_fails_with(&["run", "--world", "moon"], &["--world moon", "unknown world"]);
+    assert_fails_with(&["run", "--strategy", "greedy"], &["unknown strategy 'greedy'"]);
+}
+
+#[test]
+fn bad_start_poses() {
+    let out = scratch("start");
+    let o = out.to_str().unwrap();
+    assert_fails_with(&["run", "--start", "100,100,0", "--out", o], &["--start", "outside the map"]);
+    // The cave's outer wall is at the image border; (0.05, 0.05) is within the footprint of it.
+    assert_fails_with(&["run", "--start", "0.05,0.05,0", "--out", o], &["--start", "obstacle"]);
+    assert_fails_with(&["run", "--start", "1,2", "--out", o], &["--start", "x_m,y_m,theta_deg"]);
+    assert_fails_with(&["run", "--start", "1,nan,0", "--out", o], &["--start", "nan"]);
+}
+
+#[test]
+fn negative_and_nan_parameters() {
+    assert_fails_with(&["run", "--sim-time-cap-s", "-5"], &["--sim-time-cap-s", "-5"]);
+    assert_fails_with(&["run", "--sim-time-cap-s", "NaN"], &["--sim-time-cap-s"]);
+    let dir = scratch("config");
+    let cfg = dir.join("bad.toml");
+    std::fs::write(&cfg, "[trial]\nsim_time_cap_s = -5.0\n").unwrap();
+    assert_fails_with(&["run", "--config", cfg.to_str().unwrap()], &["trial.sim_time_cap_s", "-5"]);
+    std::fs::write(&cfg, "[laser]\nrange_noise_sigma_m = -0.1\n").unwrap();
+    assert_fails_with(&["run", "--config", cfg.to_str().unwrap()], &["laser.range_noise_sigma_m", "-0.1"]);
+    std::fs::write(&cfg, "[laser]\nrange = 3\n").unwrap();
+    assert_fails_with(&["run", "--config", cfg.to_str().unwrap()], &["bad.toml", "range"]);
+    assert_fails_with(&["run", "--config", dir.join("missing.toml").to_str().unwrap()], &["missing.toml"]);
+}
+
+#[test]
+fn missing_and_malformed_maps() {
+    let dir = scratch("maps");
+    let missing = dir.join("nope.yaml");
+    assert_fails_with(&["run", "--world", missing.to_str().unwrap()], &["nope.yaml"]);
+
+    let yaml = dir.join("bad.yaml");
+    std::fs::write(&yaml, "image: bad.png\nresolution: -0.05\norigin: [0, 0, 0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n").unwrap();
+    assert_fails_with(&["run", "--world", yaml.to_str().unwrap()], &["bad.yaml", "resolution"]);
+
+    std::fs::write(&yaml, "image: [unclosed\n").unwrap();
+    assert_fails_with(&["run", "--world", yaml.to_str().unwrap()], &["bad.yaml"]);
+
+    std::fs::write(&yaml, "image: garbage.png\nresolution: 0.05\norigin: [0, 0, 0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n").unwrap();
+    std::fs::write(dir.join("garbage.png"), b"\x89PNG\r\n\x1a\nthis is not a png").unwrap();
+    assert_fails_with(&["run", "--world", yaml.to_str().unwrap()], &["garbage.png"]);
+}
+
+#[test]
+fn help_lists_every_flag_with_its_default() {
+    let (ok, out, _) = explore(&["run", "--help"]);
+    assert!(ok);
+    for flag in
+        ["--world", "--start", "--strategy", "--seed", "--out", "--config", "--sim-time-cap-s", "--quiet"]
+    {
+        assert!(out.contains(flag), "run --help lacks {flag}");
+    }
+    assert!(out.contains("default: cave"));
+    let (ok, out, _) = explore(&["bench", "--help"]);
+    assert!(ok && out.contains("--json") && out.contains("--world"));
+}
