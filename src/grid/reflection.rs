@@ -51,19 +51,26 @@ pub struct ReflectionGrid {
     observed_cells: usize,
     changed_mark: Vec<bool>,
     changed: Vec<u32>,
+    track_changes: bool,
 }
 
 impl ReflectionGrid {
-    /// An all-unknown grid.
+    /// An all-unknown grid that does not record changes ([`Self::take_changes`] stays empty):
+    /// what the nodes use, since recording costs time on every traversed cell.
     pub fn new(geometry: GridGeometry) -> Self {
-        let len = geometry.len();
         Self {
             geometry,
-            counts: vec![CellCounts::default(); len],
+            counts: vec![CellCounts::default(); geometry.len()],
             observed_cells: 0,
-            changed_mark: vec![false; len],
+            changed_mark: Vec::new(),
             changed: Vec::new(),
+            track_changes: false,
         }
+    }
+
+    /// An all-unknown grid that records every changed cell for [`Self::take_changes`].
+    pub fn with_change_tracking(geometry: GridGeometry) -> Self {
+        Self { changed_mark: vec![false; geometry.len()], track_changes: true, ..Self::new(geometry) }
     }
 
     /// Where the grid lies in the map frame.
@@ -158,7 +165,7 @@ impl ReflectionGrid {
         let gy1 = (end.y_m - g.origin.y_m) / res;
         let (w, h) = (i64::from(g.width), i64::from(g.height));
         let inside = |x: f64, y: f64| x >= 0.0 && y >= 0.0 && x < w as f64 && y < h as f64;
-        if !(gx1.is_finite() && gy1.is_finite()) || !inside(gx0, gy0) {
+        if !(gx1.is_finite() && gy1.is_finite() && inside(gx0, gy0)) {
             // Rare: the sensor outside the grid (or non-finite input). The generic traversal
             // handles entering the grid from outside.
             self.integrate_beam_generic(origin, end, is_return);
@@ -248,7 +255,11 @@ impl ReflectionGrid {
         self.record_change(flat);
     }
 
+    #[inline]
     fn record_change(&mut self, flat: usize) {
+        if !self.track_changes {
+            return;
+        }
         let mark = &mut self.changed_mark[flat];
         if !*mark {
             *mark = true;
@@ -300,7 +311,7 @@ mod tests {
     use super::*;
 
     fn unit_grid(width: u32, height: u32) -> ReflectionGrid {
-        ReflectionGrid::new(GridGeometry::new(WorldPoint::new(0.0, 0.0), 1.0, width, height))
+        ReflectionGrid::with_change_tracking(GridGeometry::new(WorldPoint::new(0.0, 0.0), 1.0, width, height))
     }
 
     #[test]

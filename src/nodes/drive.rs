@@ -126,7 +126,7 @@ impl DriveNode {
         )
     }
 
-    /// Moves that the world's geometry stopped short.
+    /// Moves that the world's geometry stopped short or deflected (slid along an obstacle).
     pub fn blocked_moves(&self) -> u64 {
         self.blocked_moves
     }
@@ -167,6 +167,9 @@ impl DriveNode {
         );
         if fraction < 1.0 {
             self.blocked_moves += 1;
+        }
+        let fraction = if fraction < 1.0 { self.slide(before, &mut after) } else { fraction };
+        if fraction < 1.0 {
             after.x_m = before.x_m + fraction * (after.x_m - before.x_m);
             after.y_m = before.y_m + fraction * (after.y_m - before.y_m);
             self.linear_m_s = 0.0;
@@ -182,6 +185,28 @@ impl DriveNode {
             true_pose: TruePose { tick: self.tick, true_pose_in_world: self.true_pose },
             odometry: Odometry { tick: self.tick, pose_in_odom: self.odom_pose },
         }
+    }
+
+    /// A blocked move slides along the obstacle instead, like a bumper reaction: the motion
+    /// rotated by up to ±90° and shortened by the cosine of the rotation, first one that is free
+    /// all the way. Returns 1 (and moves `after`) when one is found, else the blocked fraction.
+    fn slide(&self, before: Pose2, after: &mut Pose2) -> f64 {
+        let radius_m = self.config.footprint_radius_m;
+        let (dx, dy) = (after.x_m - before.x_m, after.y_m - before.y_m);
+        for k in [1.0, -1.0, 2.0, -2.0, 3.0, -3.0, 4.0, -4.0] {
+            let angle = k * std::f64::consts::FRAC_PI_8;
+            let (s, c) = angle.sin_cos();
+            let to = crate::geometry::WorldPoint::new(
+                before.x_m + c * (c * dx - s * dy),
+                before.y_m + c * (s * dx + c * dy),
+            );
+            if self.collider.sweep_footprint(before.position(), to, radius_m) >= 1.0 {
+                after.x_m = to.x_m;
+                after.y_m = to.y_m;
+                return 1.0;
+            }
+        }
+        self.collider.sweep_footprint(before.position(), after.position(), radius_m)
     }
 
     fn noisy_increment(&mut self, delta: Pose2) -> Pose2 {

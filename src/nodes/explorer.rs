@@ -22,6 +22,9 @@ pub const GOAL_TIMEOUT_MIN_DEFAULT_S: f64 = 20.0;
 /// Frontier cells within this distance of a goal that was reached (or given up) while still a
 /// frontier are not chosen again: their unknown neighbours cannot be observed from there.
 pub const UNOBSERVABLE_RADIUS_DEFAULT_M: f64 = 0.25;
+/// Bound on the escape region grown from a robot that stands outside traversable space
+/// (about 25 m² at 5 cm cells).
+pub const ESCAPE_MAX_CELLS: usize = 10_000;
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ExplorerConfig {
@@ -284,37 +287,62 @@ impl ExplorerNode {
     }
 
     /// Traversable cells, plus, when the robot itself stands on a cell that is not traversable
-    /// (closer than d_max to an obstacle), the known-free cells around it where its footprint fits,
-    /// so that it can get back to traversable space.
+    /// (closer than d_max to an obstacle), an escape region: known-free cells where its footprint
+    /// fits, grown breadth-first from the robot until it meets traversable space (at most
+    /// [`ESCAPE_MAX_CELLS`] cells).
     fn fill_passable(&mut self, robot_flat: usize) {
         self.passable.copy_from_slice(self.traversability.traversable());
         if self.passable[robot_flat] {
             return;
         }
+        // First where the footprint fits; if that region never meets traversable space, any
+        // known-free cell (the robot got here, so it can get back).
+        for min_clearance_m in [self.config.footprint_radius_m, 0.0] {
+            if self.grow_escape(robot_flat, min_clearance_m) {
+                return;
+            }
+        }
+    }
+
+    /// Grows the escape region; true if it reached a traversable cell.
+    fn grow_escape(&mut self, robot_flat: usize, min_clearance_m: f64) -> bool {
         let geometry = *self.grid.geometry();
-        let res = geometry.resolution_m;
         let p_free = self.config.traversability.p_free;
-        let r = ((self.config.traversability.clearance_m + 2.0 * res) / res).ceil() as i32;
-        let c = geometry.cell_at(robot_flat);
-        for dy in -r..=r {
-            for dx in -r..=r {
-                let Some(i) = geometry.flat_index(c.offset(dx, dy)) else {
-                    continue;
-                };
-                let counts = self.grid.get(i);
-                if !counts.is_unknown()
+        let mut visited = vec![false; geometry.len()];
+        visited[robot_flat] = true;
+        self.passable[robot_flat] = true;
+        let mut queue = std::collections::VecDeque::from([robot_flat]);
+        let mut grown = 1;
+        while let Some(i) = queue.pop_front() {
+            if self.traversability.is_traversable(i) {
+                return true;
+            }
+            if grown >= ESCAPE_MAX_CELLS {
+                return false;
+            }
+            let c = geometry.cell_at(i);
+            for (dx, dy) in crate::grid::NEIGHBOURS_8 {
+                let Some(n) = geometry.flat_index(c.offset(dx, dy)) else { continue };
+                let counts = self.grid.get(n);
+                if !visited[n]
+                    && !counts.is_unknown()
                     && counts.probability() <= p_free
-                    && self.traversability.clearance_m(i) >= self.config.footprint_radius_m + res
+                    && self.traversability.clearance_m(n) >= min_clearance_m
                 {
-                    self.passable[i] = true;
+                    visited[n] = true;
+                    self.passable[n] = true;
+                    grown += 1;
+                    queue.push_back(n);
                 }
             }
         }
+        false
     }
 
     /// Marks the cells within footprint radius plus margin of the path.
     fn mark_corridor(&mut self, cells: &[usize], revision: u32) {
         let geometry = *self.grid.geometry();
+        let p_free = self.config.traversability.p_free;
         let r_m = self.config.footprint_radius_m + self.config.path_block_margin_m;
         let r = (r_m / geometry.resolution_m).ceil() as i32;
         let mut last: Option<CellIndex> = None;
@@ -328,7 +356,12 @@ impl ExplorerNode {
                 for dx in -r..=r {
                     if dx * dx + dy * dy <= r * r {
                         if let Some(i) = geometry.flat_index(c.offset(dx, dy)) {
-                            self.corridor[i] = revision;
+                            // Obstacles known at planning time were accepted by the planner
+                            // (the escape region may pass near them); only new ones block.
+                            let known = self.grid.get(i);
+                            if known.is_unknown() || known.probability() <= p_free {
+                                self.corridor[i] = revision;
+                            }
                         }
                     }
                 }

@@ -110,7 +110,7 @@ impl FootprintCollider {
     /// Whether a disc of `radius_m` at `center` touches or overlaps an obstacle (the outside of
     /// the image included). Non-finite input counts as a collision.
     pub fn footprint_collides(&self, center: WorldPoint, radius_m: f64) -> bool {
-        if !center.is_finite() || !(radius_m >= 0.0) || !radius_m.is_finite() {
+        if !(center.is_finite() && radius_m.is_finite() && radius_m >= 0.0) {
             return true;
         }
         self.obstacles.ball_collides(self.obstacles.local(center), radius_m as f32)

@@ -25,5 +25,3 @@ pub use map_yaml::{MapMode, MapSpec, MapYamlError, RawMapYaml, RawNegate};
 pub use occupancy::{FreeRule, World, WorldError};
 pub use raycast::ParryRaycaster;
 pub use rectangles::{CellRect, obstacle_rectangles};
-#[cfg(test)]
-mod scratch_analysis;

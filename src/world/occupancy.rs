@@ -121,8 +121,8 @@ impl World {
                 geometry.height
             )));
         }
-        if !(geometry.resolution_m.is_finite() && geometry.resolution_m > 0.0) || !geometry.origin.is_finite()
-        {
+        let res = geometry.resolution_m;
+        if !(res.is_finite() && res > 0.0 && geometry.origin.is_finite()) {
             return Err(bad(format!(
                 "grid origin ({}, {}) and resolution {} must be finite, resolution > 0",
                 geometry.origin.x_m, geometry.origin.y_m, geometry.resolution_m

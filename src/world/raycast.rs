@@ -7,7 +7,7 @@ use crate::geometry::WorldPoint;
 
 /// Cells whose chessboard distance to the nearest obstacle is at least this are skipped by a
 /// jump instead of being stepped through.
-const JUMP_MIN_DISTANCE_CELLS: u8 = 6;
+const JUMP_MIN_DISTANCE_CELLS: u8 = 4;
 
 impl World {
     /// Casts a ray from `origin` in direction `angle_rad` (world frame, counter-clockwise from
@@ -23,6 +23,15 @@ impl World {
     /// bounds logic and no allocation. Where the ray passes exactly through a cell corner it
     /// steps in `x` first.
     pub fn cast_ray(&self, origin: WorldPoint, angle_rad: f64, range_max_m: f64) -> Option<f64> {
+        let (sin, cos) = if angle_rad.is_finite() { angle_rad.sin_cos() } else { (0.0, 0.0) };
+        self.cast_ray_dir(origin, cos, sin, range_max_m)
+    }
+
+    /// [`World::cast_ray`] with the direction given as a vector `(dir_x, dir_y)` (e.g. the
+    /// cosine and sine of the beam angle, saving the trigonometry when a scan rotates its beams
+    /// incrementally); it is normalised unless already of unit length. A zero or non-finite
+    /// direction gives `None` (or `Some(0.0)` from inside an obstacle).
+    pub fn cast_ray_dir(&self, origin: WorldPoint, dir_x: f64, dir_y: f64, range_max_m: f64) -> Option<f64> {
         let g = self.geometry();
         let res = g.resolution_m;
         let inv_res = 1.0 / res;
@@ -46,10 +55,15 @@ impl World {
         if map[idx] == 0 {
             return Some(0.0);
         }
-        if !angle_rad.is_finite() {
-            return None;
+        let (mut cos, mut sin) = (dir_x, dir_y);
+        let norm2 = cos * cos + sin * sin;
+        if (norm2 - 1.0).abs() > 1e-12 {
+            if !(norm2 > 0.0 && norm2.is_finite()) {
+                return None;
+            }
+            let norm = norm2.sqrt();
+            (cos, sin) = (cos / norm, sin / norm);
         }
-        let (sin, cos) = angle_rad.sin_cos();
         let x_axis = Axis::new(cos, res, 1);
         let y_axis = Axis::new(sin, res, stride as isize);
         let (mut px, mut py) = (lx, ly);
@@ -225,6 +239,10 @@ mod tests {
         assert_eq!(w.cast_ray(WorldPoint::new(-0.6, 0.0), 0.0, 5.0), Some(0.0));
         assert_eq!(w.cast_ray(WorldPoint::new(f64::NAN, 0.0), 0.0, 5.0), Some(0.0));
         assert_eq!(w.cast_ray(WorldPoint::new(0.0, 0.0), f64::NAN, 5.0), None);
+        assert_eq!(w.cast_ray_dir(WorldPoint::new(0.0, 0.0), 0.0, 0.0, 5.0), None);
+        assert_eq!(w.cast_ray_dir(WorldPoint::new(0.25, 0.0), 0.0, 0.0, 5.0), Some(0.0));
+        let d = w.cast_ray_dir(WorldPoint::new(0.05, -0.45), 3.0, 3.0, 5.0).unwrap();
+        assert!((d - 0.15 * 2f64.sqrt()).abs() < 1e-12, "{d}");
     }
 
     #[test]
