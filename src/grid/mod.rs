@@ -35,4 +35,4 @@ pub use geometry::GridGeometry;
 pub use raytrace::{CellCrossing, traverse_segment};
 pub use reachability::ReachabilityMap;
 pub use reflection::{CellCounts, ReflectionGrid, UNKNOWN_PROBABILITY};
-pub use traversability::{D_MAX_DEFAULT_M, P_FREE_DEFAULT, TraversabilityMap, TraversabilityParams};
+pub use traversability::{D_MAX_DEFAULT_M, P_FREE_DEFAULT, TraversabilityMap, TraversabilityParams, Window};

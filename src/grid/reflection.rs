@@ -52,6 +52,9 @@ pub struct ReflectionGrid {
     changed_mark: Vec<bool>,
     changed: Vec<u32>,
     track_changes: bool,
+    /// Inclusive `(min_x, min_y, max_x, max_y)` of every cell ever observed (a superset where
+    /// cells were set back to unknown).
+    observed_bounds: Option<(i64, i64, i64, i64)>,
 }
 
 impl ReflectionGrid {
@@ -65,6 +68,7 @@ impl ReflectionGrid {
             changed_mark: Vec::new(),
             changed: Vec::new(),
             track_changes: false,
+            observed_bounds: None,
         }
     }
 
@@ -104,6 +108,11 @@ impl ReflectionGrid {
                 _ => {}
             }
             self.record_change(flat);
+            if !counts.is_unknown() {
+                let w = self.geometry.width as usize;
+                let (x, y) = ((flat % w) as i64, (flat / w) as i64);
+                self.include_in_bounds(x, y);
+            }
         }
         true
     }
@@ -181,6 +190,10 @@ impl ReflectionGrid {
         let stride_y = step_y * w;
         let mut flat = cy * w + cx;
         let steps = (ex - cx).abs() + (ey - cy).abs();
+        // The traversal is monotonic in each axis: its cells lie in the box of its first cell and
+        // its end cell clamped to the grid.
+        self.include_in_bounds(cx, cy);
+        self.include_in_bounds(ex.clamp(0, w - 1), ey.clamp(0, h - 1));
         for _ in 0..steps {
             self.add_observation(flat as usize, false);
             if t_max_x <= t_max_y {
@@ -213,6 +226,7 @@ impl ReflectionGrid {
                 return if entered { ControlFlow::Break(()) } else { ControlFlow::Continue(()) };
             };
             entered = true;
+            self.include_in_bounds(i64::from(crossing.cell.x), i64::from(crossing.cell.y));
             let hit = is_return && crossing.cell == end_cell;
             self.add_observation(flat, hit);
             ControlFlow::Continue(())
@@ -253,6 +267,20 @@ impl ReflectionGrid {
             cell.misses = cell.misses.saturating_add(1);
         }
         self.record_change(flat);
+    }
+
+    /// The smallest box of cells `(min_x, min_y, max_x, max_y)`, inclusive, that holds every cell
+    /// ever observed; `None` while nothing is.
+    pub fn observed_bounds(&self) -> Option<(usize, usize, usize, usize)> {
+        self.observed_bounds.map(|(a, b, c, d)| (a as usize, b as usize, c as usize, d as usize))
+    }
+
+    #[inline]
+    fn include_in_bounds(&mut self, x: i64, y: i64) {
+        self.observed_bounds = Some(match self.observed_bounds {
+            None => (x, y, x, y),
+            Some((x0, y0, x1, y1)) => (x0.min(x), y0.min(y), x1.max(x), y1.max(y)),
+        });
     }
 
     #[inline]
@@ -453,6 +481,12 @@ mod fast_path_tests {
             generic.integrate_beam_generic(o, e, ret);
         }
         assert_eq!(fast.counts(), generic.counts());
+        let observed: Vec<usize> = (0..g.len()).filter(|&i| !fast.is_unknown(i)).collect();
+        let (x0, y0, x1, y1) = fast.observed_bounds().unwrap();
+        let w = g.width as usize;
+        assert!(observed.iter().all(|&i| (x0..=x1).contains(&(i % w)) && (y0..=y1).contains(&(i / w))));
+        assert_eq!(observed.iter().map(|&i| i % w).min(), Some(x0));
+        assert_eq!(observed.iter().map(|&i| i / w).max(), Some(y1));
         assert_eq!(fast.observed_cells(), generic.observed_cells());
     }
 }

@@ -45,26 +45,53 @@ pub struct TraversabilityMap {
     distance_transform: DistanceTransform,
     traversable: Vec<bool>,
     resolution_m: f64,
+    window: Window,
+    grid_width: usize,
 }
 
 impl TraversabilityMap {
-    /// Recomputes the map for `grid`, reusing the buffers of the previous call.
+    /// Recomputes the map for `grid`, reusing the buffers of the previous call. Only the box of
+    /// observed cells ([`ReflectionGrid::observed_bounds`]) is computed: every obstacle lies in
+    /// it, so distances inside it are exact, and every cell outside is unknown, so not traversable.
     pub fn compute(&mut self, grid: &ReflectionGrid, params: &TraversabilityParams) {
         let geometry = grid.geometry();
-        let (width, height) = (geometry.width as usize, geometry.height as usize);
+        let width = geometry.width as usize;
         self.resolution_m = geometry.resolution_m;
+        self.grid_width = width;
         let counts = grid.counts();
         let p_free = params.p_free;
-        self.distance_transform.compute(width, height, |flat| {
-            let c = counts[flat];
+        let window = grid.observed_bounds().map_or(Window::default(), |(x0, y0, x1, y1)| Window {
+            x0,
+            y0,
+            width: x1 + 1 - x0,
+            height: y1 + 1 - y0,
+        });
+        // Cells outside the new window must read false: clear all unless the old window lies
+        // inside the new one (then every cell set before is rewritten below).
+        if self.traversable.len() != counts.len() || !self.window.inside(&window) {
+            self.traversable.clear();
+            self.traversable.resize(counts.len(), false);
+        }
+        self.window = window;
+        let to_flat =
+            |i: usize| (window.y0 + i / window.width.max(1)) * width + window.x0 + i % window.width.max(1);
+        self.distance_transform.compute(window.width, window.height, |i| {
+            let c = counts[to_flat(i)];
             !c.is_unknown() && c.probability() > p_free
         });
         let threshold_sq_cells = clearance_threshold_sq_cells(params.clearance_m, self.resolution_m);
         let distances = self.distance_transform.squared_distance_cells();
-        self.traversable.clear();
-        self.traversable.extend(counts.iter().zip(distances).map(|(c, &d_sq_cells)| {
-            !c.is_unknown() && c.probability() <= p_free && d_sq_cells >= threshold_sq_cells
-        }));
+        for wy in 0..window.height {
+            let row = (window.y0 + wy) * width + window.x0;
+            let d_row = &distances[wy * window.width..(wy + 1) * window.width];
+            for ((t, c), &d_sq_cells) in self.traversable[row..row + window.width]
+                .iter_mut()
+                .zip(&counts[row..row + window.width])
+                .zip(d_row)
+            {
+                *t = !c.is_unknown() && c.probability() <= p_free && d_sq_cells >= threshold_sq_cells;
+            }
+        }
     }
 
     /// Traversability of every cell, by flat index.
@@ -78,17 +105,62 @@ impl TraversabilityMap {
     }
 
     /// Distance in metres from the centre of cell `flat` to the centre of the nearest obstacle
-    /// cell (`f64::INFINITY` if there is none, 0 outside the grid).
+    /// cell: `f64::INFINITY` if there is none or if `flat` lies outside the observed box (where
+    /// every cell is unknown), 0 outside the grid.
     pub fn clearance_m(&self, flat: usize) -> f64 {
-        self.distance_transform
-            .squared_distance_cells()
-            .get(flat)
-            .map_or(0.0, |&d_sq_cells| f64::from(d_sq_cells).sqrt() * self.resolution_m)
+        if flat >= self.traversable.len() {
+            return 0.0;
+        }
+        self.window
+            .local_index(flat, self.traversable.len(), self.grid_width())
+            .and_then(|i| self.distance_transform.squared_distance_cells().get(i))
+            .map_or(f64::INFINITY, |&d_sq_cells| f64::from(d_sq_cells).sqrt() * self.resolution_m)
     }
 
-    /// The distance transform over obstacle cells from the last [`TraversabilityMap::compute`].
+    /// The box of cells the last [`TraversabilityMap::compute`] covered.
+    pub fn window(&self) -> Window {
+        self.window
+    }
+
+    /// The distance transform over obstacle cells from the last [`TraversabilityMap::compute`],
+    /// over [`Self::window`] (indexed `wy · window.width + wx`).
     pub fn distance_transform(&self) -> &DistanceTransform {
         &self.distance_transform
+    }
+
+    fn grid_width(&self) -> usize {
+        self.grid_width
+    }
+}
+
+/// A box of cells: `x0..x0 + width` × `y0..y0 + height`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Window {
+    pub x0: usize,
+    pub y0: usize,
+    pub width: usize,
+    pub height: usize,
+}
+
+impl Window {
+    /// Whether `self` lies inside `other` (an empty box lies inside anything).
+    fn inside(&self, other: &Window) -> bool {
+        self.width == 0
+            || self.height == 0
+            || (self.x0 >= other.x0
+                && self.y0 >= other.y0
+                && self.x0 + self.width <= other.x0 + other.width
+                && self.y0 + self.height <= other.y0 + other.height)
+    }
+
+    /// The index of grid cell `flat` inside the box, if it lies there.
+    fn local_index(&self, flat: usize, len: usize, grid_width: usize) -> Option<usize> {
+        if grid_width == 0 || flat >= len {
+            return None;
+        }
+        let (x, y) = (flat % grid_width, flat / grid_width);
+        (x >= self.x0 && y >= self.y0 && x < self.x0 + self.width && y < self.y0 + self.height)
+            .then(|| (y - self.y0) * self.width + (x - self.x0))
     }
 }
 
@@ -195,6 +267,50 @@ mod tests {
         // Exactly 6 cells (0.30 m) from the obstacle is enough.
         assert_eq!(t, [false, false, false, false, false, false, true, true, true, true]);
         assert!((map.clearance_m(6) - 0.30).abs() < 1e-12);
+        assert_eq!(map.window(), Window { x0: 0, y0: 0, width: 10, height: 1 });
         assert_eq!(map.distance_transform().squared_distance_cells()[6], 36.0);
+    }
+}
+
+#[cfg(test)]
+mod window_tests {
+    use super::*;
+    use crate::geometry::WorldPoint;
+    use crate::grid::{CellCounts, GridGeometry, brute_force_squared_distance};
+    use rand::{Rng, SeedableRng};
+
+    /// Computing only the observed box gives what the whole grid gives, also when the box grows
+    /// and moves between calls.
+    #[test]
+    fn windowed_compute_equals_whole_grid() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let geometry = GridGeometry::new(WorldPoint::new(0.0, 0.0), 0.05, 60, 45);
+        let mut grid = ReflectionGrid::new(geometry);
+        let mut map = TraversabilityMap::default();
+        let params = TraversabilityParams { p_free: 0.25, clearance_m: 0.15 };
+        for round in 0..6 {
+            let (cx, cy) = (rng.random_range(5..55), rng.random_range(5..40));
+            for _ in 0..300 {
+                let x = (cx + rng.random_range(-8i32..=8)).clamp(0, 59) as usize;
+                let y = (cy + rng.random_range(-8i32..=8)).clamp(0, 44) as usize;
+                let counts = if rng.random_bool(0.15) {
+                    CellCounts { hits: 3, misses: 1 }
+                } else {
+                    CellCounts { hits: 0, misses: 4 }
+                };
+                grid.set(y * 60 + x, counts);
+            }
+            map.compute(&grid, &params);
+            let obstacle: Vec<bool> =
+                grid.counts().iter().map(|c| !c.is_unknown() && c.probability() > 0.25).collect();
+            let full = brute_force_squared_distance(60, 45, &obstacle);
+            for (i, c) in grid.counts().iter().enumerate() {
+                let expected = !c.is_unknown() && c.probability() <= 0.25 && full[i] >= 9.0;
+                assert_eq!(map.is_traversable(i), expected, "round {round} cell {i}");
+                if !c.is_unknown() {
+                    assert!((map.clearance_m(i) - f64::from(full[i]).sqrt() * 0.05).abs() < 1e-9, "cell {i}");
+                }
+            }
+        }
     }
 }
