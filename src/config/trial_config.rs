@@ -2,7 +2,7 @@ use super::TrialFile;
 use crate::geometry::Pose2;
 use crate::grid::TraversabilityParams;
 use crate::nodes::{DriveConfig, ExplorerConfig, LaserConfig, MapConfig};
-use crate::strategy::{StrategyKind, UnknownStrategy};
+use crate::strategy::{DecisionTheoreticParams, StrategyConfig, StrategyKind, UnknownStrategy};
 use serde::Serialize;
 
 /// Default tick length: 0.1 s, a 10 Hz control and scan cycle (the LMS 200 scans at up to 75 Hz;
@@ -168,8 +168,21 @@ impl TrialConfig {
         if let Some(v) = e.d_max_m {
             traversability.clearance_m = non_negative("explorer.d_max_m", v)?;
         }
+        let mut dt = DecisionTheoreticParams { sensor: laser, ..DecisionTheoreticParams::default() };
+        if let Some(n) = file.dt.samples {
+            if n == 0 {
+                return Err(ConfigError::Invalid { key: "dt.samples", what: "at least 1", value: n.to_string() });
+            }
+            dt.samples = n;
+        }
+        if let Some(v) = file.dt.lambda {
+            dt.lambda_per_m = non_negative("dt.lambda", v)?;
+        }
+        if let Some(v) = file.dt.sample_radius_m {
+            dt.sample_radius_m = positive("dt.sample_radius_m", v)?;
+        }
         let mut explorer = ExplorerConfig {
-            strategy,
+            strategy: StrategyConfig { kind: strategy, dt },
             traversability,
             footprint_radius_m: drive.footprint_radius_m,
             ..ExplorerConfig::default()

@@ -16,6 +16,8 @@ pub struct TrialFile {
     pub map: MapSection,
     #[serde(default)]
     pub explorer: ExplorerSection,
+    #[serde(default)]
+    pub dt: DtSection,
 }
 
 #[derive(Debug, Clone, Default, Deserialize)]
@@ -75,6 +77,15 @@ pub struct ExplorerSection {
     pub goal_tolerance_m: Option<f64>,
     pub goal_timeout_min_s: Option<f64>,
     pub goal_timeout_per_m_s: Option<f64>,
+}
+
+/// Parameters of the decision-theoretic strategy (`dt`).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DtSection {
+    pub samples: Option<usize>,
+    pub lambda: Option<f64>,
+    pub sample_radius_m: Option<f64>,
 }
 
 impl TrialFile {

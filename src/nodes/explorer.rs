@@ -6,7 +6,7 @@ use crate::grid::{
 };
 use crate::mapping::apply_map_update;
 use crate::message::{ExplorerState, ExplorerStatus, Goal, GoalReason, MapUpdate, Path, PoseEstimate, Tick};
-use crate::strategy::{ExplorationView, Strategy, StrategyKind};
+use crate::strategy::{ExplorationView, Strategy, StrategyConfig};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
@@ -26,9 +26,9 @@ pub const UNOBSERVABLE_RADIUS_DEFAULT_M: f64 = 0.25;
 /// (about 25 m² at 5 cm cells).
 pub const ESCAPE_MAX_CELLS: usize = 10_000;
 
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ExplorerConfig {
-    pub strategy: StrategyKind,
+    pub strategy: StrategyConfig,
     pub traversability: TraversabilityParams,
     pub footprint_radius_m: f64,
     pub goal_tolerance_m: f64,
@@ -41,7 +41,7 @@ pub struct ExplorerConfig {
 impl Default for ExplorerConfig {
     fn default() -> Self {
         Self {
-            strategy: StrategyKind::Closest,
+            strategy: StrategyConfig::default(),
             traversability: TraversabilityParams::default(),
             footprint_radius_m: super::drive::FOOTPRINT_RADIUS_DEFAULT_M,
             goal_tolerance_m: GOAL_TOLERANCE_DEFAULT_M,
@@ -94,6 +94,7 @@ pub struct ExplorerNode {
 impl ExplorerNode {
     pub fn new(config: ExplorerConfig, dt_s: f64, geometry: GridGeometry, seed: u64) -> Self {
         let n = geometry.len();
+        let strategy = config.strategy.build();
         Self {
             config,
             dt_s,
@@ -105,7 +106,7 @@ impl ExplorerNode {
             unobservable: vec![false; n],
             corridor: vec![0; n],
             path_blocked: false,
-            strategy: config.strategy.build(),
+            strategy,
             rng: rng_stream::rng(seed, rng_stream::EXPLORER),
             goal: None,
             goal_revision: 0,

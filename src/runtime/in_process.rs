@@ -80,7 +80,7 @@ pub fn run_trial(
     let mut sensor = SensorNode::new(config.laser, world.clone(), seed);
     let mut drive = DriveNode::new(config.drive, config.dt_s, world, setup.start, seed);
     let mut localization = LocalizationNode::new(map_geometry);
-    let mut explorer = ExplorerNode::new(config.explorer, config.dt_s, map_geometry, seed);
+    let mut explorer = ExplorerNode::new(config.explorer.clone(), config.dt_s, map_geometry, seed);
 
     let mut watches: [Stopwatch; 4] = Default::default();
     let mut recorder = TrajectoryRecorder::default();

@@ -1,11 +1,16 @@
 use super::{ExplorationView, GoalChoice, Strategy, StrategyKind};
+use crate::grid::ReflectionGrid;
 use crate::message::GoalReason;
 use rand_chacha::ChaCha8Rng;
 
 /// The frontier cell with the shortest path from the robot (Holz et al. 2010, Fig. 3, eq. 3);
-/// ties go to the lowest flat index.
+/// ties go to the lowest flat index. With `recheck`, repetitive re-checking (sec. 2.3): on every
+/// tick the goal is kept only while it is still adjacent to a cell of unknown reflectivity, an
+/// O(1) look-up.
 #[derive(Debug, Clone, Copy, Default)]
-pub struct ClosestFrontier;
+pub struct ClosestFrontier {
+    pub recheck: bool,
+}
 
 /// The closest of `candidates` by path cost, ties to the lowest flat index.
 pub fn closest_of(view: &ExplorationView<'_>, candidates: impl Iterator<Item = u32>) -> Option<u32> {
@@ -25,7 +30,7 @@ pub fn closest_of(view: &ExplorationView<'_>, candidates: impl Iterator<Item = u
 
 impl Strategy for ClosestFrontier {
     fn kind(&self) -> StrategyKind {
-        StrategyKind::Closest
+        if self.recheck { StrategyKind::ClosestRr } else { StrategyKind::Closest }
     }
 
     fn select_goal(
@@ -35,5 +40,9 @@ impl Strategy for ClosestFrontier {
         _rng: &mut ChaCha8Rng,
     ) -> Option<GoalChoice> {
         closest_of(view, view.frontiers.iter().copied()).map(|flat| GoalChoice { flat, reason })
+    }
+
+    fn keep_goal(&mut self, grid: &ReflectionGrid, goal_flat: usize) -> bool {
+        !self.recheck || grid.has_unknown_neighbour(goal_flat)
     }
 }

@@ -3,8 +3,12 @@
 //! and frontiers (Holz et al. 2010, Fig. 3 steps 1–4); a strategy does step 5.
 
 mod closest;
+mod decision_theoretic;
+mod random;
 
-pub use closest::ClosestFrontier;
+pub use closest::{ClosestFrontier, closest_of};
+pub use decision_theoretic::{DT_LAMBDA_DEFAULT, DT_SAMPLES_DEFAULT, DecisionTheoretic, DecisionTheoreticParams};
+pub use random::RandomFrontier;
 
 use crate::geometry::Pose2;
 use crate::grid::{ReachabilityMap, ReflectionGrid, TraversabilityMap};
@@ -51,26 +55,76 @@ pub trait Strategy: Send {
     }
 }
 
-/// The strategies by CLI name.
+/// The strategies, by the names the CLI and config files take.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum StrategyKind {
+    /// Random frontier: uniform over the frontier cells (Holz et al. 2010, sec. 3.2, baseline).
+    #[serde(rename = "random")]
+    Random,
     /// Closest frontier (Yamauchi 1997; Holz et al. 2010, Fig. 3).
     #[serde(rename = "closest")]
     Closest,
+    /// Closest frontier with repetitive re-checking (sec. 2.3).
+    #[serde(rename = "closest-rr")]
+    ClosestRr,
+    /// Closest frontier with re-checking, preferring frontiers in the robot's map segment (sec. 2.4).
+    #[serde(rename = "closest-rr-seg")]
+    ClosestRrSeg,
+    /// The decision-theoretic strategy of González-Baños and Latombe (2002), as in sec. 3.2.
+    #[serde(rename = "dt")]
+    DecisionTheoretic,
 }
 
 impl StrategyKind {
-    pub const ALL: &'static [StrategyKind] = &[StrategyKind::Closest];
+    pub const ALL: &'static [StrategyKind] = &[
+        StrategyKind::Random,
+        StrategyKind::Closest,
+        StrategyKind::ClosestRr,
+        StrategyKind::ClosestRrSeg,
+        StrategyKind::DecisionTheoretic,
+    ];
 
     pub fn as_str(self) -> &'static str {
         match self {
+            StrategyKind::Random => "random",
             StrategyKind::Closest => "closest",
+            StrategyKind::ClosestRr => "closest-rr",
+            StrategyKind::ClosestRrSeg => "closest-rr-seg",
+            StrategyKind::DecisionTheoretic => "dt",
         }
     }
 
-    pub fn build(self) -> Box<dyn Strategy> {
-        match self {
-            StrategyKind::Closest => Box::new(ClosestFrontier),
+    /// Whether the strategy re-checks its goal on every tick (sec. 2.3).
+    pub fn rechecks(self) -> bool {
+        matches!(self, StrategyKind::ClosestRr | StrategyKind::ClosestRrSeg)
+    }
+}
+
+/// A strategy and its parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StrategyConfig {
+    pub kind: StrategyKind,
+    pub dt: DecisionTheoreticParams,
+}
+
+impl Default for StrategyConfig {
+    fn default() -> Self {
+        Self {
+            kind: StrategyKind::Closest,
+            dt: DecisionTheoreticParams::default(),
+        }
+    }
+}
+
+impl StrategyConfig {
+    pub fn build(&self) -> Box<dyn Strategy> {
+        match self.kind {
+            StrategyKind::Random => Box::new(RandomFrontier),
+            StrategyKind::Closest => Box::new(ClosestFrontier { recheck: false }),
+            StrategyKind::ClosestRr => Box::new(ClosestFrontier { recheck: true }),
+            // TEMPORARY until the segmentation lands (this session): plain re-checking.
+            StrategyKind::ClosestRrSeg => Box::new(ClosestFrontier { recheck: true }),
+            StrategyKind::DecisionTheoretic => Box::new(DecisionTheoretic::new(self.dt)),
         }
     }
 }
