@@ -31,7 +31,12 @@ fn assert_fails_with(args: &[&str], needles: &[&str]) {
 #[test]
 fn unknown_world_and_strategy() {
     assert_fails_with(&["run", "--world", "moon"], &["--world moon", "unknown world"]);
-    assert_fails_with(&["run", "--strategy", "greedy"], &["unknown strategy 'greedy'"]);
+    assert_fails_with(
+        &["run", "--strategy", "greedy"],
+        &["unknown strategy 'greedy'", "closest-rr-seg", "dt"],
+    );
+    assert_fails_with(&["run", "--strategy", "dt", "--samples", "0"], &["--samples", "0"]);
+    assert_fails_with(&["run", "--strategy", "dt", "--lambda", "-0.2"], &["--lambda", "-0.2"]);
 }
 
 #[test]

@@ -47,9 +47,16 @@ struct RunArgs {
     /// bare .yaml, the free cell with the largest clearance]
     #[arg(long, allow_hyphen_values = true)]
     start: Option<String>,
-    /// Exploration strategy [default: closest]
+    /// Exploration strategy: random, closest, closest-rr (repetitive re-checking), closest-rr-seg
+    /// (re-checking plus map segmentation), dt (decision-theoretic) [default: closest]
     #[arg(long)]
     strategy: Option<String>,
+    /// dt: candidate poses per decision [default: 500]
+    #[arg(long)]
+    samples: Option<usize>,
+    /// dt: λ of u(p) = I(p)·exp(−λ·L(p)), per metre of path [default: 0.2]
+    #[arg(long, allow_hyphen_values = true)]
+    lambda: Option<f64>,
     /// Seed of the trial's random streams (sensor noise, odometry noise, strategy) [default: 1]
     #[arg(long)]
     seed: Option<u64>,
@@ -135,6 +142,18 @@ fn run(args: RunArgs) -> Result<()> {
             bail!("--sim-time-cap-s must be a positive number of seconds, got {cap}");
         }
         t.sim_time_cap_s = Some(cap);
+    }
+    if let Some(n) = args.samples {
+        if n == 0 {
+            bail!("--samples must be at least 1, got 0");
+        }
+        file.dt.samples = Some(n);
+    }
+    if let Some(l) = args.lambda {
+        if !(l.is_finite() && l >= 0.0) {
+            bail!("--lambda must be a non-negative number, got {l}");
+        }
+        file.dt.lambda = Some(l);
     }
     let cli_start = args.start.as_deref().map(parse_start).transpose()?;
     let config = TrialConfig::resolve(&file).context("invalid configuration")?;
@@ -230,6 +249,7 @@ fn bench(args: BenchArgs) -> Result<()> {
             "frontier extraction      {:>10.2} ns/cell ({} frontier cells)",
             r.frontiers_ns_per_cell, r.frontier_cells
         );
+        println!("re-check (goal still a frontier?) {:>6.2} ns per check", r.recheck_ns_per_check);
         println!("ray casting (grid)       {:>10.3} M rays/s", r.raycast_rays_per_s / 1e6);
         println!("ray casting (parry2d)    {:>10.3} M rays/s", r.raycast_parry_rays_per_s / 1e6);
         println!("scan integration         {:>10.2} us per 181-beam scan", r.scan_integration_us);

@@ -30,6 +30,9 @@ pub struct KernelReport {
     /// Frontier extraction on a map that knows the world within the laser's range of the start.
     pub frontiers_ns_per_cell: f64,
     pub frontier_cells: usize,
+    /// The per-tick check of repetitive re-checking: is the goal still next to an unknown cell?
+    /// (timed over all frontier cells of the partial map, per check).
+    pub recheck_ns_per_check: f64,
     /// Ground-truth laser rays cast from the start (grid traversal), all directions, range 8 m.
     pub raycast_rays_per_s: f64,
     /// The same rays through parry2d's ray casting on the obstacle compound.
@@ -149,6 +152,16 @@ pub fn run_kernels(world: &World, start: Pose2, repeats: usize) -> Result<Kernel
     let mut frontiers = Vec::new();
     let frontier_ns = median_ns(repeats, || extract_frontiers(&known, &trav, &known_reach, &mut frontiers));
 
+    let checks = frontiers.len().max(1);
+    let recheck_ns = median_ns(repeats, || {
+        for &f in &frontiers {
+            black_box(known.has_unknown_neighbour(black_box(f as usize)));
+        }
+    }) / checks as f64;
+    if frontiers.iter().any(|&f| !known.has_unknown_neighbour(f as usize)) {
+        return Err(wrong("a frontier cell without an unknown neighbour".into()));
+    }
+
     // Scan integration into a 5 cm grid covering the world.
     let map_geometry = GridGeometry::covering(g.origin, g.max_corner(), 0.05);
     let scan = Scan {
@@ -181,6 +194,7 @@ pub fn run_kernels(world: &World, start: Pose2, repeats: usize) -> Result<Kernel
         reachability_ns_per_reached_cell: reach_ns / reachable_cells.max(1) as f64,
         frontiers_ns_per_cell: frontier_ns / cells as f64,
         frontier_cells: frontiers.len(),
+        recheck_ns_per_check: recheck_ns,
         raycast_rays_per_s: n_rays as f64 / (dda_ns * 1e-9),
         raycast_parry_rays_per_s: n_rays as f64 / (parry_ns * 1e-9),
         scan_integration_us: integrate_ns / 1e3,

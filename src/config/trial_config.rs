@@ -171,7 +171,11 @@ impl TrialConfig {
         let mut dt = DecisionTheoreticParams { sensor: laser, ..DecisionTheoreticParams::default() };
         if let Some(n) = file.dt.samples {
             if n == 0 {
-                return Err(ConfigError::Invalid { key: "dt.samples", what: "at least 1", value: n.to_string() });
+                return Err(ConfigError::Invalid {
+                    key: "dt.samples",
+                    what: "at least 1",
+                    value: n.to_string(),
+                });
             }
             dt.samples = n;
         }

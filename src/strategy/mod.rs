@@ -7,7 +7,9 @@ mod decision_theoretic;
 mod random;
 
 pub use closest::{ClosestFrontier, closest_of};
-pub use decision_theoretic::{DT_LAMBDA_DEFAULT, DT_SAMPLES_DEFAULT, DecisionTheoretic, DecisionTheoreticParams};
+pub use decision_theoretic::{
+    DT_LAMBDA_DEFAULT, DT_SAMPLES_DEFAULT, DecisionTheoretic, DecisionTheoreticParams,
+};
 pub use random::RandomFrontier;
 
 use crate::geometry::Pose2;
@@ -109,10 +111,7 @@ pub struct StrategyConfig {
 
 impl Default for StrategyConfig {
     fn default() -> Self {
-        Self {
-            kind: StrategyKind::Closest,
-            dt: DecisionTheoreticParams::default(),
-        }
+        Self { kind: StrategyKind::Closest, dt: DecisionTheoreticParams::default() }
     }
 }
 
