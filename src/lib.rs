@@ -15,5 +15,6 @@ pub mod message;
 pub mod nodes;
 pub mod output;
 pub mod runtime;
+pub mod segmentation;
 pub mod strategy;
 pub mod world;

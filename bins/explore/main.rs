@@ -16,6 +16,8 @@ use std::process::ExitCode;
 use std::sync::Arc;
 use std::time::Instant;
 
+mod segment_cmd;
+
 #[derive(Parser)]
 #[command(
     name = "explore",
@@ -35,6 +37,11 @@ enum Command {
     /// Time the kernels (distance transform, reachability, frontiers, ray casting, scan
     /// integration) on a world's own grid at its native resolution.
     Bench(BenchArgs),
+    /// Segment a map into rooms at the critical points of its Voronoi diagram (Holz et al. 2010,
+    /// sec. 2.4); write segments.png, voronoi.png and segments.json.
+    Segment(segment_cmd::SegmentArgs),
+    /// Segment a map and score it against a ground-truth image (ipa room-segmentation benchmark).
+    SegmentEval(segment_cmd::SegmentEvalArgs),
 }
 
 #[derive(Args)]
@@ -268,6 +275,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Run(a) => run(a),
         Command::Bench(a) => bench(a),
+        Command::Segment(a) => segment_cmd::segment_map(a),
+        Command::SegmentEval(a) => segment_cmd::segment_eval(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

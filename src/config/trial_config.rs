@@ -186,7 +186,7 @@ impl TrialConfig {
             dt.sample_radius_m = positive("dt.sample_radius_m", v)?;
         }
         let mut explorer = ExplorerConfig {
-            strategy: StrategyConfig { kind: strategy, dt },
+            strategy: StrategyConfig { kind: strategy, dt, ..StrategyConfig::default() },
             traversability,
             footprint_radius_m: drive.footprint_radius_m,
             ..ExplorerConfig::default()

@@ -47,6 +47,7 @@ pub struct TraversabilityMap {
     resolution_m: f64,
     window: Window,
     grid_width: usize,
+    p_free: f32,
 }
 
 impl TraversabilityMap {
@@ -58,6 +59,7 @@ impl TraversabilityMap {
         let width = geometry.width as usize;
         self.resolution_m = geometry.resolution_m;
         self.grid_width = width;
+        self.p_free = params.p_free;
         let counts = grid.counts();
         let p_free = params.p_free;
         let window = grid.observed_bounds().map_or(Window::default(), |(x0, y0, x1, y1)| Window {
@@ -115,6 +117,11 @@ impl TraversabilityMap {
             .local_index(flat, self.traversable.len(), self.grid_width())
             .and_then(|i| self.distance_transform.squared_distance_cells().get(i))
             .map_or(f64::INFINITY, |&d_sq_cells| f64::from(d_sq_cells).sqrt() * self.resolution_m)
+    }
+
+    /// The `p_free` of the last [`TraversabilityMap::compute`].
+    pub fn p_free(&self) -> f32 {
+        self.p_free
     }
 
     /// The box of cells the last [`TraversabilityMap::compute`] covered.

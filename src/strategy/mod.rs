@@ -4,13 +4,21 @@
 
 mod closest;
 mod decision_theoretic;
+mod information_gain;
 mod random;
+mod segmented;
 
 pub use closest::{ClosestFrontier, closest_of};
 pub use decision_theoretic::{
-    DT_LAMBDA_DEFAULT, DT_SAMPLES_DEFAULT, DecisionTheoretic, DecisionTheoreticParams,
+    DT_ATTEMPTS_PER_SAMPLE, DT_LAMBDA_DEFAULT, DT_MIN_CANDIDATE_DISTANCE_M, DT_SAMPLE_RADIUS_DEFAULT_M,
+    DT_SAMPLES_DEFAULT, DecisionTheoretic, DecisionTheoreticParams, DtCandidateScore, DtDecision,
+};
+pub use information_gain::{
+    GainScratch, ScanGain, ScanSimulator, binary_entropy_nats, cell_entropy_nats, expected_information_gain,
+    map_entropy_nats, simulate_scan_gain,
 };
 pub use random::RandomFrontier;
+pub use segmented::{SegmentedClosestFrontier, segment_known_space};
 
 use crate::geometry::Pose2;
 use crate::grid::{ReachabilityMap, ReflectionGrid, TraversabilityMap};
@@ -107,11 +115,16 @@ impl StrategyKind {
 pub struct StrategyConfig {
     pub kind: StrategyKind,
     pub dt: DecisionTheoreticParams,
+    pub segmentation: crate::segmentation::SegmentationParams,
 }
 
 impl Default for StrategyConfig {
     fn default() -> Self {
-        Self { kind: StrategyKind::Closest, dt: DecisionTheoreticParams::default() }
+        Self {
+            kind: StrategyKind::Closest,
+            dt: DecisionTheoreticParams::default(),
+            segmentation: crate::segmentation::SegmentationParams::default(),
+        }
     }
 }
 
@@ -121,8 +134,7 @@ impl StrategyConfig {
             StrategyKind::Random => Box::new(RandomFrontier),
             StrategyKind::Closest => Box::new(ClosestFrontier { recheck: false }),
             StrategyKind::ClosestRr => Box::new(ClosestFrontier { recheck: true }),
-            // TEMPORARY until the segmentation lands (this session): plain re-checking.
-            StrategyKind::ClosestRrSeg => Box::new(ClosestFrontier { recheck: true }),
+            StrategyKind::ClosestRrSeg => Box::new(SegmentedClosestFrontier::new(self.segmentation)),
             StrategyKind::DecisionTheoretic => Box::new(DecisionTheoretic::new(self.dt)),
         }
     }
