@@ -1,5 +1,7 @@
 use super::map_image::render_map;
 use crate::runtime::TrialResult;
+use crate::segmentation::render_segments_png;
+use crate::strategy::{StrategyKind, segment_known_space};
 use std::fmt::Write as _;
 use std::fs;
 use std::io::Write;
@@ -66,5 +68,18 @@ pub fn write_trial_outputs(dir: &Path, result: &TrialResult) -> Result<Vec<PathB
     let png_path = dir.join("map.png");
     let png = image.encode_png().map_err(|message| OutputError::Encode { path: png_path, message })?;
     written.push(write_atomically(dir, "map.png", &png)?);
+
+    let strategy = &result.summary.config.explorer.strategy;
+    if strategy.kind == StrategyKind::ClosestRrSeg {
+        let p_free = result.summary.config.explorer.traversability.p_free;
+        let mut free = Vec::new();
+        if let Some((seg, _, _)) =
+            segment_known_space(&result.final_map, p_free, &strategy.segmentation, &mut free)
+        {
+            let path = dir.join("segments.png");
+            let png = render_segments_png(&seg).map_err(|message| OutputError::Encode { path, message })?;
+            written.push(write_atomically(dir, "segments.png", &png)?);
+        }
+    }
     Ok(written)
 }

@@ -60,6 +60,9 @@ pub(crate) const NEIGHBOUR_STEP_CELLS: [f64; 8] = [
 /// every chair leg and scan speck adds a loop, junctions and spurious minima to the Voronoi graph.
 /// 0.5 m² keeps walls, pillars and table blocks (ipa furnished maps) and drops legs and specks.
 pub const MAX_ISLAND_AREA_M2: f64 = 0.5;
+/// The skeleton only covers cells at least this far from an obstacle (m): no branches into the
+/// one- or two-cell cracks of scanned walls.
+pub const SKELETON_MIN_CLEARANCE_M: f64 = 0.1;
 /// Nearest obstacles of neighbouring cells at least this far apart make a medial-axis anchor (m):
 /// the finest passage that gets its own skeleton branch is about this wide.
 pub const ANCHOR_MIN_SEPARATION_M: f64 = 0.3;
@@ -115,6 +118,8 @@ pub const MAX_PRUNE_ROUNDS: u32 = 10;
 pub struct SegmentationParams {
     /// [`MAX_ISLAND_AREA_M2`]
     pub max_island_area_m2: f64,
+    /// [`SKELETON_MIN_CLEARANCE_M`]
+    pub skeleton_min_clearance_m: f64,
     /// [`ANCHOR_MIN_SEPARATION_M`]
     pub anchor_min_separation_m: f64,
     /// [`ANCHOR_SEPARATION_RATIO`]
@@ -157,6 +162,7 @@ impl Default for SegmentationParams {
     fn default() -> Self {
         Self {
             max_island_area_m2: MAX_ISLAND_AREA_M2,
+            skeleton_min_clearance_m: SKELETON_MIN_CLEARANCE_M,
             anchor_min_separation_m: ANCHOR_MIN_SEPARATION_M,
             anchor_separation_ratio: ANCHOR_SEPARATION_RATIO,
             spur_length_factor: SPUR_LENGTH_FACTOR,
@@ -297,6 +303,17 @@ pub fn segment(
     lap("islands");
     let ft = feature_transform::feature_transform(ww, wh, &filled);
     lap("ft");
+    // The skeleton covers the cells with at least the minimum clearance (no branches in cracks).
+    let min_sq = cells(params.skeleton_min_clearance_m).powi(2);
+    let mut skeleton_free = filled.clone();
+    let mut skeleton_cells_in: Vec<u32> = Vec::with_capacity(filled_cells.len());
+    for &i in &filled_cells {
+        if f64::from(ft.sq_dist[i as usize]) >= min_sq {
+            skeleton_cells_in.push(i);
+        } else {
+            skeleton_free[i as usize] = false;
+        }
+    }
 
     let skeleton_params = skeleton::SkeletonParams {
         anchor_min_separation_cells: cells(params.anchor_min_separation_m),
@@ -307,8 +324,14 @@ pub fn segment(
         spur_rise_ratio: params.spur_rise_ratio,
         max_prune_rounds: params.max_prune_rounds as usize,
     };
-    let (on, skeleton_cells) =
-        skeleton::skeletonize(&filled, &filled_cells, ww, &ft.site, &ft.sq_dist, &skeleton_params);
+    let (on, skeleton_cells) = skeleton::skeletonize(
+        &skeleton_free,
+        &skeleton_cells_in,
+        ww,
+        &ft.site,
+        &ft.sq_dist,
+        &skeleton_params,
+    );
     lap("skeleton");
     let critical_params = critical::CriticalParams {
         local_min_window_factor: params.local_min_window_factor,

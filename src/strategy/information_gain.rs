@@ -749,3 +749,57 @@ mod tests {
         );
     }
 }
+#[cfg(test)]
+mod debug_tmp {
+    use super::*;
+    use crate::mapping::integrate_scan;
+    use crate::message::Scan;
+    use rand::{Rng, SeedableRng};
+    #[test]
+    fn debug_beams() {
+        let geometry = GridGeometry::new(WorldPoint::new(-1.0, -2.0), 0.05, 300, 260);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut grid = ReflectionGrid::new(geometry);
+        for flat in 0..geometry.len() {
+            let counts = match rng.random_range(0..4) {
+                0 => CellCounts::default(),
+                1 => CellCounts { hits: 0, misses: rng.random_range(1..5) },
+                _ => {
+                    let hits = rng.random_range(1..4);
+                    CellCounts { hits, misses: hits + rng.random_range(0..4) }
+                }
+            };
+            grid.set(flat, counts);
+        }
+        let full = LaserConfig::default();
+        let pose = Pose2::new(0.2, -1.8, 1.0);
+        let mut scratch = GainScratch::new();
+        for i in 0..181 {
+            let a = pose.theta_rad + (full.angle_min_rad() + i as f64 * full.angle_increment_rad());
+            let one = LaserConfig { beam_count: 1, fov_deg: 0.0, range_max_m: 8.0, range_noise_sigma_m: 0.0 };
+            let p = Pose2::new(pose.x_m, pose.y_m, a);
+            let gain = expected_information_gain(&grid, p, &one, &mut scratch);
+            let mut after = grid.clone();
+            let scan = Scan {
+                tick: 0,
+                angle_min_rad: 0.0,
+                angle_increment_rad: 0.0,
+                range_max_m: 8.0,
+                ranges_m: vec![f32::INFINITY],
+            };
+            integrate_scan(&mut after, p, &scan, |_| {});
+            let expected = map_entropy_nats(&grid) - map_entropy_nats(&after);
+            if (gain - expected).abs() > 1e-6 {
+                let changed: Vec<usize> =
+                    (0..geometry.len()).filter(|&f| after.get(f) != grid.get(f)).collect();
+                println!(
+                    "beam {i} angle {a}: {gain} vs {expected}; changed {} first {:?} last {:?}",
+                    changed.len(),
+                    geometry.cell_at(changed[0]),
+                    geometry.cell_at(*changed.last().unwrap())
+                );
+            }
+        }
+        panic!("done");
+    }
+}
