@@ -146,19 +146,28 @@ fn hall() -> Hall {
 }
 
 fn choose(hall: &Hall, lambda_per_m: f64, seed: u64) -> (u32, explore::strategy::DtDecision) {
-    let view = ExplorationView {
-        grid: &hall.grid,
-        traversability: &hall.traversability,
-        reachability: &hall.reachability,
-        frontiers: &hall.frontiers,
-        robot_flat: hall.robot_flat,
-        pose_in_map: hall.pose,
+    let choose_with = |prune: bool| {
+        let view = ExplorationView {
+            grid: &hall.grid,
+            traversability: &hall.traversability,
+            reachability: &hall.reachability,
+            frontiers: &hall.frontiers,
+            robot_flat: hall.robot_flat,
+            pose_in_map: hall.pose,
+        };
+        let mut dt = DecisionTheoretic::new(DecisionTheoreticParams { lambda_per_m, ..Default::default() })
+            .with_pruning(prune);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let choice = dt.select_goal(&view, GoalReason::NewGoal, &mut rng).expect("frontiers exist");
+        assert_eq!(choice.reason, GoalReason::NewGoal);
+        (choice.flat, dt.last_decision())
     };
-    let mut dt = DecisionTheoretic::new(DecisionTheoreticParams { lambda_per_m, ..Default::default() });
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let choice = dt.select_goal(&view, GoalReason::NewGoal, &mut rng).expect("frontiers exist");
-    assert_eq!(choice.reason, GoalReason::NewGoal);
-    (choice.flat, dt.last_decision())
+    let (flat, decision) = choose_with(true);
+    // Skipping candidates by their gain bound never changes the choice.
+    let (exhaustive_flat, exhaustive) = choose_with(false);
+    assert_eq!(exhaustive.scored, exhaustive.candidates);
+    assert_eq!((flat, decision.best), (exhaustive_flat, exhaustive.best), "λ = {lambda_per_m}");
+    (flat, decision)
 }
 
 #[test]
@@ -211,6 +220,54 @@ fn without_candidates_it_falls_back_to_the_closest_frontier() {
     assert_eq!(Some(choice.flat), explore::strategy::closest_of(&view, hall.frontiers.iter().copied()));
     assert_eq!(choice.reason, GoalReason::Replan);
     assert_eq!(dt.last_decision().best, None);
+}
+
+/// On real partial maps (the cave after a short closest-frontier run), skipping candidates by
+/// their gain bound picks exactly what scoring all of them picks.
+#[test]
+fn pruning_never_changes_the_choice_on_partial_cave_maps() {
+    let spec = resolve_world("cave", FreeRule::MapServer).expect("cave is built in");
+    let start = spec.start.expect("cave has a start pose");
+    let world = Arc::new(spec.world);
+    for (cap_s, seed) in [(15.0, 1u64), (40.0, 2), (80.0, 3)] {
+        let mut file = TrialFile::default();
+        file.trial.sim_time_cap_s = Some(cap_s);
+        let config = TrialConfig::resolve(&file).expect("config resolves");
+        let setup = TrialSetup::new(world.clone(), start, &config).expect("start is free");
+        let r = run_trial(&config, &setup, |_| {});
+        let grid = r.final_map;
+        let pose = r.trajectory.last().expect("ticks ran").pose_in_map;
+        let g = *grid.geometry();
+        let robot_flat = g.flat_index(g.cell_of(pose.position())).expect("robot in the map");
+        let mut traversability = TraversabilityMap::default();
+        traversability.compute(&grid, &TraversabilityParams::default());
+        let mut passable = traversability.traversable().to_vec();
+        passable[robot_flat] = true;
+        let mut reachability = ReachabilityMap::default();
+        reachability.compute(g.width as usize, g.height as usize, &passable, robot_flat);
+        let mut frontiers = Vec::new();
+        extract_frontiers(&grid, &traversability, &reachability, &mut frontiers);
+        assert!(!frontiers.is_empty(), "cap {cap_s} s: still exploring");
+        let view = ExplorationView {
+            grid: &grid,
+            traversability: &traversability,
+            reachability: &reachability,
+            frontiers: &frontiers,
+            robot_flat,
+            pose_in_map: pose,
+        };
+        let params = DecisionTheoreticParams { samples: 200, ..Default::default() };
+        let decide = |prune: bool| {
+            let mut dt = DecisionTheoretic::new(params).with_pruning(prune);
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let choice = dt.select_goal(&view, GoalReason::NewGoal, &mut rng).expect("frontiers exist");
+            (choice, dt.last_decision())
+        };
+        let ((pruned, p), (all, a)) = (decide(true), decide(false));
+        assert_eq!(pruned, all, "cap {cap_s} s");
+        assert_eq!(p.best, a.best, "cap {cap_s} s");
+        assert!(p.best.is_some() && p.scored <= a.scored && a.scored == a.candidates, "{p:?} / {a:?}");
+    }
 }
 
 fn cave_dt_trial(seed: u64, samples: Option<usize>) -> TrialResult {

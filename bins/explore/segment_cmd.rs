@@ -10,6 +10,7 @@ use explore::segmentation::{
 };
 use explore::world::{FreeRule, World, decode_image};
 use serde::Serialize;
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -58,17 +59,14 @@ fn load(map: &Path, threshold: Option<u8>) -> Result<World> {
 fn run_segmentation(world: &World) -> (Segmentation, f64) {
     let g = world.geometry();
     let started = Instant::now();
-    let seg =
-        segment(world.free_mask(), g.width as usize, g.height as usize, g.resolution_m, &tuning_params());
+    let seg = segment(
+        world.free_mask(),
+        g.width as usize,
+        g.height as usize,
+        g.resolution_m,
+        &SegmentationParams::default(),
+    );
     (seg, started.elapsed().as_secs_f64() * 1e3)
-}
-
-// TUNING-ONLY (remove)
-fn tuning_params() -> SegmentationParams {
-    std::env::var("SEG_PARAMS")
-        .ok()
-        .map(|t| serde_json::from_str(&t).expect("SEG_PARAMS"))
-        .unwrap_or_default()
 }
 
 #[derive(Serialize)]
@@ -194,15 +192,17 @@ pub fn segment_map(args: SegmentArgs) -> Result<()> {
         write("voronoi.png", &voronoi_png)?,
         write("segments.json", format!("{}\n", serde_json::to_string_pretty(&file)?).as_bytes())?,
     ];
-    println!(
+    let mut out = std::io::stdout().lock();
+    writeln!(
+        out,
         "{}: {} segments, {} critical points, {:.1} ms",
         args.map.display(),
         seg.segment_count,
         seg.critical_points.len(),
         ms
-    );
+    )?;
     for p in written {
-        println!("wrote {}", p.display());
+        writeln!(out, "wrote {}", p.display())?;
     }
     Ok(())
 }
@@ -242,48 +242,7 @@ pub fn segment_eval(args: SegmentEvalArgs) -> Result<()> {
     let (seg, ms) = run_segmentation(&world);
     let score = score_against_ground_truth(&seg.labels, seg.width, seg.height, &gt)
         .with_context(|| format!("--gt {}", args.gt.display()))?;
-    // TUNING-ONLY (remove)
-    if std::env::var("SEG_ROOMS").is_ok() {
-        let (rooms, rc) = explore::segmentation::ground_truth_rooms(&gt);
-        let w = seg.width;
-        for r in 1..=rc as u32 {
-            let cells: Vec<usize> = (0..rooms.len()).filter(|&i| rooms[i] == r).collect();
-            let mut counts = std::collections::BTreeMap::new();
-            for &i in &cells {
-                *counts.entry(seg.labels[i]).or_insert(0usize) += 1;
-            }
-            let best = counts.iter().filter(|(l, _)| **l != 0).map(|(_, c)| *c).max().unwrap_or(0);
-            let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
-            for &i in &cells {
-                let (x, y) = (i % w, seg.height - 1 - i / w);
-                x0 = x0.min(x);
-                x1 = x1.max(x);
-                y0 = y0.min(y);
-                y1 = y1.max(y);
-            }
-            eprintln!(
-                "room {r:3} {:7} px  bbox img x {x0}-{x1} y {y0}-{y1}  recall {:.3}  parts {:?}",
-                cells.len(),
-                best as f64 / cells.len() as f64,
-                counts.iter().filter(|(_, c)| **c > 100).collect::<Vec<_>>()
-            );
-        }
-        let mut seg_sizes = std::collections::BTreeMap::new();
-        for (i, &l) in seg.labels.iter().enumerate() {
-            if l != 0 {
-                let e = seg_sizes.entry(l).or_insert((0usize, std::collections::BTreeMap::new()));
-                e.0 += 1;
-                *e.1.entry(rooms[i]).or_insert(0usize) += 1;
-            }
-        }
-        for (l, (n, m)) in seg_sizes {
-            let best = m.iter().filter(|(r, _)| **r != 0).map(|(_, c)| *c).max().unwrap_or(0);
-            if n > 100 {
-                eprintln!("segment {l:3} {n:7} px precision {:.3}", best as f64 / n as f64);
-            }
-        }
-    }
-    let out = EvalJson {
+    let eval = EvalJson {
         map: args.map.display().to_string(),
         gt: args.gt.display().to_string(),
         free_rule: rule_name(args.free_threshold),
@@ -297,20 +256,22 @@ pub fn segment_eval(args: SegmentEvalArgs) -> Result<()> {
         critical_points: seg.critical_points.len(),
         segment_time_ms: ms,
     };
+    let mut out = std::io::stdout().lock();
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        writeln!(out, "{}", serde_json::to_string_pretty(&eval)?)?;
     } else {
-        println!("map               {}", out.map);
-        println!("ground truth      {}", out.gt);
-        println!("free rule         {}", out.free_rule);
-        println!("rooms             {}", out.rooms);
-        println!("segments          {} ({} before dropping <= 100 px)", out.segments, out.segment_count);
-        println!("critical points   {}", out.critical_points);
-        println!("recall, mean      {:.4}", out.recall_mean);
-        println!("precision, mean   {:.4}", out.precision_mean);
-        println!("recall, pooled    {:.4}", out.recall_pooled);
-        println!("precision, pooled {:.4}", out.precision_pooled);
-        println!("segment time      {:.1} ms", out.segment_time_ms);
+        let e = &eval;
+        writeln!(out, "map               {}", e.map)?;
+        writeln!(out, "ground truth      {}", e.gt)?;
+        writeln!(out, "free rule         {}", e.free_rule)?;
+        writeln!(out, "rooms             {}", e.rooms)?;
+        writeln!(out, "segments          {} ({} before dropping <= 100 px)", e.segments, e.segment_count)?;
+        writeln!(out, "critical points   {}", e.critical_points)?;
+        writeln!(out, "recall, mean      {:.4}", e.recall_mean)?;
+        writeln!(out, "precision, mean   {:.4}", e.precision_mean)?;
+        writeln!(out, "recall, pooled    {:.4}", e.recall_pooled)?;
+        writeln!(out, "precision, pooled {:.4}", e.precision_pooled)?;
+        writeln!(out, "segment time      {:.1} ms", e.segment_time_ms)?;
     }
     Ok(())
 }

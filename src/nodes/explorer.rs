@@ -239,9 +239,20 @@ impl ExplorerNode {
             &self.passable,
             robot_flat,
         );
-        extract_frontiers(&self.grid, &self.traversability, &self.reachability, &mut self.frontiers);
-        let unobservable = &self.unobservable;
-        self.frontiers.retain(|&f| !unobservable[f as usize]);
+        self.find_frontiers();
+        if self.frontiers.is_empty() {
+            // The robot may stand in a pocket of traversable space cut off by clutter (or the
+            // escape region may have led only into one). Before concluding that nothing is left,
+            // let it pass through every known-free cell around it where its footprint fits.
+            self.grow_escape_region(robot_flat, self.config.footprint_radius_m, false);
+            self.reachability.compute(
+                geometry.width as usize,
+                geometry.height as usize,
+                &self.passable,
+                robot_flat,
+            );
+            self.find_frontiers();
+        }
         self.goal = None;
         self.path_blocked = false;
         if self.frontiers.is_empty() {
@@ -299,14 +310,27 @@ impl ExplorerNode {
         // First where the footprint fits; if that region never meets traversable space, any
         // known-free cell (the robot got here, so it can get back).
         for min_clearance_m in [self.config.footprint_radius_m, 0.0] {
-            if self.grow_escape(robot_flat, min_clearance_m) {
+            if self.grow_escape_region(robot_flat, min_clearance_m, true) {
                 return;
             }
         }
     }
 
-    /// Grows the escape region; true if it reached a traversable cell.
-    fn grow_escape(&mut self, robot_flat: usize, min_clearance_m: f64) -> bool {
+    /// Extracts the frontier cells of the current reachability map, less the unobservable ones.
+    fn find_frontiers(&mut self) {
+        extract_frontiers(&self.grid, &self.traversability, &self.reachability, &mut self.frontiers);
+        let unobservable = &self.unobservable;
+        self.frontiers.retain(|&f| !unobservable[f as usize]);
+    }
+
+    /// Grows the escape region; true if it reached a traversable cell. With `stop_at_traversable`
+    /// false it grows on to [`ESCAPE_MAX_CELLS`] cells.
+    fn grow_escape_region(
+        &mut self,
+        robot_flat: usize,
+        min_clearance_m: f64,
+        stop_at_traversable: bool,
+    ) -> bool {
         let geometry = *self.grid.geometry();
         let p_free = self.config.traversability.p_free;
         let mut visited = vec![false; geometry.len()];
@@ -315,7 +339,7 @@ impl ExplorerNode {
         let mut queue = std::collections::VecDeque::from([robot_flat]);
         let mut grown = 1;
         while let Some(i) = queue.pop_front() {
-            if self.traversability.is_traversable(i) {
+            if stop_at_traversable && self.traversability.is_traversable(i) {
                 return true;
             }
             if grown >= ESCAPE_MAX_CELLS {

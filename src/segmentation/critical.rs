@@ -5,30 +5,35 @@
 //!
 //! The degree of a skeleton cell is its number of 8-neighbours on the skeleton. Cells of degree
 //! ≥ 3 are junction cells; 8-connected junction cells form one **junction node**. Cells of degree 1
-//! are **end nodes**. Cells of degree 2 form **chains** between two nodes (cycles without any node,
-//! i.e. a loop round an island with nothing attached, have no junction and so no critical point).
+//! are **end nodes**. Cells of degree 2 form **chains** between two nodes. A cycle of degree-2
+//! cells with no node on it (a loop round an island with nothing attached) gets one virtual node,
+//! at its cell of largest clearance.
 //!
 //! # Critical points
 //!
-//! The paper's critical point is a node of degree 2 that is a local minimum of clearance, adjacent
-//! to a junction node or adjacent to a node that is adjacent to a junction node. On a pixel
-//! skeleton every chain cell has degree 2, so "node" has to be given a meaning; here the nodes of a
-//! chain are its two end nodes plus its **clearance minima**, and "adjacent" means consecutive
-//! along the chain:
+//! The paper defines a critical point as a node of degree 2 that is a local minimum of clearance
+//! and is adjacent to a junction node, or adjacent to a node that is adjacent to a junction node.
+//! On a pixel skeleton every chain cell has degree 2, so "node" and "adjacent" need a meaning.
+//! Here the nodes of a chain are its two end nodes plus its **clearance minima**, and "adjacent"
+//! means consecutive along the chain:
 //!
 //! * a clearance minimum is a run of equal clearance on a chain (its middle cell is the candidate)
 //!   whose clearance is lower than every other chain cell within `window(c)` along the chain (an
 //!   equal value earlier on the chain wins), where `window(c) = local_min_window_factor · c +
 //!   local_min_window_min` grows with the clearance `c` (a door must be the narrowest place over a
-//!   few door widths), and which is **significant**: on both sides, within `depth_window(c)`, the
+//!   few door widths). It must also be **significant**: on both sides, within `depth_window(c)`, the
 //!   clearance rises to at least `depth_ratio · c` and by at least `depth_min` (the node clearance
 //!   counts where the chain ends first). Its clearance must lie within
-//!   `[min_critical_clearance, max_critical_clearance]`.
+//!   `[min_passage_clearance, max_critical_clearance]`.
 //! * walking along the chain from a minimum, the next node is the next minimum or the chain's end
-//!   node. A minimum is critical if within `max_junction_hops` such steps (2 in Holz et al.; 1 is
-//!   the rule of Wurm et al. 2008) one reaches a junction node. Since minima between two
-//!   consecutive nodes are the only nodes there, this keeps the first two minima next to every
-//!   junction and drops the inner minima of long corridors, as intended by Wurm et al.
+//!   node. A minimum is critical if it reaches a junction node within `max_junction_hops` such
+//!   steps (2 in Holz et al.; 1 is the rule of Wurm et al. 2008). So the first two minima next to
+//!   every junction are kept and the inner minima of a long corridor are dropped, as Wurm et al.
+//!   intended.
+//! * the chain-end nodes all count as junction nodes. The unpruned Voronoi diagram has a junction
+//!   wherever the pruned skeleton ends (the corner branches of a room meet at its centre, those of
+//!   a dead end at its end wall), and at the widest place of a loop round an island (its rooms);
+//!   the spurs are pruned here, so their roots are where the junctions were.
 //! * of two critical points closer than `min_critical_spacing_factor ×` the larger clearance, the
 //!   one with the lower clearance stays (the same door seen from two chains that meet in it).
 //!
@@ -36,6 +41,7 @@
 //! nearest obstacle cell on the opposite side (the half-plane facing away from the first).
 
 use super::NEIGHBOUR_STEP_CELLS;
+use super::feature_transform::FeatureTransform;
 use super::skeleton::{neighbour_mask, neighbour_offsets};
 
 /// Parameters of [`critical_points`], in cells.
@@ -52,19 +58,12 @@ pub(crate) struct CriticalParams {
     pub min_spacing_factor: f64,
 }
 
-/// A node of the skeleton graph.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum NodeKind {
-    Junction,
-    End,
-}
-
-/// A chain of degree-2 cells between two nodes.
+/// A chain of degree-2 cells between two nodes, given by the node cells it attaches to.
 #[derive(Debug, Clone)]
 pub(crate) struct Chain {
     pub cells: Vec<u32>,
-    pub start: (NodeKind, u32),
-    pub end: (NodeKind, u32),
+    pub start: u32,
+    pub end: u32,
 }
 
 /// A critical point with its critical line.
@@ -89,67 +88,75 @@ pub(crate) fn degrees(on: &[bool], skeleton: &[u32], width: usize) -> Vec<u8> {
     deg
 }
 
-/// The chains of the skeleton `on` (see the module docs), in a deterministic order.
-pub(crate) fn chains(on: &[bool], skeleton: &[u32], deg: &[u8], width: usize) -> Vec<Chain> {
+/// The chains of the skeleton `on` (cells `skeleton`, ascending; degrees `deg`), in a deterministic
+/// order: from every node cell in ascending order, then the node-less cycles.
+pub(crate) fn chains(on: &[bool], skeleton: &[u32], deg: &[u8], sq_dist: &[u32], width: usize) -> Vec<Chain> {
     let offsets = neighbour_offsets(width);
-    const NONE: u32 = u32::MAX;
-    // Node ids: junction clusters, then every end cell is its own node.
-    let mut node = vec![NONE; on.len()];
-    let mut next_id = 0u32;
-    let mut stack = Vec::new();
-    for &i in skeleton {
-        let i = i as usize;
-        if node[i] != NONE || deg[i] == 2 || deg[i] == 0 {
-            continue;
-        }
-        node[i] = next_id;
-        if deg[i] >= 3 {
-            stack.push(i);
-            while let Some(c) = stack.pop() {
-                for &o in &offsets {
-                    let q = (c as isize + o) as usize;
-                    if on[q] && deg[q] >= 3 && node[q] == NONE {
-                        node[q] = next_id;
-                        stack.push(q);
-                    }
-                }
-            }
-        }
-        next_id += 1;
-    }
-    let kind = |i: usize| if deg[i] >= 3 { NodeKind::Junction } else { NodeKind::End };
+    let is_node = |i: usize| deg[i] != 2;
     let mut visited = vec![false; on.len()];
     let mut out = Vec::new();
+    // Walks from the node cell `from` into the degree-2 cell `first` until a node cell is reached.
+    let walk = |visited: &mut [bool], from: usize, first: usize| -> Option<(Vec<u32>, usize)> {
+        let mut cells = Vec::new();
+        let (mut prev, mut cur) = (from, first);
+        loop {
+            visited[cur] = true;
+            cells.push(cur as u32);
+            let next = offsets.iter().map(|&o| (cur as isize + o) as usize).find(|&r| on[r] && r != prev)?;
+            if is_node(next) {
+                return Some((cells, next));
+            }
+            if visited[next] {
+                return None;
+            }
+            prev = cur;
+            cur = next;
+        }
+    };
     for &n in skeleton {
         let n = n as usize;
-        if node[n] == NONE {
+        if !is_node(n) {
             continue;
         }
         for &o in &offsets {
             let q = (n as isize + o) as usize;
-            if !on[q] || deg[q] != 2 || visited[q] {
+            if !on[q] || is_node(q) || visited[q] {
                 continue;
             }
-            let mut cells = Vec::new();
-            let (mut prev, mut cur) = (n, q);
-            let end = loop {
-                visited[cur] = true;
-                cells.push(cur as u32);
-                let next =
-                    offsets.iter().map(|&o2| (cur as isize + o2) as usize).find(|&r| on[r] && r != prev);
-                match next {
-                    Some(r) if node[r] != NONE => break Some(r),
-                    Some(r) if !visited[r] => {
-                        prev = cur;
-                        cur = r;
-                    }
-                    _ => break None,
-                }
-            };
-            let Some(end) = end else { continue };
-            out.push(Chain { cells, start: (kind(n), node[n]), end: (kind(end), node[end]) });
+            if let Some((cells, end)) = walk(&mut visited, n, q) {
+                out.push(Chain { cells, start: n as u32, end: end as u32 });
+            }
         }
     }
+    // Node-less cycles: a virtual node at the widest cell (the first of the widest).
+    for &c in skeleton {
+        let c = c as usize;
+        if visited[c] || is_node(c) {
+            continue;
+        }
+        let mut cycle = vec![c];
+        visited[c] = true;
+        let (mut prev, mut cur) = (usize::MAX, c);
+        while let Some(next) =
+            offsets.iter().map(|&o| (cur as isize + o) as usize).find(|&r| on[r] && r != prev && !visited[r])
+        {
+            visited[next] = true;
+            cycle.push(next);
+            prev = cur;
+            cur = next;
+        }
+        let widest =
+            (0..cycle.len()).max_by_key(|&k| (sq_dist[cycle[k] as usize], std::cmp::Reverse(cycle[k])));
+        let Some(k) = widest else { continue };
+        cycle.rotate_left(k);
+        let node = cycle[0];
+        out.push(Chain {
+            cells: cycle[1..].iter().map(|&i| i as u32).collect(),
+            start: node as u32,
+            end: node as u32,
+        });
+    }
+    out.retain(|c| !c.cells.is_empty());
     out
 }
 
@@ -245,18 +252,6 @@ fn chain_minima(
             }
         }
         let rises = |m: f64| m >= p.depth_ratio * v && m - v >= p.depth_min_cells;
-        if std::env::var("SEG_DEBUG").is_ok() {
-            let c = cells[(ra + rb) / 2] as usize;
-            eprintln!(
-                "    localmin at work ({},{}) v {:.1} back {:.1} fwd {:.1} ok {}",
-                c % width,
-                c / width,
-                v,
-                back_max,
-                fwd_max,
-                rises(back_max) && rises(fwd_max)
-            );
-        }
         if rises(back_max) && rises(fwd_max) {
             out.push((ra + rb) / 2);
         }
@@ -264,62 +259,29 @@ fn chain_minima(
     out
 }
 
-/// The critical points of the skeleton `on` of the free space `free` (island-filled; `sq_dist`,
-/// `site` its feature transform) — see the module docs. Sorted by cell index.
+/// The critical points of the skeleton `on` (cells `skeleton`, degrees `deg`) of the free space
+/// `free` (island-filled; `ft` its feature transform) — see the module docs. Sorted by cell index.
 pub(crate) fn critical_points(
     on: &[bool],
     skeleton: &[u32],
     deg: &[u8],
     free: &[bool],
     width: usize,
-    sq_dist: &[u32],
-    site: &[u32],
+    ft: &FeatureTransform,
     p: &CriticalParams,
 ) -> Vec<CriticalPoint> {
-    let chains = chains(on, skeleton, deg, width);
+    let (sq_dist, site) = (&ft.sq_dist[..], &ft.site[..]);
+    let chains = chains(on, skeleton, deg, sq_dist, width);
     let clearance = |i: usize| f64::from(sq_dist[i]).sqrt();
     let mut found: Vec<(f64, u32, usize, usize)> = Vec::new(); // (clearance, cell, chain, index)
     for (ci, chain) in chains.iter().enumerate() {
-        let first = chain.cells[0] as usize;
-        let last = *chain.cells.last().unwrap_or(&chain.cells[0]) as usize;
-        // Clearance of the node cells the chain attaches to.
-        let attach = |cell: usize| {
-            let offsets = neighbour_offsets(width);
-            offsets
-                .iter()
-                .map(|&o| (cell as isize + o) as usize)
-                .filter(|&q| on[q] && deg[q] != 2)
-                .map(clearance)
-                .fold(f64::NEG_INFINITY, f64::max)
-        };
-        let (cs, ce) = (attach(first), attach(last));
-        let (cs, ce) = (
-            if cs.is_finite() { cs } else { clearance(first) },
-            if ce.is_finite() { ce } else { clearance(last) },
-        );
-        if std::env::var("SEG_DEBUG").is_ok() {
-            eprintln!(
-                "  chain {ci}: {} cells from ({},{}) {:?} c {:.1} to ({},{}) {:?} c {:.1}",
-                chain.cells.len(),
-                first % width,
-                first / width,
-                chain.start.0,
-                cs,
-                last % width,
-                last / width,
-                chain.end.0,
-                ce
-            );
-        }
+        let (cs, ce) = (clearance(chain.start as usize), clearance(chain.end as usize));
         let minima = chain_minima(chain, sq_dist, cs, ce, width, p);
         let k = minima.len();
         let hops = p.max_junction_hops as usize;
         for (m, &idx) in minima.iter().enumerate() {
-            let from_start = m + 1;
-            let from_end = k - m;
-            let ok = (chain.start.0 == NodeKind::Junction && from_start <= hops)
-                || (chain.end.0 == NodeKind::Junction && from_end <= hops);
-            if ok {
+            // Both chain ends are junction nodes (see the module docs): hops to either end.
+            if m < hops || k - m <= hops {
                 let cell = chain.cells[idx];
                 found.push((clearance(cell as usize), cell, ci, idx));
             }

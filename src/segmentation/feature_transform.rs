@@ -14,16 +14,16 @@ pub(crate) const NO_SITE: u32 = u32::MAX;
 /// Squared distances and nearest obstacle cells, by flat index `y · width + x`.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct FeatureTransform {
-    /// Squared distance in cells² to the nearest obstacle (`u32::MAX` if there is none).
+    /// Squared distance in cells² to the nearest obstacle (`u32::MAX` if there is none; 0 on
+    /// obstacle cells).
     pub sq_dist: Vec<u32>,
-    /// Flat index of the nearest obstacle cell ([`NO_SITE`] if there is none). On a tie the cell
-    /// found first by the row pass wins; any of the tied cells is a correct answer.
+    /// For free cells, the flat index of the nearest obstacle cell ([`NO_SITE`] if there is none;
+    /// on a tie any of the tied cells). Unspecified on obstacle cells.
     pub site: Vec<u32>,
 }
 
 /// The feature transform of a `width × height` grid whose obstacle cells are those with
 /// `free[flat] == false`.
-#[inline(never)]
 pub(crate) fn feature_transform(width: usize, height: usize, free: &[bool]) -> FeatureTransform {
     let n = width * height;
     assert_eq!(free.len(), n, "free mask size");
@@ -44,37 +44,42 @@ pub(crate) fn feature_transform(width: usize, height: usize, free: &[bool]) -> F
     }
     let mut above = vec![NO_SITE; width];
     for y in (0..height).rev() {
-        let row = y * width;
-        for x in 0..width {
-            let i = row + x;
-            if !free[i] {
-                above[x] = y as u32;
+        let row = y * width..(y + 1) * width;
+        for ((&f, near), up) in free[row.clone()].iter().zip(&mut near_row[row]).zip(&mut above) {
+            if !f {
+                *up = y as u32;
                 continue;
             }
-            let a = above[x];
-            if a != NO_SITE {
-                let b = near_row[i];
-                if b == NO_SITE || (a as usize - y) < (y - b as usize) {
-                    near_row[i] = a;
-                }
+            let a = *up;
+            if a != NO_SITE && (*near == NO_SITE || (a as usize - y) < (y - *near as usize)) {
+                *near = a;
             }
         }
     }
 
-    let mut out = FeatureTransform { sq_dist: vec![u32::MAX; n], site: vec![NO_SITE; n] };
+    let mut out = FeatureTransform { sq_dist: vec![0; n], site: vec![NO_SITE; n] };
     // Row pass: the lower envelope of the parabolas (x − q)² + g(q)² over the columns q with an
     // obstacle (g = distance to it in the column). Breakpoints are exact fractions num / den
-    // (den > 0), compared by cross-multiplication.
+    // (den > 0), compared by cross-multiplication. Only the columns from the obstacle cell left of
+    // the row's first free cell to the one right of its last take part: an obstacle farther out is
+    // farther from every free cell of the row than those two.
+    let no_obstacle = u32::MAX;
     let mut env_site: Vec<i64> = Vec::with_capacity(width);
     let mut env_height: Vec<i64> = Vec::with_capacity(width);
     let mut env_start: Vec<(i64, i64)> = Vec::with_capacity(width);
     for y in 0..height {
         let row = y * width;
+        let free_row = &free[row..row + width];
+        let (Some(first), Some(last)) = (free_row.iter().position(|&f| f), free_row.iter().rposition(|&f| f))
+        else {
+            continue; // no free cell: every cell is an obstacle at distance 0
+        };
+        let (lo, hi) = (first.saturating_sub(1), (last + 1).min(width - 1));
         let rows = &near_row[row..row + width];
         env_site.clear();
         env_height.clear();
         env_start.clear();
-        for (q, &r) in rows.iter().enumerate() {
+        for (q, &r) in rows.iter().enumerate().take(hi + 1).skip(lo) {
             if r == NO_SITE {
                 continue;
             }
@@ -98,14 +103,15 @@ pub(crate) fn feature_transform(width: usize, height: usize, free: &[bool]) -> F
             env_height.push(h);
             env_start.push(start);
         }
+        let dist = &mut out.sq_dist[row..row + width];
+        let site = &mut out.site[row..row + width];
         if env_site.is_empty() {
+            dist[lo..=hi].fill(no_obstacle);
             continue;
         }
         let mut k = 0;
         let last = env_site.len() - 1;
-        let dist = &mut out.sq_dist[row..row + width];
-        let site = &mut out.site[row..row + width];
-        for x in 0..width {
+        for x in lo..=hi {
             let xi = x as i64;
             while k < last && env_start[k + 1].0 < xi * env_start[k + 1].1 {
                 k += 1;
@@ -137,9 +143,13 @@ mod tests {
                 for i in 0..w * h {
                     if expected[i].is_infinite() {
                         assert_eq!(ft.site[i], NO_SITE);
+                        assert_eq!(ft.sq_dist[i], u32::MAX);
                         continue;
                     }
                     assert_eq!(ft.sq_dist[i] as f32, expected[i], "{w}x{h} cell {i}");
+                    if obstacle[i] {
+                        continue;
+                    }
                     let s = ft.site[i] as usize;
                     assert!(obstacle[s]);
                     let (dx, dy) = ((s % w) as i64 - (i % w) as i64, (s / w) as i64 - (i / w) as i64);

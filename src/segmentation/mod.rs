@@ -4,27 +4,33 @@
 //! [`segment`] runs the paper's six steps on a free mask in grid order:
 //!
 //! 1. **Voronoi diagram** ([`VoronoiGraph`]): the skeleton of the free space from its exact
-//!    Euclidean feature transform — integer-medial-axis anchors, distance-ordered homotopic thinning
-//!    to one cell width (8-connected), short spurs pruned (`skeleton.rs`).
-//! 2. **Critical points**: clearance minima of degree 2 that are adjacent to a junction node or to
-//!    a node adjacent to a junction node, "adjacent" meaning consecutive along the skeleton among
-//!    junctions, ends and clearance minima (`critical.rs` spells the interpretation out).
+//!    Euclidean feature transform — integer-medial-axis and inscribed-disc anchors,
+//!    distance-ordered homotopic thinning to one cell width (8-connected), short spurs pruned
+//!    (`skeleton.rs`).
+//! 2. **Critical points**: significant clearance minima of degree 2 that are adjacent to a junction
+//!    node or to a node adjacent to a junction node, "adjacent" meaning consecutive along the
+//!    skeleton among junctions, ends and clearance minima (`critical.rs` spells the interpretation
+//!    out).
 //! 3. Each critical point seeds **two segments**, one on each side of its critical line (the line
-//!    through the point joining its two closest obstacle cells).
-//! 4. A **nearest-neighbour transform** gives every free cell to the nearest seed, along the free
-//!    space, the critical lines blocking it.
+//!    through the point joining its two closest obstacle cells), at its two neighbouring skeleton
+//!    cells.
+//! 4. A **nearest-neighbour transform** gives every free cell to the nearest seed, measured along
+//!    the free space (a wavefront the critical lines block).
 //! 5. The **transitions** between segments form an adjacency list, and
 //! 6. adjacent segments **merge** unless they originate from a common split point, until nothing
 //!    changes (`regions.rs`); then segments below [`SegmentationParams::min_segment_area_m2`] join
 //!    their longest-bordering neighbour.
 //!
-//! Two additions the paper does not describe, both documented at their parameters: obstacle
-//! islands up to [`SegmentationParams::max_island_area_m2`] (chair legs, clutter, scan noise) are
-//! ignored when the skeleton is built, and clearance minima must be significant (the clearance
-//! rises on both sides).
+//! What the paper leaves open, decided here and documented at the parameters: obstacle islands up
+//! to [`SegmentationParams::max_island_area_m2`] (chair legs, clutter, scan specks) are ignored
+//! when the skeleton is built; only cells with [`SegmentationParams::min_passage_clearance_m`] are
+//! passable (the skeleton covers them, segments connect through them); clearance minima must be
+//! significant (the clearance rises on both sides) and at most
+//! [`SegmentationParams::max_critical_clearance_m`].
 //!
 //! The work is done on the bounding box of the free cells plus a one-cell obstacle border (the
-//! outside of the grid is an obstacle). No I/O, deterministic.
+//! outside of the grid is an obstacle). Every free cell gets a segment; a free component without a
+//! critical point is one segment (tiny free specks inside walls too). No I/O, deterministic.
 //!
 //! [`score_against_ground_truth`] scores labels like the ipa room-segmentation benchmark;
 //! [`render_segments_png`] and [`render_voronoi_png`] draw Fig. 6-style pictures.
@@ -60,9 +66,11 @@ pub(crate) const NEIGHBOUR_STEP_CELLS: [f64; 8] = [
 /// every chair leg and scan speck adds a loop, junctions and spurious minima to the Voronoi graph.
 /// 0.5 m² keeps walls, pillars and table blocks (ipa furnished maps) and drops legs and specks.
 pub const MAX_ISLAND_AREA_M2: f64 = 0.5;
-/// The skeleton only covers cells at least this far from an obstacle (m): no branches into the
-/// one- or two-cell cracks of scanned walls.
-pub const SKELETON_MIN_CLEARANCE_M: f64 = 0.1;
+/// Only cells at least this far from an obstacle (m) are passable: the skeleton covers only them
+/// (no branches into the cracks of scanned walls), segments connect only through them (a slit
+/// between two wall blocks does not join two rooms), and critical points have at least this
+/// clearance. 0.15 m: passages narrower than 0.3 m are no passages for a robot.
+pub const MIN_PASSAGE_CLEARANCE_M: f64 = 0.15;
 /// Nearest obstacles of neighbouring cells at least this far apart make a medial-axis anchor (m):
 /// the finest passage that gets its own skeleton branch is about this wide.
 pub const ANCHOR_MIN_SEPARATION_M: f64 = 0.3;
@@ -94,17 +102,20 @@ pub const DEPTH_WINDOW_MIN_M: f64 = 1.0;
 pub const DEPTH_RATIO: f64 = 1.3;
 /// See [`DEPTH_WINDOW_FACTOR`] (m).
 pub const DEPTH_MIN_M: f64 = 0.1;
-/// Critical points have at least this clearance (m): narrower gaps are not passages.
-pub const MIN_CRITICAL_CLEARANCE_M: f64 = 0.15;
-/// ... and at most this one (m): an opening up to 3 m wide (ipa lab and Freiburg maps have such
-/// openings between rooms) can be a doorway, wider ones are not.
-pub const MAX_CRITICAL_CLEARANCE_M: f64 = 1.5;
+/// Critical points have at most this clearance (m): an opening up to 4 m wide can be a doorway
+/// (the ipa office and Freiburg maps have openings of 2.5–3.5 m between rooms), wider ones are not.
+pub const MAX_CRITICAL_CLEARANCE_M: f64 = 2.0;
 /// Junction hops: 2 in Holz et al. 2010 ("adjacent to a junction node or adjacent to another node
 /// that is adjacent to a junction node"); 1 is the rule of Wurm et al. 2008.
 pub const MAX_JUNCTION_HOPS: u32 = 2;
 /// Of two critical points closer than this multiple of the larger clearance only the narrower one
 /// stays (the ipa Voronoi segmentation uses a factor too, `min_critical_point_distance_factor`).
 pub const MIN_CRITICAL_SPACING_FACTOR: f64 = 1.5;
+/// Drop critical points whose two sides stay connected round their critical line (not in the
+/// paper, whose merge rule keeps such a point's two segments apart): a single cut of a loop round
+/// a table then no longer splits the room, but two rooms joined through a second passage without
+/// a critical point become one. Off by default; on the ipa maps it makes no difference on average.
+pub const DROP_NON_SEPARATING_POINTS: bool = false;
 /// Segments below this area join a neighbour (m²). The ipa evaluation ignores segments of at most
 /// 100 px (0.25 m² at 0.05 m); a room smaller than 1 m² is not worth a goal of its own.
 pub const MIN_SEGMENT_AREA_M2: f64 = 1.0;
@@ -118,8 +129,8 @@ pub const MAX_PRUNE_ROUNDS: u32 = 10;
 pub struct SegmentationParams {
     /// [`MAX_ISLAND_AREA_M2`]
     pub max_island_area_m2: f64,
-    /// [`SKELETON_MIN_CLEARANCE_M`]
-    pub skeleton_min_clearance_m: f64,
+    /// [`MIN_PASSAGE_CLEARANCE_M`]
+    pub min_passage_clearance_m: f64,
     /// [`ANCHOR_MIN_SEPARATION_M`]
     pub anchor_min_separation_m: f64,
     /// [`ANCHOR_SEPARATION_RATIO`]
@@ -146,14 +157,14 @@ pub struct SegmentationParams {
     pub depth_ratio: f64,
     /// [`DEPTH_MIN_M`]
     pub depth_min_m: f64,
-    /// [`MIN_CRITICAL_CLEARANCE_M`]
-    pub min_critical_clearance_m: f64,
     /// [`MAX_CRITICAL_CLEARANCE_M`]
     pub max_critical_clearance_m: f64,
     /// [`MAX_JUNCTION_HOPS`]
     pub max_junction_hops: u32,
     /// [`MIN_CRITICAL_SPACING_FACTOR`]
     pub min_critical_spacing_factor: f64,
+    /// [`DROP_NON_SEPARATING_POINTS`]
+    pub drop_non_separating_points: bool,
     /// [`MIN_SEGMENT_AREA_M2`]
     pub min_segment_area_m2: f64,
 }
@@ -162,7 +173,7 @@ impl Default for SegmentationParams {
     fn default() -> Self {
         Self {
             max_island_area_m2: MAX_ISLAND_AREA_M2,
-            skeleton_min_clearance_m: SKELETON_MIN_CLEARANCE_M,
+            min_passage_clearance_m: MIN_PASSAGE_CLEARANCE_M,
             anchor_min_separation_m: ANCHOR_MIN_SEPARATION_M,
             anchor_separation_ratio: ANCHOR_SEPARATION_RATIO,
             spur_length_factor: SPUR_LENGTH_FACTOR,
@@ -176,10 +187,10 @@ impl Default for SegmentationParams {
             depth_window_min_m: DEPTH_WINDOW_MIN_M,
             depth_ratio: DEPTH_RATIO,
             depth_min_m: DEPTH_MIN_M,
-            min_critical_clearance_m: MIN_CRITICAL_CLEARANCE_M,
             max_critical_clearance_m: MAX_CRITICAL_CLEARANCE_M,
             max_junction_hops: MAX_JUNCTION_HOPS,
             min_critical_spacing_factor: MIN_CRITICAL_SPACING_FACTOR,
+            drop_non_separating_points: DROP_NON_SEPARATING_POINTS,
             min_segment_area_m2: MIN_SEGMENT_AREA_M2,
         }
     }
@@ -216,9 +227,10 @@ pub struct Segmentation {
     /// numbered in order of their first cell.
     pub labels: Vec<u32>,
     pub segment_count: u32,
-    /// Flat indices of the Voronoi skeleton cells, ascending (= `graph.cells`).
+    /// Flat indices of the Voronoi skeleton cells, ascending (= `graph.cells`). A skeleton cell
+    /// may lie on an ignored obstacle island.
     pub skeleton: Vec<u32>,
-    /// Flat indices of the critical points, ascending.
+    /// Flat indices of the critical points, ascending (skeleton cells of degree 2).
     pub critical_points: Vec<u32>,
     /// Per critical point, the two obstacle cells its critical line joins through it (flat indices,
     /// clamped into the grid).
@@ -233,7 +245,8 @@ pub struct Segmentation {
 /// rooms (see the module docs). Cells beyond `free.len()` count as not free.
 ///
 /// # Panics
-/// If `resolution_m` is not positive and finite.
+/// If `resolution_m` is not positive and finite, or the bounding box of the free cells (plus a
+/// border) has more than `u32::MAX` cells.
 pub fn segment(
     free: &[bool],
     width: usize,
@@ -242,9 +255,9 @@ pub fn segment(
     params: &SegmentationParams,
 ) -> Segmentation {
     assert!(resolution_m.is_finite() && resolution_m > 0.0, "resolution {resolution_m} m");
-    let n = width * height;
+    let n = width.checked_mul(height).expect("grid size overflows usize");
     let is_free = |i: usize| i < free.len() && free[i];
-    let mut empty = Segmentation { width, height, labels: vec![0; n], ..Default::default() };
+    let mut out = Segmentation { width, height, labels: vec![0; n], ..Default::default() };
     // Bounding box of the free cells.
     let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
     for y in 0..height {
@@ -263,10 +276,11 @@ pub fn segment(
         }
     }
     if x0 == usize::MAX {
-        return empty;
+        return out;
     }
     // Work grid: the box plus a one-cell obstacle border. Work (wx, wy) = grid (x0 - 1 + wx, ...).
     let (ww, wh) = (x1 - x0 + 3, y1 - y0 + 3);
+    assert!(ww * wh <= u32::MAX as usize, "{ww} x {wh} cells do not fit u32 indices");
     let to_grid = |wi: usize| -> usize {
         let (wx, wy) = (wi % ww, wi / ww);
         let gx = (x0 + wx).saturating_sub(1).min(width - 1);
@@ -284,27 +298,13 @@ pub fn segment(
             }
         }
     }
-    let t0 = std::time::Instant::now();
-    let dbg = std::env::var("SEG_DEBUG").is_ok();
-    let lap = |what: &str| {
-        if dbg {
-            eprintln!("{what}: {:.1} ms", t0.elapsed().as_secs_f64() * 1e3)
-        }
-    };
-    lap("box");
     let cells = |m: f64| m / resolution_m;
     let island_cells = (params.max_island_area_m2 / (resolution_m * resolution_m)).max(0.0) as usize;
     let (filled, island) = fill_islands(&work_free, ww, wh, island_cells);
-    let mut filled_cells = free_cells.clone();
-    if !island.is_empty() {
-        filled_cells.extend(island);
-        filled_cells.sort_unstable();
-    }
-    lap("islands");
+    let filled_cells = merge_sorted(&free_cells, &island);
     let ft = feature_transform::feature_transform(ww, wh, &filled);
-    lap("ft");
-    // The skeleton covers the cells with at least the minimum clearance (no branches in cracks).
-    let min_sq = cells(params.skeleton_min_clearance_m).powi(2);
+    // Cells with the minimum passage clearance (islands ignored): the skeleton's domain.
+    let min_sq = cells(params.min_passage_clearance_m).powi(2);
     let mut skeleton_free = filled.clone();
     let mut skeleton_cells_in: Vec<u32> = Vec::with_capacity(filled_cells.len());
     for &i in &filled_cells {
@@ -332,7 +332,6 @@ pub fn segment(
         &ft.sq_dist,
         &skeleton_params,
     );
-    lap("skeleton");
     let critical_params = critical::CriticalParams {
         local_min_window_factor: params.local_min_window_factor,
         local_min_window_min_cells: cells(params.local_min_window_min_m),
@@ -340,28 +339,31 @@ pub fn segment(
         depth_window_min_cells: cells(params.depth_window_min_m),
         depth_ratio: params.depth_ratio,
         depth_min_cells: cells(params.depth_min_m),
-        min_clearance_cells: cells(params.min_critical_clearance_m),
+        min_clearance_cells: cells(params.min_passage_clearance_m),
         max_clearance_cells: cells(params.max_critical_clearance_m),
         max_junction_hops: params.max_junction_hops,
         min_spacing_factor: params.min_critical_spacing_factor,
     };
     let deg = critical::degrees(&on, &skeleton_cells, ww);
-    let points = critical::critical_points(
-        &on,
-        &skeleton_cells,
-        &deg,
-        &filled,
-        ww,
-        &ft.sq_dist,
-        &ft.site,
-        &critical_params,
-    );
-    lap("critical");
+    let mut points =
+        critical::critical_points(&on, &skeleton_cells, &deg, &filled, ww, &ft, &critical_params);
+    // Passable: free (not an ignored island) and with the minimum clearance.
+    let passable: Vec<bool> = skeleton_free.iter().zip(&work_free).map(|(&a, &b)| a && b).collect();
+    let keep = if params.drop_non_separating_points {
+        regions::separating(&passable, &free_cells, ww, &points)
+    } else {
+        vec![true; points.len()]
+    };
+    let mut k = 0;
+    points.retain(|_| {
+        k += 1;
+        keep[k - 1]
+    });
     let min_segment_cells =
         (params.min_segment_area_m2 / (resolution_m * resolution_m)).max(0.0).ceil() as usize;
-    let (work_labels, _) = regions::segment_regions(&work_free, &free_cells, ww, &points, min_segment_cells);
+    let work_labels =
+        regions::segment_regions(&work_free, &passable, &free_cells, ww, &points, min_segment_cells);
 
-    lap("regions");
     // Back to the grid, labels numbered by first cell.
     let mut compact: Vec<u32> = Vec::new();
     let mut count = 0u32;
@@ -377,7 +379,7 @@ pub fn segment(
             count += 1;
             compact[l as usize] = count;
         }
-        empty.labels[to_grid(wi as usize)] = compact[l as usize];
+        out.labels[to_grid(wi as usize)] = compact[l as usize];
     }
     let mut graph = VoronoiGraph::default();
     for &wi in &skeleton_cells {
@@ -386,22 +388,38 @@ pub fn segment(
         graph.degree.push(deg[wi]);
         graph.clearance_m.push(((ft.sq_dist[wi] as f64).sqrt() * resolution_m) as f32);
     }
-    lap("out");
-    empty.segment_count = count;
-    empty.skeleton = graph.cells.clone();
-    empty.graph = graph;
+    out.segment_count = count;
+    out.skeleton = graph.cells.clone();
+    out.graph = graph;
     for p in &points {
-        empty.critical_points.push(to_grid(p.cell as usize) as u32);
-        empty
-            .critical_lines
+        out.critical_points.push(to_grid(p.cell as usize) as u32);
+        out.critical_lines
             .push([to_grid(p.line_ends[0] as usize) as u32, to_grid(p.line_ends[1] as usize) as u32]);
-        empty.critical_clearance_m.push((p.clearance_cells * resolution_m) as f32);
+        out.critical_clearance_m.push((p.clearance_cells * resolution_m) as f32);
     }
-    empty
+    out
+}
+
+/// The union of two ascending, disjoint lists, ascending.
+pub(crate) fn merge_sorted(a: &[u32], b: &[u32]) -> Vec<u32> {
+    let mut out = Vec::with_capacity(a.len() + b.len());
+    let (mut i, mut j) = (0, 0);
+    while i < a.len() && j < b.len() {
+        if a[i] < b[j] {
+            out.push(a[i]);
+            i += 1;
+        } else {
+            out.push(b[j]);
+            j += 1;
+        }
+    }
+    out.extend_from_slice(&a[i..]);
+    out.extend_from_slice(&b[j..]);
+    out
 }
 
 /// `free` with every 8-connected obstacle component of at most `max_cells` cells that does not
-/// touch the grid border made free, and the cells so made free. Components are labelled over
+/// touch the grid border made free, and the cells so made free (ascending). Components are labelled over
 /// horizontal runs of obstacle cells with a union-find (runs of neighbouring rows touching at least
 /// diagonally are joined).
 fn fill_islands(free: &[bool], width: usize, height: usize, max_cells: usize) -> (Vec<bool>, Vec<u32>) {
@@ -484,4 +502,74 @@ fn fill_islands(free: &[bool], width: usize, height: usize, max_cells: usize) ->
         }
     }
     (out, filled)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Brute force: flood every 8-connected obstacle component, fill it if it is small and off the
+    /// border.
+    fn fill_islands_brute(free: &[bool], w: usize, h: usize, max_cells: usize) -> Vec<bool> {
+        let mut out = free.to_vec();
+        let mut seen = vec![false; free.len()];
+        for s in 0..free.len() {
+            if free[s] || seen[s] {
+                continue;
+            }
+            let (mut stack, mut comp) = (vec![s], Vec::new());
+            seen[s] = true;
+            while let Some(i) = stack.pop() {
+                comp.push(i);
+                let (x, y) = ((i % w) as i64, (i / w) as i64);
+                for (dx, dy) in [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)] {
+                    let (nx, ny) = (x + dx, y + dy);
+                    if nx >= 0 && ny >= 0 && nx < w as i64 && ny < h as i64 {
+                        let q = ny as usize * w + nx as usize;
+                        if !free[q] && !seen[q] {
+                            seen[q] = true;
+                            stack.push(q);
+                        }
+                    }
+                }
+            }
+            let border = comp.iter().any(|&i| i % w == 0 || i / w == 0 || i % w == w - 1 || i / w == h - 1);
+            if !border && comp.len() <= max_cells {
+                comp.iter().for_each(|&i| out[i] = true);
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn island_filling_matches_a_flood_fill() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for &(w, h) in &[(1, 1), (5, 4), (17, 11), (40, 30)] {
+            for density in [0.05, 0.2, 0.45, 0.7] {
+                for max_cells in [0, 1, 3, 10, 50] {
+                    let free: Vec<bool> = (0..w * h).map(|_| !rng.random_bool(density)).collect();
+                    let (out, added) = fill_islands(&free, w, h, max_cells);
+                    assert_eq!(out, fill_islands_brute(&free, w, h, max_cells), "{w}x{h} max {max_cells}");
+                    let expected: Vec<u32> =
+                        (0..w * h).filter(|&i| out[i] && !free[i]).map(|i| i as u32).collect();
+                    let mut added = added;
+                    added.sort_unstable();
+                    assert_eq!(added, expected);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn params_round_trip_through_serde_with_defaults() {
+        let p = SegmentationParams::default();
+        let text = serde_json::to_string(&p).unwrap();
+        assert_eq!(serde_json::from_str::<SegmentationParams>(&text).unwrap(), p);
+        let partial: SegmentationParams = serde_json::from_str(r#"{"max_junction_hops": 1}"#).unwrap();
+        assert_eq!(partial.max_junction_hops, 1);
+        assert_eq!(partial.depth_ratio, DEPTH_RATIO);
+        assert!(serde_json::from_str::<SegmentationParams>(r#"{"no_such_key": 1}"#).is_err());
+    }
 }

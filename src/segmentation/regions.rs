@@ -5,21 +5,27 @@
 //!   `v_n2` (the nearest chain cells on either side that are off the line) seed its two initial
 //!   segments.
 //! * Step 4: a nearest-neighbour transform assigns every free cell to the closest seed — closest
-//!   along the free space (4-connected breadth-first wavefront from all seeds at once, the line
-//!   cells blocking it), so that a cell is never given to a critical point behind a wall. Free
-//!   cells no wavefront reaches (components without a critical point) form one segment per
-//!   4-connected component; the line cells join a neighbouring segment afterwards.
-//! * Step 5: the transitions (4-adjacent cells of different segments, not across a critical line)
-//!   form the adjacency list.
+//!   along the free space (a 4-connected breadth-first wavefront from all seeds at once over the
+//!   passable cells, which the line cells block), so that a cell is never given to a critical
+//!   point behind a wall. Passable cells no wavefront reaches (components without a critical
+//!   point) form one segment per 4-connected component. The remaining free cells (line cells, and
+//!   cells below the passage clearance: the cracks and slits a room does not connect through)
+//!   join the nearest labelled cell afterwards, and free components with no passable cell get a
+//!   segment each.
+//! * Step 5: the transitions (4-adjacent passable cells of different segments, neither on a
+//!   critical line) form the adjacency list.
 //! * Step 6: two adjacent segments are merged unless they originate from a common split point
-//!   (the set of split points of a merged segment is the union of its parts'), strongest border
+//!   (the set of split points of a merged segment is the union of its parts'), longest border
 //!   first, repeated until nothing changes.
 //! * Clean-up (not in the paper): segments smaller than `min_segment_area` join the neighbour they
-//!   share the longest border with, smallest first.
+//!   share the longest border with (critical lines no longer count), smallest first, repeated
+//!   until none is left that has a neighbour.
 
 use super::critical::CriticalPoint;
 
 const NONE: u32 = u32::MAX;
+/// Marks a provisional label while the leftover free cells are seeded.
+const PENDING: u32 = 1 << 31;
 
 /// Marks the 8-connected digital segment from `a` to `b` (flat indices of a `width`-wide grid).
 pub(crate) fn draw_line(mark: &mut [bool], width: usize, a: usize, b: usize) {
@@ -100,16 +106,70 @@ fn borders(
     out
 }
 
-/// Segment labels (`0..count`, [`u32::MAX`] off the free space) of the free space `free` of a grid
-/// whose border is obstacle, split at `points` (see the module docs).
-#[inline(never)]
+/// Which critical points separate anything: those whose two seeds (see the module docs) lie in
+/// different 4-connected components of the free space minus all critical lines. A point whose
+/// sides stay connected round its line (a single cut of a loop round a table) would only split a
+/// room into two segments its own rule can never merge; dropping it changes no component.
+/// `passable` are the free cells with the minimum passage clearance.
+pub(crate) fn separating(
+    passable: &[bool],
+    free_cells: &[u32],
+    width: usize,
+    points: &[CriticalPoint],
+) -> Vec<bool> {
+    let n = passable.len();
+    let mut line = vec![false; n];
+    for p in points {
+        draw_line(&mut line, width, p.cell as usize, p.line_ends[0] as usize);
+        draw_line(&mut line, width, p.cell as usize, p.line_ends[1] as usize);
+    }
+    let open = |i: usize| passable[i] && !line[i];
+    let mut comp = vec![NONE; n];
+    let offsets4 = [1isize, width as isize, -1, -(width as isize)];
+    let mut stack = Vec::new();
+    let mut next = 0u32;
+    for &start in free_cells {
+        let start = start as usize;
+        if comp[start] != NONE || !open(start) {
+            continue;
+        }
+        comp[start] = next;
+        stack.push(start);
+        while let Some(i) = stack.pop() {
+            for &o in &offsets4 {
+                let q = (i as isize + o) as usize;
+                if comp[q] == NONE && open(q) {
+                    comp[q] = next;
+                    stack.push(q);
+                }
+            }
+        }
+        next += 1;
+    }
+    points
+        .iter()
+        .map(|p| {
+            let seed =
+                |side: &[u32]| side.iter().copied().find(|&c| open(c as usize)).map(|c| comp[c as usize]);
+            match (seed(&p.sides[0]), seed(&p.sides[1])) {
+                (Some(a), Some(b)) => a != b,
+                _ => false,
+            }
+        })
+        .collect()
+}
+
+/// Segment labels ([`u32::MAX`] off the free space; the labels themselves are sparse) of the free
+/// space `free` of a grid whose border is obstacle, with `passable` cells, split at `points` (see
+/// the module docs). `free_cells` lists the free cells, ascending.
 pub(crate) fn segment_regions(
     free: &[bool],
+    passable: &[bool],
     free_cells: &[u32],
     width: usize,
     points: &[CriticalPoint],
     min_segment_cells: usize,
-) -> (Vec<u32>, u32) {
+) -> Vec<u32> {
     let n = free.len();
     // Step 3: critical lines and seeds.
     let mut line = vec![false; n];
@@ -117,7 +177,7 @@ pub(crate) fn segment_regions(
         draw_line(&mut line, width, p.cell as usize, p.line_ends[0] as usize);
         draw_line(&mut line, width, p.cell as usize, p.line_ends[1] as usize);
     }
-    let open = |i: usize| free[i] && !line[i];
+    let open = |i: usize| passable[i] && !line[i];
     let mut label = vec![NONE; n];
     let mut origin: Vec<Option<u32>> = Vec::new(); // split point of each initial segment
     let mut queue: Vec<u32> = Vec::new();
@@ -163,31 +223,57 @@ pub(crate) fn segment_regions(
             flood(&mut label, &mut queue);
         }
     }
-    // Line cells join a labelled 4-neighbour.
-    let mut pending: Vec<usize> = free_cells.iter().map(|&i| i as usize).filter(|&i| line[i]).collect();
-    while !pending.is_empty() {
-        let before = pending.len();
-        let mut still = Vec::new();
-        for &i in &pending {
-            let l = offsets4.iter().map(|&o| label[(i as isize + o) as usize]).find(|&l| l != NONE);
-            match l {
-                Some(l) => label[i] = l,
-                None => still.push(i),
+    // The other free cells (critical lines, cells below the passage clearance) join the nearest
+    // labelled cell (breadth-first from the labelled ones next to them); free components without
+    // any passable cell get their own.
+    queue.clear();
+    for &i in free_cells {
+        let i = i as usize;
+        if label[i] != NONE {
+            continue;
+        }
+        if let Some(l) = offsets4
+            .iter()
+            .map(|&o| label[(i as isize + o) as usize])
+            .find(|&l| l != NONE && l & PENDING == 0)
+        {
+            // Provisional: settled below in queue order.
+            queue.push(i as u32);
+            label[i] = l | PENDING;
+        }
+    }
+    for &i in &queue {
+        label[i as usize] &= !PENDING;
+    }
+    let mut head = 0;
+    let mut cursor = 0;
+    loop {
+        while head < queue.len() {
+            let i = queue[head] as usize;
+            head += 1;
+            for &o in &offsets4 {
+                let q = (i as isize + o) as usize;
+                if label[q] == NONE && free[q] {
+                    label[q] = label[i];
+                    queue.push(q as u32);
+                }
             }
         }
-        pending = still;
-        if pending.len() == before {
-            // Isolated line cells (a free component that is all line): own segments.
-            for &i in &pending {
+        while cursor < free_cells.len() && label[free_cells[cursor] as usize] != NONE {
+            cursor += 1;
+        }
+        match free_cells.get(cursor).map(|&i| i as usize) {
+            Some(i) => {
                 label[i] = origin.len() as u32;
                 origin.push(None);
+                queue.push(i as u32);
             }
-            break;
+            None => break,
         }
     }
     // Steps 5 and 6: merge along transitions unless the segments share a split point.
     let initial = origin.len();
-    let mut adjacency = borders(&label, free_cells, width, |i| !line[i]);
+    let mut adjacency = borders(&label, free_cells, width, open);
     adjacency.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
     let mut uf = UnionFind::new(initial);
     let mut splits: Vec<Vec<u32>> = origin.iter().map(|o| o.iter().copied().collect()).collect();
@@ -221,61 +307,59 @@ pub(crate) fn segment_regions(
             *l = uf.find(*l);
         }
     }
-    // Clean-up: tiny segments into the neighbour with the longest border.
+    // Clean-up: tiny segments into the neighbour with the longest border, smallest first, on the
+    // region adjacency graph (borders of merged segments add up).
+    let mut area = vec![0usize; initial];
+    for &i in free_cells {
+        area[label[i as usize] as usize] += 1;
+    }
+    let mut graph: Vec<Vec<(u32, u32)>> = vec![Vec::new(); initial]; // (neighbour, border) sorted
+    for ((a, b), c) in borders(&label, free_cells, width, |_| true) {
+        graph[a as usize].push((b, c));
+        graph[b as usize].push((a, c));
+    }
+    for g in &mut graph {
+        g.sort_unstable();
+    }
+    let mut merged_into: Vec<u32> = (0..initial as u32).collect();
     loop {
-        let mut area = vec![0usize; initial];
-        for &i in free_cells {
-            let l = label[i as usize];
-            if l != NONE {
-                area[l as usize] += 1;
-            }
-        }
-        let mut tiny: Vec<u32> = (0..initial as u32)
-            .filter(|&l| area[l as usize] > 0 && area[l as usize] < min_segment_cells)
-            .collect();
-        if tiny.is_empty() {
-            break;
-        }
-        tiny.sort_by_key(|&l| (area[l as usize], l));
-        let border = borders(&label, free_cells, width, |_| true);
-        let mut target: Vec<Option<(u32, u32)>> = vec![None; initial]; // (count, neighbour)
-        for &((a, b), c) in &border {
-            for (x, y) in [(a, b), (b, a)] {
-                let t = &mut target[x as usize];
-                if t.is_none_or(|(tc, tn)| c > tc || (c == tc && y < tn)) {
-                    *t = Some((c, y));
-                }
-            }
-        }
-        let mut remap: Vec<u32> = (0..initial as u32).collect();
-        let mut any = false;
-        for l in tiny {
-            if let Some((_, t)) = target[l as usize] {
-                // Merge into the neighbour (following earlier merges of this round).
-                let mut t = t;
-                while remap[t as usize] != t {
-                    t = remap[t as usize];
-                }
-                if t != l {
-                    remap[l as usize] = t;
-                    any = true;
-                }
-            }
-        }
-        if !any {
-            break;
-        }
-        for &i in free_cells {
-            let l = &mut label[i as usize];
-            if *l == NONE {
+        let smallest = (0..initial)
+            .filter(|&l| area[l] > 0 && area[l] < min_segment_cells && !graph[l].is_empty())
+            .min_by_key(|&l| (area[l], l));
+        let Some(l) = smallest else { break };
+        let &(t, _) = graph[l].iter().max_by_key(|&&(n, c)| (c, std::cmp::Reverse(n))).expect("a neighbour");
+        let t = t as usize;
+        // Merge l into t: areas, and l's borders become t's (the l–t border disappears).
+        area[t] += area[l];
+        area[l] = 0;
+        merged_into[l] = t as u32;
+        let edges = std::mem::take(&mut graph[l]);
+        for (n, c) in edges {
+            let n = n as usize;
+            graph[n].retain(|&(m, _)| m as usize != l);
+            if n == t {
                 continue;
             }
-            let mut t = *l;
-            while remap[t as usize] != t {
-                t = remap[t as usize];
+            match graph[t].binary_search_by_key(&(n as u32), |&(m, _)| m) {
+                Ok(k) => graph[t][k].1 += c,
+                Err(k) => graph[t].insert(k, (n as u32, c)),
             }
-            *l = t;
+            match graph[n].binary_search_by_key(&(t as u32), |&(m, _)| m) {
+                Ok(k) => graph[n][k].1 += c,
+                Err(k) => graph[n].insert(k, (t as u32, c)),
+            }
         }
     }
-    (label, initial as u32)
+    let root = |mut l: u32| {
+        while merged_into[l as usize] != l {
+            l = merged_into[l as usize];
+        }
+        l
+    };
+    let roots: Vec<u32> = (0..initial as u32).map(root).collect();
+    for &i in free_cells {
+        let l = &mut label[i as usize];
+        *l = roots[*l as usize];
+    }
+    label
 }

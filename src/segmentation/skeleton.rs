@@ -78,7 +78,6 @@ fn level(sq_dist: u32) -> u16 {
 
 /// Integer medial axis anchors (see the module docs). `free` is the (island-filled) free space of
 /// a grid whose border cells are all obstacles; `site` and `sq_dist` its feature transform.
-#[inline(never)]
 pub(crate) fn medial_anchors(
     free: &[bool],
     free_cells: &[u32],
@@ -94,11 +93,13 @@ pub(crate) fn medial_anchors(
     let ratio_sq = separation_ratio * separation_ratio;
     let w = width as i64;
     let inv_w = 1.0 / width as f64;
+    const SHIFT: f64 = (1u64 << 32) as f64;
     // Offset of a cell's nearest obstacle from the cell, (dx, dy): the flat difference is
     // dy·w + dx with |dx| < w/2 (the grid border is obstacle, so clearances are below w/2).
     let offset = |cell: usize, s: u32| -> (i64, i64) {
         let d = i64::from(s) - cell as i64;
-        let dy = (d as f64 * inv_w).round() as i64;
+        // Rounded to the nearest integer (shifted positive, so the cast's truncation is a floor).
+        let dy = (d as f64 * inv_w + 0.5 + SHIFT) as i64 - SHIFT as i64;
         (d - dy * w, dy)
     };
     let offsets = neighbour_offsets(width);
@@ -138,19 +139,20 @@ pub(crate) fn medial_anchors(
 /// increasing clearance level and removed while simple; `keep(i, mask)` protects a cell. A
 /// removed cell's neighbours are visited again at the current level. `on` must be false on the
 /// grid border.
-#[inline(never)]
 fn ordered_thinning(
     on: &mut [bool],
     width: usize,
-    levels: &[u16],
+    sq_dist: &[u32],
     candidates: &[u32],
     keep: impl Fn(usize, u8) -> bool,
 ) {
     let offsets = neighbour_offsets(width);
-    let max_level = candidates.iter().map(|&i| levels[i as usize]).max().unwrap_or(0) as usize;
+    let lv = |i: usize| level(sq_dist[i]) as usize;
+    let levels: Vec<u16> = candidates.iter().map(|&i| level(sq_dist[i as usize])).collect();
+    let max_level = levels.iter().copied().max().unwrap_or(0) as usize;
     let mut count = vec![0usize; max_level + 2];
-    for &i in candidates {
-        count[levels[i as usize] as usize + 1] += 1;
+    for &l in &levels {
+        count[l as usize + 1] += 1;
     }
     for l in 1..count.len() {
         count[l] += count[l - 1];
@@ -158,10 +160,9 @@ fn ordered_thinning(
     // Candidates sorted by level (stable: by index within a level).
     let mut sorted = vec![0u32; candidates.len()];
     let mut fill = count.clone();
-    for &i in candidates {
-        let l = levels[i as usize] as usize;
-        sorted[fill[l]] = i;
-        fill[l] += 1;
+    for (&i, &l) in candidates.iter().zip(&levels) {
+        sorted[fill[l as usize]] = i;
+        fill[l as usize] += 1;
     }
     let mut again: Vec<u32> = Vec::new();
     for cur in 0..=max_level {
@@ -189,7 +190,7 @@ fn ordered_thinning(
             on[i] = false;
             for &o in &offsets {
                 let q = (i as isize + o) as usize;
-                if on[q] && levels[q] as usize <= cur {
+                if on[q] && lv(q) <= cur {
                     again.push(q as u32);
                 }
             }
@@ -228,53 +229,37 @@ pub(crate) fn skeletonize(
         p.anchor_min_separation_cells,
         p.anchor_separation_ratio,
     );
-    let t0 = std::time::Instant::now();
-    let dbg = std::env::var("SEG_DEBUG").is_ok();
-    let lap = |what: &str| {
-        if dbg {
-            eprintln!("  {what}: {:.1} ms", t0.elapsed().as_secs_f64() * 1e3)
-        }
-    };
     let mut on = free.to_vec();
-    let mut levels = vec![0u16; free.len()];
     let mut candidates: Vec<u32> = Vec::new();
     let mut anchors: Vec<u32> = Vec::new();
     for &i in free_cells {
         let i = i as usize;
-        levels[i] = level(sq_dist[i]);
         if anchor[i] {
             anchors.push(i as u32);
         } else {
             candidates.push(i as u32);
         }
     }
-    drop(anchor);
-    lap("anchors");
-    ordered_thinning(&mut on, width, &levels, &candidates, |_, _| false);
-    lap("doht");
+    ordered_thinning(&mut on, width, sq_dist, &candidates, |i, _| anchor[i]);
     // Anchors were never candidates; now thin everything that is left to one cell, keeping ends.
-    let mut skeleton: Vec<u32> = candidates.iter().copied().filter(|&i| on[i as usize]).collect();
-    skeleton.extend(anchors);
-    skeleton.sort_unstable();
+    let kept: Vec<u32> = candidates.iter().copied().filter(|&i| on[i as usize]).collect();
+    let mut skeleton = super::merge_sorted(&kept, &anchors);
     let thin = |on: &mut Vec<bool>, skeleton: &mut Vec<u32>| {
-        ordered_thinning(on, width, &levels, skeleton, |_, mask| mask.count_ones() < 2);
+        ordered_thinning(on, width, sq_dist, skeleton, |_, mask| mask.count_ones() < 2);
         skeleton.retain(|&i| on[i as usize]);
     };
     thin(&mut on, &mut skeleton);
-    lap("thin");
     for _ in 0..p.max_prune_rounds {
         if !prune_spurs(&mut on, &skeleton, width, sq_dist, p) {
             break;
         }
         skeleton.retain(|&i| on[i as usize]);
         thin(&mut on, &mut skeleton);
-        lap("prune");
     }
     (on, skeleton)
 }
 
 /// One round of spur pruning (see the module docs); whether anything was removed.
-#[inline(never)]
 fn prune_spurs(on: &mut [bool], skeleton: &[u32], width: usize, sq_dist: &[u32], p: &SkeletonParams) -> bool {
     let offsets = neighbour_offsets(width);
     let degree = |on: &[bool], i: usize| neighbour_mask(on, i, &offsets).count_ones();

@@ -5,8 +5,8 @@
 //! # The simulated scan
 //!
 //! Every beam of the [`LaserConfig`] (`angle_min_rad() + i · angle_increment_rad()` from the pose's
-//! heading) is cast from the pose through the *current* grid, with the same cell traversal as
-//! [`ReflectionGrid::integrate_beam`]:
+//! heading) is cast from the pose through the *current* grid, with the cell traversal of
+//! [`ReflectionGrid::integrate_beam`] (towards the range-maximum point):
 //!
 //! * it stops at the first cell the current map holds to be an obstacle — observed with
 //!   reflection probability `p > 0.5` (`#hits > #misses`: the map thinks a beam is more likely
@@ -20,11 +20,32 @@
 //! Cells touched by several beams accumulate several counts, as a real integration would. Only
 //! touched cells change, so the gain is summed over them alone. Misses only ever go to cells with
 //! `p ≤ 0.5` and hits to cells with `p > 0.5`, so every touched cell moves towards certainty: the
-//! gain per cell lies in `[0, ln 2]`, an unknown cell gains exactly `ln 2` (it ends with `p = 0`),
-//! and a cell already at `p = 0` or `p = 1` gains nothing.
+//! gain per cell lies in `[0, ln 2]`, an unknown cell gains exactly `ln 2` (it ends with `p = 0`,
+//! however many beams pass it), and a cell already at `p = 0` or `p = 1` gains nothing.
+//!
+//! # How it is computed
+//!
+//! [`ScanSimulator::new`] reduces the grid once (O(cells)) to one byte per cell — unknown,
+//! uncertain free, uncertain obstacle, stop (`p = 1`, and a ring around the grid so that beams need
+//! no bounds test), or certain free with its chessboard distance to the nearest other cell — and a
+//! summed-area table of the cells that are not certain. A scan then costs about one integer step
+//! per cell its beams pass outside open known-free space:
+//!
+//! * the traversal is Amanatides & Woo's, as in `integrate_beam`, with the boundary-crossing
+//!   parameters in fixed point (2⁻⁵², about the precision `f64` has near 1) instead of `f64`: the
+//!   same cells, except where a beam passes within rounding of a cell corner (there the two
+//!   disagree on which neighbour comes first, as two float evaluation orders would);
+//! * in a certain-free cell at distance `d ≥ 8` from anything else the beam jumps `d − 2` cells
+//!   ahead (exact in fixed point): the cells it skips are certain-free and would change nothing;
+//! * unknown cells are marked with the scan's stamp and counted once at the end.
+//!
+//! [`ScanSimulator::gain_upper_bound`] bounds a scan's gain without casting it (`ln 2` per
+//! uncertain or unknown cell in the scan's wedge), and [`ScanSimulator::scan_gain_if`] gives up
+//! half-way when a bound shows the scan cannot be worth finishing: the decision-theoretic strategy
+//! uses both to skip candidates that cannot win, without changing its choice.
 
 use crate::geometry::{Pose2, WorldPoint};
-use crate::grid::{CellCounts, GridGeometry, ReflectionGrid, traverse_segment};
+use crate::grid::{CellCounts, CellIndex, GridGeometry, ReflectionGrid, traverse_segment};
 use crate::nodes::LaserConfig;
 use std::f64::consts::LN_2;
 use std::ops::ControlFlow;
@@ -73,6 +94,12 @@ const UNCERTAIN_FREE: u8 = 1;
 const STOP: u8 = 2;
 /// `0.5 < p < 1`: the beam stops with a hit that counts.
 const UNCERTAIN_OBSTACLE: u8 = 3;
+/// Margin, in cells, of the region [`ScanSimulator::gain_upper_bound`] counts: a traversal's
+/// cells hold a point of the segment, and lie at most one cell off it where rounding decides.
+const BOUND_MARGIN_CELLS: f64 = 2.0;
+/// [`ScanSimulator::gain_upper_bound`] counts the region in bands of this many rows (one
+/// summed-area look-up each, over the union of the band's rows' ranges).
+const BOUND_BAND_ROWS: usize = 4;
 /// The first certain-free code (distance 1).
 const FREE: u8 = 4;
 /// The largest distance stored.
@@ -80,7 +107,7 @@ const FREE_DISTANCE_MAX: u8 = u8::MAX - FREE + 1;
 /// A beam in a certain-free cell at distance `d` from anything else jumps ahead `d − 2` cells
 /// along its major axis (every cell it passes then is certain-free, so nothing to count) when
 /// `d` is at least this; below, single steps are cheaper than the jump's divisions.
-const JUMP_MIN_DISTANCE: u8 = 255;
+const JUMP_MIN_DISTANCE: u8 = 8;
 
 fn class_of(c: CellCounts) -> u8 {
     match (c.hits, c.misses) {
@@ -106,19 +133,26 @@ struct TouchedCell {
     add_misses: u32,
 }
 
-/// Reusable buffers for simulated scans: the prepared map (one byte per cell, padded by a ring
-/// of stopping cells so that beams need no bounds test), a bitmap of the cells touched by the
-/// current scan (all clear between scans) and the uncertain cells it touched. Allocates only when
-/// the grid grows. `Send`, no interior mutability.
+/// Reusable buffers for simulated scans: the prepared map (one code byte per cell: its class or
+/// free distance), padded by a ring of stopping cells so that beams need no bounds test; a scan
+/// stamp byte per cell (the cells touched by the current scan hold the current stamp); and the
+/// uncertain cells the scan touched. Allocates only when the grid grows. `Send`, no interior
+/// mutability.
 #[derive(Debug, Clone, Default)]
 pub struct GainScratch {
     cells: Vec<u8>,
+    /// A stamp byte rather than a bit: marking a cell is a plain store, not a read-modify-write
+    /// the next cell's mark would have to wait for; and counting a scan's stamps is a vector scan.
+    seen: Vec<u8>,
     /// Grid width + 2.
     padded_width: usize,
-    seen: Vec<u64>,
+    stamp: u8,
     /// For touched uncertain cells: their index in `touched`.
     slot: Vec<u32>,
     touched: Vec<TouchedCell>,
+    /// Summed-area table over the padded grid of the cells that are not certain (unknown, or
+    /// `0 < p < 1`), `(pw + 1) × (ph + 1)`, for [`ScanSimulator::gain_upper_bound`].
+    uncertain_sat: Vec<u32>,
 }
 
 impl GainScratch {
@@ -154,15 +188,16 @@ impl GainScratch {
             }
             // Exact chessboard distances by two raster passes over the box (everything outside
             // it is unknown, distance 0), capped at FREE_DISTANCE_MAX.
+            let d = |cells: &[u8], i: usize| free_distance(cells[i]);
             let rows = y0 + 1..=y1 + 1;
             let cols = x0 + 1..=x1 + 1;
             for py in rows.clone() {
                 for i in cols.clone().map(|px| py * pw + px) {
                     if cells[i] >= FREE {
-                        let n = free_distance(cells[i - 1])
-                            .min(free_distance(cells[i - pw - 1]))
-                            .min(free_distance(cells[i - pw]))
-                            .min(free_distance(cells[i - pw + 1]));
+                        let n = d(cells, i - 1)
+                            .min(d(cells, i - pw - 1))
+                            .min(d(cells, i - pw))
+                            .min(d(cells, i - pw + 1));
                         cells[i] = FREE + n.min(FREE_DISTANCE_MAX - 1);
                     }
                 }
@@ -170,17 +205,32 @@ impl GainScratch {
             for py in rows.rev() {
                 for i in cols.clone().rev().map(|px| py * pw + px) {
                     if cells[i] >= FREE {
-                        let n = free_distance(cells[i + 1])
-                            .min(free_distance(cells[i + pw + 1]))
-                            .min(free_distance(cells[i + pw]))
-                            .min(free_distance(cells[i + pw - 1]));
+                        let n = d(cells, i + 1)
+                            .min(d(cells, i + pw + 1))
+                            .min(d(cells, i + pw))
+                            .min(d(cells, i + pw - 1));
                         cells[i] = cells[i].min(FREE + n.min(FREE_DISTANCE_MAX - 1));
                     }
                 }
             }
         }
-        self.seen.clear();
-        self.seen.resize(pw * ph / 64 + 1, 0);
+        if self.seen.len() != pw * ph {
+            // Kept otherwise: no cell holds a stamp above the last one handed out.
+            self.seen.clear();
+            self.seen.resize(pw * ph, 0);
+            self.stamp = 0;
+        }
+        let sat = &mut self.uncertain_sat;
+        sat.clear();
+        sat.resize((pw + 1) * (ph + 1), 0);
+        for y in 0..ph {
+            let mut row_sum = 0u32;
+            for x in 0..pw {
+                let c = cells[y * pw + x];
+                row_sum += u32::from(c < FREE && c != STOP);
+                sat[(y + 1) * (pw + 1) + x + 1] = sat[y * (pw + 1) + x + 1] + row_sum;
+            }
+        }
         if self.slot.len() < pw * ph {
             self.slot.resize(pw * ph, 0);
         }
@@ -211,40 +261,177 @@ impl<'a> ScanSimulator<'a> {
 
     /// [`Self::expected_information_gain`] with the counts of cells the scan would change.
     pub fn scan_gain(&mut self, pose_in_map: Pose2, sensor: &LaserConfig) -> ScanGain {
+        self.scan(pose_in_map, sensor, |_| true).unwrap_or_default()
+    }
+
+    /// [`Self::scan_gain`], or `None` as soon as the scan is known not to be `worth` it: half-way
+    /// through its beams the simulator bounds the gain from above (`ln 2` per cell the first half
+    /// touched, plus [`Self::gain_upper_bound`]'s count for the second half's sector) and gives up
+    /// if `worth(bound)` is false. `worth` must be monotone (true for a bound ⇒ true for any
+    /// larger one); a `Some` result is exact whatever `worth` says of it.
+    pub fn scan_gain_if(
+        &mut self,
+        pose_in_map: Pose2,
+        sensor: &LaserConfig,
+        worth: impl Fn(f64) -> bool,
+    ) -> Option<ScanGain> {
+        self.scan(pose_in_map, sensor, worth)
+    }
+
+    fn scan(
+        &mut self,
+        pose_in_map: Pose2,
+        sensor: &LaserConfig,
+        worth: impl Fn(f64) -> bool,
+    ) -> Option<ScanGain> {
         let geometry = *self.grid.geometry();
         // The range maximum as a scan message carries it (`f32`), so that the simulated beams end
         // where a real `+inf` reading would be integrated.
         let range_max_m = f64::from(sensor.range_max_m as f32);
         if !pose_in_map.is_finite() || !range_max_m.is_finite() || range_max_m < 0.0 || geometry.is_empty() {
-            return ScanGain::default();
+            return Some(ScanGain::default());
         }
         let origin = pose_in_map.position();
         let (angle_min_rad, angle_increment_rad) = (sensor.angle_min_rad(), sensor.angle_increment_rad());
         let origin_inside = geometry.contains(geometry.cell_of(origin));
-        let mut unknown_cells = 0;
+        let half = sensor.beam_count / 2;
+        let span_rest = angle_increment_rad
+            * (sensor.beam_count.saturating_sub(1) - half.min(sensor.beam_count.saturating_sub(1))) as f64;
+        let rest_bound = if half > 0 {
+            let first_rest = pose_in_map.theta_rad + (angle_min_rad + half as f64 * angle_increment_rad);
+            self.uncertain_cells_in_sector(pose_in_map.position(), first_rest, span_rest, range_max_m) as f64
+                * LN_2
+        } else {
+            0.0
+        };
         let scratch = &mut *self.scratch;
         let pw = scratch.padded_width;
-        let mut cells = ScanCells {
-            cells: &scratch.cells,
-            seen: &mut scratch.seen,
-            slot: &mut scratch.slot,
-            touched: &mut scratch.touched,
+        scratch.touched.clear();
+        scratch.stamp = scratch.stamp.wrapping_add(1);
+        if scratch.stamp == 0 {
+            scratch.seen.fill(0);
+            scratch.stamp = 1;
+        }
+        let (code, seen, stamp) = (&scratch.cells[..], &mut scratch.seen[..], scratch.stamp);
+        let mut uncertain = Uncertain { slot: &mut scratch.slot, touched: &mut scratch.touched };
+        // Every traversal is monotone in each axis, so its cells lie in the box of its first and
+        // last cell: the union of these boxes, clamped to the padded grid, holds every stamp.
+        // The cells stamped by this scan are the unknown cells it observed and the uncertain
+        // ones it touched: stamps grow from 1 after each clear, so only this scan's cells hold
+        // this stamp.
+        let ph = geometry.height as usize + 2;
+        let clamp = |c: CellIndex| {
+            ((i64::from(c.x) + 1).clamp(0, pw as i64 - 1), (i64::from(c.y) + 1).clamp(0, ph as i64 - 1))
+        };
+        let (ox, oy) = clamp(geometry.cell_of(origin));
+        let mut bounds = (ox, ox, oy, oy);
+        let stamped = |seen: &[u8], (x0, x1, y0, y1): (i64, i64, i64, i64)| -> usize {
+            let (x0, x1) = (x0 as usize, x1 as usize);
+            (y0 as usize..=y1 as usize).map(|y| count_stamped(&seen[y * pw + x0..=y * pw + x1], stamp)).sum()
         };
         for i in 0..sensor.beam_count {
+            if i == half && half > 0 && !worth(stamped(seen, bounds) as f64 * LN_2 + rest_bound) {
+                return None;
+            }
             let angle = pose_in_map.theta_rad + (angle_min_rad + i as f64 * angle_increment_rad);
             let end = WorldPoint::new(
                 origin.x_m + range_max_m * angle.cos(),
                 origin.y_m + range_max_m * angle.sin(),
             );
-            unknown_cells += if origin_inside && end.is_finite() {
-                cast_beam(&geometry, &mut cells, pw, origin, end)
+            if !end.is_finite() {
+                continue;
+            }
+            if origin_inside {
+                cast_beam(&geometry, code, seen, stamp, &mut uncertain, origin, end);
             } else {
-                cast_beam_generic(&geometry, &mut cells, pw, origin, end)
-            };
+                cast_beam_generic(&geometry, code, seen, stamp, &mut uncertain, origin, end);
+            }
+            let (ex, ey) = clamp(geometry.cell_of(end));
+            let (x0, x1, y0, y1) = bounds;
+            bounds = (x0.min(ex), x1.max(ex), y0.min(ey), y1.max(ey));
         }
-        let gain = self.finish(unknown_cells);
-        self.clear_seen(&geometry, origin, range_max_m, origin_inside);
-        gain
+        let unknown_cells = stamped(seen, bounds) - uncertain.touched.len();
+        Some(self.finish(unknown_cells))
+    }
+
+    /// An upper bound on [`Self::expected_information_gain`] at `pose_in_map`, without casting
+    /// a beam: `ln 2` per cell that is not certain (unknown, or `0 < p < 1`; each touched cell
+    /// gains at most `ln 2`, certain cells nothing) among the cells the scan could touch — those
+    /// within range, and for a field of view of at most 180° in the wedge of its beams, with two
+    /// cells of margin. One summed-area look-up per band of four rows of the scan's box.
+    pub fn gain_upper_bound(&self, pose_in_map: Pose2, sensor: &LaserConfig) -> f64 {
+        let range_max_m = f64::from(sensor.range_max_m as f32);
+        if !pose_in_map.is_finite() || !range_max_m.is_finite() || range_max_m < 0.0 {
+            return 0.0;
+        }
+        let first = pose_in_map.theta_rad + sensor.angle_min_rad();
+        let span = sensor.angle_increment_rad() * sensor.beam_count.saturating_sub(1) as f64;
+        self.uncertain_cells_in_sector(pose_in_map.position(), first, span, range_max_m) as f64 * LN_2
+    }
+
+    /// The cells that are not certain within two cells of the sector from `origin` between the
+    /// directions `first` and `first + span` out to `range_m` (a wedge if `span ≤ π`, else the
+    /// disc).
+    fn uncertain_cells_in_sector(&self, origin: WorldPoint, first: f64, span: f64, range_m: f64) -> i64 {
+        let geometry = self.grid.geometry();
+        if geometry.is_empty() {
+            return 0;
+        }
+        let (pw, ph) = (self.scratch.padded_width, geometry.height as usize + 2);
+        let res = geometry.resolution_m;
+        // Padded cell units, origin of the scan at (ox, oy).
+        let ox = (origin.x_m - geometry.origin.x_m) / res + 1.0;
+        let oy = (origin.y_m - geometry.origin.y_m) / res + 1.0;
+        let r = range_m / res + BOUND_MARGIN_CELLS;
+        // The wedge as two half-planes `(u, v) · n ≥ 0` (inward normals of its bounding rays).
+        let wedge = (span <= std::f64::consts::PI).then(|| {
+            let (a, b) = (first + std::f64::consts::FRAC_PI_2, first + span - std::f64::consts::FRAC_PI_2);
+            [(a.cos(), a.sin()), (b.cos(), b.sin())]
+        });
+        let (_, _, by0, by1) = sector_box(origin, first, span, range_m);
+        let row_of = |y_m: f64, margin: f64| floor((y_m - geometry.origin.y_m) / res + 1.0 + margin);
+        let y0 = row_of(by0, -BOUND_MARGIN_CELLS).clamp(0.0, ph as f64 - 1.0) as usize;
+        let y1 = row_of(by1, BOUND_MARGIN_CELLS).clamp(0.0, ph as f64 - 1.0) as usize;
+        // Summed-area table: sat[(y + 1) · (pw + 1) + x + 1] = cells in [0, x] × [0, y].
+        let sat = &self.scratch.uncertain_sat;
+        let at = |x: usize, y: usize| i64::from(sat[y * (pw + 1) + x]);
+        let mut n = 0i64;
+        let mut y = y0;
+        'bands: while y <= y1 {
+            // Rows y ..= y_end as one band: the union of their ranges is the band's range.
+            let y_end = (y + BOUND_BAND_ROWS - 1).min(y1);
+            let (v_lo, v_hi) = (y as f64 - oy, (y_end + 1) as f64 - oy);
+            let band = (y, y_end);
+            y = y_end + 1;
+            let v_near = if v_lo <= 0.0 && v_hi >= 0.0 { 0.0 } else { v_lo.abs().min(v_hi.abs()) };
+            if v_near > r {
+                continue;
+            }
+            let w = (r * r - v_near * v_near).sqrt();
+            let (mut u_lo, mut u_hi) = (-w, w);
+            for (mx, my) in wedge.into_iter().flatten() {
+                // Some point of the band with u·mx + v·my ≥ −margin; the most permissive v:
+                let v = if my > 0.0 { v_hi } else { v_lo };
+                let reach = -BOUND_MARGIN_CELLS - v * my;
+                if mx.abs() < 1e-12 {
+                    if reach > 0.0 {
+                        continue 'bands;
+                    }
+                } else if mx > 0.0 {
+                    u_lo = u_lo.max(reach / mx);
+                } else {
+                    u_hi = u_hi.min(reach / mx);
+                }
+            }
+            if u_lo > u_hi {
+                continue;
+            }
+            let x0 = floor(ox + u_lo).clamp(0.0, pw as f64 - 1.0) as usize;
+            let x1 = floor(ox + u_hi).clamp(0.0, pw as f64 - 1.0) as usize;
+            let (b0, b1) = band;
+            n += at(x1 + 1, b1 + 1) - at(x0, b1 + 1) - at(x1 + 1, b0) + at(x0, b0);
+        }
+        n
     }
 
     /// The gain of the scan just cast.
@@ -271,29 +458,6 @@ impl<'a> ScanSimulator<'a> {
             uncertain_cells: self.scratch.touched.len(),
         }
     }
-
-    /// Clears the bits the scan set: the box of cells a beam from the origin's cell can reach
-    /// (the whole bitmap for a sensor outside the grid).
-    fn clear_seen(&mut self, geometry: &GridGeometry, origin: WorldPoint, range_max_m: f64, inside: bool) {
-        let scratch = &mut *self.scratch;
-        scratch.touched.clear();
-        if !inside {
-            scratch.seen.fill(0);
-            return;
-        }
-        let pw = scratch.padded_width;
-        let ph = geometry.height as usize + 2;
-        let cell = geometry.cell_of(origin);
-        let (px, py) = (cell.x as usize + 1, cell.y as usize + 1);
-        // The end cell lies at most ceil(range / resolution) + 1 cells from the origin's cell.
-        let reach = ((range_max_m / geometry.resolution_m).ceil() as usize).saturating_add(2);
-        let (x0, x1) = (px.saturating_sub(reach), px.saturating_add(reach).min(pw - 1));
-        let (y0, y1) = (py.saturating_sub(reach), py.saturating_add(reach).min(ph - 1));
-        for y in y0..=y1 {
-            let (a, b) = ((y * pw + x0) / 64, (y * pw + x1) / 64);
-            scratch.seen[a..=b].fill(0);
-        }
-    }
 }
 
 /// The expected information gain `I(p)` in nats of a scan by `sensor` taken at `pose_in_map`,
@@ -318,58 +482,78 @@ pub fn simulate_scan_gain(
     ScanSimulator::new(grid, scratch).scan_gain(pose_in_map, sensor)
 }
 
-/// The buffers one scan writes, split out of [`GainScratch`] so that the hot loop holds plain
-/// slices (no reloads through the struct after each store).
-struct ScanCells<'s> {
-    cells: &'s [u8],
-    seen: &'s mut [u64],
+/// The bounding box `(x0, x1, y0, y1)`, metres in the map frame, of the sector from `origin`
+/// between the directions `first` and `first + span` out to `r`: the origin, the arc's ends, and
+/// the arc's extreme points in ±x, ±y where the arc passes them.
+fn sector_box(origin: WorldPoint, first: f64, span: f64, r: f64) -> (f64, f64, f64, f64) {
+    let (ox, oy) = (origin.x_m, origin.y_m);
+    if span >= std::f64::consts::TAU {
+        return (ox - r, ox + r, oy - r, oy + r);
+    }
+    let (mut x0, mut x1, mut y0, mut y1) = (ox, ox, oy, oy);
+    let mut include = |a: f64| {
+        let (x, y) = (ox + r * a.cos(), oy + r * a.sin());
+        (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
+    };
+    include(first);
+    include(first + span);
+    // The axis directions k · π/2 within [first, first + span].
+    let mut k = (first / std::f64::consts::FRAC_PI_2).ceil();
+    while k * std::f64::consts::FRAC_PI_2 <= first + span {
+        include(k * std::f64::consts::FRAC_PI_2);
+        k += 1.0;
+    }
+    (x0, x1, y0, y1)
+}
+
+/// How many bytes of `row` equal `stamp` (in blocks a byte counter cannot overflow, which
+/// vectorises).
+fn count_stamped(row: &[u8], stamp: u8) -> usize {
+    row.chunks(255).map(|b| usize::from(b.iter().fold(0u8, |n, &s| n + u8::from(s == stamp)))).sum()
+}
+
+/// The uncertain cells one scan touched: what it adds to each, and for each touched cell (stamped
+/// with the scan's stamp) its index in `touched`.
+struct Uncertain<'s> {
     slot: &'s mut [u32],
     touched: &'s mut Vec<TouchedCell>,
 }
 
-impl ScanCells<'_> {
-    /// One more simulated hit or miss on the uncertain cell at padded index `padded`.
-    #[inline(never)]
-    fn touch_uncertain(&mut self, padded: usize, hit: bool) {
-        let (word, bit) = (padded / 64, 1u64 << (padded % 64));
-        if self.seen[word] & bit == 0 {
-            self.seen[word] |= bit;
-            self.slot[padded] = self.touched.len() as u32;
-            self.touched.push(TouchedCell { padded: padded as u32, add_hits: 0, add_misses: 0 });
-        }
-        let t = &mut self.touched[self.slot[padded] as usize];
-        if hit {
-            t.add_hits = t.add_hits.saturating_add(1);
-        } else {
-            t.add_misses = t.add_misses.saturating_add(1);
-        }
+/// One more simulated hit or miss on the uncertain cell at padded index `padded`.
+fn touch_uncertain(seen: &mut [u8], stamp: u8, uncertain: &mut Uncertain<'_>, padded: usize, hit: bool) {
+    if seen[padded] != stamp {
+        seen[padded] = stamp;
+        uncertain.slot[padded] = uncertain.touched.len() as u32;
+        uncertain.touched.push(TouchedCell { padded: padded as u32, add_hits: 0, add_misses: 0 });
     }
-
-    /// Marks the unknown cell at padded index `padded` observed; 1 the first time, else 0.
-    #[inline(always)]
-    fn observe_unknown(&mut self, padded: usize) -> usize {
-        let (word, bit) = (padded / 64, 1u64 << (padded % 64));
-        let old = self.seen[word];
-        self.seen[word] = old | bit;
-        usize::from(old & bit == 0)
+    let t = &mut uncertain.touched[uncertain.slot[padded] as usize];
+    if hit {
+        t.add_hits = t.add_hits.saturating_add(1);
+    } else {
+        t.add_misses = t.add_misses.saturating_add(1);
     }
+}
 
-    /// What a beam does in the cell at padded index `padded`, whatever its class: counts it;
-    /// returns (first observation of an unknown cell, whether the beam goes on).
-    fn visit(&mut self, padded: usize) -> (usize, bool) {
-        match self.cells[padded] {
-            UNKNOWN => (self.observe_unknown(padded), true),
-            UNCERTAIN_FREE => {
-                self.touch_uncertain(padded, false);
-                (0, true)
-            }
-            UNCERTAIN_OBSTACLE => {
-                self.touch_uncertain(padded, true);
-                (0, false)
-            }
-            STOP => (0, false),
-            _ => (0, true),
+/// What a beam does in the cell at padded index `padded`, whatever its class: stamps or counts
+/// it, and says whether the beam goes on. Kept out of the beam loop, whose registers it would
+/// otherwise crowd.
+#[inline(never)]
+fn visit(code: &[u8], seen: &mut [u8], stamp: u8, uncertain: &mut Uncertain<'_>, padded: usize) -> bool {
+    match code[padded] {
+        UNKNOWN => {
+            seen[padded] = stamp;
+            true
         }
+        UNCERTAIN_FREE => {
+            touch_uncertain(seen, stamp, uncertain, padded, false);
+            true
+        }
+        UNCERTAIN_OBSTACLE => {
+            touch_uncertain(seen, stamp, uncertain, padded, true);
+            false
+        }
+        STOP => false,
+        _ => true,
     }
 }
 
@@ -383,58 +567,55 @@ const T_NEVER: u64 = 1 << 62;
 /// A traversal parameter in fixed point.
 #[inline]
 fn fixed(t: f64) -> u64 {
-    if t * T_ONE < T_NEVER as f64 { (t * T_ONE).round() as u64 } else { T_NEVER }
+    // t ≥ 0: adding ½ and truncating rounds to nearest (without a libm call).
+    if t * T_ONE < T_NEVER as f64 { (t * T_ONE + 0.5) as u64 } else { T_NEVER }
 }
 
-/// Casts one simulated beam `origin → end` (the range-maximum point; `origin` inside the grid)
-/// and returns the unknown cells it observed first in this scan.
+/// Casts one simulated beam `origin → end` (the range-maximum point; `origin` inside the grid):
+/// stamps the unknown cells it observes, counts what it adds to uncertain ones.
 ///
 /// The traversal of `ReflectionGrid::integrate_beam` (Amanatides & Woo: from the origin's cell,
 /// step into the neighbour across the next cell boundary the segment crosses, `x` first on a tie,
 /// `|Δx| + |Δy|` steps in all) with the parameters of the boundary crossings in fixed point (2⁻⁵²,
 /// the precision `f64` has near 1); stepping over padded indices, so the ring of `STOP` cells ends
-/// a beam that leaves the grid, as does the first obstacle.
-#[inline]
+/// a beam that leaves the grid, as does the first obstacle. Not inlined: on its own the loop keeps
+/// every variable in a register.
+#[inline(never)]
 fn cast_beam(
     geometry: &GridGeometry,
-    cells: &mut ScanCells<'_>,
-    pw: usize,
+    code: &[u8],
+    seen: &mut [u8],
+    stamp: u8,
+    uncertain: &mut Uncertain<'_>,
     origin: WorldPoint,
     end: WorldPoint,
-) -> usize {
+) {
     let res = geometry.resolution_m;
     let gx0 = (origin.x_m - geometry.origin.x_m) / res;
     let gy0 = (origin.y_m - geometry.origin.y_m) / res;
     let gx1 = (end.x_m - geometry.origin.x_m) / res;
     let gy1 = (end.y_m - geometry.origin.y_m) / res;
-    let pw = pw as isize;
+    let pw = geometry.width as isize + 2;
     let (dx, dy) = (gx1 - gx0, gy1 - gy0);
-    let (cx, cy) = (gx0.floor() as i64, gy0.floor() as i64);
-    let (ex, ey) = (gx1.floor() as i64, gy1.floor() as i64);
+    let (cx, cy) = (floor(gx0) as i64, floor(gy0) as i64);
+    let (ex, ey) = (floor(gx1) as i64, floor(gy1) as i64);
     let (step_x, t_max_x, t_delta_x) = axis(gx0, dx);
     let (step_y, t_max_y, t_delta_y) = axis(gy0, dy);
     let (mut tx, dtx, mut ty, dty) = (fixed(t_max_x), fixed(t_delta_x), fixed(t_max_y), fixed(t_delta_y));
-    // Parameter per cell along the major axis: jumps are measured in it.
-    let dt_major = dtx.min(dty);
     let (step_x, stride_y) = (step_x as isize, step_y as isize * pw);
     let mut idx = (cy as isize + 1) * pw + cx as isize + 1;
     let mut remaining = (ex - cx).unsigned_abs() + (ey - cy).unsigned_abs();
-    let mut unknown = 0;
-    let cells_of = cells.cells;
     loop {
         let i = idx as usize;
-        let b = cells_of[i];
-        if b >= FREE {
+        let b = code[i];
+        if b == UNKNOWN {
+            seen[i] = stamp;
+        } else if b >= FREE {
             let d = b - (FREE - 1);
-            if d >= JUMP_MIN_DISTANCE && remaining > 0 && dt_major < T_NEVER {
-                // Every point of the segment up to `d − 2` major-axis cells beyond the next
-                // crossing lies within chessboard distance d − 1 of this cell: certain-free.
-                // Take every crossing before that parameter at once.
-                let target = tx.min(ty).saturating_add(u64::from(d - 2) * dt_major);
-                let nx = if tx < target { (target - tx).div_ceil(dtx) } else { 0 };
-                let ny = if ty < target { (target - ty).div_ceil(dty) } else { 0 };
+            if d >= JUMP_MIN_DISTANCE && remaining > 0 {
+                let (nx, ny) = free_jump(d, tx, ty, dtx, dty);
                 if nx + ny >= remaining {
-                    return unknown; // the rest of the beam is certain-free
+                    return; // the rest of the beam is certain-free
                 }
                 remaining -= nx + ny;
                 tx = tx.saturating_add(nx * dtx);
@@ -442,16 +623,11 @@ fn cast_beam(
                 idx += nx as isize * step_x + ny as isize * stride_y;
                 continue;
             }
-        } else if b == UNKNOWN {
-            unknown += cells.observe_unknown(i);
-        } else {
-            let (_, go_on) = cells.visit(i);
-            if !go_on {
-                return unknown;
-            }
+        } else if !visit(code, seen, stamp, uncertain, i) {
+            return;
         }
         if remaining == 0 {
-            return unknown;
+            return;
         }
         remaining -= 1;
         let go_x = tx <= ty;
@@ -461,26 +637,51 @@ fn cast_beam(
     }
 }
 
+/// The crossings a beam in a certain-free cell at free distance `d` can take at once, `(x, y)`:
+/// every point of the segment up to `d − 2` major-axis cells beyond its next crossing lies within
+/// chessboard distance `d − 1` of the cell, so in certain-free cells; take every crossing before
+/// that parameter (exact in fixed point: the same state single steps would reach). Kept out of
+/// the beam loop, whose registers its divisions would otherwise disturb.
+#[inline(never)]
+fn free_jump(d: u8, tx: u64, ty: u64, dtx: u64, dty: u64) -> (u64, u64) {
+    let target = tx.min(ty).saturating_add(u64::from(d - 2).saturating_mul(dtx.min(dty)));
+    let nx = if tx < target { (target - tx).div_ceil(dtx) } else { 0 };
+    let ny = if ty < target { (target - ty).div_ceil(dty) } else { 0 };
+    (nx, ny)
+}
+
 /// [`cast_beam`] through the generic [`traverse_segment`], for a sensor outside the grid.
 fn cast_beam_generic(
     geometry: &GridGeometry,
-    cells: &mut ScanCells<'_>,
-    pw: usize,
+    code: &[u8],
+    seen: &mut [u8],
+    stamp: u8,
+    uncertain: &mut Uncertain<'_>,
     origin: WorldPoint,
     end: WorldPoint,
-) -> usize {
+) {
+    let pw = geometry.width as usize + 2;
     let mut entered = false;
-    let mut unknown = 0;
     traverse_segment(geometry, origin, end, |crossing| {
         if geometry.flat_index(crossing.cell).is_none() {
             return if entered { ControlFlow::Break(()) } else { ControlFlow::Continue(()) };
         }
         entered = true;
-        let (first, go_on) = cells.visit((crossing.cell.y as usize + 1) * pw + crossing.cell.x as usize + 1);
-        unknown += first;
-        if go_on { ControlFlow::Continue(()) } else { ControlFlow::Break(()) }
+        let padded = (crossing.cell.y as usize + 1) * pw + crossing.cell.x as usize + 1;
+        if visit(code, seen, stamp, uncertain, padded) {
+            ControlFlow::Continue(())
+        } else {
+            ControlFlow::Break(())
+        }
     });
-    unknown
+}
+
+/// `f64::floor` for the values a traversal meets (finite, well inside the `i64` range), without
+/// the libm call the baseline x86-64 target makes of it.
+#[inline(always)]
+fn floor(v: f64) -> f64 {
+    let t = v as i64 as f64;
+    if t > v { t - 1.0 } else { t }
 }
 
 /// Step direction, parameter of the first boundary crossing and parameter per cell along one axis,
@@ -488,9 +689,9 @@ fn cast_beam_generic(
 #[inline]
 fn axis(start: f64, delta: f64) -> (i64, f64, f64) {
     if delta > 0.0 {
-        (1, (start.floor() + 1.0 - start) / delta, 1.0 / delta)
+        (1, (floor(start) + 1.0 - start) / delta, 1.0 / delta)
     } else if delta < 0.0 {
-        (-1, (start - start.floor()) / -delta, -1.0 / delta)
+        (-1, (start - floor(start)) / -delta, -1.0 / delta)
     } else {
         (0, f64::INFINITY, f64::INFINITY)
     }
@@ -671,7 +872,11 @@ mod tests {
         }
         let sensor = LaserConfig::default();
         let mut scratch = GainScratch::new();
-        for pose in [Pose2::new(6.31, 4.47, 0.2), Pose2::new(0.2, -1.8, 1.0), Pose2::new(12.0, 9.0, -2.5)] {
+        // Origins off cell corners: at a corner which neighbour comes first is up to rounding,
+        // and this traversal's fixed point rounds differently from `integrate_beam`'s floats.
+        for pose in
+            [Pose2::new(6.31, 4.47, 0.2), Pose2::new(0.213, -1.787, 1.0), Pose2::new(12.012, 8.993, -2.5)]
+        {
             let gain = expected_information_gain(&grid, pose, &sensor, &mut scratch);
             let mut after = grid.clone();
             let scan = Scan {
@@ -688,52 +893,145 @@ mod tests {
         }
     }
 
-    /// With obstacles, the gain equals the entropy drop of a reference simulation built on the
-    /// generic traversal and `ReflectionGrid::set`.
-    #[test]
-    fn matches_a_reference_simulation_with_obstacles() {
+    /// The entropy drop of a reference simulation of the scan: the generic traversal, counts
+    /// added with `ReflectionGrid::set`, the whole grid's entropy before and after.
+    fn reference_gain(grid: &ReflectionGrid, pose: Pose2, sensor: &LaserConfig) -> f64 {
+        let geometry = *grid.geometry();
+        let mut after = grid.clone();
+        for i in 0..sensor.beam_count {
+            let a = pose.theta_rad + (sensor.angle_min_rad() + i as f64 * sensor.angle_increment_rad());
+            let r = f64::from(sensor.range_max_m as f32);
+            let end = WorldPoint::new(pose.x_m + r * a.cos(), pose.y_m + r * a.sin());
+            traverse_segment(&geometry, pose.position(), end, |c| {
+                let Some(f) = geometry.flat_index(c.cell) else { return ControlFlow::Break(()) };
+                let now = grid.get(f);
+                let seen = after.get(f);
+                if now.hits > now.misses {
+                    after.set(f, CellCounts { hits: seen.hits + 1, ..seen });
+                    ControlFlow::Break(())
+                } else {
+                    after.set(f, CellCounts { misses: seen.misses + 1, ..seen });
+                    ControlFlow::Continue(())
+                }
+            });
+        }
+        map_entropy_nats(grid) - map_entropy_nats(&after)
+    }
+
+    /// A grid of random cells: obstacles (certain and not), uncertain free cells, unknown and
+    /// free cells, in proportions `weights` = (obstacle, uncertain, unknown, free), and a large
+    /// certain-free block (where beams jump) if `free_block`.
+    fn random_grid(seed: u64, weights: [u32; 4], free_block: bool) -> ReflectionGrid {
         let geometry = GridGeometry::new(WorldPoint::new(0.0, 0.0), 0.05, 240, 200);
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let mut grid = ReflectionGrid::new(geometry);
+        let total: u32 = weights.iter().sum();
         for flat in 0..geometry.len() {
-            let counts = match rng.random_range(0..40) {
-                0 => CellCounts { hits: rng.random_range(1..4), misses: 0 },
-                1 => CellCounts { hits: 3, misses: 1 },
-                2 => CellCounts { hits: 2, misses: 2 },
-                3..=20 => CellCounts::default(),
-                _ => CellCounts { hits: 0, misses: rng.random_range(1..4) },
+            let (x, y) = (flat % 240, flat / 240);
+            let r = rng.random_range(0..total);
+            let counts = if free_block && (40..200).contains(&x) && (40..160).contains(&y) {
+                CellCounts { hits: 0, misses: 2 }
+            } else if r < weights[0] {
+                if rng.random_bool(0.5) {
+                    CellCounts { hits: 3, misses: 0 }
+                } else {
+                    CellCounts { hits: 3, misses: 1 }
+                }
+            } else if r < weights[0] + weights[1] {
+                let hits = rng.random_range(1..3);
+                CellCounts { hits, misses: hits + rng.random_range(0..3) }
+            } else if r < weights[0] + weights[1] + weights[2] {
+                CellCounts::default()
+            } else {
+                CellCounts { hits: 0, misses: rng.random_range(1..4) }
             };
             grid.set(flat, counts);
         }
-        let sensor = LaserConfig::default();
-        let mut scratch = GainScratch::new();
-        for k in 0..5 {
+        grid
+    }
+
+    /// A pose in the grid whose cell is no obstacle.
+    fn free_pose(grid: &ReflectionGrid, rng: &mut rand_chacha::ChaCha8Rng) -> Pose2 {
+        let geometry = grid.geometry();
+        loop {
             let pose = Pose2::new(
-                rng.random_range(0.5..11.5),
-                rng.random_range(0.5..9.5),
-                rng.random_range(-3.0..3.0),
+                rng.random_range(0.3..11.7),
+                rng.random_range(0.3..9.7),
+                rng.random_range(-3.2..3.2),
             );
-            let gain = simulate_scan_gain(&grid, pose, &sensor, &mut scratch);
-            let mut after = grid.clone();
-            for i in 0..sensor.beam_count {
-                let a = pose.theta_rad + (sensor.angle_min_rad() + i as f64 * sensor.angle_increment_rad());
-                let end = WorldPoint::new(pose.x_m + 8.0 * a.cos(), pose.y_m + 8.0 * a.sin());
-                traverse_segment(&geometry, pose.position(), end, |c| {
-                    let Some(f) = geometry.flat_index(c.cell) else { return ControlFlow::Break(()) };
-                    let now = grid.get(f);
-                    let seen = after.get(f);
-                    if now.hits > now.misses {
-                        after.set(f, CellCounts { hits: seen.hits + 1, ..seen });
-                        ControlFlow::Break(())
-                    } else {
-                        after.set(f, CellCounts { misses: seen.misses + 1, ..seen });
-                        ControlFlow::Continue(())
-                    }
-                });
+            let at = grid.get(geometry.flat_index(geometry.cell_of(pose.position())).unwrap());
+            if at.hits <= at.misses {
+                return pose;
             }
-            let expected = map_entropy_nats(&grid) - map_entropy_nats(&after);
-            assert!(gain.gain_nats > 0.0 && gain.uncertain_cells > 0, "pose {k}: {gain:?}");
-            assert!((gain.gain_nats - expected).abs() < 1e-6, "pose {k}: {gain:?} vs {expected}");
+        }
+    }
+
+    /// With obstacles (and jumps over free space), the gain equals the entropy drop of the
+    /// reference simulation; the bound holds; one simulator serves many poses, across the wrap
+    /// of its scan stamp.
+    #[test]
+    fn matches_a_reference_simulation_with_obstacles() {
+        let sensor = LaserConfig::default();
+        let narrow = LaserConfig { beam_count: 31, fov_deg: 60.0, ..LaserConfig::default() };
+        let all_round =
+            LaserConfig { beam_count: 360, fov_deg: 359.0, range_max_m: 3.0, ..LaserConfig::default() };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        for (seed, weights, block) in
+            [(1, [1, 2, 18, 19], false), (2, [1, 1, 4, 60], true), (3, [0, 0, 1, 3], true)]
+        {
+            let grid = random_grid(seed, weights, block);
+            let mut scratch = GainScratch::new();
+            for k in 0..4 {
+                let pose = free_pose(&grid, &mut rng);
+                for s in [&sensor, &narrow, &all_round] {
+                    let gain = simulate_scan_gain(&grid, pose, s, &mut scratch);
+                    let expected = reference_gain(&grid, pose, s);
+                    assert!(gain.gain_nats > 0.0, "grid {seed} pose {k}: {gain:?}");
+                    assert!(
+                        (gain.gain_nats - expected).abs() < 1e-6,
+                        "grid {seed} pose {k}: {gain:?} vs {expected}"
+                    );
+                }
+            }
+            // 300 poses on one simulator (the stamp wraps after 255 scans) against fresh ones,
+            // and the bound.
+            let mut fresh = GainScratch::new();
+            let mut reused = GainScratch::new();
+            let mut simulator = ScanSimulator::new(&grid, &mut reused);
+            for _ in 0..300 {
+                let pose = free_pose(&grid, &mut rng);
+                let s = [&sensor, &narrow, &all_round][rng.random_range(0..3)];
+                let gain = simulator.scan_gain(pose, s);
+                assert_eq!(gain, simulate_scan_gain(&grid, pose, s, &mut fresh), "pose {pose:?}");
+                assert!(simulator.gain_upper_bound(pose, s) >= gain.gain_nats, "pose {pose:?}");
+            }
+        }
+    }
+
+    /// `scan_gain_if` gives up half-way only when told the bound is not worth it, and otherwise
+    /// returns the exact gain; the bound it checks is at least the final gain.
+    #[test]
+    fn scan_gain_if_gives_up_only_below_the_threshold() {
+        let grid = random_grid(5, [1, 2, 18, 19], true);
+        let sensor = LaserConfig::default();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut scratch = GainScratch::new();
+        let mut simulator = ScanSimulator::new(&grid, &mut scratch);
+        for _ in 0..20 {
+            let pose = free_pose(&grid, &mut rng);
+            let exact = simulator.scan_gain(pose, &sensor);
+            assert_eq!(simulator.scan_gain_if(pose, &sensor, |_| true), Some(exact));
+            assert_eq!(simulator.scan_gain_if(pose, &sensor, |_| false), None);
+            let checked = std::cell::Cell::new(f64::NAN);
+            let worth = |bound: f64| {
+                checked.set(bound);
+                bound >= exact.gain_nats
+            };
+            assert_eq!(simulator.scan_gain_if(pose, &sensor, worth), Some(exact), "pose {pose:?}");
+            assert!(checked.get() >= exact.gain_nats, "half-way bound {} < {exact:?}", checked.get());
+            // After giving up, the next scan is still exact.
+            assert_eq!(simulator.scan_gain_if(pose, &sensor, |_| false), None);
+            assert_eq!(simulator.scan_gain(pose, &sensor), exact);
         }
     }
 
@@ -747,59 +1045,5 @@ mod tests {
             simulate_scan_gain(&grid, Pose2::new(f64::NAN, 0.5, 0.0), &single_beam(), &mut scratch).gain_nats,
             0.0
         );
-    }
-}
-#[cfg(test)]
-mod debug_tmp {
-    use super::*;
-    use crate::mapping::integrate_scan;
-    use crate::message::Scan;
-    use rand::{Rng, SeedableRng};
-    #[test]
-    fn debug_beams() {
-        let geometry = GridGeometry::new(WorldPoint::new(-1.0, -2.0), 0.05, 300, 260);
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-        let mut grid = ReflectionGrid::new(geometry);
-        for flat in 0..geometry.len() {
-            let counts = match rng.random_range(0..4) {
-                0 => CellCounts::default(),
-                1 => CellCounts { hits: 0, misses: rng.random_range(1..5) },
-                _ => {
-                    let hits = rng.random_range(1..4);
-                    CellCounts { hits, misses: hits + rng.random_range(0..4) }
-                }
-            };
-            grid.set(flat, counts);
-        }
-        let full = LaserConfig::default();
-        let pose = Pose2::new(0.2, -1.8, 1.0);
-        let mut scratch = GainScratch::new();
-        for i in 0..181 {
-            let a = pose.theta_rad + (full.angle_min_rad() + i as f64 * full.angle_increment_rad());
-            let one = LaserConfig { beam_count: 1, fov_deg: 0.0, range_max_m: 8.0, range_noise_sigma_m: 0.0 };
-            let p = Pose2::new(pose.x_m, pose.y_m, a);
-            let gain = expected_information_gain(&grid, p, &one, &mut scratch);
-            let mut after = grid.clone();
-            let scan = Scan {
-                tick: 0,
-                angle_min_rad: 0.0,
-                angle_increment_rad: 0.0,
-                range_max_m: 8.0,
-                ranges_m: vec![f32::INFINITY],
-            };
-            integrate_scan(&mut after, p, &scan, |_| {});
-            let expected = map_entropy_nats(&grid) - map_entropy_nats(&after);
-            if (gain - expected).abs() > 1e-6 {
-                let changed: Vec<usize> =
-                    (0..geometry.len()).filter(|&f| after.get(f) != grid.get(f)).collect();
-                println!(
-                    "beam {i} angle {a}: {gain} vs {expected}; changed {} first {:?} last {:?}",
-                    changed.len(),
-                    geometry.cell_at(changed[0]),
-                    geometry.cell_at(*changed.last().unwrap())
-                );
-            }
-        }
-        panic!("done");
     }
 }
