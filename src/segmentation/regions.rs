@@ -29,26 +29,11 @@ const PENDING: u32 = 1 << 31;
 
 /// Marks the 8-connected digital segment from `a` to `b` (flat indices of a `width`-wide grid).
 pub(crate) fn draw_line(mark: &mut [bool], width: usize, a: usize, b: usize) {
-    let (mut x, mut y) = ((a % width) as i64, (a / width) as i64);
+    let (x0, y0) = ((a % width) as i64, (a / width) as i64);
     let (x1, y1) = ((b % width) as i64, (b / width) as i64);
-    let (dx, dy) = ((x1 - x).abs(), -(y1 - y).abs());
-    let (sx, sy) = (if x < x1 { 1 } else { -1 }, if y < y1 { 1 } else { -1 });
-    let mut err = dx + dy;
-    loop {
-        mark[y as usize * width + x as usize] = true;
-        if x == x1 && y == y1 {
-            break;
-        }
-        let e2 = 2 * err;
-        if e2 >= dy {
-            err += dy;
-            x += sx;
-        }
-        if e2 <= dx {
-            err += dx;
-            y += sy;
-        }
-    }
+    crate::grid::for_each_cell_on_line((x0, y0), (x1, y1), |x, y| {
+        mark[y as usize * width + x as usize] = true
+    });
 }
 
 struct UnionFind {
