@@ -16,5 +16,6 @@ pub mod nodes;
 pub mod output;
 pub mod runtime;
 pub mod segmentation;
+pub mod slam;
 pub mod strategy;
 pub mod world;

@@ -63,7 +63,7 @@ fn footprint_never_overlaps_an_obstacle_in_a_long_random_drive() {
         } else {
             None
         };
-        let estimate = PoseEstimate { tick, pose_in_map: pose.true_pose_in_world };
+        let estimate = PoseEstimate { tick, pose_in_map: pose.true_pose_in_world, registration_failures: 0 };
         let out = drive.step(&estimate, &status(tick, revision), new_path.as_ref());
         pose = out.true_pose;
         let p = pose.true_pose_in_world;

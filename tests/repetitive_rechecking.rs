@@ -25,7 +25,11 @@ fn explorer(kind: StrategyKind) -> ExplorerNode {
 
 fn step(e: &mut ExplorerNode, tick: u64, cells: Vec<CellUpdate>) -> ExplorerOutput {
     // The robot stands still at the centre of cell (5, 10).
-    let estimate = PoseEstimate { tick, pose_in_map: Pose2::new(5.5 * 0.05, 10.5 * 0.05, 0.0) };
+    let estimate = PoseEstimate {
+        tick,
+        pose_in_map: Pose2::new(5.5 * 0.05, 10.5 * 0.05, 0.0),
+        registration_failures: 0,
+    };
     e.step(&estimate, &MapUpdate { tick, insertions: Vec::new(), cells })
 }
 

@@ -1,7 +1,10 @@
 use super::TrialFile;
 use crate::geometry::Pose2;
 use crate::grid::TraversabilityParams;
-use crate::nodes::{DriveConfig, ExplorerConfig, LaserConfig, MapConfig};
+use crate::nodes::{
+    DriveConfig, ExplorerConfig, LaserConfig, LocalizationConfig, LocalizationMode, MapConfig,
+};
+use crate::slam::SlamConfig;
 use crate::strategy::{DecisionTheoreticParams, StrategyConfig, StrategyKind, UnknownStrategy};
 use serde::Serialize;
 
@@ -35,6 +38,7 @@ pub struct TrialConfig {
     pub drive: DriveConfig,
     pub map: MapConfig,
     pub explorer: ExplorerConfig,
+    pub localization: LocalizationConfig,
 }
 
 fn positive(key: &'static str, v: f64) -> Result<f64, ConfigError> {
@@ -201,6 +205,8 @@ impl TrialConfig {
             explorer.goal_timeout_per_m_s = non_negative("explorer.goal_timeout_per_m_s", v)?;
         }
 
+        let localization = resolve_localization(file, laser.beam_count)?;
+
         Ok(Self {
             world: t.world.clone().unwrap_or_else(|| WORLD_DEFAULT.to_string()),
             start,
@@ -215,8 +221,85 @@ impl TrialConfig {
             drive,
             map,
             explorer,
+            localization,
         })
     }
+}
+
+impl TrialConfig {
+    /// The map's grid for this trial in `world`: the world's extent plus the configured margin.
+    pub fn map_geometry(&self, world: &crate::world::World) -> crate::grid::GridGeometry {
+        let g = world.geometry();
+        self.map.geometry_for(g.origin, g.max_corner())
+    }
+}
+
+fn resolve_localization(file: &TrialFile, beam_count: usize) -> Result<LocalizationConfig, ConfigError> {
+    let mode = match &file.localization.mode {
+        Some(m) => m.parse::<LocalizationMode>().map_err(|_| ConfigError::Invalid {
+            key: "localization.mode",
+            what: "'truth' or 'slam'",
+            value: m.clone(),
+        })?,
+        None => LocalizationMode::default(),
+    };
+    let s = &file.slam;
+    let mut slam = SlamConfig::default();
+    if let Some(v) = s.min_point_distance_m {
+        slam.min_point_distance_m = positive("slam.min_point_distance_m", v)?;
+    }
+    if let Some(n) = s.max_iterations {
+        if n == 0 {
+            return Err(ConfigError::Invalid {
+                key: "slam.max_iterations",
+                what: "at least 1",
+                value: "0".into(),
+            });
+        }
+        slam.max_iterations = n;
+    }
+    if let Some(v) = s.correspondence_start_m {
+        slam.correspondence_start_m = positive("slam.correspondence_start_m", v)?;
+    }
+    if let Some(v) = s.correspondence_end_m {
+        slam.correspondence_end_m = positive("slam.correspondence_end_m", v)?;
+    }
+    if slam.correspondence_end_m > slam.correspondence_start_m {
+        return Err(ConfigError::Invalid {
+            key: "slam.correspondence_end_m",
+            what: "at most slam.correspondence_start_m",
+            value: slam.correspondence_end_m.to_string(),
+        });
+    }
+    if let Some(v) = s.convergence_translation_m {
+        slam.convergence_translation_m = positive("slam.convergence_translation_m", v)?;
+    }
+    if let Some(v) = s.convergence_rotation_deg {
+        slam.convergence_rotation_rad = positive("slam.convergence_rotation_deg", v)?.to_radians();
+    }
+    if let Some(n) = s.min_correspondences {
+        if n < 3 {
+            return Err(ConfigError::Invalid {
+                key: "slam.min_correspondences",
+                what: "at least 3 (a planar pose has three unknowns)",
+                value: n.to_string(),
+            });
+        }
+        slam.min_correspondences = n;
+    }
+    if let Some(v) = s.max_rmse_m {
+        slam.max_rmse_m = positive("slam.max_rmse_m", v)?;
+    }
+    if let Some(v) = s.max_correction_m {
+        slam.max_correction_m = positive("slam.max_correction_m", v)?;
+    }
+    if let Some(v) = s.max_correction_deg {
+        slam.max_correction_rad = positive("slam.max_correction_deg", v)?.to_radians();
+    }
+    if let Some(v) = s.prior_weight {
+        slam.prior_weight = non_negative("slam.prior_weight", v)?;
+    }
+    Ok(LocalizationConfig { mode, slam, beam_count })
 }
 
 #[cfg(test)]

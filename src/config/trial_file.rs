@@ -18,6 +18,10 @@ pub struct TrialFile {
     pub explorer: ExplorerSection,
     #[serde(default)]
     pub dt: DtSection,
+    #[serde(default)]
+    pub localization: LocalizationSection,
+    #[serde(default)]
+    pub slam: SlamSection,
 }
 
 #[derive(Debug, Clone, Default, Deserialize)]
@@ -93,4 +97,27 @@ impl TrialFile {
     pub fn from_toml(text: &str) -> Result<Self, toml::de::Error> {
         toml::from_str(text)
     }
+}
+
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LocalizationSection {
+    /// `truth` or `slam`.
+    pub mode: Option<String>,
+}
+
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SlamSection {
+    pub min_point_distance_m: Option<f64>,
+    pub max_iterations: Option<u32>,
+    pub correspondence_start_m: Option<f64>,
+    pub correspondence_end_m: Option<f64>,
+    pub convergence_translation_m: Option<f64>,
+    pub convergence_rotation_deg: Option<f64>,
+    pub min_correspondences: Option<u32>,
+    pub max_rmse_m: Option<f64>,
+    pub max_correction_m: Option<f64>,
+    pub max_correction_deg: Option<f64>,
+    pub prior_weight: Option<f64>,
 }

@@ -8,6 +8,9 @@ use serde::{Deserialize, Serialize};
 pub struct PoseEstimate {
     pub tick: Tick,
     pub pose_in_map: Pose2,
+    /// Ticks so far (this one included) whose scan registration failed its quality test, so that
+    /// the pose fell back to the odometry prediction. Always 0 with truth localization.
+    pub registration_failures: u64,
 }
 
 /// One cell's new counts. Counts are absolute, not increments, so applying an update twice is

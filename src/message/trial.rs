@@ -34,5 +34,9 @@ pub struct TrialStatus {
     pub sim_time_s: f64,
     pub path_length_m: f64,
     pub goals: u32,
+    /// Coverage at the last sample (every [`crate::runtime::COVERAGE_SAMPLE_PERIOD_S`] of sim time).
+    pub coverage: f64,
+    /// Ticks so far whose scan registration failed and fell back to odometry.
+    pub registration_failures: u64,
     pub state: TrialState,
 }

@@ -22,6 +22,18 @@ pub const ACCEL_MAX_DEFAULT_M_S2: f64 = 1.0;
 /// Default angular acceleration limit, 3.0 rad/s².
 pub const ANGULAR_ACCEL_MAX_DEFAULT_RAD_S2: f64 = 3.0;
 
+/// Default σ of the odometry distance error: 2 % of the distance travelled (typical of the
+/// Pioneer-class differential drives of the paper's era; issue 4's suggested default).
+pub const ODOM_TRANSLATION_SIGMA_DEFAULT_FRAC: f64 = 0.02;
+/// Default systematic distance error: 1 %, a wheel radius off by a millimetre in ten.
+pub const ODOM_TRANSLATION_BIAS_DEFAULT_FRAC: f64 = 0.01;
+/// Default σ of the heading drift: 1 degree per metre travelled.
+pub const ODOM_ROTATION_SIGMA_DEFAULT_DEG_PER_M: f64 = 1.0;
+/// Default σ of the heading error on turns: 1 % of the rotation.
+pub const ODOM_ROTATION_SIGMA_DEFAULT_FRAC: f64 = 0.01;
+/// Default systematic heading drift: 0.25 degree per metre (an effective wheel base off by ~0.2 %).
+pub const ODOM_ROTATION_BIAS_DEFAULT_DEG_PER_M: f64 = 0.25;
+
 /// Wheel-odometry error, drawn per tick from the trial's drive stream.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct OdometryNoise {
@@ -40,11 +52,11 @@ pub struct OdometryNoise {
 impl Default for OdometryNoise {
     fn default() -> Self {
         Self {
-            translation_sigma_frac: 0.02,
-            translation_bias_frac: 0.0,
-            rotation_sigma_rad_per_m: 1f64.to_radians(),
-            rotation_sigma_frac: 0.01,
-            rotation_bias_rad_per_m: 0.0,
+            translation_sigma_frac: ODOM_TRANSLATION_SIGMA_DEFAULT_FRAC,
+            translation_bias_frac: ODOM_TRANSLATION_BIAS_DEFAULT_FRAC,
+            rotation_sigma_rad_per_m: ODOM_ROTATION_SIGMA_DEFAULT_DEG_PER_M.to_radians(),
+            rotation_sigma_frac: ODOM_ROTATION_SIGMA_DEFAULT_FRAC,
+            rotation_bias_rad_per_m: ODOM_ROTATION_BIAS_DEFAULT_DEG_PER_M.to_radians(),
         }
     }
 }

@@ -1,7 +1,8 @@
-use crate::geometry::WorldPoint;
+use crate::geometry::{Pose2, WorldPoint};
 use crate::grid::{GridGeometry, ReflectionGrid};
 use crate::mapping::apply_map_update;
 use crate::message::{MapUpdate, Odometry, PoseEstimate, Scan, ScanInsertion, TruePose};
+use crate::slam::{Registration, Slam, SlamConfig, SlamStats};
 use serde::{Deserialize, Serialize};
 
 /// Default cell size of the reflection grid, 5 cm.
@@ -34,6 +35,51 @@ impl MapConfig {
     }
 }
 
+/// Where the pose estimate comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum LocalizationMode {
+    /// The simulator's true pose, passed through (the idealised robot of the paper's comparison).
+    Truth,
+    /// ICP scan-to-map registration on noisy odometry (Holz et al. 2010, sec. 2.1).
+    #[default]
+    Slam,
+}
+
+impl LocalizationMode {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            LocalizationMode::Truth => "truth",
+            LocalizationMode::Slam => "slam",
+        }
+    }
+}
+
+impl std::fmt::Display for LocalizationMode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl std::str::FromStr for LocalizationMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "truth" => Ok(LocalizationMode::Truth),
+            "slam" => Ok(LocalizationMode::Slam),
+            other => Err(format!("unknown localization '{other}' (known: truth, slam)")),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub struct LocalizationConfig {
+    pub mode: LocalizationMode,
+    pub slam: SlamConfig,
+    /// Beams per scan that the sensor is configured for; a scan with another count is skipped.
+    pub beam_count: usize,
+}
+
 /// What localization publishes every tick: where the robot is, and which map cells changed.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LocalizationOutput {
@@ -41,33 +87,70 @@ pub struct LocalizationOutput {
     pub map_update: MapUpdate,
 }
 
-/// Pass-through localization: takes the simulator's true pose as its estimate, and owns the
-/// probabilistic reflection grid (Holz et al. 2010, sec. 2.1), into which it integrates every
-/// scan. SLAM replaces this node with the same outputs.
+/// What localization counted over a trial.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct LocalizationStats {
+    /// Readings skipped as invalid (NaN, negative, -inf, finite beyond the range maximum).
+    pub invalid_readings: u64,
+    /// SLAM only: registrations, their failures, skipped scans and ICP times.
+    pub slam: Option<SlamStats>,
+}
+
+/// Localization: owns the probabilistic reflection grid (Holz et al. 2010, sec. 2.1) and publishes
+/// the pose at which it inserted each scan. With [`LocalizationMode::Truth`] the pose is the
+/// simulator's; with [`LocalizationMode::Slam`] it is the ICP registration of the scan against
+/// the point-cloud map, starting from the odometry prediction. A scan whose registration fails
+/// its quality test is not inserted, so one bad scan never corrupts the map.
 pub struct LocalizationNode {
     grid: ReflectionGrid,
+    mode: LocalizationMode,
+    slam: Slam,
     invalid_readings: u64,
 }
 
 impl LocalizationNode {
-    pub fn new(geometry: GridGeometry) -> Self {
-        Self { grid: ReflectionGrid::new(geometry), invalid_readings: 0 }
+    pub fn new(config: &LocalizationConfig, geometry: GridGeometry) -> Self {
+        Self {
+            grid: ReflectionGrid::new(geometry),
+            mode: config.mode,
+            slam: Slam::new(config.slam, config.beam_count, geometry),
+            invalid_readings: 0,
+        }
     }
 
     pub fn grid(&self) -> &ReflectionGrid {
         &self.grid
     }
 
-    /// Readings skipped as invalid (NaN, negative, beyond the range maximum).
-    pub fn invalid_readings(&self) -> u64 {
-        self.invalid_readings
+    pub fn mode(&self) -> LocalizationMode {
+        self.mode
     }
 
-    pub fn step(&mut self, scan: &Scan, _odometry: &Odometry, truth: &TruePose) -> LocalizationOutput {
-        let pose_in_map = truth.true_pose_in_world;
-        let insertion = ScanInsertion { sensor_pose_in_map: pose_in_map, scan: scan.clone() };
-        let map_update = MapUpdate { tick: scan.tick, insertions: vec![insertion], cells: Vec::new() };
+    pub fn stats(&self) -> LocalizationStats {
+        LocalizationStats {
+            invalid_readings: self.invalid_readings,
+            slam: (self.mode == LocalizationMode::Slam).then(|| self.slam.stats().clone()),
+        }
+    }
+
+    /// `truth` is read only in [`LocalizationMode::Truth`].
+    pub fn step(&mut self, scan: &Scan, odometry: &Odometry, truth: &TruePose) -> LocalizationOutput {
+        let (pose_in_map, insert): (Pose2, bool) = match self.mode {
+            LocalizationMode::Truth => (truth.true_pose_in_world, true),
+            LocalizationMode::Slam => match self.slam.step(scan, odometry) {
+                Registration::Accepted(p) => (p, true),
+                Registration::Rejected(p) => (p, false),
+            },
+        };
+        let insertions = if insert {
+            vec![ScanInsertion { sensor_pose_in_map: pose_in_map, scan: scan.clone() }]
+        } else {
+            Vec::new()
+        };
+        let map_update = MapUpdate { tick: scan.tick, insertions, cells: Vec::new() };
         self.invalid_readings += apply_map_update(&mut self.grid, &map_update, |_| {}).invalid_readings;
-        LocalizationOutput { estimate: PoseEstimate { tick: scan.tick, pose_in_map }, map_update }
+        let registration_failures = self.slam.stats().registration_failures;
+        let estimate = PoseEstimate { tick: scan.tick, pose_in_map, registration_failures };
+        LocalizationOutput { estimate, map_update }
     }
 }

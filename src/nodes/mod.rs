@@ -10,7 +10,9 @@ mod sensor;
 
 pub use drive::{DriveConfig, DriveNode, DriveOutput, OdometryNoise};
 pub use explorer::{ExplorerConfig, ExplorerNode, ExplorerOutput};
-pub use localization::{LocalizationNode, LocalizationOutput, MapConfig};
+pub use localization::{
+    LocalizationConfig, LocalizationMode, LocalizationNode, LocalizationOutput, LocalizationStats, MapConfig,
+};
 pub use path_follower::{PathFollower, PathFollowerConfig};
 pub use sensor::{LaserConfig, SensorNode};
 

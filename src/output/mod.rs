@@ -6,4 +6,4 @@ mod map_image;
 mod trial_files;
 
 pub use map_image::{MapImage, render_map};
-pub use trial_files::{OutputError, write_trial_outputs};
+pub use trial_files::{OutputError, tum_trajectory, write_trial_outputs};

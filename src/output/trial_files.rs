@@ -47,6 +47,12 @@ pub fn write_trial_outputs(dir: &Path, result: &TrialResult) -> Result<Vec<PathB
     }
     written.push(write_atomically(dir, "trajectory.csv", csv.as_bytes())?);
 
+    let dt_s = result.summary.config.dt_s;
+    let estimate = tum_trajectory(result.trajectory.iter().map(|r| (r.tick, r.pose_in_map)), dt_s);
+    written.push(write_atomically(dir, "trajectory_tum.txt", estimate.as_bytes())?);
+    let truth = tum_trajectory(result.trajectory.iter().map(|r| (r.tick, r.true_pose_in_world)), dt_s);
+    written.push(write_atomically(dir, "groundtruth_tum.txt", truth.as_bytes())?);
+
     let mut goals = String::from("tick,revision,cell_x,cell_y,x_m,y_m,path_cost_m,reason\n");
     for g in &result.goals {
         let _ = writeln!(
@@ -82,4 +88,23 @@ pub fn write_trial_outputs(dir: &Path, result: &TrialResult) -> Result<Vec<PathB
         }
     }
     Ok(written)
+}
+
+/// A trajectory in the TUM RGB-D format, one `t x y z qx qy qz qw` line per pose: `t` the sim
+/// time in seconds, the planar pose as z = 0 and a rotation about z.
+pub fn tum_trajectory(poses: impl Iterator<Item = (u64, crate::geometry::Pose2)>, dt_s: f64) -> String {
+    let mut out = String::from("# t x y z qx qy qz qw\n");
+    for (tick, p) in poses {
+        let half = 0.5 * p.theta_rad;
+        let _ = writeln!(
+            out,
+            "{:.3} {:.6} {:.6} 0 0 0 {:.9} {:.9}",
+            tick as f64 * dt_s,
+            p.x_m,
+            p.y_m,
+            half.sin(),
+            half.cos()
+        );
+    }
+    out
 }

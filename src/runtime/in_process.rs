@@ -1,8 +1,9 @@
-use super::trial_result::{NodeTiming, TrialResult, TrialSummary};
+use super::trial_record::{NodeCounters, TrialRecord};
+use super::trial_result::{NodeTiming, TrialResult};
 use crate::config::TrialConfig;
-use crate::evaluation::{CoverageReference, TrajectoryRecorder, TrajectoryRow};
+use crate::evaluation::CoverageReference;
 use crate::geometry::Pose2;
-use crate::message::{ExplorerState, Goal, Termination, TrialState, TrialStatus};
+use crate::message::{TrialState, TrialStatus};
 use crate::nodes::{DriveNode, ExplorerNode, LocalizationNode, SensorNode};
 use crate::world::{FootprintCollider, World};
 use std::collections::BTreeMap;
@@ -74,47 +75,29 @@ pub fn run_trial(
 ) -> TrialResult {
     let wall = Instant::now();
     let world = &setup.world;
-    let g = world.geometry();
-    let map_geometry = config.map.geometry_for(g.origin, g.max_corner());
+    let map_geometry = config.map_geometry(world);
     let seed = config.seed;
     let mut sensor = SensorNode::new(config.laser, world.clone(), seed);
     let mut drive = DriveNode::new(config.drive, config.dt_s, world, setup.start, seed);
-    let mut localization = LocalizationNode::new(map_geometry);
+    let mut localization = LocalizationNode::new(&config.localization, map_geometry);
     let mut explorer = ExplorerNode::new(config.explorer.clone(), config.dt_s, map_geometry, seed);
 
     let mut watches: [Stopwatch; 4] = Default::default();
-    let mut recorder = TrajectoryRecorder::default();
-    let mut goals: Vec<Goal> = Vec::new();
+    let mut record = TrialRecord::new(config, setup);
     let (mut true_pose, mut odometry) = drive.initial_outputs();
-    let cap_ticks = (config.sim_time_cap_s / config.dt_s).ceil() as u64;
     let termination = loop {
-        let tick = true_pose.tick;
         let scan = watches[0].time(|| sensor.step(&true_pose));
         let loc = watches[1].time(|| localization.step(&scan, &odometry, &true_pose));
         let out = watches[2].time(|| explorer.step(&loc.estimate, &loc.map_update));
-        recorder.push(TrajectoryRow {
-            tick,
-            true_pose_in_world: true_pose.true_pose_in_world,
-            pose_in_map: loc.estimate.pose_in_map,
-        });
-        if let Some(goal) = out.goal {
-            goals.push(goal);
-        }
-        let finished = if out.status.state == ExplorerState::NoFrontier {
-            Some(Termination::NoFrontier)
-        } else if tick >= cap_ticks {
-            Some(Termination::TimeCap)
-        } else {
-            None
-        };
-        on_status(&TrialStatus {
-            tick,
-            sim_time_s: tick as f64 * config.dt_s,
-            path_length_m: recorder.path_length_m(),
-            goals: goals.len() as u32,
-            state: finished.map_or(TrialState::Running, TrialState::Finished),
-        });
-        if let Some(t) = finished {
+        let status = record.record_tick(
+            &true_pose,
+            &loc.estimate,
+            out.goal.as_ref(),
+            &out.status,
+            localization.grid(),
+        );
+        on_status(&status);
+        if let TrialState::Finished(t) = status.state {
             break t;
         }
         let moved = watches[3].time(|| drive.step(&loc.estimate, &out.status, out.path.as_ref()));
@@ -122,30 +105,17 @@ pub fn run_trial(
         odometry = moved.odometry;
     };
     let ticks = true_pose.tick + 1;
-    let final_map = localization.grid().clone();
-    let coverage = setup.coverage_reference.coverage(&final_map);
     let timing_ms: BTreeMap<String, NodeTiming> = ["sensor", "localization", "explorer", "drive"]
         .iter()
         .zip(watches.iter())
         .map(|(name, w)| (name.to_string(), w.timing(ticks)))
         .collect();
-    let summary = TrialSummary {
-        world: config.world.clone(),
-        strategy: config.strategy.to_string(),
-        seed,
-        start: setup.start,
-        path_length_m: recorder.path_length_m(),
-        coverage,
-        sim_time_s: true_pose.tick as f64 * config.dt_s,
-        wall_time_s: wall.elapsed().as_secs_f64(),
-        ticks,
-        goals: goals.len() as u32,
+    let counters = NodeCounters {
         plans: explorer.plans(),
-        termination,
-        trajectory_sha256: recorder.sha256_hex(),
         blocked_moves: drive.blocked_moves(),
+        localization: localization.stats(),
         timing_ms,
-        config: config.clone(),
     };
-    TrialResult { summary, trajectory: recorder.rows().to_vec(), goals, final_map }
+    let final_map = localization.grid().clone();
+    record.finish(termination, final_map, counters, wall.elapsed().as_secs_f64())
 }

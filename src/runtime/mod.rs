@@ -1,8 +1,10 @@
 //! Runtimes move messages between nodes. The in-process runtime runs a whole trial in one thread
-//! as fast as the CPU allows.
+//! as fast as the CPU allows; every runtime keeps its books with [`TrialRecord`].
 
 mod in_process;
+mod trial_record;
 mod trial_result;
 
 pub use in_process::{TrialError, TrialSetup, run_trial};
-pub use trial_result::{NodeTiming, TrialResult, TrialSummary};
+pub use trial_record::{COVERAGE_SAMPLE_PERIOD_S, NodeCounters, TrialRecord};
+pub use trial_result::{CoverageSample, NodeTiming, TrajectoryError, TrialResult, TrialSummary};

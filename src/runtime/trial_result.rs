@@ -1,8 +1,10 @@
 use crate::config::TrialConfig;
 use crate::evaluation::TrajectoryRow;
 use crate::geometry::Pose2;
+use crate::geometry::normalize_angle_rad;
 use crate::grid::ReflectionGrid;
 use crate::message::{Goal, Termination};
+use crate::slam::DurationSummary;
 use serde::Serialize;
 
 /// Wall time spent in one node's step over a trial (runtime bookkeeping, never fed back).
@@ -18,6 +20,8 @@ pub struct NodeTiming {
 pub struct TrialSummary {
     pub world: String,
     pub strategy: String,
+    /// `truth` or `slam`.
+    pub localization: String,
     pub seed: u64,
     pub start: Pose2,
     pub path_length_m: f64,
@@ -30,6 +34,20 @@ pub struct TrialSummary {
     pub termination: Termination,
     pub trajectory_sha256: String,
     pub blocked_moves: u64,
+    /// Absolute trajectory error of the estimate against the true pose, over every tick. The map
+    /// frame starts equal to the world frame, so no alignment is applied (a stricter figure than
+    /// the aligned ATE of the TUM tools).
+    pub ate_rmse_m: f64,
+    pub ate_max_m: f64,
+    pub ate_rmse_deg: f64,
+    pub registration_failures: u64,
+    pub skipped_scans: u64,
+    pub invalid_readings: u64,
+    pub map_points: u64,
+    pub registration_time_ms: DurationSummary,
+    /// Coverage against sim time and distance travelled, sampled every
+    /// [`super::COVERAGE_SAMPLE_PERIOD_S`] and at the end.
+    pub coverage_curve: Vec<CoverageSample>,
     pub timing_ms: std::collections::BTreeMap<String, NodeTiming>,
     pub config: TrialConfig,
 }
@@ -40,4 +58,38 @@ pub struct TrialResult {
     pub trajectory: Vec<TrajectoryRow>,
     pub goals: Vec<Goal>,
     pub final_map: ReflectionGrid,
+}
+
+/// One point of the coverage curve.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CoverageSample {
+    pub sim_time_s: f64,
+    pub path_length_m: f64,
+    pub coverage: f64,
+}
+
+/// Absolute trajectory error of `pose_in_map` against `true_pose_in_world`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TrajectoryError {
+    pub rmse_m: f64,
+    pub max_m: f64,
+    pub rmse_deg: f64,
+}
+
+impl TrajectoryError {
+    pub fn of(rows: &[TrajectoryRow]) -> Self {
+        if rows.is_empty() {
+            return Self::default();
+        }
+        let (mut sq, mut max, mut sq_rad) = (0.0f64, 0.0f64, 0.0f64);
+        for r in rows {
+            let d = r.true_pose_in_world.position().distance_m(r.pose_in_map.position());
+            let a = normalize_angle_rad(r.pose_in_map.theta_rad - r.true_pose_in_world.theta_rad);
+            sq += d * d;
+            max = max.max(d);
+            sq_rad += a * a;
+        }
+        let n = rows.len() as f64;
+        Self { rmse_m: (sq / n).sqrt(), max_m: max, rmse_deg: (sq_rad / n).sqrt().to_degrees() }
+    }
 }

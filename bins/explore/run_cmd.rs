@@ -1,0 +1,193 @@
+//! `explore run`: one trial, in this process.
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use explore::config::{TrialConfig, TrialFile};
+use explore::message::{TrialState, TrialStatus};
+use explore::nodes::LocalizationMode;
+use explore::output::write_trial_outputs;
+use explore::runtime::{TrialSetup, run_trial};
+use std::io::{IsTerminal, Write};
+use std::path::PathBuf;
+use std::time::Instant;
+
+use crate::{load_world, parse_start};
+
+#[derive(Args)]
+pub struct RunArgs {
+    /// World: a built-in name (cave, hospital, avz), a map_server .yaml, or a world.toml
+    /// [default: cave, or the config file's trial.world]
+    #[arg(long)]
+    pub world: Option<String>,
+    /// Start pose "x_m,y_m,theta_deg" in the world frame [default: the world's start pose; for a
+    /// bare .yaml, the free cell with the largest clearance]
+    #[arg(long, allow_hyphen_values = true)]
+    pub start: Option<String>,
+    /// Exploration strategy: random, closest, closest-rr (repetitive re-checking), closest-rr-seg
+    /// (re-checking plus map segmentation), dt (decision-theoretic) [default: closest]
+    #[arg(long)]
+    pub strategy: Option<String>,
+    /// dt: candidate poses per decision [default: 500]
+    #[arg(long)]
+    pub samples: Option<usize>,
+    /// dt: λ of u(p) = I(p)·exp(−λ·L(p)), per metre of path [default: 0.2]
+    #[arg(long, allow_hyphen_values = true)]
+    pub lambda: Option<f64>,
+    /// Localization: slam (ICP scan registration on noisy odometry) or truth (the simulator's
+    /// pose) [default: slam]
+    #[arg(long)]
+    pub localization: Option<String>,
+    /// Seed of the trial's random streams (sensor noise, odometry noise, strategy) [default: 1]
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Cap on simulated time in seconds; a trial that hits it ends with termination "time_cap"
+    /// [default: 3600]
+    #[arg(long, allow_hyphen_values = true)]
+    pub sim_time_cap_s: Option<f64>,
+    /// Trial configuration file (TOML; see config/trial.toml for every key and its default).
+    /// Flags override the file
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Output directory [default: runs/<world>-<strategy>-seed<seed>]
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// No progress output
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// The trial that `explore run`'s flags and config file describe: its configuration, its checked
+/// setup and its output directory.
+pub fn resolve_run(args: &RunArgs) -> Result<(TrialConfig, TrialSetup, PathBuf)> {
+    let mut file = match &args.config {
+        Some(path) => {
+            let text =
+                std::fs::read_to_string(path).with_context(|| format!("--config {}", path.display()))?;
+            TrialFile::from_toml(&text).with_context(|| format!("--config {}", path.display()))?
+        }
+        None => TrialFile::default(),
+    };
+    let t = &mut file.trial;
+    if args.world.is_some() {
+        t.world = args.world.clone();
+    }
+    if let Some(s) = &args.strategy {
+        t.strategy = Some(s.clone());
+    }
+    if let Some(l) = &args.localization {
+        l.parse::<LocalizationMode>().map_err(|e| anyhow::anyhow!("--localization: {e}"))?;
+        file.localization.mode = Some(l.clone());
+    }
+    if args.seed.is_some() {
+        t.seed = args.seed;
+    }
+    if let Some(cap) = args.sim_time_cap_s {
+        if !(cap.is_finite() && cap > 0.0) {
+            bail!("--sim-time-cap-s must be a positive number of seconds, got {cap}");
+        }
+        t.sim_time_cap_s = Some(cap);
+    }
+    if let Some(n) = args.samples {
+        if n == 0 {
+            bail!("--samples must be at least 1, got 0");
+        }
+        file.dt.samples = Some(n);
+    }
+    if let Some(l) = args.lambda {
+        if !(l.is_finite() && l >= 0.0) {
+            bail!("--lambda must be a non-negative number, got {l}");
+        }
+        file.dt.lambda = Some(l);
+    }
+    let cli_start = args.start.as_deref().map(parse_start).transpose()?;
+    let config = TrialConfig::resolve(&file).context("invalid configuration")?;
+    let (world, start) = load_world(&config.world, cli_start.or(config.start))?;
+    let setup = TrialSetup::new(world, start, &config).context("--start")?;
+    let out = args.out.clone().unwrap_or_else(|| {
+        let stem = std::path::Path::new(&config.world)
+            .file_stem()
+            .map_or("world".into(), |s| s.to_string_lossy().into_owned());
+        PathBuf::from("runs").join(format!("{stem}-{}-seed{}", config.strategy, config.seed))
+    });
+
+    Ok((config, setup, out))
+}
+
+pub fn run(args: RunArgs) -> Result<()> {
+    let (config, setup, out) = resolve_run(&args)?;
+    let interactive = std::io::stderr().is_terminal();
+    if !args.quiet {
+        eprintln!(
+            "exploring {} with {} and {} localization (seed {}) from ({:.2}, {:.2}, {:.0}°); {} reachable free cells to cover",
+            config.world,
+            config.strategy,
+            config.localization.mode,
+            config.seed,
+            setup.start.x_m,
+            setup.start.y_m,
+            setup.start.theta_rad.to_degrees(),
+            setup.coverage_reference.cell_count()
+        );
+    }
+    let mut last_print = Instant::now();
+    let mut last_sim_print = 0.0;
+    let progress = |s: &TrialStatus| {
+        if args.quiet {
+            return;
+        }
+        let done = s.state != TrialState::Running;
+        let line = format!(
+            "tick {:>6}  sim {:>7.1} s  path {:>7.2} m  goals {:>4}  coverage {:>5.3}  failed registrations {}",
+            s.tick, s.sim_time_s, s.path_length_m, s.goals, s.coverage, s.registration_failures
+        );
+        if interactive {
+            if done || last_print.elapsed().as_millis() >= 100 {
+                eprint!("\r{line}");
+                let _ = std::io::stderr().flush();
+                last_print = Instant::now();
+            }
+            if done {
+                eprintln!();
+            }
+        } else if done || s.sim_time_s - last_sim_print >= 60.0 {
+            eprintln!("{line}");
+            last_sim_print = s.sim_time_s;
+        }
+    };
+    let result = run_trial(&config, &setup, progress);
+    let files = write_trial_outputs(&out, &result).context("writing results")?;
+    let s = &result.summary;
+    println!("world            {}", s.world);
+    println!("strategy         {}", s.strategy);
+    println!("localization     {}", s.localization);
+    println!("seed             {}", s.seed);
+    println!("termination      {}", s.termination.as_str());
+    println!("path length      {:.2} m", s.path_length_m);
+    println!("coverage         {:.4}", s.coverage);
+    println!("goals            {}", s.goals);
+    if s.localization == "slam" {
+        println!(
+            "trajectory error RMSE {:.3} m (max {:.3} m), {:.2}°",
+            s.ate_rmse_m, s.ate_max_m, s.ate_rmse_deg
+        );
+        println!(
+            "registrations    {} failed of {}; {:.3} ms median, {:.3} ms p99 per registration; {} map points",
+            s.registration_failures,
+            s.ticks,
+            s.registration_time_ms.median_ms,
+            s.registration_time_ms.p99_ms,
+            s.map_points
+        );
+    }
+    println!("sim time         {:.1} s", s.sim_time_s);
+    println!(
+        "wall time        {:.3} s ({:.0}x real time)",
+        s.wall_time_s,
+        s.sim_time_s / s.wall_time_s.max(1e-9)
+    );
+    println!("trajectory sha   {}", s.trajectory_sha256);
+    for f in files {
+        println!("wrote            {}", f.display());
+    }
+    Ok(())
+}

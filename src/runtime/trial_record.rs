@@ -1,0 +1,138 @@
+use super::in_process::TrialSetup;
+use super::trial_result::{CoverageSample, NodeTiming, TrajectoryError, TrialResult, TrialSummary};
+use crate::config::TrialConfig;
+use crate::evaluation::{TrajectoryRecorder, TrajectoryRow};
+use crate::grid::ReflectionGrid;
+use crate::message::{
+    ExplorerState, ExplorerStatus, Goal, PoseEstimate, Termination, TrialState, TrialStatus, TruePose,
+};
+use crate::nodes::LocalizationStats;
+use std::collections::BTreeMap;
+
+/// Sim-time period of the coverage curve's samples (and of the coverage in [`TrialStatus`]).
+pub const COVERAGE_SAMPLE_PERIOD_S: f64 = 5.0;
+
+/// What the nodes counted, gathered by the runtime at the end of a trial.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct NodeCounters {
+    pub plans: u64,
+    pub blocked_moves: u64,
+    pub localization: LocalizationStats,
+    pub timing_ms: BTreeMap<String, NodeTiming>,
+}
+
+/// The runtime-independent bookkeeping of a trial: every runtime (in-process, Zenoh processes)
+/// feeds it each tick's messages in tick order and gets the same status, termination and summary.
+pub struct TrialRecord<'a> {
+    config: &'a TrialConfig,
+    setup: &'a TrialSetup,
+    recorder: TrajectoryRecorder,
+    goals: Vec<Goal>,
+    cap_ticks: u64,
+    sample_every_ticks: u64,
+    coverage_curve: Vec<CoverageSample>,
+    last_tick: u64,
+}
+
+impl<'a> TrialRecord<'a> {
+    pub fn new(config: &'a TrialConfig, setup: &'a TrialSetup) -> Self {
+        Self {
+            config,
+            setup,
+            recorder: TrajectoryRecorder::default(),
+            goals: Vec::new(),
+            cap_ticks: (config.sim_time_cap_s / config.dt_s).ceil() as u64,
+            sample_every_ticks: ((COVERAGE_SAMPLE_PERIOD_S / config.dt_s).round() as u64).max(1),
+            coverage_curve: Vec::new(),
+            last_tick: 0,
+        }
+    }
+
+    /// Records tick `truth.tick`: the true pose, the estimate, the goal published in this tick (if
+    /// any), the explorer's status and the map after this tick's update. The returned status is
+    /// `Finished` when the trial ends with this tick.
+    pub fn record_tick(
+        &mut self,
+        truth: &TruePose,
+        estimate: &PoseEstimate,
+        goal: Option<&Goal>,
+        explorer: &ExplorerStatus,
+        map: &ReflectionGrid,
+    ) -> TrialStatus {
+        let tick = truth.tick;
+        self.last_tick = tick;
+        self.recorder.push(TrajectoryRow {
+            tick,
+            true_pose_in_world: truth.true_pose_in_world,
+            pose_in_map: estimate.pose_in_map,
+        });
+        if let Some(goal) = goal {
+            self.goals.push(goal.clone());
+        }
+        let finished = if explorer.state == ExplorerState::NoFrontier {
+            Some(Termination::NoFrontier)
+        } else if tick >= self.cap_ticks {
+            Some(Termination::TimeCap)
+        } else {
+            None
+        };
+        if tick % self.sample_every_ticks == 0 || finished.is_some() {
+            self.coverage_curve.push(CoverageSample {
+                sim_time_s: tick as f64 * self.config.dt_s,
+                path_length_m: self.recorder.path_length_m(),
+                coverage: self.setup.coverage_reference.coverage(map),
+            });
+        }
+        TrialStatus {
+            tick,
+            sim_time_s: tick as f64 * self.config.dt_s,
+            path_length_m: self.recorder.path_length_m(),
+            goals: self.goals.len() as u32,
+            coverage: self.coverage_curve.last().map_or(0.0, |s| s.coverage),
+            registration_failures: estimate.registration_failures,
+            state: finished.map_or(TrialState::Running, TrialState::Finished),
+        }
+    }
+
+    /// The trial's result, once [`Self::record_tick`] returned a finished status.
+    pub fn finish(
+        self,
+        termination: Termination,
+        final_map: ReflectionGrid,
+        counters: NodeCounters,
+        wall_time_s: f64,
+    ) -> TrialResult {
+        let config = self.config;
+        let ate = TrajectoryError::of(self.recorder.rows());
+        let slam = counters.localization.slam.clone().unwrap_or_default();
+        let summary = TrialSummary {
+            world: config.world.clone(),
+            strategy: config.strategy.to_string(),
+            localization: config.localization.mode.to_string(),
+            seed: config.seed,
+            start: self.setup.start,
+            path_length_m: self.recorder.path_length_m(),
+            coverage: self.setup.coverage_reference.coverage(&final_map),
+            sim_time_s: self.last_tick as f64 * config.dt_s,
+            wall_time_s,
+            ticks: self.last_tick + 1,
+            goals: self.goals.len() as u32,
+            plans: counters.plans,
+            termination,
+            trajectory_sha256: self.recorder.sha256_hex(),
+            blocked_moves: counters.blocked_moves,
+            ate_rmse_m: ate.rmse_m,
+            ate_max_m: ate.max_m,
+            ate_rmse_deg: ate.rmse_deg,
+            registration_failures: slam.registration_failures,
+            skipped_scans: slam.skipped_scans,
+            invalid_readings: counters.localization.invalid_readings + slam.invalid_readings,
+            map_points: slam.map_points,
+            registration_time_ms: slam.registration_time_ms,
+            coverage_curve: self.coverage_curve,
+            timing_ms: counters.timing_ms,
+            config: config.clone(),
+        };
+        TrialResult { summary, trajectory: self.recorder.rows().to_vec(), goals: self.goals, final_map }
+    }
+}
