@@ -1,8 +1,11 @@
 //! `cargo bench`: the kernels on the cave and hospital grids (the same code as `explore bench`,
-//! which checks each kernel's answer before timing it), then whole closest-frontier trials on the
-//! cave, checked for full coverage. Prints one JSON object per line.
+//! which checks each kernel's answer before timing it), ICP registrations of scan pairs (checked
+//! for accuracy), SLAM trials (checked for coverage and trajectory error), then whole
+//! closest-frontier trials on the cave, checked for full coverage. Prints one JSON object per line.
 
-use explore::bench::run_kernels;
+use explore::bench::{offsets_up_to_20cm_5deg, register_scan_pairs, run_kernels};
+use explore::nodes::LaserConfig;
+use explore::slam::{DurationSummary, SlamConfig};
 use explore::config::{TrialConfig, TrialFile};
 use explore::message::Termination;
 use explore::runtime::{TrialSetup, run_trial};
@@ -84,6 +87,86 @@ fn main() {
                 "explorer_max_ms": explorer.max_ms,
                 "explorer_ms_per_decision_incl_per_tick_work": explorer.total_ms / r.summary.plans.max(1) as f64,
                 "path_length_m": r.summary.path_length_m,
+            })
+        );
+    }
+
+    for world in ["cave", "hospital", "avz"] {
+        if !wanted(&format!("icp/{world}")) {
+            continue;
+        }
+        // Registration of a 181-beam scan against a one-scan map, from predictions off by up to
+        // 20 cm and 5 degrees; repeated so that the timing has enough samples. Checked first.
+        let spec = resolve_world(world, FreeRule::MapServer).expect("built-in world");
+        let world_arc = Arc::new(spec.world);
+        let offsets = offsets_up_to_20cm_5deg();
+        let mut times_ms = Vec::new();
+        let mut errors_m = Vec::new();
+        let mut over_2cm = 0u64;
+        let mut iterations = 0u64;
+        let mut not_converged = 0u64;
+        for seed in 0..20 {
+            let start = spec.start.expect("start");
+            let laser = LaserConfig::default();
+            for r in register_scan_pairs(&world_arc, start, &offsets, laser, &SlamConfig::default(), seed) {
+                not_converged += u64::from(!r.converged);
+                over_2cm += u64::from(r.error_m > 0.02);
+                errors_m.push(r.error_m);
+                iterations += u64::from(r.iterations);
+                times_ms.push(r.time_ms);
+            }
+        }
+        let n = times_ms.len();
+        let t = DurationSummary::of(&times_ms);
+        let e = DurationSummary::of(&errors_m);
+        assert!(e.median_ms <= 0.01, "{world}: median registration error {} m", e.median_ms);
+        println!(
+            "{}",
+            serde_json::json!({
+                "bench": format!("icp/{world}"),
+                "registrations": n,
+                "median_ms": t.median_ms,
+                "p99_ms": t.p99_ms,
+                "max_ms": t.max_ms,
+                "iterations_mean": iterations as f64 / n as f64,
+                "error_m_median": e.median_ms,
+                "error_m_p99": e.p99_ms,
+                "error_m_max": e.max_ms,
+                "errors_over_2cm": over_2cm,
+                "not_converged": not_converged,
+            })
+        );
+    }
+
+    for world in ["cave", "hospital", "avz"] {
+        if !wanted(&format!("slam/{world}")) {
+            continue;
+        }
+        // Whole closest-frontier trials with SLAM on noisy odometry, checked for coverage and
+        // trajectory error; registration time as the trial saw it.
+        let config =
+            TrialConfig::resolve(&TrialFile::from_toml(&format!("[trial]\nworld = \"{world}\"\n")).unwrap())
+                .expect("defaults");
+        let spec = resolve_world(world, FreeRule::MapServer).expect("built-in world");
+        let setup =
+            TrialSetup::new(Arc::new(spec.world), spec.start.expect("start"), &config).expect("setup");
+        let s = run_trial(&config, &setup, |_| {}).summary;
+        assert!(s.coverage >= 0.95, "{world}: coverage {}", s.coverage);
+        assert!(s.ate_rmse_m <= 0.15, "{world}: ATE {}", s.ate_rmse_m);
+        println!(
+            "{}",
+            serde_json::json!({
+                "bench": format!("slam/{world}"),
+                "path_length_m": s.path_length_m,
+                "coverage": s.coverage,
+                "ate_rmse_m": s.ate_rmse_m,
+                "ate_max_m": s.ate_max_m,
+                "ate_rmse_deg": s.ate_rmse_deg,
+                "registrations": s.registrations,
+                "registration_failures": s.registration_failures,
+                "registration_time_ms": s.registration_time_ms,
+                "localization_ms_per_tick": s.timing_ms["localization"].mean_per_tick_ms,
+                "real_time_factor": s.sim_time_s / s.wall_time_s,
             })
         );
     }

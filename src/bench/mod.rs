@@ -2,5 +2,7 @@
 //! own grid at its native resolution and checks its answer before it is timed.
 
 mod kernels;
+mod registration;
 
 pub use kernels::{BenchError, KernelReport, run_kernels};
+pub use registration::{PairRegistration, offsets_up_to_20cm_5deg, register_scan_pairs};

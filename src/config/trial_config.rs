@@ -296,8 +296,8 @@ fn resolve_localization(file: &TrialFile, beam_count: usize) -> Result<Localizat
     if let Some(v) = s.max_correction_deg {
         slam.max_correction_rad = positive("slam.max_correction_deg", v)?.to_radians();
     }
-    if let Some(v) = s.prior_weight {
-        slam.prior_weight = non_negative("slam.prior_weight", v)?;
+    if let Some(v) = s.degenerate_information {
+        slam.degenerate_information = non_negative("slam.degenerate_information", v)?;
     }
     Ok(LocalizationConfig { mode, slam, beam_count })
 }

@@ -119,5 +119,5 @@ pub struct SlamSection {
     pub max_rmse_m: Option<f64>,
     pub max_correction_m: Option<f64>,
     pub max_correction_deg: Option<f64>,
-    pub prior_weight: Option<f64>,
+    pub degenerate_information: Option<f64>,
 }

@@ -129,7 +129,7 @@ impl LocalizationNode {
     pub fn stats(&self) -> LocalizationStats {
         LocalizationStats {
             invalid_readings: self.invalid_readings,
-            slam: (self.mode == LocalizationMode::Slam).then(|| self.slam.stats().clone()),
+            slam: (self.mode == LocalizationMode::Slam).then(|| self.slam.stats()),
         }
     }
 
@@ -149,7 +149,7 @@ impl LocalizationNode {
         };
         let map_update = MapUpdate { tick: scan.tick, insertions, cells: Vec::new() };
         self.invalid_readings += apply_map_update(&mut self.grid, &map_update, |_| {}).invalid_readings;
-        let registration_failures = self.slam.stats().registration_failures;
+        let registration_failures = self.slam.registration_failures();
         let estimate = PoseEstimate { tick: scan.tick, pose_in_map, registration_failures };
         LocalizationOutput { estimate, map_update }
     }

@@ -4,7 +4,7 @@ use crate::geometry::Pose2;
 use crate::geometry::normalize_angle_rad;
 use crate::grid::ReflectionGrid;
 use crate::message::{Goal, Termination};
-use crate::slam::DurationSummary;
+use crate::slam::{DurationSummary, FailureCounts};
 use serde::Serialize;
 
 /// Wall time spent in one node's step over a trial (runtime bookkeeping, never fed back).
@@ -41,6 +41,9 @@ pub struct TrialSummary {
     pub ate_max_m: f64,
     pub ate_rmse_deg: f64,
     pub registration_failures: u64,
+    pub registration_failure_reasons: FailureCounts,
+    pub registrations: u64,
+    pub icp_iterations_mean: f64,
     pub skipped_scans: u64,
     pub invalid_readings: u64,
     pub map_points: u64,

@@ -1,15 +1,29 @@
 //! SLAM: incremental ICP registration of each scan against a point-cloud map, starting from the
 //! odometry prediction (Holz and Behnke, "Sancta simplicitas", ICRA 2010; Holz et al. 2010,
 //! sec. 2.1).
+//!
+//! Per tick: predict the pose from the last estimate and the odometry increment; register the
+//! scan's returns against the stored points (point-to-line ICP, see [`register`]); if the
+//! registration passes its quality test, take its pose and add the scan's points that are new
+//! (the minimum-distance rule of [`PointMap`]); otherwise keep the prediction, count a failure,
+//! and add nothing, so that one bad scan never corrupts the map. The reflection grid is updated
+//! by the localization node from the same accepted poses.
 
 mod config;
+mod icp;
+mod point_map;
+mod scan_points;
 
 pub use config::*;
+pub use icp::{IcpOutcome, register};
+pub use point_map::{PointMap, Surface};
+pub use scan_points::ScanPoints;
 
-use crate::geometry::Pose2;
+use crate::geometry::{Pose2, normalize_angle_rad};
 use crate::grid::GridGeometry;
 use crate::message::{Odometry, Scan};
 use serde::{Deserialize, Serialize};
+use std::time::Instant;
 
 /// The outcome of one tick's registration.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -21,7 +35,16 @@ pub enum Registration {
     Rejected(Pose2),
 }
 
-/// Wall time per registration, a reporting figure only (never fed back into the trial).
+/// Why a registration failed its quality test.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RegistrationFailure {
+    TooFewCorrespondences,
+    ResidualTooLarge,
+    CorrectionTooLarge,
+    NotConverged,
+}
+
+/// Durations, a reporting figure only (never fed back into the trial).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct DurationSummary {
     pub median_ms: f64,
@@ -29,39 +52,164 @@ pub struct DurationSummary {
     pub max_ms: f64,
 }
 
+impl DurationSummary {
+    pub fn of(samples_ms: &[f64]) -> Self {
+        if samples_ms.is_empty() {
+            return Self::default();
+        }
+        let mut v = samples_ms.to_vec();
+        v.sort_by(f64::total_cmp);
+        let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+        Self { median_ms: at(0.5), p99_ms: at(0.99), max_ms: v[v.len() - 1] }
+    }
+}
+
+/// Registration failures by reason.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct FailureCounts {
+    pub too_few_correspondences: u64,
+    pub residual_too_large: u64,
+    pub correction_too_large: u64,
+    pub not_converged: u64,
+}
+
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct SlamStats {
+    /// Scans registered against the map (the first scan of a trial starts the map instead).
     pub registrations: u64,
+    /// Registrations that failed the quality test; their ticks fell back to odometry.
     pub registration_failures: u64,
+    pub failures: FailureCounts,
+    /// Scans skipped whole: a beam count other than the configured one, no valid return, or a
+    /// non-finite odometry pose.
     pub skipped_scans: u64,
+    /// Readings skipped: NaN, `-inf`, negative, or finite beyond the range maximum.
     pub invalid_readings: u64,
     pub map_points: u64,
+    pub icp_iterations: u64,
     pub registration_time_ms: DurationSummary,
 }
 
+/// The SLAM state: the point-cloud map, the current estimate and the counters.
 pub struct Slam {
     config: SlamConfig,
     beam_count: usize,
-    stats: SlamStats,
+    map: PointMap,
+    /// The last estimate and the odometry pose it belongs to.
     last: Option<(Pose2, Pose2)>,
+    stats: SlamStats,
+    registration_ms: Vec<f64>,
 }
 
 impl Slam {
-    pub fn new(config: SlamConfig, beam_count: usize, _geometry: GridGeometry) -> Self {
-        Self { config, beam_count, stats: SlamStats::default(), last: None }
+    /// SLAM for scans of `beam_count` beams over a map covering `geometry`.
+    pub fn new(config: SlamConfig, beam_count: usize, geometry: GridGeometry) -> Self {
+        Self {
+            map: PointMap::new(geometry, config.min_point_distance_m, config.correspondence_start_m),
+            config,
+            beam_count,
+            last: None,
+            stats: SlamStats::default(),
+            registration_ms: Vec::new(),
+        }
     }
 
-    pub fn stats(&self) -> &SlamStats {
-        &self.stats
+    pub fn map(&self) -> &PointMap {
+        &self.map
     }
 
+    pub fn registration_failures(&self) -> u64 {
+        self.stats.registration_failures
+    }
+
+    pub fn stats(&self) -> SlamStats {
+        SlamStats {
+            map_points: self.map.len() as u64,
+            registration_time_ms: DurationSummary::of(&self.registration_ms),
+            ..self.stats.clone()
+        }
+    }
+
+    /// The estimate for `scan`'s tick. The first tick's odometry pose defines the map frame.
     pub fn step(&mut self, scan: &Scan, odometry: &Odometry) -> Registration {
-        let _ = (scan, self.config, self.beam_count);
-        let pose = match self.last {
-            None => odometry.pose_in_odom,
-            Some((pose, odom)) => pose.compose(odom.between(odometry.pose_in_odom)),
+        let odom = odometry.pose_in_odom;
+        let Some(prediction) = self.predict(odom) else {
+            self.stats.skipped_scans += 1;
+            return Registration::Rejected(self.last.map_or(Pose2::default(), |(p, _)| p));
         };
-        self.last = Some((pose, odometry.pose_in_odom));
-        Registration::Accepted(pose)
+        self.last = Some((prediction, odom));
+        if scan.ranges_m.len() != self.beam_count {
+            self.stats.skipped_scans += 1;
+            return Registration::Rejected(prediction);
+        }
+        let points = ScanPoints::from_scan(scan);
+        self.stats.invalid_readings += points.invalid_readings;
+        if points.is_empty() {
+            self.stats.skipped_scans += 1;
+            return Registration::Rejected(prediction);
+        }
+        if self.map.is_empty() {
+            self.insert(&points, prediction);
+            return Registration::Accepted(prediction);
+        }
+        let t0 = Instant::now();
+        let outcome = register(&points, &self.map, prediction, &self.config);
+        self.registration_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        self.stats.registrations += 1;
+        self.stats.icp_iterations += u64::from(outcome.iterations);
+        match self.check(&outcome, prediction) {
+            Ok(()) => {
+                let pose = outcome.pose_in_map;
+                self.last = Some((pose, odom));
+                self.insert(&points, pose);
+                Registration::Accepted(pose)
+            }
+            Err(reason) => {
+                self.stats.registration_failures += 1;
+                let f = &mut self.stats.failures;
+                match reason {
+                    RegistrationFailure::TooFewCorrespondences => f.too_few_correspondences += 1,
+                    RegistrationFailure::ResidualTooLarge => f.residual_too_large += 1,
+                    RegistrationFailure::CorrectionTooLarge => f.correction_too_large += 1,
+                    RegistrationFailure::NotConverged => f.not_converged += 1,
+                }
+                Registration::Rejected(prediction)
+            }
+        }
+    }
+
+    fn predict(&self, odom: Pose2) -> Option<Pose2> {
+        if !odom.is_finite() {
+            return None;
+        }
+        let p = match self.last {
+            None => odom,
+            Some((pose, last_odom)) => pose.compose(last_odom.between(odom)),
+        };
+        p.is_finite().then_some(p)
+    }
+
+    /// The quality test of section "Robust behaviour" (issue 4).
+    pub fn check(&self, o: &IcpOutcome, prediction: Pose2) -> Result<(), RegistrationFailure> {
+        let c = &self.config;
+        let moved_m = o.pose_in_map.position().distance_m(prediction.position());
+        let turned_rad = normalize_angle_rad(o.pose_in_map.theta_rad - prediction.theta_rad).abs();
+        if o.inliers < c.min_correspondences {
+            Err(RegistrationFailure::TooFewCorrespondences)
+        } else if !o.converged {
+            Err(RegistrationFailure::NotConverged)
+        } else if !(o.rmse_m <= c.max_rmse_m) {
+            Err(RegistrationFailure::ResidualTooLarge)
+        } else if !(moved_m <= c.max_correction_m && turned_rad <= c.max_correction_rad) {
+            Err(RegistrationFailure::CorrectionTooLarge)
+        } else {
+            Ok(())
+        }
+    }
+
+    fn insert(&mut self, points: &ScanPoints, pose: Pose2) {
+        for p in &points.points_in_robot {
+            self.map.insert(pose.transform_point(*p));
+        }
     }
 }
