@@ -36,6 +36,10 @@ fn unknown_world_and_strategy() {
         &["unknown strategy 'greedy'", "closest-rr-seg", "dt"],
     );
     assert_fails_with(&["run", "--strategy", "dt", "--samples", "0"], &["--samples", "0"]);
+    assert_fails_with(
+        &["run", "--localization", "gps"],
+        &["--localization", "unknown localization 'gps'", "slam"],
+    );
     assert_fails_with(&["run", "--strategy", "dt", "--lambda", "-0.2"], &["--lambda", "-0.2"]);
 }
 
@@ -60,6 +64,10 @@ fn negative_and_nan_parameters() {
     assert_fails_with(&["run", "--config", cfg.to_str().unwrap()], &["trial.sim_time_cap_s", "-5"]);
     std::fs::write(&cfg, "[laser]\nrange_noise_sigma_m = -0.1\n").unwrap();
     assert_fails_with(&["run", "--config", cfg.to_str().unwrap()], &["laser.range_noise_sigma_m", "-0.1"]);
+    std::fs::write(&cfg, "[slam]\nmax_iterations = 0\n").unwrap();
+    assert_fails_with(&["run", "--config", cfg.to_str().unwrap()], &["slam.max_iterations", "at least 1"]);
+    std::fs::write(&cfg, "[slam]\nmin_point_distance_m = -0.05\n").unwrap();
+    assert_fails_with(&["run", "--config", cfg.to_str().unwrap()], &["slam.min_point_distance_m", "-0.05"]);
     std::fs::write(&cfg, "[laser]\nrange = 3\n").unwrap();
     assert_fails_with(&["run", "--config", cfg.to_str().unwrap()], &["bad.toml", "range"]);
     assert_fails_with(&["run", "--config", dir.join("missing.toml").to_str().unwrap()], &["missing.toml"]);
@@ -87,9 +95,17 @@ fn missing_and_malformed_maps() {
 fn help_lists_every_flag_with_its_default() {
     let (ok, out, _) = explore(&["run", "--help"]);
     assert!(ok);
-    for flag in
-        ["--world", "--start", "--strategy", "--seed", "--out", "--config", "--sim-time-cap-s", "--quiet"]
-    {
+    for flag in [
+        "--world",
+        "--start",
+        "--strategy",
+        "--seed",
+        "--out",
+        "--config",
+        "--sim-time-cap-s",
+        "--quiet",
+        "--localization",
+    ] {
         assert!(out.contains(flag), "run --help lacks {flag}");
     }
     assert!(out.contains("default: cave"));

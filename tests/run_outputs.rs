@@ -30,6 +30,13 @@ fn run_writes_summary_trajectory_goals_and_map() {
         "termination",
         "trajectory_sha256",
         "timing_ms",
+        "localization",
+        "ate_rmse_m",
+        "ate_max_m",
+        "ate_rmse_deg",
+        "registration_failures",
+        "registration_time_ms",
+        "coverage_curve",
     ] {
         assert!(s.get(key).is_some(), "summary.json lacks {key}");
     }
@@ -44,6 +51,29 @@ fn run_writes_summary_trajectory_goals_and_map() {
     assert!(goals.lines().skip(1).any(|l| l.ends_with(",recheck")), "re-checking never fired");
     let trajectory = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
     assert_eq!(trajectory.lines().count() as u64, s["ticks"].as_u64().unwrap() + 1);
+    assert_eq!(s["localization"], "slam");
+    assert!(s["ate_rmse_m"].as_f64().unwrap() < 0.1, "ATE {}", s["ate_rmse_m"]);
+    assert!(s["registration_time_ms"]["median_ms"].as_f64().unwrap() > 0.0);
+    let curve = s["coverage_curve"].as_array().unwrap();
+    assert!(curve.len() >= 2);
+    let last = curve.last().unwrap();
+    assert_eq!(last["coverage"], s["coverage"], "the curve ends at the final coverage");
+    assert_eq!(last["path_length_m"], s["path_length_m"]);
+    // TUM trajectories: a header, then `t x y z qx qy qz qw` per tick, unit quaternions.
+    for name in ["trajectory_tum.txt", "groundtruth_tum.txt"] {
+        let text = std::fs::read_to_string(dir.join(name)).unwrap();
+        let mut lines = text.lines();
+        assert!(lines.next().unwrap().starts_with('#'));
+        let rows: Vec<Vec<f64>> =
+            lines.map(|l| l.split(' ').map(|v| v.parse::<f64>().unwrap()).collect()).collect();
+        assert_eq!(rows.len() as u64, s["ticks"].as_u64().unwrap(), "{name}");
+        for r in &rows {
+            assert_eq!(r.len(), 8, "{name}");
+            let norm = r[4] * r[4] + r[5] * r[5] + r[6] * r[6] + r[7] * r[7];
+            assert!((norm - 1.0).abs() < 1e-6 && r[3] == 0.0, "{name}: {r:?}");
+        }
+        assert!((rows[1][0] - rows[0][0] - 0.1).abs() < 1e-9, "{name}: t in seconds of sim time");
+    }
     let png = std::fs::read(dir.join("map.png")).unwrap();
     assert!(png.starts_with(b"\x89PNG\r\n\x1a\n"));
     assert!(!dir.join("segments.png").exists());
@@ -59,5 +89,17 @@ fn segmented_strategy_also_writes_segments_png() {
     assert!(png.starts_with(b"\x89PNG\r\n\x1a\n"));
     let goals = std::fs::read_to_string(dir.join("goals.csv")).unwrap();
     assert!(goals.lines().any(|l| l.ends_with(",segment_preference")));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn truth_localization_reproduces_the_pass_through_trajectory() {
+    let dir = std::env::temp_dir().join(format!("explore-run-truth-{}", std::process::id()));
+    let s = run_in(&dir, &["--localization", "truth"]);
+    assert_eq!(s["localization"], "truth");
+    assert_eq!(s["ate_rmse_m"], 0.0);
+    assert_eq!(s["registration_failures"], 0);
+    // The closest-frontier trajectory of cave, seed 1, with the true pose (issue 2's figure).
+    assert_eq!(s["trajectory_sha256"], "cebace87cfca46785bf09eb2edddf91b0580de506fac37a93d8d6b76f1d3c8b4");
     let _ = std::fs::remove_dir_all(&dir);
 }
