@@ -4,12 +4,12 @@
 //! closest-frontier trials on the cave, checked for full coverage. Prints one JSON object per line.
 
 use explore::bench::{offsets_up_to_20cm_5deg, register_scan_pairs, run_kernels};
-use explore::nodes::LaserConfig;
-use explore::slam::{DurationSummary, SlamConfig};
 use explore::config::{TrialConfig, TrialFile};
 use explore::message::Termination;
+use explore::nodes::LaserConfig;
 use explore::runtime::{TrialSetup, run_trial};
 use explore::segmentation::{SegmentationParams, score_against_ground_truth, segment};
+use explore::slam::{DurationSummary, SlamConfig};
 use explore::world::{FreeRule, World, decode_image, resolve_world};
 use std::sync::Arc;
 use std::time::Instant;
