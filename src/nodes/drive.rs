@@ -179,6 +179,7 @@ impl DriveNode {
         );
         if fraction < 1.0 {
             self.blocked_moves += 1;
+            self.follower.note_blocked();
         }
         let fraction = if fraction < 1.0 { self.slide(before, &mut after) } else { fraction };
         if fraction < 1.0 {

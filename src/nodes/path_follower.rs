@@ -8,6 +8,10 @@ use serde::{Deserialize, Serialize};
 /// Look-ahead distance of the carrot point: short enough that cutting a right-angle corner stays
 /// well inside the explorer's 0.30 m clearance band (the cut is about 0.3 × look-ahead).
 pub const LOOKAHEAD_DEFAULT_M: f64 = 0.25;
+/// Look-ahead after a blocked move: one map cell, so the robot keeps to the planned path.
+pub const TIGHT_LOOKAHEAD_M: f64 = 0.05;
+/// How long tight following lasts after a blocked move: 2 s at 10 Hz.
+pub const TIGHT_FOLLOWING_TICKS: u32 = 20;
 /// The path is done when the robot is this close to its last waypoint.
 pub const ARRIVAL_TOLERANCE_DEFAULT_M: f64 = 0.05;
 /// Above this heading error the robot turns in place before driving (60°).
@@ -45,11 +49,13 @@ pub struct PathFollower {
     waypoints: Vec<WorldPoint>,
     /// Index of the waypoint segment the robot is on (monotonically increasing).
     progress: usize,
+    /// Ticks left of tight following after a blocked move.
+    tight_ticks: u32,
 }
 
 impl PathFollower {
     pub fn new(config: PathFollowerConfig) -> Self {
-        Self { config, waypoints: Vec::new(), progress: 0 }
+        Self { config, waypoints: Vec::new(), progress: 0, tight_ticks: 0 }
     }
 
     pub fn set_path(&mut self, waypoints: Vec<WorldPoint>) {
@@ -80,6 +86,7 @@ impl PathFollower {
         }
         self.advance_progress(here);
         let carrot = self.carrot(here);
+        self.tight_ticks = self.tight_ticks.saturating_sub(1);
         let local = pose_in_map.between(Pose2::new(carrot.x_m, carrot.y_m, 0.0));
         let heading_error = local.y_m.atan2(local.x_m);
         if heading_error.abs() > self.config.turn_in_place_rad {
@@ -116,10 +123,26 @@ impl PathFollower {
         self.progress = best;
     }
 
+    /// After a blocked move: follow the path tightly for a while. The planner keeps the path
+    /// where the footprint fits; cutting its corners, as a look-ahead does, is what runs the robot
+    /// into what it passes close to (furniture legs in an escape from a tight spot, say).
+    pub fn note_blocked(&mut self) {
+        self.tight_ticks = TIGHT_FOLLOWING_TICKS;
+    }
+
+    fn lookahead_m(&self) -> f64 {
+        if self.tight_ticks > 0 {
+            TIGHT_LOOKAHEAD_M.min(self.config.lookahead_m)
+        } else {
+            self.config.lookahead_m
+        }
+    }
+
     /// The first waypoint at least the look-ahead distance away, or the last one.
     fn carrot(&self, here: WorldPoint) -> WorldPoint {
+        let lookahead_m = self.lookahead_m();
         for &w in &self.waypoints[self.progress..] {
-            if here.distance_m(w) >= self.config.lookahead_m {
+            if here.distance_m(w) >= lookahead_m {
                 return w;
             }
         }
