@@ -22,6 +22,17 @@ pub const GOAL_TIMEOUT_MIN_DEFAULT_S: f64 = 20.0;
 /// Frontier cells within this distance of a goal that was reached (or given up) while still a
 /// frontier are not chosen again: their unknown neighbours cannot be observed from there.
 pub const UNOBSERVABLE_RADIUS_DEFAULT_M: f64 = 0.25;
+/// The robot has made no progress when its estimate stayed within this distance...
+pub const STUCK_DISTANCE_M: f64 = 0.05;
+/// ... for this long while following a path: it is stuck (wedged against something its map
+/// shows thinner or elsewhere than it is, such as furniture legs smeared by pose noise).
+pub const STUCK_TIME_S: f64 = 5.0;
+/// A stuck robot marks the path ahead of it impassable, as a bumper hit would: a disc of this
+/// radius centred this far along the path.
+pub const BUMPED_RADIUS_M: f64 = 0.15;
+pub const BUMPED_AHEAD_M: f64 = 0.25;
+/// Cells marked so are impassable for this long, then tried again.
+pub const BUMPED_EXPIRY_S: f64 = 60.0;
 /// Bound on the escape region grown from a robot that stands outside traversable space
 /// (about 25 m² at 5 cm cells).
 pub const ESCAPE_MAX_CELLS: usize = 10_000;
@@ -82,6 +93,14 @@ pub struct ExplorerNode {
     unobservable: Vec<bool>,
     /// `corridor[i] == goal_revision` marks cells near the current path.
     corridor: Vec<u32>,
+    /// The current path's cells, from the robot's cell to the goal.
+    path_cells: Vec<usize>,
+    /// Where and when the robot last made progress along its path.
+    progress_anchor: (Tick, WorldPoint),
+    /// `bumped_until[i] > tick`: cell `i` is impassable (the path ran through it when the robot
+    /// got stuck).
+    bumped_until: Vec<Tick>,
+    stuck_events: u64,
     path_blocked: bool,
     strategy: Box<dyn Strategy>,
     rng: ChaCha8Rng,
@@ -105,6 +124,10 @@ impl ExplorerNode {
             frontiers: Vec::new(),
             unobservable: vec![false; n],
             corridor: vec![0; n],
+            path_cells: Vec::new(),
+            progress_anchor: (0, WorldPoint::new(f64::NAN, f64::NAN)),
+            bumped_until: vec![0; n],
+            stuck_events: 0,
             path_blocked: false,
             strategy,
             rng: rng_stream::rng(seed, rng_stream::EXPLORER),
@@ -122,6 +145,11 @@ impl ExplorerNode {
     /// How many times the explorer computed traversability, reachability and frontiers.
     pub fn plans(&self) -> u64 {
         self.plans
+    }
+
+    /// How many times the robot got stuck on its path and the explorer planned around.
+    pub fn stuck_events(&self) -> u64 {
+        self.stuck_events
     }
 
     pub fn step(&mut self, estimate: &PoseEstimate, update: &MapUpdate) -> ExplorerOutput {
@@ -152,6 +180,7 @@ impl ExplorerNode {
             Some(_) if self.path_blocked => Some(GoalReason::Replan),
             Some(_) => None,
         };
+        let reason = reason.or_else(|| self.check_stuck(tick, pose.position()).then_some(GoalReason::Replan));
         if let Some(reason) = reason {
             self.plan(tick, pose, robot_flat, reason, &mut output);
             output.status = self.status(tick);
@@ -231,7 +260,7 @@ impl ExplorerNode {
     ) {
         self.plans += 1;
         self.traversability.compute(&self.grid, &self.config.traversability);
-        self.fill_passable(robot_flat);
+        self.fill_passable(robot_flat, tick);
         let geometry = *self.grid.geometry();
         self.reachability.compute(
             geometry.width as usize,
@@ -244,7 +273,7 @@ impl ExplorerNode {
             // The robot may stand in a pocket of traversable space cut off by clutter (or the
             // escape region may have led only into one). Before concluding that nothing is left,
             // let it pass through every known-free cell around it where its footprint fits.
-            self.grow_escape_region(robot_flat, self.config.footprint_radius_m, false);
+            self.grow_escape_region(robot_flat, self.config.footprint_radius_m, false, tick);
             self.reachability.compute(
                 geometry.width as usize,
                 geometry.height as usize,
@@ -288,6 +317,7 @@ impl ExplorerNode {
             deadline_tick: tick + (timeout_s / self.dt_s).ceil() as Tick,
         });
         self.mark_corridor(&cells, revision);
+        self.progress_anchor = (tick, pose.position());
         let mut waypoints_in_map: Vec<WorldPoint> =
             cells.iter().map(|&c| geometry.center_of(geometry.cell_at(c))).collect();
         if let Some(first) = waypoints_in_map.first_mut() {
@@ -296,21 +326,65 @@ impl ExplorerNode {
         output.goal =
             Some(Goal { tick, revision, goal_cell, goal_in_map: center, path_cost_m, reason: choice.reason });
         output.path = Some(Path { tick, revision, waypoints_in_map });
+        self.path_cells = cells;
+    }
+
+    /// Whether the robot has made no progress for [`STUCK_TIME_S`]; if so, marks the path ahead
+    /// of it impassable for [`BUMPED_EXPIRY_S`] so that the replan goes around.
+    fn check_stuck(&mut self, tick: Tick, position: WorldPoint) -> bool {
+        let (since, anchor) = self.progress_anchor;
+        if !(position.distance_m(anchor) <= STUCK_DISTANCE_M) {
+            self.progress_anchor = (tick, position);
+            return false;
+        }
+        if ((tick - since) as f64) * self.dt_s < STUCK_TIME_S {
+            return false;
+        }
+        self.progress_anchor = (tick, position);
+        self.stuck_events += 1;
+        let geometry = *self.grid.geometry();
+        let Some(ahead) = self
+            .path_cells
+            .iter()
+            .map(|&c| geometry.center_of(geometry.cell_at(c)))
+            .find(|p| p.distance_m(position) >= BUMPED_AHEAD_M)
+        else {
+            return true;
+        };
+        let robot_cell = geometry.cell_of(position);
+        let until = tick + (BUMPED_EXPIRY_S / self.dt_s).ceil() as Tick;
+        let r = (BUMPED_RADIUS_M / geometry.resolution_m).ceil() as i32;
+        let c = geometry.cell_of(ahead);
+        for dy in -r..=r {
+            for dx in -r..=r {
+                let cell = c.offset(dx, dy);
+                if cell == robot_cell || geometry.center_of(cell).distance_m(ahead) > BUMPED_RADIUS_M {
+                    continue;
+                }
+                if let Some(i) = geometry.flat_index(cell) {
+                    self.bumped_until[i] = until;
+                }
+            }
+        }
+        true
     }
 
     /// Traversable cells, plus, when the robot itself stands on a cell that is not traversable
     /// (closer than d_max to an obstacle), an escape region: known-free cells where its footprint
     /// fits, grown breadth-first from the robot until it meets traversable space (at most
     /// [`ESCAPE_MAX_CELLS`] cells).
-    fn fill_passable(&mut self, robot_flat: usize) {
+    fn fill_passable(&mut self, robot_flat: usize, tick: Tick) {
         self.passable.copy_from_slice(self.traversability.traversable());
+        for (p, &until) in self.passable.iter_mut().zip(&self.bumped_until) {
+            *p &= until <= tick;
+        }
         if self.passable[robot_flat] {
             return;
         }
         // First where the footprint fits; if that region never meets traversable space, any
         // known-free cell (the robot got here, so it can get back).
         for min_clearance_m in [self.config.footprint_radius_m, 0.0] {
-            if self.grow_escape_region(robot_flat, min_clearance_m, true) {
+            if self.grow_escape_region(robot_flat, min_clearance_m, true, tick) {
                 return;
             }
         }
@@ -330,6 +404,7 @@ impl ExplorerNode {
         robot_flat: usize,
         min_clearance_m: f64,
         stop_at_traversable: bool,
+        tick: Tick,
     ) -> bool {
         let geometry = *self.grid.geometry();
         let p_free = self.config.traversability.p_free;
@@ -350,6 +425,7 @@ impl ExplorerNode {
                 let Some(n) = geometry.flat_index(c.offset(dx, dy)) else { continue };
                 let counts = self.grid.get(n);
                 if !visited[n]
+                    && self.bumped_until[n] <= tick
                     && !counts.is_unknown()
                     && counts.probability() <= p_free
                     && self.traversability.clearance_m(n) >= min_clearance_m

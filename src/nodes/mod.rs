@@ -9,7 +9,10 @@ mod path_follower;
 mod sensor;
 
 pub use drive::{DriveConfig, DriveNode, DriveOutput, OdometryNoise};
-pub use explorer::{ExplorerConfig, ExplorerNode, ExplorerOutput};
+pub use explorer::{
+    BUMPED_AHEAD_M, BUMPED_EXPIRY_S, BUMPED_RADIUS_M, ExplorerConfig, ExplorerNode, ExplorerOutput,
+    STUCK_DISTANCE_M, STUCK_TIME_S,
+};
 pub use localization::{
     LocalizationConfig, LocalizationMode, LocalizationNode, LocalizationOutput, LocalizationStats, MapConfig,
 };
