@@ -333,7 +333,9 @@ impl ExplorerNode {
     /// of it impassable for [`BUMPED_EXPIRY_S`] so that the replan goes around.
     fn check_stuck(&mut self, tick: Tick, position: WorldPoint) -> bool {
         let (since, anchor) = self.progress_anchor;
-        if !(position.distance_m(anchor) <= STUCK_DISTANCE_M) {
+        // NaN (no anchor yet) counts as progress.
+        let moved_m = position.distance_m(anchor);
+        if moved_m.is_nan() || moved_m > STUCK_DISTANCE_M {
             self.progress_anchor = (tick, position);
             return false;
         }

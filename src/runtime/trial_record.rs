@@ -67,7 +67,7 @@ impl<'a> TrialRecord<'a> {
             pose_in_map: estimate.pose_in_map,
         });
         if let Some(goal) = goal {
-            self.goals.push(goal.clone());
+            self.goals.push(*goal);
         }
         let finished = if explorer.state == ExplorerState::NoFrontier {
             Some(Termination::NoFrontier)

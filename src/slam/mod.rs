@@ -198,9 +198,9 @@ impl Slam {
             Err(RegistrationFailure::TooFewCorrespondences)
         } else if !o.converged {
             Err(RegistrationFailure::NotConverged)
-        } else if !(o.rmse_m <= c.max_rmse_m) {
+        } else if o.rmse_m.is_nan() || o.rmse_m > c.max_rmse_m {
             Err(RegistrationFailure::ResidualTooLarge)
-        } else if !(moved_m <= c.max_correction_m && turned_rad <= c.max_correction_rad) {
+        } else if moved_m.is_nan() || moved_m > c.max_correction_m || turned_rad > c.max_correction_rad {
             Err(RegistrationFailure::CorrectionTooLarge)
         } else {
             Ok(())
