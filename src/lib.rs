@@ -6,8 +6,12 @@
 //! messages, and runtimes move the messages.
 
 pub mod bench;
+pub mod codec;
 pub mod config;
 pub mod evaluation;
+pub mod experiment;
+#[cfg(feature = "zenoh")]
+pub mod experiment_remote;
 pub mod geometry;
 pub mod grid;
 pub mod mapping;
@@ -18,4 +22,6 @@ pub mod runtime;
 pub mod segmentation;
 pub mod slam;
 pub mod strategy;
+#[cfg(feature = "zenoh")]
+pub mod transport;
 pub mod world;

@@ -9,8 +9,16 @@ use explore::world::{FreeRule, World, resolve_world};
 use std::process::ExitCode;
 use std::sync::Arc;
 
+mod deploy_cmd;
+mod experiment_cmd;
+mod report_cmd;
 mod run_cmd;
 mod segment_cmd;
+mod trial_cmd;
+#[cfg(feature = "zenoh")]
+mod watch_cmd;
+#[cfg(feature = "zenoh")]
+mod worker_cmd;
 
 #[derive(Parser)]
 #[command(
@@ -36,6 +44,23 @@ enum Command {
     Segment(segment_cmd::SegmentArgs),
     /// Segment a map and score it against a ground-truth image (ipa room-segmentation benchmark).
     SegmentEval(segment_cmd::SegmentEvalArgs),
+    /// Show live what a deployed trial (`run --deploy processes`) is doing: tick, pose, goal, path
+    /// length and coverage so far; exit when the trial ends.
+    #[cfg(feature = "zenoh")]
+    Watch(watch_cmd::WatchArgs),
+    /// Run every trial of an experiment file (worlds x strategies x seeds) on parallel workers;
+    /// append each result to DIR/results.jsonl; --resume continues an interrupted run.
+    Experiment(experiment_cmd::ExperimentArgs),
+    /// Run one trial of an experiment file, self-contained (what the supervisor's workers and
+    /// batch-scheduler array jobs run); write its outputs and result.json.
+    Trial(trial_cmd::TrialArgs),
+    /// Write DIR/report.md and DIR/figures/ from an experiment's results (the paper's Tables 1-3
+    /// and Fig. 8 beside ours), merging trials/*/result.json into results.jsonl first.
+    Report(report_cmd::ReportArgs),
+    /// Pull trials from a supervisor (`explore experiment FILE --listen ENDPOINT`) over Zenoh, run
+    /// them and send back their results, until the experiment is done.
+    #[cfg(feature = "zenoh")]
+    Worker(worker_cmd::WorkerArgs),
 }
 
 #[derive(Args)]
@@ -123,6 +148,13 @@ fn main() -> ExitCode {
         Command::Bench(a) => bench(a),
         Command::Segment(a) => segment_cmd::segment_map(a),
         Command::SegmentEval(a) => segment_cmd::segment_eval(a),
+        #[cfg(feature = "zenoh")]
+        Command::Watch(a) => watch_cmd::watch(a),
+        Command::Experiment(a) => experiment_cmd::experiment(a),
+        Command::Trial(a) => trial_cmd::trial(a),
+        Command::Report(a) => report_cmd::report(a),
+        #[cfg(feature = "zenoh")]
+        Command::Worker(a) => worker_cmd::worker(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -54,6 +54,8 @@ pub struct RunArgs {
     /// No progress output
     #[arg(long)]
     pub quiet: bool,
+    #[command(flatten)]
+    pub deploy: crate::deploy_cmd::DeployArgs,
 }
 
 /// The trial that `explore run`'s flags and config file describe: its configuration, its checked
@@ -154,7 +156,12 @@ pub fn run(args: RunArgs) -> Result<()> {
             last_sim_print = s.sim_time_s;
         }
     };
-    let result = run_trial(&config, &setup, progress);
+    let result = match args.deploy.deploy {
+        crate::deploy_cmd::DeployMode::InProcess => run_trial(&config, &setup, progress),
+        crate::deploy_cmd::DeployMode::Processes => {
+            crate::deploy_cmd::run_processes(&args.deploy, &config, &setup, &out, progress)?
+        }
+    };
     let files = write_trial_outputs(&out, &result).context("writing results")?;
     let s = &result.summary;
     println!("world            {}", s.world);

@@ -6,7 +6,7 @@ use crate::nodes::{
 };
 use crate::slam::SlamConfig;
 use crate::strategy::{DecisionTheoreticParams, StrategyConfig, StrategyKind, UnknownStrategy};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Default tick length: 0.1 s, a 10 Hz control and scan cycle (the LMS 200 scans at up to 75 Hz;
 /// 10 Hz is the rate of the paper-era Player/Stage setups).
@@ -25,7 +25,7 @@ pub enum ConfigError {
 }
 
 /// A fully resolved, validated trial configuration.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrialConfig {
     pub world: String,
     /// `None`: the world's own start pose.

@@ -6,4 +6,5 @@ mod map_image;
 mod trial_files;
 
 pub use map_image::{MapImage, render_map};
+pub(crate) use trial_files::write_atomically;
 pub use trial_files::{OutputError, tum_trajectory, write_trial_outputs};

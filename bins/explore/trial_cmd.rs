@@ -1,0 +1,164 @@
+//! `explore trial`: one trial of an experiment, self-contained: what the supervisor's workers run
+//! as child processes, and what a batch scheduler's array job (Slurm, Kubernetes indexed jobs)
+//! can run without the supervisor; `explore report` merges the results.
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use explore::experiment::{
+    Experiment, TRIAL_CONFIG_FILE, TrialResultLine, reproduce_command, write_trial_result,
+};
+use explore::output::write_trial_outputs;
+use explore::runtime::{TrialSetup, run_trial};
+use std::path::{Path, PathBuf};
+
+use crate::deploy_cmd::{DeployArgs, DeployMode, run_processes};
+use crate::load_world;
+
+/// Environment variables a batch scheduler sets to the index of an array job's task.
+const ARRAY_INDEX_VARS: [&str; 2] = ["SLURM_ARRAY_TASK_ID", "JOB_COMPLETION_INDEX"];
+
+/// Test hook: `EXPLORE_TRIAL_FAULT="abort:3,hang:5,fail:7"` makes trial 3 abort and trial 5 hang
+/// on their first attempt, and trial 7 fail on every attempt. Tests of the supervisor use it to
+/// crash workers deterministically; it does nothing unless set.
+const FAULT_VAR: &str = "EXPLORE_TRIAL_FAULT";
+
+/// The `--deploy` value that selects `mode` (what the supervisor forwards).
+pub fn deploy_flag(mode: DeployMode) -> &'static str {
+    match mode {
+        DeployMode::InProcess => "in-process",
+        DeployMode::Processes => "processes",
+    }
+}
+
+#[derive(Args)]
+pub struct TrialArgs {
+    /// Experiment file (TOML, see config/experiments/)
+    #[arg(long)]
+    pub experiment: PathBuf,
+    /// Index of the trial in the experiment's list (0-based; `explore experiment FILE --list`
+    /// prints it) [default: $SLURM_ARRAY_TASK_ID or $JOB_COMPLETION_INDEX]
+    #[arg(long)]
+    pub index: Option<usize>,
+    /// Output directory: the trial's summary.json, trajectory.csv, map.png, ..., trial.toml and
+    /// result.json [default: runs/<experiment>/trials/<index>]
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Which attempt this is (recorded in result.json; the supervisor sets it)
+    #[arg(long, default_value_t = 1)]
+    pub attempt: u32,
+    /// Refuse to run unless the experiment file's SHA-256 is this (the supervisor sets it, so a
+    /// file edited during a run is noticed)
+    #[arg(long)]
+    pub expect_sha256: Option<String>,
+    /// Where the nodes run, as for `explore run` (--deploy processes: the four node processes over
+    /// Zenoh; the trial id defaults to <experiment>-<index>)
+    #[command(flatten)]
+    pub deploy: DeployArgs,
+    /// No output but errors
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+fn array_index() -> Result<usize> {
+    for var in ARRAY_INDEX_VARS {
+        if let Ok(v) = std::env::var(var) {
+            return v.trim().parse().with_context(|| format!("${var}={v:?} is not a trial index"));
+        }
+    }
+    bail!(
+        "--index is required (or run as an array job task: ${} or ${})",
+        ARRAY_INDEX_VARS[0],
+        ARRAY_INDEX_VARS[1]
+    )
+}
+
+fn inject_fault(index: usize, attempt: u32) {
+    let Ok(spec) = std::env::var(FAULT_VAR) else { return };
+    for item in spec.split(',') {
+        let Some((kind, i)) = item.trim().split_once(':') else { continue };
+        if i.parse::<usize>().ok() != Some(index) {
+            continue;
+        }
+        match kind {
+            "abort" if attempt == 1 => std::process::abort(),
+            "hang" if attempt == 1 => std::thread::sleep(std::time::Duration::from_secs(3600)),
+            "fail" => {
+                eprintln!("error: injected failure ({FAULT_VAR})");
+                std::process::exit(3);
+            }
+            _ => {}
+        }
+    }
+}
+
+/// Peak resident set size of this process in KiB (`VmHWM`; Linux).
+fn peak_rss_kib() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
+pub fn trial(args: TrialArgs) -> Result<()> {
+    let path = &args.experiment;
+    let experiment = Experiment::load(path)?;
+    if let Some(expected) = &args.expect_sha256 {
+        if *expected != experiment.sha256 {
+            bail!(
+                "{}: the file changed (sha256 {}, the supervisor started with {expected})",
+                path.display(),
+                experiment.sha256
+            );
+        }
+    }
+    let index = match args.index {
+        Some(i) => i,
+        None => array_index()?,
+    };
+    let trial = experiment.trial(index)?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| Path::new("runs").join(&experiment.name).join("trials").join(index.to_string()));
+    inject_fault(index, args.attempt);
+    let config = &trial.config;
+    let (world, start) = load_world(&config.world, config.start)?;
+    let setup = TrialSetup::new(world, start, config).with_context(|| format!("trial {}", trial.key))?;
+    let result = match args.deploy.deploy {
+        DeployMode::InProcess => run_trial(config, &setup, |_| {}),
+        DeployMode::Processes => {
+            let mut deploy = args.deploy.clone();
+            if deploy.trial.is_none() {
+                let id: String = format!("{}-{index}", experiment.name)
+                    .chars()
+                    .map(|c| if c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.') { c } else { '_' })
+                    .collect();
+                deploy.trial = Some(id);
+            }
+            std::fs::create_dir_all(&out).with_context(|| out.display().to_string())?;
+            run_processes(&deploy, config, &setup, &out, |_| {})?
+        }
+    };
+    write_trial_outputs(&out, &result)
+        .with_context(|| format!("writing the outputs of trial {}", trial.key))?;
+    let abs_out = std::fs::canonicalize(&out).unwrap_or_else(|_| out.clone());
+    let reproduce = reproduce_command(trial, Some(&abs_out.join(TRIAL_CONFIG_FILE)));
+    let mut line = TrialResultLine::ok(&experiment, trial, &result.summary, reproduce);
+    line.attempts = args.attempt;
+    line.peak_rss_kib = peak_rss_kib();
+    line.trial_dir = Some(out.to_string_lossy().into_owned());
+    write_trial_result(&out, trial, &line)
+        .with_context(|| format!("writing the result of trial {}", trial.key))?;
+    if !args.quiet {
+        let s = &result.summary;
+        println!(
+            "trial {index} {}: {} after {:.2} m, coverage {:.3}, {:.2} s; trajectory sha256 {}",
+            trial.key,
+            s.termination.as_str(),
+            s.path_length_m,
+            s.coverage,
+            s.wall_time_s,
+            s.trajectory_sha256
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,164 @@
+use super::*;
+use crate::geometry::Pose2;
+use crate::message::{ExplorerState, ExplorerStatus, ScanInsertion};
+
+fn truth(tick: Tick) -> TruePose {
+    TruePose { tick, true_pose_in_world: Pose2::new(1.5, -2.0, 0.25) }
+}
+
+#[test]
+fn every_body_round_trips_bit_exactly() {
+    let scan = Scan {
+        tick: 7,
+        angle_min_rad: -1.5,
+        angle_increment_rad: 0.01,
+        range_max_m: 8.0,
+        ranges_m: vec![1.0, f32::INFINITY, f32::NAN, 0.1 + 0.2],
+    };
+    let (h, back) = decode::<Scan>(&encode(&scan, 42).unwrap(), Some(42)).unwrap();
+    assert_eq!((h.kind, h.run_id, h.tick), (MessageKind::Scan, 42, 7));
+    let bits = |s: &Scan| s.ranges_m.iter().map(|r| r.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&back), bits(&scan));
+
+    let update = MapUpdate {
+        tick: 7,
+        insertions: vec![ScanInsertion { sensor_pose_in_map: Pose2::new(0.1, 0.2, 0.3), scan }],
+        cells: vec![],
+    };
+    let bytes = encode(&update, 1).unwrap();
+    let back = decode::<MapUpdate>(&bytes, None).unwrap().1;
+    assert_eq!(bytes[HEADER_LEN..], encode(&back, 1).unwrap()[HEADER_LEN..], "NaN-safe comparison");
+    let tick = ExplorerTick {
+        status: ExplorerStatus {
+            tick: 3,
+            state: ExplorerState::NoFrontier,
+            goal_revision: 2,
+            frontier_cells: 9,
+        },
+        goal: None,
+        path: None,
+    };
+    assert_eq!(decode::<ExplorerTick>(&encode(&tick, 1).unwrap(), None).unwrap().1, tick);
+}
+
+#[test]
+fn true_pose_layout_is_the_documented_one() {
+    let header = Header {
+        schema_version: SCHEMA_VERSION,
+        kind: MessageKind::TruePose,
+        run_id: 0x0102_0304_0506_0708,
+        tick: 5,
+        sent_unix_ns: 9,
+    };
+    let bytes = encode_with_header(&truth(5), header).unwrap();
+    assert_eq!(bytes.len(), HEADER_LEN + 8 + 3 * 8);
+    assert_eq!(&bytes[0..4], b"EXPL");
+    assert_eq!(&bytes[4..6], &SCHEMA_VERSION.to_le_bytes());
+    assert_eq!(&bytes[6..8], &1u16.to_le_bytes());
+    assert_eq!(&bytes[8..16], &0x0102_0304_0506_0708u64.to_le_bytes());
+    assert_eq!(&bytes[16..24], &5u64.to_le_bytes());
+    assert_eq!(&bytes[24..32], &9u64.to_le_bytes());
+    assert_eq!(&bytes[32..40], &5u64.to_le_bytes());
+    assert_eq!(&bytes[40..48], &1.5f64.to_le_bytes());
+    assert_eq!(&bytes[48..56], &(-2.0f64).to_le_bytes());
+    assert_eq!(&bytes[56..64], &0.25f64.to_le_bytes());
+}
+
+#[test]
+fn bad_payloads_are_rejected_with_their_reason() {
+    let good = encode(&truth(3), 11).unwrap();
+    assert!(matches!(decode::<TruePose>(&good[..10], None), Err(CodecError::Truncated { len: 10 })));
+    assert!(matches!(decode::<TruePose>(&good[..40], None), Err(CodecError::Body { .. })));
+    let mut garbage = good.clone();
+    garbage[0] = b'X';
+    assert_eq!(decode::<TruePose>(&garbage, None).unwrap_err(), CodecError::BadMagic);
+    let mut version = good.clone();
+    version[4] = 99;
+    assert!(matches!(decode::<TruePose>(&version, None), Err(CodecError::WrongVersion { found: 99, .. })));
+    assert!(decode::<TruePose>(&good, Some(12)).unwrap_err().is_other_run());
+    assert!(matches!(decode::<Odometry>(&good, None), Err(CodecError::WrongKind { .. })));
+    let mut trailing = good.clone();
+    trailing.push(0);
+    assert!(matches!(decode::<TruePose>(&trailing, None), Err(CodecError::TrailingBytes { extra: 1, .. })));
+    let mut tick = good;
+    tick[16] = 4;
+    assert!(matches!(decode::<TruePose>(&tick, None), Err(CodecError::TickMismatch { header: 4, body: 3 })));
+}
+
+#[test]
+fn random_bytes_behind_a_valid_header_never_panic_or_overallocate() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    for kind in MessageKind::ALL {
+        for len in [0usize, 1, 7, 8, 9, 16, 64, 300] {
+            let mut bytes =
+                Header { schema_version: SCHEMA_VERSION, kind, run_id: 0, tick: 0, sent_unix_ns: 0 }
+                    .to_bytes()
+                    .to_vec();
+            bytes.extend((0..len).map(|_| rng.random::<u8>()));
+            // A huge length prefix must fail on the limit, not allocate.
+            let _ = decode::<Scan>(&bytes, None);
+            let _ = decode::<MapUpdate>(&bytes, None);
+            let _ = decode::<MapSnapshot>(&bytes, None);
+            let _ = decode::<TrialSpec>(&bytes, None);
+            let _ = decode::<NodeReport>(&bytes, None);
+            let _ = decode::<ExplorerTick>(&bytes, None);
+        }
+    }
+    let mut huge = Header {
+        schema_version: SCHEMA_VERSION,
+        kind: MessageKind::Scan,
+        run_id: 0,
+        tick: 0,
+        sent_unix_ns: 0,
+    }
+    .to_bytes()
+    .to_vec();
+    huge.extend_from_slice(&[0u8; 28]);
+    huge.extend_from_slice(&u64::MAX.to_le_bytes());
+    assert!(matches!(decode::<Scan>(&huge, None), Err(CodecError::Body { .. })));
+}
+
+#[test]
+fn latency_percentiles_use_nearest_rank() {
+    let mut v: Vec<f64> = (1..=100).map(f64::from).collect();
+    let s = LatencySummary::of(&mut v);
+    assert_eq!((s.count, s.median_us, s.p99_us, s.max_us), (100, 50.0, 99.0, 100.0));
+    assert_eq!(LatencySummary::of(&mut []), LatencySummary::default());
+}
+
+#[test]
+fn body_sizes_are_the_documented_ones() {
+    use crate::message::{TrialState, TrialStatus};
+    let body = |bytes: Vec<u8>| bytes.len() - HEADER_LEN;
+    let scan = Scan {
+        tick: 1,
+        angle_min_rad: 0.0,
+        angle_increment_rad: 0.0,
+        range_max_m: 8.0,
+        ranges_m: vec![1.0; 181],
+    };
+    assert_eq!(body(encode(&scan, 0).unwrap()), 760);
+    let status = TrialStatus {
+        tick: 1,
+        sim_time_s: 0.1,
+        path_length_m: 0.0,
+        goals: 0,
+        coverage: 0.0,
+        registration_failures: 0,
+        state: TrialState::Running,
+    };
+    assert_eq!(body(encode(&status, 0).unwrap()), 48);
+    let finished =
+        TrialStatus { state: TrialState::Finished(crate::message::Termination::TimeCap), ..status };
+    let bytes = encode(&finished, 0).unwrap();
+    assert_eq!(body(bytes.clone()), 52);
+    assert_eq!(&bytes[HEADER_LEN + 44..], &[1, 0, 0, 0, 1, 0, 0, 0]);
+    let estimate = PoseEstimate { tick: 1, pose_in_map: Pose2::default(), registration_failures: 2 };
+    assert_eq!(body(encode(&estimate, 0).unwrap()), 40);
+    assert_eq!(body(encode(&StartSignal { nodes: 4 }, 0).unwrap()), 4);
+    let status =
+        ExplorerStatus { tick: 1, state: ExplorerState::Exploring, goal_revision: 0, frontier_cells: 0 };
+    let tick = ExplorerTick { status, goal: None, path: None };
+    assert_eq!(body(encode(&tick, 0).unwrap()), 22);
+}

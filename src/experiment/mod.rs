@@ -1,0 +1,70 @@
+//! Experiments: many trials — worlds × strategies × parameter sweeps × seeds — described by one
+//! TOML file, run by a supervisor on parallel workers, recorded one JSON line per trial in
+//! `results.jsonl`, and summarised in a report with the paper's Tables 1–3 and Fig. 8 beside ours.
+//!
+//! File → raw ([`ExperimentFile`]) → resolved ([`Experiment`], its trials [`PlannedTrial`] in a
+//! stable order). The supervisor ([`supervise`]) hands trials from a [`WorkQueue`] to a
+//! [`TrialExecutor`] (where trials run: child processes now, remote workers later), retries
+//! failed attempts, and appends each result once to the [`ResultsStore`]. No zenoh, no tokio.
+
+mod bitmap_font;
+mod chart;
+mod experiment_file;
+mod paper;
+mod plan;
+mod raster;
+mod report;
+mod report_figures;
+mod result_line;
+mod results_store;
+mod session_log;
+pub mod stats;
+mod supervisor;
+mod work_queue;
+
+pub use chart::{Anchor, Raster, Rgb, Scene, Shape};
+pub use experiment_file::{ExperimentFile, StrategyEntry, SweepEntry};
+pub use paper::{PAPER_RESULTS, PAPER_RUNS, PaperResult, paper_result};
+pub use plan::{
+    Experiment, ExperimentError, FIRST_SEED_DEFAULT, MAX_ATTEMPTS_DEFAULT, PlannedTrial, StrategySpec, Sweep,
+    TRIAL_TIME_LIMIT_DEFAULT_S, sha256_hex,
+};
+pub use raster::{encode_png, rasterize};
+pub use report::{
+    FIGURES_DIR, REPORT_FILE, ReportError, ReportOutput, RunStats, StrategyRow, TRIAL_RESULT_FILE, WorldRows,
+    merge_trial_results, render_report, run_stats, summarize, world_table, write_report,
+};
+pub use result_line::{
+    CurvePoint, PROGRAM_VERSION, ResultStatus, SweepSetting, TrialMetrics, TrialResultLine, reproduce_command,
+};
+pub use results_store::{
+    OpenReport, RESULTS_FILE, ResultsError, ResultsStore, TORN_FILE, TornTail, read_results,
+};
+pub use session_log::{
+    SESSIONS_FILE, SessionEvent, SessionRecord, append_session, read_sessions, unix_now_s,
+};
+pub use supervisor::{
+    AttemptOutcome, Progress, ProgressEvent, ProgressObserver, SessionTotals, TrialExecutor, supervise,
+};
+pub use work_queue::{Lease, WorkQueue};
+
+/// The trial configuration file `explore trial` writes next to a trial's outputs (what
+/// `explore run --config` takes).
+pub const TRIAL_CONFIG_FILE: &str = "trial.toml";
+
+/// Writes `trial`'s configuration as `dir/trial.toml`, then `line` as `dir/result.json` (each
+/// through a temporary file and a rename; `result.json` last, so that its presence means the
+/// trial's files are complete).
+pub fn write_trial_result(
+    dir: &std::path::Path,
+    trial: &PlannedTrial,
+    line: &TrialResultLine,
+) -> Result<std::path::PathBuf, crate::output::OutputError> {
+    use crate::output::{OutputError, write_atomically};
+    let encode = |name: &str, message: String| OutputError::Encode { path: dir.join(name), message };
+    let toml = toml::to_string(&trial.trial_file).map_err(|e| encode(TRIAL_CONFIG_FILE, e.to_string()))?;
+    let header = format!("# Trial {} ({}) of experiment {}\n", trial.index, trial.key, line.experiment);
+    write_atomically(dir, TRIAL_CONFIG_FILE, format!("{header}{toml}").as_bytes())?;
+    let json = serde_json::to_string_pretty(line).map_err(|e| encode(TRIAL_RESULT_FILE, e.to_string()))?;
+    write_atomically(dir, TRIAL_RESULT_FILE, format!("{json}\n").as_bytes())
+}

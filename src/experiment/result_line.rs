@@ -1,0 +1,226 @@
+use super::plan::{Experiment, PlannedTrial};
+use crate::runtime::TrialSummary;
+use serde::{Deserialize, Serialize};
+
+/// The program that produced a result: the crate version.
+pub const PROGRAM_VERSION: &str = concat!("explore ", env!("CARGO_PKG_VERSION"));
+
+/// Whether a trial produced a result.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ResultStatus {
+    Ok,
+    Failed,
+}
+
+/// One swept parameter's value in a trial.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SweepSetting {
+    pub key: String,
+    pub value: String,
+}
+
+/// One point of a trial's coverage curve.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CurvePoint {
+    pub sim_time_s: f64,
+    pub path_length_m: f64,
+    pub coverage: f64,
+}
+
+/// The figures of a finished trial that an experiment keeps (from its `summary.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrialMetrics {
+    pub path_length_m: f64,
+    pub coverage: f64,
+    pub sim_time_s: f64,
+    /// Wall time of the trial itself (in-process), without process start-up.
+    pub wall_time_s: f64,
+    pub ticks: u64,
+    pub goals: u32,
+    pub plans: u64,
+    /// `no_frontier` or `time_cap`.
+    pub termination: String,
+    pub trajectory_sha256: String,
+    pub blocked_moves: u64,
+    /// `None` when not finite.
+    pub ate_rmse_m: Option<f64>,
+    pub registration_failures: u64,
+    pub coverage_curve: Vec<CurvePoint>,
+}
+
+impl TrialMetrics {
+    pub fn of(s: &TrialSummary) -> Self {
+        Self {
+            path_length_m: s.path_length_m,
+            coverage: s.coverage,
+            sim_time_s: s.sim_time_s,
+            wall_time_s: s.wall_time_s,
+            ticks: s.ticks,
+            goals: s.goals,
+            plans: s.plans,
+            termination: s.termination.as_str().to_string(),
+            trajectory_sha256: s.trajectory_sha256.clone(),
+            blocked_moves: s.blocked_moves,
+            ate_rmse_m: Some(s.ate_rmse_m).filter(|v| v.is_finite()),
+            registration_failures: s.registration_failures,
+            coverage_curve: s
+                .coverage_curve
+                .iter()
+                .map(|c| CurvePoint {
+                    sim_time_s: c.sim_time_s,
+                    path_length_m: c.path_length_m,
+                    coverage: c.coverage,
+                })
+                .collect(),
+        }
+    }
+}
+
+/// One line of `results.jsonl`: a trial's outcome with everything needed to reproduce it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrialResultLine {
+    pub index: usize,
+    pub key: String,
+    pub world: String,
+    /// The strategy's label in the experiment (e.g. `dt-100`).
+    pub strategy: String,
+    /// The strategy's kind (e.g. `dt`).
+    pub strategy_kind: String,
+    pub seed: u64,
+    #[serde(default)]
+    pub sweep: Vec<SweepSetting>,
+    pub status: ResultStatus,
+    /// Why the trial failed (its last attempt's reason).
+    #[serde(default)]
+    pub reason: Option<String>,
+    /// Attempts made, this one included.
+    pub attempts: u32,
+    pub experiment: String,
+    pub experiment_sha256: String,
+    pub program_version: String,
+    /// The trial's fully resolved configuration (the `config` of `summary.json`).
+    pub parameters: serde_json::Value,
+    #[serde(default)]
+    pub summary: Option<TrialMetrics>,
+    /// Peak resident memory of the process that ran the trial, in KiB (Linux).
+    #[serde(default)]
+    pub peak_rss_kib: Option<u64>,
+    /// Where the trial's files are (`summary.json`, `trajectory.csv`, `map.png`).
+    #[serde(default)]
+    pub trial_dir: Option<String>,
+    /// One command that reruns this trial and gives the same `trajectory_sha256`.
+    pub reproduce: String,
+    /// When the supervisor recorded the result (Unix seconds; bookkeeping, never fed to a trial).
+    #[serde(default)]
+    pub recorded_unix_s: Option<f64>,
+}
+
+impl TrialResultLine {
+    /// A trial's successful result.
+    pub fn ok(
+        experiment: &Experiment,
+        trial: &PlannedTrial,
+        summary: &TrialSummary,
+        reproduce: String,
+    ) -> Self {
+        let mut line = Self::base(experiment, trial, reproduce);
+        line.summary = Some(TrialMetrics::of(summary));
+        line
+    }
+
+    /// A trial that failed `attempts` times, the last time for `reason`.
+    pub fn failed(experiment: &Experiment, trial: &PlannedTrial, attempts: u32, reason: String) -> Self {
+        let mut line = Self::base(experiment, trial, reproduce_command(trial, None));
+        line.status = ResultStatus::Failed;
+        line.reason = Some(reason);
+        line.attempts = attempts;
+        line
+    }
+
+    fn base(experiment: &Experiment, trial: &PlannedTrial, reproduce: String) -> Self {
+        Self {
+            index: trial.index,
+            key: trial.key.clone(),
+            world: trial.world.clone(),
+            strategy: trial.strategy.clone(),
+            strategy_kind: trial.kind.as_str().to_string(),
+            seed: trial.seed,
+            sweep: trial.sweep.clone(),
+            status: ResultStatus::Ok,
+            reason: None,
+            attempts: 1,
+            experiment: experiment.name.clone(),
+            experiment_sha256: experiment.sha256.clone(),
+            program_version: PROGRAM_VERSION.to_string(),
+            parameters: serde_json::to_value(&trial.config).unwrap_or(serde_json::Value::Null),
+            summary: None,
+            peak_rss_kib: None,
+            trial_dir: None,
+            reproduce,
+            recorded_unix_s: None,
+        }
+    }
+}
+
+/// Keys of the trial table that `explore run` has flags for.
+const FLAG_KEYS: [(&str, &str, &str); 8] = [
+    ("trial", "world", "--world"),
+    ("trial", "strategy", "--strategy"),
+    ("trial", "seed", "--seed"),
+    ("trial", "sim_time_cap_s", "--sim-time-cap-s"),
+    ("trial", "start", "--start"),
+    ("dt", "samples", "--samples"),
+    ("dt", "lambda", "--lambda"),
+    ("localization", "mode", "--localization"),
+];
+
+/// The `explore run` command that reruns `trial`: flags for what flags can say; if the trial sets
+/// other keys, also `--config` with the trial's `trial.toml` (written next to its results at
+/// `trial_toml`). Without `trial_toml` such a trial gets `explore trial`'s command instead.
+pub fn reproduce_command(trial: &PlannedTrial, trial_toml: Option<&std::path::Path>) -> String {
+    let mut args: Vec<String> = vec!["explore".into(), "run".into()];
+    let mut other_keys = false;
+    for (section, table) in &trial.trial_file {
+        let Some(table) = table.as_table() else {
+            other_keys = true;
+            continue;
+        };
+        for key in table.keys() {
+            if !FLAG_KEYS.iter().any(|(s, k, _)| s == section && k == key) {
+                other_keys = true;
+            }
+        }
+    }
+    if other_keys {
+        match trial_toml {
+            Some(path) => {
+                args.push("--config".into());
+                args.push(path.to_string_lossy().into_owned());
+            }
+            None => {
+                return format!("explore trial --experiment EXPERIMENT.toml --index {}", trial.index);
+            }
+        }
+    }
+    for (section, key, flag) in FLAG_KEYS {
+        let Some(v) = trial.trial_file.get(section).and_then(|s| s.get(key)) else { continue };
+        let text = match v {
+            toml::Value::String(s) => s.clone(),
+            toml::Value::Array(a) => a.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(","),
+            other => other.to_string(),
+        };
+        args.push(flag.into());
+        args.push(text);
+    }
+    args.iter().map(|a| shell_quote(a)).collect::<Vec<_>>().join(" ")
+}
+
+/// `a` quoted for a POSIX shell when it needs it.
+fn shell_quote(a: &str) -> String {
+    if !a.is_empty() && a.chars().all(|c| c.is_ascii_alphanumeric() || "-_./,=:+@".contains(c)) {
+        a.to_string()
+    } else {
+        format!("'{}'", a.replace('\'', r"'\''"))
+    }
+}

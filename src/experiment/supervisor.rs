@@ -1,0 +1,380 @@
+use super::plan::{Experiment, PlannedTrial};
+use super::result_line::{ResultStatus, TrialResultLine};
+use super::results_store::{ResultsError, ResultsStore};
+use super::session_log::unix_now_s;
+use super::work_queue::{Lease, WorkQueue};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+/// How often the supervisor wakes to refresh its progress while waiting for results.
+const PROGRESS_PERIOD: Duration = Duration::from_millis(250);
+
+/// Where trial attempts run: one call runs one attempt to its end (or until `cancel` is set, when
+/// it must stop what it started and return soon). Implementations: child processes of this
+/// binary (`explore experiment`), and later remote workers.
+pub trait TrialExecutor: Sync {
+    fn run_attempt(&self, trial: &PlannedTrial, attempt: u32, cancel: &AtomicBool) -> AttemptOutcome;
+
+    /// Waits until an attempt could start right away (for remote workers: one asked for a trial);
+    /// `false` once `cancel` is set. The supervisor calls it before it takes a trial from the
+    /// queue, so that trials wait in the queue rather than in a slot, and sets `cancel` when it is
+    /// done so that no call waits forever. The default: always ready.
+    fn wait_ready(&self, cancel: &AtomicBool) -> bool {
+        !cancel.load(Ordering::SeqCst)
+    }
+}
+
+/// How one attempt ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum AttemptOutcome {
+    /// The trial's result (its `attempts` is set by the supervisor).
+    Finished(Box<TrialResultLine>),
+    /// The attempt crashed, exited non-zero, ran out of time or its worker was lost.
+    Failed { reason: String },
+}
+
+/// Counts the supervisor keeps while it runs.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Progress {
+    pub total: usize,
+    /// Trials with an ok result (including those from earlier sessions).
+    pub done: usize,
+    /// Trials recorded as failed (including earlier sessions).
+    pub failed: usize,
+    pub running: usize,
+    /// Attempts that failed and were handed out again, this session.
+    pub retries: usize,
+    /// Trials that got a result this session.
+    pub finished_this_session: usize,
+    pub elapsed_s: f64,
+}
+
+impl Progress {
+    /// Estimated seconds until every trial has a result, from this session's rate.
+    pub fn eta_s(&self) -> Option<f64> {
+        let left = self.total.saturating_sub(self.done + self.failed);
+        (self.finished_this_session > 0 && self.elapsed_s > 0.0)
+            .then(|| left as f64 * self.elapsed_s / self.finished_this_session as f64)
+    }
+}
+
+/// What the supervisor tells its observer.
+#[derive(Debug)]
+pub enum ProgressEvent<'a> {
+    Started {
+        trial: &'a PlannedTrial,
+        attempt: u32,
+    },
+    /// A result was recorded (ok or failed).
+    Recorded {
+        line: &'a TrialResultLine,
+    },
+    /// An attempt failed and the trial was handed out again.
+    Retrying {
+        trial: &'a PlannedTrial,
+        attempt: u32,
+        reason: &'a str,
+    },
+    /// An outcome that did not belong to the trial it was handed back for.
+    Rejected {
+        index: usize,
+        reason: String,
+    },
+    /// Nothing happened for a while.
+    Tick,
+}
+
+pub trait ProgressObserver {
+    fn on_event(&mut self, event: &ProgressEvent<'_>, progress: &Progress);
+}
+
+/// What a session achieved.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct SessionTotals {
+    pub completed: usize,
+    pub failed: usize,
+    pub retries: usize,
+    pub wall_time_s: f64,
+}
+
+enum Message {
+    Started(Lease),
+    Finished(Lease, AttemptOutcome),
+}
+
+/// Runs every trial of `experiment` that has no result in `store` on `slots` worker threads,
+/// each of which hands attempts to `executor`. A failed attempt is retried up to the
+/// experiment's `max_attempts`, then recorded as failed with its reason; each result is appended
+/// to `store` (durably) as soon as it arrives. Returns when every trial has a result; on an error
+/// of the results file it cancels the running attempts, waits for them and returns the error.
+pub fn supervise(
+    experiment: &Experiment,
+    store: &mut ResultsStore,
+    executor: &dyn TrialExecutor,
+    slots: usize,
+    observer: &mut dyn ProgressObserver,
+) -> Result<SessionTotals, ResultsError> {
+    let started = Instant::now();
+    let pending: Vec<usize> =
+        experiment.trials.iter().map(|t| t.index).filter(|i| !store.contains(*i)).collect();
+    let mut progress = Progress { total: experiment.trials.len(), ..Progress::default() };
+    for line in store.results().values() {
+        match line.status {
+            ResultStatus::Ok => progress.done += 1,
+            ResultStatus::Failed => progress.failed += 1,
+        }
+    }
+    let mut totals = SessionTotals::default();
+    let mut left = pending.len();
+    let queue = WorkQueue::new(pending);
+    let cancel = AtomicBool::new(false);
+    let (tx, rx) = mpsc::channel::<Message>();
+
+    let outcome = std::thread::scope(|scope| {
+        for _ in 0..slots.max(1).min(left.max(1)) {
+            let tx = tx.clone();
+            let (queue, cancel) = (&queue, &cancel);
+            scope.spawn(move || {
+                while executor.wait_ready(cancel) {
+                    let Some(lease) = queue.take() else { break };
+                    let trial = &experiment.trials[lease.index];
+                    let _ = tx.send(Message::Started(lease.clone()));
+                    let outcome = if cancel.load(Ordering::SeqCst) {
+                        AttemptOutcome::Failed { reason: "cancelled".into() }
+                    } else {
+                        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                            executor.run_attempt(trial, lease.attempt, cancel)
+                        }))
+                        .unwrap_or_else(|_| AttemptOutcome::Failed {
+                            reason: "the worker thread panicked".into(),
+                        })
+                    };
+                    let _ = tx.send(Message::Finished(lease, outcome));
+                }
+            });
+        }
+        drop(tx);
+
+        let result = (|| {
+            while left > 0 {
+                progress.elapsed_s = started.elapsed().as_secs_f64();
+                let message = match rx.recv_timeout(PROGRESS_PERIOD) {
+                    Ok(m) => m,
+                    Err(mpsc::RecvTimeoutError::Timeout) => {
+                        progress.running = queue.running();
+                        observer.on_event(&ProgressEvent::Tick, &progress);
+                        continue;
+                    }
+                    Err(mpsc::RecvTimeoutError::Disconnected) => break,
+                };
+                match message {
+                    Message::Started(lease) => {
+                        progress.running = queue.running();
+                        let trial = &experiment.trials[lease.index];
+                        observer
+                            .on_event(&ProgressEvent::Started { trial, attempt: lease.attempt }, &progress);
+                    }
+                    Message::Finished(lease, outcome) => {
+                        if !queue.complete(&lease) {
+                            let reason = "not an attempt under way".to_string();
+                            observer
+                                .on_event(&ProgressEvent::Rejected { index: lease.index, reason }, &progress);
+                            continue;
+                        }
+                        let trial = &experiment.trials[lease.index];
+                        let accepted = match outcome {
+                            AttemptOutcome::Finished(line) => match check_line(experiment, trial, &line) {
+                                Ok(()) => Ok(line),
+                                Err(reason) => {
+                                    observer.on_event(
+                                        &ProgressEvent::Rejected {
+                                            index: lease.index,
+                                            reason: reason.clone(),
+                                        },
+                                        &progress,
+                                    );
+                                    Err(reason)
+                                }
+                            },
+                            AttemptOutcome::Failed { reason } => Err(reason),
+                        };
+                        progress.running = queue.running();
+                        let line = match accepted {
+                            Ok(mut line) => {
+                                line.attempts = lease.attempt;
+                                line
+                            }
+                            Err(reason) if lease.attempt < experiment.max_attempts => {
+                                queue.requeue(lease.index, lease.attempt + 1);
+                                totals.retries += 1;
+                                progress.retries += 1;
+                                let ev = ProgressEvent::Retrying {
+                                    trial,
+                                    attempt: lease.attempt,
+                                    reason: &reason,
+                                };
+                                observer.on_event(&ev, &progress);
+                                continue;
+                            }
+                            Err(reason) => {
+                                Box::new(TrialResultLine::failed(experiment, trial, lease.attempt, reason))
+                            }
+                        };
+                        let mut line = *line;
+                        line.recorded_unix_s = Some(unix_now_s());
+                        let status = line.status;
+                        if store.append(line)? {
+                            left -= 1;
+                            progress.finished_this_session += 1;
+                            match status {
+                                ResultStatus::Ok => {
+                                    totals.completed += 1;
+                                    progress.done += 1;
+                                }
+                                ResultStatus::Failed => {
+                                    totals.failed += 1;
+                                    progress.failed += 1;
+                                }
+                            }
+                            progress.elapsed_s = started.elapsed().as_secs_f64();
+                            if let Some(line) = store.results().get(&lease.index) {
+                                observer.on_event(&ProgressEvent::Recorded { line }, &progress);
+                            }
+                        }
+                    }
+                }
+            }
+            Ok(())
+        })();
+        // On an error this cancels the running attempts; after the last result none runs, and it
+        // releases the slots waiting in `wait_ready`.
+        cancel.store(true, Ordering::SeqCst);
+        queue.close();
+        result
+    });
+    outcome?;
+    totals.wall_time_s = started.elapsed().as_secs_f64();
+    Ok(totals)
+}
+
+/// Whether `line` is a result of `trial` of `experiment`.
+fn check_line(experiment: &Experiment, trial: &PlannedTrial, line: &TrialResultLine) -> Result<(), String> {
+    if line.index != trial.index || line.key != trial.key {
+        return Err(format!(
+            "result for trial {} ({}) handed back for trial {} ({})",
+            line.index, line.key, trial.index, trial.key
+        ));
+    }
+    if line.experiment_sha256 != experiment.sha256 {
+        return Err(format!("result of another experiment (sha256 {})", line.experiment_sha256));
+    }
+    if line.status == ResultStatus::Ok && line.summary.is_none() {
+        return Err("ok result without a summary".into());
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::experiment_file::ExperimentFile;
+    use crate::experiment::plan::sha256_hex;
+    use std::sync::Mutex;
+    use std::sync::atomic::AtomicUsize;
+
+    const TEXT: &str = "name = \"s\"\nworlds = [\"cave\"]\nstrategies = [\"closest\", \"random\"]\nruns = 3\nmax_attempts = 2\n";
+
+    fn experiment() -> Experiment {
+        Experiment::resolve(
+            &ExperimentFile::from_toml(TEXT).unwrap(),
+            sha256_hex(TEXT.as_bytes()),
+            ".".as_ref(),
+        )
+        .unwrap()
+    }
+
+    /// Fails trial 1 once and trial 4 always; answers trial 2 with trial 3's result once.
+    struct Flaky {
+        experiment: Experiment,
+        calls: AtomicUsize,
+        seen: Mutex<Vec<(usize, u32)>>,
+    }
+
+    impl TrialExecutor for Flaky {
+        fn run_attempt(&self, trial: &PlannedTrial, attempt: u32, _cancel: &AtomicBool) -> AttemptOutcome {
+            self.calls.fetch_add(1, Ordering::SeqCst);
+            self.seen.lock().unwrap().push((trial.index, attempt));
+            let mut line = TrialResultLine::failed(&self.experiment, trial, 0, String::new());
+            line.status = ResultStatus::Ok;
+            line.reason = None;
+            line.summary = Some(crate::experiment::result_line::TrialMetrics {
+                path_length_m: trial.index as f64,
+                coverage: 1.0,
+                sim_time_s: 1.0,
+                wall_time_s: 0.0,
+                ticks: 1,
+                goals: 0,
+                plans: 0,
+                termination: "no_frontier".into(),
+                trajectory_sha256: format!("{}", trial.index),
+                blocked_moves: 0,
+                ate_rmse_m: None,
+                registration_failures: 0,
+                coverage_curve: vec![],
+            });
+            match (trial.index, attempt) {
+                (1, 1) => AttemptOutcome::Failed { reason: "exited with status 134".into() },
+                (4, _) => AttemptOutcome::Failed { reason: "exceeded the time limit".into() },
+                (2, 1) => {
+                    let mut wrong = line.clone();
+                    wrong.index = 3;
+                    wrong.key = self.experiment.trials[3].key.clone();
+                    AttemptOutcome::Finished(Box::new(wrong))
+                }
+                _ => AttemptOutcome::Finished(Box::new(line)),
+            }
+        }
+    }
+
+    struct Count(usize, usize);
+    impl ProgressObserver for Count {
+        fn on_event(&mut self, e: &ProgressEvent<'_>, _p: &Progress) {
+            match e {
+                ProgressEvent::Rejected { .. } => self.0 += 1,
+                ProgressEvent::Retrying { .. } => self.1 += 1,
+                _ => {}
+            }
+        }
+    }
+
+    #[test]
+    fn retries_then_records_failures_and_rejects_foreign_results() {
+        let e = experiment();
+        let dir = std::env::temp_dir().join(format!("explore-supervise-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let (mut store, _) = ResultsStore::open(&dir, Some(&e.sha256), false).unwrap();
+        let exec = Flaky { experiment: e.clone(), calls: AtomicUsize::new(0), seen: Mutex::new(vec![]) };
+        let mut obs = Count(0, 0);
+        let totals = supervise(&e, &mut store, &exec, 2, &mut obs).unwrap();
+        assert_eq!(totals.completed, 5);
+        assert_eq!(totals.failed, 1);
+        assert_eq!(totals.retries, 3, "trial 1 once, trial 2 once, trial 4 once");
+        assert_eq!(obs.0, 1, "trial 3's result handed back for trial 2 is rejected");
+        let r = store.results();
+        assert_eq!(r.len(), 6);
+        assert_eq!(r[&1].attempts, 2);
+        assert_eq!(r[&4].status, ResultStatus::Failed);
+        assert_eq!(r[&4].attempts, 2);
+        assert!(r[&4].reason.as_deref().unwrap().contains("time limit"));
+        assert_eq!(r[&3].summary.as_ref().unwrap().trajectory_sha256, "3");
+        assert_eq!(r[&2].summary.as_ref().unwrap().trajectory_sha256, "2");
+        // Resuming with everything done runs nothing.
+        drop(store);
+        let (mut store, _) = ResultsStore::open(&dir, Some(&e.sha256), true).unwrap();
+        let before = exec.calls.load(Ordering::SeqCst);
+        let totals = supervise(&e, &mut store, &exec, 2, &mut obs).unwrap();
+        assert_eq!((totals.completed, exec.calls.load(Ordering::SeqCst)), (0, before));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

@@ -1,0 +1,295 @@
+//! The glue between a node's step function and the wire: which channels it reads, when a tick's
+//! inputs are complete, and what it publishes. The step functions themselves are
+//! [`crate::nodes`]'s, called exactly as [`crate::runtime::run_trial`] calls them.
+
+use super::{Channel, TransportError};
+use crate::codec::{self, CodecError, ExplorerTick, MapSnapshot, NodeReport, TrialSpec, WireMessage};
+use crate::config::TrialConfig;
+use crate::message::{ExplorerState, MapUpdate, Odometry, PoseEstimate, Scan, Tick, TruePose};
+use crate::nodes::{DriveNode, ExplorerNode, LocalizationNode, SensorNode};
+use crate::world::{FreeRule, World, resolve_world};
+use std::sync::Arc;
+
+/// The chain inputs of one tick, as they arrive.
+#[derive(Debug, Default)]
+pub struct TickInputs {
+    pub truth: Option<TruePose>,
+    pub odometry: Option<Odometry>,
+    pub scan: Option<Scan>,
+    pub estimate: Option<PoseEstimate>,
+    pub map_update: Option<MapUpdate>,
+    pub explorer: Option<ExplorerTick>,
+}
+
+impl TickInputs {
+    pub fn has(&self, channel: Channel) -> bool {
+        match channel {
+            Channel::Truth => self.truth.is_some(),
+            Channel::Odometry => self.odometry.is_some(),
+            Channel::Scan => self.scan.is_some(),
+            Channel::Pose => self.estimate.is_some(),
+            Channel::MapUpdate => self.map_update.is_some(),
+            Channel::Explorer => self.explorer.is_some(),
+            _ => true,
+        }
+    }
+
+    /// Decodes `bytes` as `channel`'s message and stores it in its slot. `Ok(false)`: the slot
+    /// was already filled (a duplicate, left unchanged).
+    pub fn fill(&mut self, channel: Channel, bytes: &[u8], run_id: u64) -> Result<bool, CodecError> {
+        fn put<M: WireMessage>(slot: &mut Option<M>, bytes: &[u8], run_id: u64) -> Result<bool, CodecError> {
+            let (_, m) = codec::decode::<M>(bytes, Some(run_id))?;
+            if slot.is_some() {
+                return Ok(false);
+            }
+            *slot = Some(m);
+            Ok(true)
+        }
+        match channel {
+            Channel::Truth => put(&mut self.truth, bytes, run_id),
+            Channel::Odometry => put(&mut self.odometry, bytes, run_id),
+            Channel::Scan => put(&mut self.scan, bytes, run_id),
+            Channel::Pose => put(&mut self.estimate, bytes, run_id),
+            Channel::MapUpdate => put(&mut self.map_update, bytes, run_id),
+            Channel::Explorer => put(&mut self.explorer, bytes, run_id),
+            _ => Ok(false),
+        }
+    }
+}
+
+/// What one step publishes, in order, and whether it was the node's last.
+#[derive(Debug, Default)]
+pub struct StepOutputs {
+    pub messages: Vec<(Channel, Vec<u8>)>,
+    /// The trial ends with this tick: the node steps no more.
+    pub last: bool,
+}
+
+impl StepOutputs {
+    fn push<M: WireMessage>(&mut self, channel: Channel, m: &M, run_id: u64) -> Result<(), CodecError> {
+        self.messages.push((channel, codec::encode(m, run_id)?));
+        Ok(())
+    }
+}
+
+/// A node as the node loop drives it.
+pub trait ChainNode {
+    /// The name in its keys and liveliness token.
+    const NAME: &'static str;
+    /// The channels whose tick-`k` messages make up tick `k`'s inputs.
+    const INPUTS: &'static [Channel];
+    /// The channels it publishes.
+    const OUTPUTS: &'static [Channel];
+    /// Whether it publishes tick 0 on the launcher's start signal (the drive).
+    const STARTS_CHAIN: bool = false;
+    /// Flow control: step tick `k` only once the launcher recorded tick `k - window` (from its
+    /// `status`), so no queue between the nodes and the launcher grows without bound. Only the
+    /// drive, which starts every tick, needs it.
+    const FLOW_WINDOW: Option<u64> = None;
+
+    fn run_id(&self) -> u64;
+    /// Outputs published on the start signal.
+    fn start(&mut self) -> Result<StepOutputs, CodecError> {
+        Ok(StepOutputs::default())
+    }
+    /// Acts on a complete tick.
+    fn step(&mut self, inputs: TickInputs) -> Result<StepOutputs, CodecError>;
+    /// Fills the node-specific counters of its report.
+    fn report(&self, _report: &mut NodeReport) {}
+    /// The map owner's snapshot.
+    fn snapshot(&self) -> Option<MapSnapshot> {
+        None
+    }
+}
+
+fn missing(channel: Channel) -> CodecError {
+    CodecError::Body { kind: channel.suffix(), message: "missing input".into() }
+}
+
+/// The configuration and world a node resolves from the launcher's [`TrialSpec`].
+fn load(spec: &TrialSpec, node: &'static str) -> Result<(TrialConfig, Arc<World>), TransportError> {
+    let config = spec.config().map_err(|e| TransportError::Setup { node, message: e.to_string() })?;
+    let world = resolve_world(&config.world, FreeRule::MapServer)
+        .map_err(|e| TransportError::Setup { node, message: format!("world {}: {e}", config.world) })?
+        .world;
+    Ok((config, Arc::new(world)))
+}
+
+/// `explore-sensor`: truth → scan.
+pub struct SensorChain {
+    run_id: u64,
+    sensor: SensorNode,
+}
+
+impl SensorChain {
+    pub fn new(spec: &TrialSpec) -> Result<Self, TransportError> {
+        let (config, world) = load(spec, Self::NAME)?;
+        Ok(Self { run_id: spec.run_id, sensor: SensorNode::new(config.laser, world, config.seed) })
+    }
+}
+
+impl ChainNode for SensorChain {
+    const NAME: &'static str = "sensor";
+    const INPUTS: &'static [Channel] = &[Channel::Truth];
+    const OUTPUTS: &'static [Channel] = &[Channel::Scan];
+
+    fn run_id(&self) -> u64 {
+        self.run_id
+    }
+
+    fn step(&mut self, inputs: TickInputs) -> Result<StepOutputs, CodecError> {
+        let truth = inputs.truth.ok_or_else(|| missing(Channel::Truth))?;
+        let scan = self.sensor.step(&truth);
+        let mut out = StepOutputs::default();
+        out.push(Channel::Scan, &scan, self.run_id)?;
+        Ok(out)
+    }
+}
+
+/// `explore-slam`: scan, odometry, truth → pose estimate, map update. Owns the map.
+pub struct SlamChain {
+    run_id: u64,
+    localization: LocalizationNode,
+    last_tick: Tick,
+    updates_applied: u64,
+}
+
+impl SlamChain {
+    pub fn new(spec: &TrialSpec) -> Result<Self, TransportError> {
+        let (config, world) = load(spec, Self::NAME)?;
+        let localization = LocalizationNode::new(&config.localization, config.map_geometry(&world));
+        Ok(Self { run_id: spec.run_id, localization, last_tick: 0, updates_applied: 0 })
+    }
+}
+
+impl ChainNode for SlamChain {
+    const NAME: &'static str = "slam";
+    // Truth is read only in truth mode, but awaited in both, so both modes run the same chain.
+    const INPUTS: &'static [Channel] = &[Channel::Scan, Channel::Odometry, Channel::Truth];
+    const OUTPUTS: &'static [Channel] = &[Channel::Pose, Channel::MapUpdate];
+
+    fn run_id(&self) -> u64 {
+        self.run_id
+    }
+
+    fn step(&mut self, inputs: TickInputs) -> Result<StepOutputs, CodecError> {
+        let scan = inputs.scan.ok_or_else(|| missing(Channel::Scan))?;
+        let odometry = inputs.odometry.ok_or_else(|| missing(Channel::Odometry))?;
+        let truth = inputs.truth.ok_or_else(|| missing(Channel::Truth))?;
+        let loc = self.localization.step(&scan, &odometry, &truth);
+        self.last_tick = loc.estimate.tick;
+        self.updates_applied += 1;
+        let mut out = StepOutputs::default();
+        out.push(Channel::Pose, &loc.estimate, self.run_id)?;
+        out.push(Channel::MapUpdate, &loc.map_update, self.run_id)?;
+        Ok(out)
+    }
+
+    fn report(&self, report: &mut NodeReport) {
+        report.localization = Some(self.localization.stats());
+    }
+
+    fn snapshot(&self) -> Option<MapSnapshot> {
+        Some(MapSnapshot::of(self.localization.grid(), self.last_tick, self.updates_applied))
+    }
+}
+
+/// `explore-explorer`: pose estimate, map update → the tick's status, goal and path.
+pub struct ExplorerChain {
+    run_id: u64,
+    explorer: ExplorerNode,
+}
+
+impl ExplorerChain {
+    pub fn new(spec: &TrialSpec) -> Result<Self, TransportError> {
+        let (config, world) = load(spec, Self::NAME)?;
+        let geometry = config.map_geometry(&world);
+        let explorer = ExplorerNode::new(config.explorer.clone(), config.dt_s, geometry, config.seed);
+        Ok(Self { run_id: spec.run_id, explorer })
+    }
+}
+
+impl ChainNode for ExplorerChain {
+    const NAME: &'static str = "explorer";
+    const INPUTS: &'static [Channel] = &[Channel::Pose, Channel::MapUpdate];
+    const OUTPUTS: &'static [Channel] = &[Channel::Explorer, Channel::Goal];
+
+    fn run_id(&self) -> u64 {
+        self.run_id
+    }
+
+    fn step(&mut self, inputs: TickInputs) -> Result<StepOutputs, CodecError> {
+        let estimate = inputs.estimate.ok_or_else(|| missing(Channel::Pose))?;
+        let update = inputs.map_update.ok_or_else(|| missing(Channel::MapUpdate))?;
+        let o = self.explorer.step(&estimate, &update);
+        let mut out = StepOutputs::default();
+        let tick = ExplorerTick { status: o.status, goal: o.goal, path: o.path };
+        out.push(Channel::Explorer, &tick, self.run_id)?;
+        if let Some(goal) = &tick.goal {
+            out.push(Channel::Goal, goal, self.run_id)?;
+        }
+        Ok(out)
+    }
+
+    fn report(&self, report: &mut NodeReport) {
+        report.plans = self.explorer.plans();
+    }
+}
+
+/// `explore-drive`: pose estimate, explorer tick → command, next truth and odometry. It starts
+/// the chain (tick 0's truth and odometry) and ends it: it does not step a tick with which the
+/// trial ends, the same rule as [`crate::runtime::TrialRecord::record_tick`] (no frontier left,
+/// or the tick reached the sim-time cap).
+pub struct DriveChain {
+    run_id: u64,
+    drive: DriveNode,
+    cap_ticks: Tick,
+}
+
+impl DriveChain {
+    pub fn new(spec: &TrialSpec) -> Result<Self, TransportError> {
+        let (config, world) = load(spec, Self::NAME)?;
+        let drive = DriveNode::new(config.drive, config.dt_s, &world, spec.start_pose_in_world, config.seed);
+        let cap_ticks = (config.sim_time_cap_s / config.dt_s).ceil() as Tick;
+        Ok(Self { run_id: spec.run_id, drive, cap_ticks })
+    }
+}
+
+impl ChainNode for DriveChain {
+    const NAME: &'static str = "drive";
+    const INPUTS: &'static [Channel] = &[Channel::Pose, Channel::Explorer];
+    const OUTPUTS: &'static [Channel] = &[Channel::Cmd, Channel::Truth, Channel::Odometry];
+    const STARTS_CHAIN: bool = true;
+    const FLOW_WINDOW: Option<u64> = Some(32);
+
+    fn run_id(&self) -> u64 {
+        self.run_id
+    }
+
+    fn start(&mut self) -> Result<StepOutputs, CodecError> {
+        let (truth, odometry) = self.drive.initial_outputs();
+        let mut out = StepOutputs::default();
+        out.push(Channel::Truth, &truth, self.run_id)?;
+        out.push(Channel::Odometry, &odometry, self.run_id)?;
+        Ok(out)
+    }
+
+    fn step(&mut self, inputs: TickInputs) -> Result<StepOutputs, CodecError> {
+        let estimate = inputs.estimate.ok_or_else(|| missing(Channel::Pose))?;
+        let explorer = inputs.explorer.ok_or_else(|| missing(Channel::Explorer))?;
+        let mut out = StepOutputs::default();
+        if explorer.status.state == ExplorerState::NoFrontier || estimate.tick >= self.cap_ticks {
+            out.last = true;
+            return Ok(out);
+        }
+        let moved = self.drive.step(&estimate, &explorer.status, explorer.path.as_ref());
+        out.push(Channel::Cmd, &moved.command, self.run_id)?;
+        out.push(Channel::Truth, &moved.true_pose, self.run_id)?;
+        out.push(Channel::Odometry, &moved.odometry, self.run_id)?;
+        Ok(out)
+    }
+
+    fn report(&self, report: &mut NodeReport) {
+        report.blocked_moves = self.drive.blocked_moves();
+    }
+}

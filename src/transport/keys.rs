@@ -1,0 +1,142 @@
+/// The four node processes, by the name in their keys and liveliness tokens.
+pub const NODE_NAMES: [&str; 4] = ["sensor", "drive", "slam", "explorer"];
+
+/// The keys of one trial, all under `explore/<trial>/<robot>/`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TrialKeys {
+    pub trial: String,
+    pub robot: String,
+    prefix: String,
+}
+
+/// A published channel and its key suffix.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Channel {
+    /// `truth`: TruePose, drive → sensor, slam, launcher.
+    Truth,
+    /// `odom`: Odometry, drive → slam.
+    Odometry,
+    /// `scan`: Scan, sensor → slam.
+    Scan,
+    /// `pose`: PoseEstimate, slam → explorer, drive, launcher.
+    Pose,
+    /// `map/update`: MapUpdate, slam → explorer, launcher, monitors.
+    MapUpdate,
+    /// `explorer`: ExplorerTick (status, goal, path of one tick), explorer → drive, launcher.
+    Explorer,
+    /// `goal`: Goal, explorer → monitors (also inside `explorer`).
+    Goal,
+    /// `cmd`: VelocityCommand, drive → monitors.
+    Cmd,
+    /// `status`: TrialStatus, launcher → nodes, monitors.
+    Status,
+    /// `status/json`: the status as JSON.
+    StatusJson,
+    /// `start`: StartSignal, launcher → drive.
+    Start,
+}
+
+impl Channel {
+    pub const CHAIN: [Channel; 8] = [
+        Channel::Truth,
+        Channel::Odometry,
+        Channel::Scan,
+        Channel::Pose,
+        Channel::MapUpdate,
+        Channel::Explorer,
+        Channel::Goal,
+        Channel::Cmd,
+    ];
+
+    pub fn suffix(self) -> &'static str {
+        match self {
+            Channel::Truth => "truth",
+            Channel::Odometry => "odom",
+            Channel::Scan => "scan",
+            Channel::Pose => "pose",
+            Channel::MapUpdate => "map/update",
+            Channel::Explorer => "explorer",
+            Channel::Goal => "goal",
+            Channel::Cmd => "cmd",
+            Channel::Status => "status",
+            Channel::StatusJson => "status/json",
+            Channel::Start => "start",
+        }
+    }
+}
+
+/// Checks that `s` can be one segment of a key expression: non-empty, ASCII letters, digits,
+/// `-`, `_` and `.` only.
+pub fn validate_key_segment(what: &str, s: &str) -> Result<(), String> {
+    if s.is_empty() || !s.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.')) {
+        return Err(format!(
+            "{what} \"{s}\" must be non-empty and use only letters, digits, '-', '_' and '.'"
+        ));
+    }
+    Ok(())
+}
+
+impl TrialKeys {
+    pub fn new(trial: &str, robot: &str) -> Result<Self, String> {
+        validate_key_segment("trial", trial)?;
+        validate_key_segment("robot", robot)?;
+        Ok(Self { trial: trial.into(), robot: robot.into(), prefix: format!("explore/{trial}/{robot}") })
+    }
+
+    pub fn prefix(&self) -> &str {
+        &self.prefix
+    }
+
+    pub fn channel(&self, channel: Channel) -> String {
+        format!("{}/{}", self.prefix, channel.suffix())
+    }
+
+    /// Queryable of the launcher: the [`crate::codec::TrialSpec`].
+    pub fn config(&self) -> String {
+        format!("{}/config", self.prefix)
+    }
+
+    /// Queryable of the map owner (the slam node): the [`crate::codec::MapSnapshot`].
+    pub fn map(&self) -> String {
+        format!("{}/map", self.prefix)
+    }
+
+    /// Queryable of each node: its [`crate::codec::NodeReport`].
+    pub fn stats(&self, node: &str) -> String {
+        format!("{}/stats/{node}", self.prefix)
+    }
+
+    pub fn all_stats(&self) -> String {
+        format!("{}/stats/*", self.prefix)
+    }
+
+    /// Liveliness token of a node (`launcher` for the launcher).
+    pub fn node_token(&self, node: &str) -> String {
+        format!("{}/node/{node}", self.prefix)
+    }
+
+    pub fn all_node_tokens(&self) -> String {
+        format!("{}/node/*", self.prefix)
+    }
+
+    /// The node name of a liveliness token key of this trial.
+    pub fn token_node<'a>(&self, key: &'a str) -> Option<&'a str> {
+        key.strip_prefix(self.prefix.as_str())?.strip_prefix("/node/")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keys_live_under_one_prefix_per_trial() {
+        let k = TrialKeys::new("cave-1", "r1").unwrap();
+        assert_eq!(k.channel(Channel::MapUpdate), "explore/cave-1/r1/map/update");
+        assert_eq!(k.token_node("explore/cave-1/r1/node/slam"), Some("slam"));
+        assert_eq!(k.token_node("explore/cave-2/r1/node/slam"), None);
+        assert!(TrialKeys::new("a/b", "r").is_err());
+        assert!(TrialKeys::new("*", "r").is_err());
+        assert!(TrialKeys::new("t", "").is_err());
+    }
+}

@@ -1,0 +1,492 @@
+//! The launcher's side of a deployed trial: serve the specification, wait for the nodes, start
+//! the chain, record every tick in order, detect a stall or a lost node, collect the final
+//! reports and build the same [`TrialResult`] as the in-process runtime.
+
+use super::lockstep::TickBuffer;
+use super::node_loop::{
+    Incoming, declare_err, forward_samples, forward_tokens, monitor_publisher, publisher, put,
+    shutdown_bounded, subscribe,
+};
+use super::{Channel, NODE_NAMES, TransportError, TrialKeys};
+use crate::codec::{
+    self, CodecError, ExplorerTick, Header, LatencySummary, NodeReport, RejectCounts, StartSignal,
+    StatusJson, TrialSpec,
+};
+use crate::config::TrialConfig;
+use crate::grid::ReflectionGrid;
+use crate::mapping::apply_map_update;
+use crate::message::{MapUpdate, PoseEstimate, Tick, TrialState, TrialStatus, TruePose};
+use crate::runtime::{NodeCounters, NodeTiming, TrialRecord, TrialResult, TrialSetup};
+use serde::Serialize;
+use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::hash::{BuildHasher, Hasher};
+use std::time::{Duration, Instant};
+use tokio::sync::mpsc;
+use tokio::task::JoinSet;
+use tokio_util::sync::CancellationToken;
+use zenoh::Session;
+use zenoh::query::{ConsolidationMode, QueryTarget};
+
+/// Names and bounds of a deployed trial.
+#[derive(Debug, Clone)]
+pub struct LaunchOptions {
+    pub trial: String,
+    pub robot: String,
+    /// How long the nodes may take to join.
+    pub start_timeout: Duration,
+    /// A chain that records no tick for this long has stalled.
+    pub stall_timeout: Duration,
+    /// How long to wait for the nodes' final reports.
+    pub report_timeout: Duration,
+    pub queue_capacity: usize,
+}
+
+impl LaunchOptions {
+    pub fn new(trial: &str, robot: &str) -> Self {
+        Self {
+            trial: trial.into(),
+            robot: robot.into(),
+            start_timeout: Duration::from_secs(30),
+            stall_timeout: Duration::from_secs(30),
+            report_timeout: Duration::from_secs(5),
+            queue_capacity: 4096,
+        }
+    }
+}
+
+/// Tells the launcher about node processes that ended (the launcher itself starts none).
+pub trait NodeSupervisor {
+    /// A node whose process exited, and how.
+    fn exited(&mut self) -> Option<(String, String)>;
+}
+
+/// What the deployment measured, besides the trial's own result (`deploy.json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct DeployReport {
+    pub trial: String,
+    pub robot: String,
+    pub run_id: u64,
+    pub ticks: u64,
+    pub wall_time_s: f64,
+    pub ticks_per_s: f64,
+    /// Payload bytes per tick on the chain keys and `status` (Zenoh's own framing not counted).
+    pub payload_bytes_per_tick: f64,
+    pub payload_bytes_by_key: BTreeMap<String, u64>,
+    /// From a scan's send time to the send time of the drive command of the same tick.
+    pub scan_to_cmd_latency: LatencySummary,
+    /// Payloads the launcher rejected.
+    pub launcher_rejected: RejectCounts,
+    pub nodes: BTreeMap<String, NodeReport>,
+}
+
+pub struct DeployOutcome {
+    pub result: TrialResult,
+    pub report: DeployReport,
+}
+
+/// A fresh random run id.
+pub fn new_run_id() -> u64 {
+    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+    h.write_u64(codec::unix_time_ns());
+    h.write_u32(std::process::id());
+    h.finish()
+}
+
+#[derive(Default)]
+struct Pending {
+    truth: Option<TruePose>,
+    estimate: Option<PoseEstimate>,
+    map_update: Option<MapUpdate>,
+    explorer: Option<ExplorerTick>,
+}
+
+impl Pending {
+    fn complete(&self) -> bool {
+        self.truth.is_some()
+            && self.estimate.is_some()
+            && self.map_update.is_some()
+            && self.explorer.is_some()
+    }
+}
+
+struct Books {
+    run_id: u64,
+    pending: TickBuffer<Pending>,
+    scan_sent_ns: HashMap<Tick, u64>,
+    cmd_sent_ns: HashMap<Tick, u64>,
+    latencies_us: Vec<f64>,
+    bytes: BTreeMap<String, u64>,
+    rejected: RejectCounts,
+}
+
+impl Books {
+    fn reject(&mut self, key: &str, e: &CodecError) {
+        self.rejected.count(e);
+        tracing::warn!(key, error = %e, "launcher rejected payload");
+    }
+
+    fn pair_latency(&mut self, tick: Tick) {
+        if let (Some(s), Some(c)) = (self.scan_sent_ns.get(&tick), self.cmd_sent_ns.get(&tick)) {
+            self.latencies_us.push(c.saturating_sub(*s) as f64 / 1e3);
+            self.scan_sent_ns.remove(&tick);
+            self.cmd_sent_ns.remove(&tick);
+        }
+    }
+
+    /// Files a chain payload.
+    fn accept(&mut self, keys: &TrialKeys, channel: Channel, bytes: &[u8]) {
+        let key = keys.channel(channel);
+        *self.bytes.entry(channel.suffix().to_string()).or_default() += bytes.len() as u64;
+        let header = match Header::parse(bytes) {
+            Ok(h) if h.run_id == self.run_id => h,
+            Ok(h) => {
+                return self.reject(&key, &CodecError::OtherRun { found: h.run_id, expected: self.run_id });
+            }
+            Err(e) => return self.reject(&key, &e),
+        };
+        match channel {
+            Channel::Scan => {
+                self.scan_sent_ns.entry(header.tick).or_insert(header.sent_unix_ns);
+                return self.pair_latency(header.tick);
+            }
+            Channel::Cmd => {
+                self.cmd_sent_ns.entry(header.tick).or_insert(header.sent_unix_ns);
+                return self.pair_latency(header.tick);
+            }
+            Channel::Odometry | Channel::Goal => return,
+            _ => {}
+        }
+        let Ok(slot) = self.pending.slot(header.tick) else {
+            self.rejected.stale += 1;
+            return;
+        };
+        let fresh = match channel {
+            Channel::Truth => fill(&mut slot.truth, bytes, self.run_id),
+            Channel::Pose => fill(&mut slot.estimate, bytes, self.run_id),
+            Channel::MapUpdate => fill(&mut slot.map_update, bytes, self.run_id),
+            Channel::Explorer => fill(&mut slot.explorer, bytes, self.run_id),
+            _ => Ok(true),
+        };
+        match fresh {
+            Ok(true) => {}
+            Ok(false) => self.rejected.duplicate += 1,
+            Err(e) => self.reject(&key, &e),
+        }
+    }
+
+    /// The node whose output for the next tick is missing first, in chain order.
+    fn missing(&self) -> (&'static str, &'static str) {
+        let tick = self.pending.next_tick();
+        let p = self.pending.peek_next();
+        if p.is_none_or(|p| p.truth.is_none()) {
+            ("drive", "truth")
+        } else if !self.scan_sent_ns.contains_key(&tick) && p.is_some_and(|p| p.estimate.is_none()) {
+            ("sensor", "scan")
+        } else if p.is_some_and(|p| p.estimate.is_none()) {
+            ("slam", "pose")
+        } else if p.is_some_and(|p| p.map_update.is_none()) {
+            ("slam", "map/update")
+        } else {
+            ("explorer", "explorer")
+        }
+    }
+}
+
+fn fill<M: codec::WireMessage>(slot: &mut Option<M>, bytes: &[u8], run_id: u64) -> Result<bool, CodecError> {
+    let (_, m) = codec::decode::<M>(bytes, Some(run_id))?;
+    if slot.is_some() {
+        return Ok(false);
+    }
+    *slot = Some(m);
+    Ok(true)
+}
+
+/// Runs a deployed trial whose nodes run elsewhere (started by the caller, by hand, or on other
+/// machines): serves the [`TrialSpec`] on `…/config`, waits for the four liveliness tokens,
+/// publishes the start signal, records each tick in order, publishes `status` (bincode and JSON)
+/// per tick and collects the nodes' final reports.
+#[allow(clippy::too_many_arguments)]
+pub async fn run_launcher(
+    session: &Session,
+    config: &TrialConfig,
+    setup: &TrialSetup,
+    options: &LaunchOptions,
+    supervisor: &mut dyn NodeSupervisor,
+    cancel: CancellationToken,
+    mut on_status: impl FnMut(&TrialStatus),
+) -> Result<DeployOutcome, TransportError> {
+    let keys = TrialKeys::new(&options.trial, &options.robot).map_err(TransportError::Config)?;
+    let run_id = new_run_id();
+    let spec = TrialSpec::new(run_id, &options.trial, &options.robot, setup.start, config);
+    let spec_bytes = codec::encode(&spec, run_id)
+        .map_err(|source| TransportError::Payload { key: keys.config(), source })?;
+    let stop = cancel.child_token();
+    let mut tasks = JoinSet::new();
+
+    let config_key = keys.config();
+    let queryable =
+        session.declare_queryable(config_key.clone()).await.map_err(declare_err("queryable", &config_key))?;
+    {
+        let stop = stop.clone();
+        tasks.spawn(async move {
+            loop {
+                tokio::select! {
+                    _ = stop.cancelled() => break,
+                    q = queryable.recv_async() => {
+                        let Ok(q) = q else { break };
+                        if let Err(e) = q.reply(q.key_expr().clone(), spec_bytes.clone()).await {
+                            tracing::warn!(error = %e, "config reply failed");
+                        }
+                    }
+                }
+            }
+        });
+    }
+    let (tx, mut rx) = mpsc::channel(options.queue_capacity.max(1));
+    for ch in Channel::CHAIN {
+        let sub = subscribe(session, &keys.channel(ch)).await?;
+        forward_samples(&mut tasks, sub, ch, tx.clone(), stop.clone());
+    }
+    let tokens_key = keys.all_node_tokens();
+    let tokens = session
+        .liveliness()
+        .declare_subscriber(tokens_key.clone())
+        .history(true)
+        .await
+        .map_err(declare_err("liveliness subscriber", &tokens_key))?;
+    forward_tokens(&mut tasks, tokens, tx.clone(), stop.clone());
+    drop(tx);
+    let status_pub = publisher(session, &keys.channel(Channel::Status)).await?;
+    let json_pub = monitor_publisher(session, &keys.channel(Channel::StatusJson)).await?;
+    let start_pub = publisher(session, &keys.channel(Channel::Start)).await?;
+    let token_key = keys.node_token("launcher");
+    let token = session
+        .liveliness()
+        .declare_token(token_key.clone())
+        .await
+        .map_err(declare_err("liveliness token", &token_key))?;
+
+    let outcome = drive_trial(
+        session,
+        &keys,
+        config,
+        setup,
+        options,
+        supervisor,
+        &cancel,
+        run_id,
+        &mut rx,
+        [&status_pub, &json_pub, &start_pub],
+        &mut on_status,
+    )
+    .await;
+    drop(token);
+    stop.cancel();
+    shutdown_bounded(tasks).await;
+    outcome
+}
+
+#[allow(clippy::too_many_arguments)]
+async fn drive_trial(
+    session: &Session,
+    keys: &TrialKeys,
+    config: &TrialConfig,
+    setup: &TrialSetup,
+    options: &LaunchOptions,
+    supervisor: &mut dyn NodeSupervisor,
+    cancel: &CancellationToken,
+    run_id: u64,
+    rx: &mut mpsc::Receiver<Incoming>,
+    [status_pub, json_pub, start_pub]: [&zenoh::pubsub::Publisher<'static>; 3],
+    on_status: &mut impl FnMut(&TrialStatus),
+) -> Result<DeployOutcome, TransportError> {
+    let t_open = Instant::now();
+    let mut alive = BTreeSet::new();
+    let mut books = Books {
+        run_id,
+        pending: TickBuffer::new(u64::MAX / 2),
+        scan_sent_ns: HashMap::new(),
+        cmd_sent_ns: HashMap::new(),
+        latencies_us: Vec::new(),
+        bytes: BTreeMap::new(),
+        rejected: RejectCounts::default(),
+    };
+    let mut record = TrialRecord::new(config, setup);
+    let mut replica = ReflectionGrid::new(config.map_geometry(&setup.world));
+    let mut goal_in_map = None;
+    let mut started: Option<Instant> = None;
+    let mut last_progress = Instant::now();
+    let mut poll = tokio::time::interval(Duration::from_millis(50));
+    let termination = 'run: loop {
+        let incoming = tokio::select! {
+            _ = cancel.cancelled() => return Err(TransportError::Interrupted),
+            _ = poll.tick() => None,
+            m = rx.recv() => match m {
+                Some(m) => Some(m),
+                None => return Err(TransportError::PeerLost { node: "zenoh session".into(), tick: books.pending.next_tick() }),
+            },
+        };
+        if let Some((node, status)) = supervisor.exited() {
+            return Err(TransportError::NodeExited { node, status, tick: books.pending.next_tick() });
+        }
+        match incoming {
+            None => {}
+            Some(Incoming::Token { key, alive: up }) => {
+                let Some(name) = keys.token_node(&key).map(str::to_string) else { continue };
+                if up {
+                    alive.insert(name);
+                } else if NODE_NAMES.contains(&name.as_str()) {
+                    return Err(TransportError::PeerLost { node: name, tick: books.pending.next_tick() });
+                }
+            }
+            Some(Incoming::Sample { channel, bytes }) => {
+                books.accept(keys, channel, &bytes);
+                while books.pending.peek_next().is_some_and(Pending::complete) {
+                    let (_, p) = books.pending.take_next();
+                    let (Some(truth), Some(estimate), Some(update), Some(explorer)) =
+                        (p.truth, p.estimate, p.map_update, p.explorer)
+                    else {
+                        unreachable!("complete() checked every slot");
+                    };
+                    apply_map_update(&mut replica, &update, |_| {});
+                    if let Some(g) = &explorer.goal {
+                        goal_in_map = Some(g.goal_in_map);
+                    }
+                    let status = record.record_tick(
+                        &truth,
+                        &estimate,
+                        explorer.goal.as_ref(),
+                        &explorer.status,
+                        &replica,
+                    );
+                    last_progress = Instant::now();
+                    let json = StatusJson {
+                        trial: keys.trial.clone(),
+                        robot: keys.robot.clone(),
+                        run_id,
+                        pose_in_map: estimate.pose_in_map,
+                        goal_in_map,
+                        status,
+                    };
+                    let bytes = codec::encode(&status, run_id).map_err(|source| TransportError::Payload {
+                        key: keys.channel(Channel::Status),
+                        source,
+                    })?;
+                    *books.bytes.entry("status".into()).or_default() += bytes.len() as u64;
+                    put(status_pub, bytes).await?;
+                    put(json_pub, serde_json::to_vec(&json).unwrap_or_default()).await?;
+                    on_status(&status);
+                    if let TrialState::Finished(t) = status.state {
+                        break 'run t;
+                    }
+                }
+            }
+            Some(Incoming::Query { .. }) => {}
+        }
+        match started {
+            None if NODE_NAMES.iter().all(|n| alive.contains(*n)) => {
+                let signal = StartSignal { nodes: NODE_NAMES.len() as u32 };
+                let bytes = codec::encode(&signal, run_id).map_err(|source| TransportError::Payload {
+                    key: keys.channel(Channel::Start),
+                    source,
+                })?;
+                put(start_pub, bytes).await?;
+                tracing::info!(prefix = keys.prefix(), "all nodes up; chain started");
+                started = Some(Instant::now());
+                last_progress = Instant::now();
+            }
+            None if t_open.elapsed() > options.start_timeout => {
+                let missing =
+                    NODE_NAMES.iter().filter(|n| !alive.contains(**n)).map(|n| n.to_string()).collect();
+                return Err(TransportError::StartTimeout {
+                    missing,
+                    waited_s: t_open.elapsed().as_secs_f64(),
+                });
+            }
+            Some(_) if last_progress.elapsed() > options.stall_timeout => {
+                let (node, missing) = books.missing();
+                return Err(TransportError::Stall {
+                    node,
+                    missing,
+                    tick: books.pending.next_tick(),
+                    waited_s: last_progress.elapsed().as_secs_f64(),
+                });
+            }
+            _ => {}
+        }
+    };
+    let wall_time_s = started.map_or(0.0, |t| t.elapsed().as_secs_f64());
+    let reports = collect_reports(session, keys, run_id, options.report_timeout).await?;
+    let ticks = books.pending.next_tick();
+    let timing = |name: &str| {
+        reports.get(name).map(|r| NodeTiming {
+            total_ms: r.step_total_ms,
+            mean_per_tick_ms: if ticks > 0 { r.step_total_ms / ticks as f64 } else { 0.0 },
+            max_ms: r.step_max_ms,
+        })
+    };
+    let timing_ms =
+        [("sensor", "sensor"), ("localization", "slam"), ("explorer", "explorer"), ("drive", "drive")]
+            .into_iter()
+            .filter_map(|(label, node)| timing(node).map(|t| (label.to_string(), t)))
+            .collect();
+    let counters = NodeCounters {
+        plans: reports.get("explorer").map_or(0, |r| r.plans),
+        blocked_moves: reports.get("drive").map_or(0, |r| r.blocked_moves),
+        localization: reports.get("slam").and_then(|r| r.localization.clone()).unwrap_or_default(),
+        timing_ms,
+    };
+    let result = record.finish(termination, replica, counters, wall_time_s);
+    let total_bytes: u64 = books.bytes.values().sum();
+    let report = DeployReport {
+        trial: keys.trial.clone(),
+        robot: keys.robot.clone(),
+        run_id,
+        ticks,
+        wall_time_s,
+        ticks_per_s: ticks as f64 / wall_time_s.max(1e-9),
+        payload_bytes_per_tick: total_bytes as f64 / ticks.max(1) as f64,
+        payload_bytes_by_key: books.bytes,
+        scan_to_cmd_latency: LatencySummary::of(&mut books.latencies_us),
+        launcher_rejected: books.rejected,
+        nodes: reports,
+    };
+    Ok(DeployOutcome { result, report })
+}
+
+/// Asks every node for its report until all four answered or `timeout` passed.
+async fn collect_reports(
+    session: &Session,
+    keys: &TrialKeys,
+    run_id: u64,
+    timeout: Duration,
+) -> Result<BTreeMap<String, NodeReport>, TransportError> {
+    let t0 = Instant::now();
+    let key = keys.all_stats();
+    let mut reports = BTreeMap::new();
+    while reports.len() < NODE_NAMES.len() {
+        if t0.elapsed() > timeout {
+            let missing =
+                NODE_NAMES.iter().filter(|n| !reports.contains_key(**n)).map(|n| n.to_string()).collect();
+            return Err(TransportError::NoReport { missing, waited_s: t0.elapsed().as_secs_f64() });
+        }
+        let replies = session
+            .get(key.clone())
+            .target(QueryTarget::All)
+            .consolidation(ConsolidationMode::None)
+            .timeout(Duration::from_millis(1000))
+            .await
+            .map_err(declare_err("query", &key))?;
+        while let Ok(reply) = replies.recv_async().await {
+            let Ok(sample) = reply.result() else { continue };
+            match codec::decode::<NodeReport>(&sample.payload().to_bytes(), Some(run_id)) {
+                Ok((_, r)) if NODE_NAMES.contains(&r.node.as_str()) => {
+                    reports.insert(r.node.clone(), r);
+                }
+                Ok(_) => {}
+                Err(e) => tracing::warn!(key = %sample.key_expr(), error = %e, "bad node report"),
+            }
+        }
+    }
+    Ok(reports)
+}

@@ -1,0 +1,27 @@
+//! The Zenoh deployment: each node in its own process, talking only through key expressions under
+//! one prefix per trial, `explore/<trial>/<robot>/…` ([`TrialKeys`]). A node acts on the inputs of
+//! tick `k` only when all of them are there and publishes tick `k`'s outputs ([`run_node`]), so
+//! nothing depends on arrival order or timing; the launcher ([`run_launcher`]) serves the trial
+//! specification, starts the chain, keeps the books with [`crate::runtime::TrialRecord`], and
+//! ends a stalled chain with an error that names the node and the tick. Payloads are the
+//! [`crate::codec`]'s. `PROTOCOL.md` documents the key space and the byte layouts.
+
+mod chain_nodes;
+mod error;
+mod keys;
+mod launcher;
+mod lockstep;
+mod node_loop;
+mod node_main;
+mod session;
+
+pub use chain_nodes::{
+    ChainNode, DriveChain, ExplorerChain, SensorChain, SlamChain, StepOutputs, TickInputs,
+};
+pub use error::TransportError;
+pub use keys::{Channel, NODE_NAMES, TrialKeys, validate_key_segment};
+pub use launcher::{DeployOutcome, DeployReport, LaunchOptions, NodeSupervisor, new_run_id, run_launcher};
+pub use lockstep::TickBuffer;
+pub use node_loop::{NodeLoopOptions, fetch_spec, run_node};
+pub use node_main::{NodeCli, close_bounded, node_main, spawn_signal_handler};
+pub use session::{SessionOptions, open_session, read_vm_kib};

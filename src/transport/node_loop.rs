@@ -1,0 +1,503 @@
+//! One node's process: subscribe, declare the liveliness token, act on complete ticks, answer
+//! queries, exit when the trial is over or a peer is gone.
+
+use super::chain_nodes::{ChainNode, StepOutputs, TickInputs};
+use super::lockstep::{SlotRefusal, TickBuffer};
+use super::session::read_vm_kib;
+use super::{Channel, TransportError, TrialKeys};
+use crate::codec::{
+    self, CodecError, Header, LatencySummary, NodeReport, RejectCounts, StartSignal, TrialSpec, unix_time_ns,
+};
+use crate::message::{TrialState, TrialStatus};
+use std::collections::{BTreeSet, HashMap};
+use std::time::{Duration, Instant};
+use tokio::sync::mpsc;
+use tokio::task::JoinSet;
+use tokio_util::sync::CancellationToken;
+use zenoh::Session;
+use zenoh::handlers::FifoChannelHandler;
+use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::qos::CongestionControl;
+use zenoh::query::{Query, Queryable};
+use zenoh::sample::{Sample, SampleKind};
+
+/// Bounds of a node's run.
+#[derive(Debug, Clone)]
+pub struct NodeLoopOptions {
+    /// How long to wait for the launcher's trial specification.
+    pub spec_timeout: Duration,
+    /// How long a node lingers after the trial finished without being asked for its report.
+    pub finish_grace: Duration,
+    /// Capacity of the channel from the subscribers to the node loop.
+    pub queue_capacity: usize,
+    /// How far ahead of the next tick a payload may be buffered.
+    pub max_ticks_ahead: u64,
+}
+
+impl Default for NodeLoopOptions {
+    fn default() -> Self {
+        Self {
+            spec_timeout: Duration::from_secs(30),
+            finish_grace: Duration::from_secs(10),
+            queue_capacity: 1024,
+            max_ticks_ahead: 64,
+        }
+    }
+}
+
+pub(crate) enum Incoming {
+    Sample { channel: Channel, bytes: Vec<u8> },
+    Token { key: String, alive: bool },
+    Query { map: bool, query: Query },
+}
+
+pub(crate) fn declare_err(what: &'static str, key: &str) -> impl FnOnce(zenoh::Error) -> TransportError {
+    let key = key.to_string();
+    move |e| TransportError::Declare { what, key, message: e.to_string() }
+}
+
+pub(crate) async fn subscribe(
+    session: &Session,
+    key: &str,
+) -> Result<Subscriber<FifoChannelHandler<Sample>>, TransportError> {
+    session.declare_subscriber(key.to_string()).await.map_err(declare_err("subscriber", key))
+}
+
+pub(crate) async fn publisher(session: &Session, key: &str) -> Result<Publisher<'static>, TransportError> {
+    session
+        .declare_publisher(key.to_string())
+        .congestion_control(CongestionControl::Block)
+        .express(true)
+        .await
+        .map_err(declare_err("publisher", key))
+}
+
+/// Stops the forwarding tasks, giving up after a second (a subscriber whose undeclaration
+/// blocks must not keep the process alive).
+pub(crate) async fn shutdown_bounded(mut tasks: JoinSet<()>) {
+    if tokio::time::timeout(Duration::from_secs(1), tasks.shutdown()).await.is_err() {
+        tracing::warn!("forwarding tasks did not stop within 1 s");
+    }
+}
+
+/// A publisher for keys only monitors read (`goal`, `cmd`, `status/json`): a slow monitor must
+/// never hold the chain back, so these drop under congestion.
+pub(crate) async fn monitor_publisher(
+    session: &Session,
+    key: &str,
+) -> Result<Publisher<'static>, TransportError> {
+    session
+        .declare_publisher(key.to_string())
+        .congestion_control(CongestionControl::Drop)
+        .express(true)
+        .await
+        .map_err(declare_err("publisher", key))
+}
+
+pub(crate) async fn put(publisher: &Publisher<'_>, bytes: Vec<u8>) -> Result<(), TransportError> {
+    publisher.put(bytes).await.map_err(|e| TransportError::Publish {
+        key: publisher.key_expr().to_string(),
+        message: e.to_string(),
+    })
+}
+
+/// Forwards a subscriber's samples into the loop's channel until cancelled.
+pub(crate) fn forward_samples(
+    tasks: &mut JoinSet<()>,
+    sub: Subscriber<FifoChannelHandler<Sample>>,
+    channel: Channel,
+    tx: mpsc::Sender<Incoming>,
+    cancel: CancellationToken,
+) {
+    tasks.spawn(async move {
+        loop {
+            tokio::select! {
+                _ = cancel.cancelled() => break,
+                r = sub.recv_async() => {
+                    let Ok(s) = r else { break };
+                    let bytes = s.payload().to_bytes().into_owned();
+                    if tx.send(Incoming::Sample { channel, bytes }).await.is_err() {
+                        break;
+                    }
+                }
+            }
+        }
+    });
+}
+
+/// Forwards liveliness changes (`alive` false when a token went away) until cancelled.
+pub(crate) fn forward_tokens(
+    tasks: &mut JoinSet<()>,
+    sub: Subscriber<FifoChannelHandler<Sample>>,
+    tx: mpsc::Sender<Incoming>,
+    cancel: CancellationToken,
+) {
+    tasks.spawn(async move {
+        loop {
+            tokio::select! {
+                _ = cancel.cancelled() => break,
+                r = sub.recv_async() => {
+                    let Ok(s) = r else { break };
+                    let token = Incoming::Token { key: s.key_expr().to_string(), alive: s.kind() == SampleKind::Put };
+                    if tx.send(token).await.is_err() {
+                        break;
+                    }
+                }
+            }
+        }
+    });
+}
+
+fn forward_queries(
+    tasks: &mut JoinSet<()>,
+    q: Queryable<FifoChannelHandler<Query>>,
+    map: bool,
+    tx: mpsc::Sender<Incoming>,
+    cancel: CancellationToken,
+) {
+    tasks.spawn(async move {
+        loop {
+            tokio::select! {
+                _ = cancel.cancelled() => break,
+                r = q.recv_async() => {
+                    let Ok(query) = r else { break };
+                    if tx.send(Incoming::Query { map, query }).await.is_err() {
+                        break;
+                    }
+                }
+            }
+        }
+    });
+}
+
+/// Asks the launcher for the trial specification, retrying until `timeout`.
+pub async fn fetch_spec(
+    session: &Session,
+    keys: &TrialKeys,
+    timeout: Duration,
+) -> Result<TrialSpec, TransportError> {
+    let key = keys.config();
+    let t0 = Instant::now();
+    loop {
+        let replies = session
+            .get(key.clone())
+            .timeout(Duration::from_millis(500))
+            .await
+            .map_err(declare_err("query", &key))?;
+        while let Ok(reply) = replies.recv_async().await {
+            if let Ok(sample) = reply.result() {
+                let bytes = sample.payload().to_bytes();
+                return codec::decode::<TrialSpec>(&bytes, None)
+                    .map(|(_, s)| s)
+                    .map_err(|source| TransportError::Payload { key: key.clone(), source });
+            }
+        }
+        if t0.elapsed() >= timeout {
+            return Err(TransportError::NoSpec { key, waited_s: t0.elapsed().as_secs_f64() });
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+}
+
+struct NodeState {
+    buffer: TickBuffer<TickInputs>,
+    rejected: RejectCounts,
+    latencies_us: Vec<f64>,
+    step_total_s: f64,
+    step_max_s: f64,
+    ticks_stepped: u64,
+    last_tick: u64,
+    stopped: bool,
+    /// The last tick the launcher recorded (from `status`), for [`ChainNode::FLOW_WINDOW`].
+    recorded_through: Option<u64>,
+}
+
+impl NodeState {
+    fn may_step<N: ChainNode>(&self) -> bool {
+        let next = self.buffer.next_tick();
+        let credit = match N::FLOW_WINDOW {
+            None => true,
+            Some(w) => next < w || self.recorded_through.is_some_and(|r| r + w >= next),
+        };
+        credit
+            && !self.stopped
+            && self.buffer.peek_next().is_some_and(|s| N::INPUTS.iter().all(|c| s.has(*c)))
+    }
+}
+
+fn reject(rejected: &mut RejectCounts, key: &str, e: &CodecError) {
+    rejected.count(e);
+    tracing::warn!(key, error = %e, "rejected payload");
+}
+
+/// Runs `node` until the trial finished and its report was fetched (or `finish_grace` passed),
+/// a peer's or the launcher's liveliness token went away, or `cancel` fired. Returns the final
+/// report.
+pub async fn run_node<N: ChainNode>(
+    session: &Session,
+    keys: &TrialKeys,
+    mut node: N,
+    cancel: CancellationToken,
+    options: &NodeLoopOptions,
+) -> Result<NodeReport, TransportError> {
+    let run_id = node.run_id();
+    let (tx, mut rx) = mpsc::channel(options.queue_capacity.max(1));
+    let mut tasks = JoinSet::new();
+    let stop = cancel.child_token();
+    let mut listened = N::INPUTS.to_vec();
+    listened.push(Channel::Status);
+    if N::STARTS_CHAIN {
+        listened.push(Channel::Start);
+    }
+    for &ch in &listened {
+        let sub = subscribe(session, &keys.channel(ch)).await?;
+        forward_samples(&mut tasks, sub, ch, tx.clone(), stop.clone());
+    }
+    let tokens_key = keys.all_node_tokens();
+    let tokens = session
+        .liveliness()
+        .declare_subscriber(tokens_key.clone())
+        .history(true)
+        .await
+        .map_err(declare_err("liveliness subscriber", &tokens_key))?;
+    forward_tokens(&mut tasks, tokens, tx.clone(), stop.clone());
+    let stats_key = keys.stats(N::NAME);
+    let q =
+        session.declare_queryable(stats_key.clone()).await.map_err(declare_err("queryable", &stats_key))?;
+    forward_queries(&mut tasks, q, false, tx.clone(), stop.clone());
+    if node.snapshot().is_some() {
+        let map_key = keys.map();
+        let q =
+            session.declare_queryable(map_key.clone()).await.map_err(declare_err("queryable", &map_key))?;
+        forward_queries(&mut tasks, q, true, tx.clone(), stop.clone());
+    }
+    drop(tx);
+    let mut publishers = HashMap::new();
+    for &ch in N::OUTPUTS {
+        let key = keys.channel(ch);
+        let p = match ch {
+            Channel::Goal | Channel::Cmd => monitor_publisher(session, &key).await?,
+            _ => publisher(session, &key).await?,
+        };
+        publishers.insert(ch, p);
+    }
+    // Declared last: a peer that sees it knows this node's subscribers are in place.
+    let token_key = keys.node_token(N::NAME);
+    let token = session
+        .liveliness()
+        .declare_token(token_key.clone())
+        .await
+        .map_err(declare_err("liveliness token", &token_key))?;
+    tracing::info!(node = N::NAME, prefix = keys.prefix(), "node up");
+
+    let mut st = NodeState {
+        buffer: TickBuffer::new(options.max_ticks_ahead),
+        rejected: RejectCounts::default(),
+        latencies_us: Vec::new(),
+        step_total_s: 0.0,
+        step_max_s: 0.0,
+        ticks_stepped: 0,
+        last_tick: 0,
+        stopped: false,
+        recorded_through: None,
+    };
+    let mut started = false;
+    let mut finished_at: Option<Instant> = None;
+    let mut report_served = false;
+    let mut peers = BTreeSet::new();
+    let far = Duration::from_secs(365 * 24 * 3600);
+    let result = loop {
+        let deadline = finished_at.map_or(Instant::now() + far, |t| t + options.finish_grace);
+        let incoming = tokio::select! {
+            _ = cancel.cancelled() => break Err(TransportError::Interrupted),
+            _ = tokio::time::sleep_until(deadline.into()) => break Ok(()),
+            m = rx.recv() => m,
+        };
+        let Some(incoming) = incoming else {
+            break Err(TransportError::PeerLost {
+                node: "zenoh session".into(),
+                tick: st.buffer.next_tick(),
+            });
+        };
+        match incoming {
+            Incoming::Sample { channel: Channel::Status, bytes } => {
+                match codec::decode::<TrialStatus>(&bytes, Some(run_id)) {
+                    Ok((_, s)) if s.state != TrialState::Running => {
+                        finished_at.get_or_insert_with(Instant::now);
+                        if report_served {
+                            break Ok(());
+                        }
+                    }
+                    Ok((_, s)) => {
+                        st.recorded_through = Some(st.recorded_through.map_or(s.tick, |r| r.max(s.tick)));
+                        step_ready(&mut node, &mut st, keys, Channel::Status, None, &publishers).await?;
+                    }
+                    Err(e) => reject(&mut st.rejected, &keys.channel(Channel::Status), &e),
+                }
+            }
+            Incoming::Sample { channel: Channel::Start, bytes } => {
+                match codec::decode::<StartSignal>(&bytes, Some(run_id)) {
+                    Ok(_) if started => st.rejected.duplicate += 1,
+                    Ok(_) => {
+                        started = true;
+                        let out = node.start().map_err(|source| TransportError::Payload {
+                            key: keys.channel(Channel::Start),
+                            source,
+                        })?;
+                        publish(&publishers, out).await?;
+                    }
+                    Err(e) => reject(&mut st.rejected, &keys.channel(Channel::Start), &e),
+                }
+            }
+            Incoming::Sample { channel, bytes } => {
+                accept_input(&mut node, &mut st, keys, channel, &bytes, run_id, &publishers).await?;
+            }
+            Incoming::Token { key, alive } => {
+                let Some(name) = keys.token_node(&key) else { continue };
+                if alive {
+                    peers.insert(name.to_string());
+                } else if finished_at.is_none() && name != N::NAME {
+                    break Err(TransportError::PeerLost {
+                        node: name.to_string(),
+                        tick: st.buffer.next_tick(),
+                    });
+                }
+            }
+            Incoming::Query { map: true, query } => {
+                if let Some(snapshot) = node.snapshot() {
+                    reply(&query, keys.map(), codec::encode(&snapshot, run_id)).await;
+                }
+            }
+            Incoming::Query { map: false, query } => {
+                reply(&query, stats_key.clone(), codec::encode(&report(&node, &mut st), run_id)).await;
+                report_served = true;
+                if finished_at.is_some() {
+                    break Ok(());
+                }
+            }
+        }
+    };
+    drop(token);
+    stop.cancel();
+    shutdown_bounded(tasks).await;
+    result.map(|()| report(&node, &mut st))
+}
+
+/// Replies on `key`, the replier's own key (a query on `…/stats/*` gets one reply per node).
+async fn reply(query: &Query, key: String, bytes: Result<Vec<u8>, CodecError>) {
+    match bytes {
+        Ok(b) => {
+            if let Err(e) = query.reply(key, b).await {
+                tracing::warn!(key = %query.key_expr(), error = %e, "reply failed");
+            }
+        }
+        Err(e) => tracing::warn!(key = %query.key_expr(), error = %e, "cannot encode reply"),
+    }
+}
+
+fn report<N: ChainNode>(node: &N, st: &mut NodeState) -> NodeReport {
+    let (vm_rss_kib, vm_hwm_kib) = read_vm_kib();
+    let mut r = NodeReport {
+        node: N::NAME.to_string(),
+        last_tick: st.last_tick,
+        ticks_stepped: st.ticks_stepped,
+        step_total_ms: st.step_total_s * 1e3,
+        step_max_ms: st.step_max_s * 1e3,
+        rejected: st.rejected,
+        input_latency: LatencySummary::of(&mut st.latencies_us.clone()),
+        vm_rss_kib,
+        vm_hwm_kib,
+        ..NodeReport::default()
+    };
+    node.report(&mut r);
+    r
+}
+
+async fn publish(
+    publishers: &HashMap<Channel, Publisher<'static>>,
+    out: StepOutputs,
+) -> Result<(), TransportError> {
+    for (ch, bytes) in out.messages {
+        if let Some(p) = publishers.get(&ch) {
+            put(p, bytes).await?;
+        }
+    }
+    Ok(())
+}
+
+async fn accept_input<N: ChainNode>(
+    node: &mut N,
+    st: &mut NodeState,
+    keys: &TrialKeys,
+    channel: Channel,
+    bytes: &[u8],
+    run_id: u64,
+    publishers: &HashMap<Channel, Publisher<'static>>,
+) -> Result<(), TransportError> {
+    let header = match Header::parse(bytes) {
+        Ok(h) if h.run_id != run_id => {
+            let e = CodecError::OtherRun { found: h.run_id, expected: run_id };
+            reject(&mut st.rejected, &keys.channel(channel), &e);
+            return Ok(());
+        }
+        Ok(h) => h,
+        Err(e) => {
+            reject(&mut st.rejected, &keys.channel(channel), &e);
+            return Ok(());
+        }
+    };
+    let slot = match st.buffer.slot(header.tick) {
+        Ok(slot) => slot,
+        Err(SlotRefusal::Stale) | Err(SlotRefusal::TooFarAhead) => {
+            st.rejected.stale += 1;
+            tracing::warn!(key = %keys.channel(channel), tick = header.tick, "rejected stale payload");
+            return Ok(());
+        }
+    };
+    match slot.fill(channel, bytes, run_id) {
+        Ok(true) => {}
+        Ok(false) => {
+            st.rejected.duplicate += 1;
+            tracing::warn!(key = %keys.channel(channel), tick = header.tick, "rejected duplicate payload");
+            return Ok(());
+        }
+        Err(e) => {
+            reject(&mut st.rejected, &keys.channel(channel), &e);
+            return Ok(());
+        }
+    }
+    step_ready(node, st, keys, channel, Some(header.sent_unix_ns), publishers).await
+}
+
+/// Steps every complete tick in order. `sent_unix_ns`: the send time of the payload that may have
+/// completed the next tick (its latency is recorded).
+async fn step_ready<N: ChainNode>(
+    node: &mut N,
+    st: &mut NodeState,
+    keys: &TrialKeys,
+    channel: Channel,
+    mut sent_unix_ns: Option<u64>,
+    publishers: &HashMap<Channel, Publisher<'static>>,
+) -> Result<(), TransportError> {
+    while st.may_step::<N>() {
+        if let Some(sent) = sent_unix_ns.take() {
+            st.latencies_us.push(unix_time_ns().saturating_sub(sent) as f64 / 1e3);
+        }
+        let (tick, inputs) = st.buffer.take_next();
+        let t0 = Instant::now();
+        let out = node
+            .step(inputs)
+            .map_err(|source| TransportError::Payload { key: keys.channel(channel), source })?;
+        let dt = t0.elapsed().as_secs_f64();
+        st.step_total_s += dt;
+        st.step_max_s = st.step_max_s.max(dt);
+        st.last_tick = tick;
+        if out.last {
+            st.stopped = true;
+        } else {
+            st.ticks_stepped += 1;
+        }
+        publish(publishers, out).await?;
+    }
+    Ok(())
+}

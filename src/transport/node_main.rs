@@ -1,0 +1,139 @@
+//! The shared `main` of the four node binaries.
+
+use super::chain_nodes::ChainNode;
+use super::node_loop::{NodeLoopOptions, fetch_spec, run_node};
+use super::session::{SessionOptions, open_session};
+use super::{TransportError, TrialKeys};
+use crate::codec::TrialSpec;
+use clap::Parser;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+use tokio_util::sync::CancellationToken;
+
+/// Command line of a node binary.
+#[derive(Debug, Parser)]
+pub struct NodeCli {
+    /// Trial id: the second segment of every key, `explore/<trial>/<robot>/…`
+    #[arg(long)]
+    pub trial: String,
+    /// Robot name: the third segment of every key
+    #[arg(long, default_value = "robot1")]
+    pub robot: String,
+    /// Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable)
+    #[arg(long)]
+    pub connect: Vec<String>,
+    /// Zenoh endpoint to listen on (makes the node a peer; repeatable)
+    #[arg(long)]
+    pub listen: Vec<String>,
+    /// Zenoh configuration file (JSON5); --connect and --listen override its endpoints
+    #[arg(long)]
+    pub zenoh_config: Option<PathBuf>,
+    /// The node's configuration comes from the launcher's `explore/<trial>/<robot>/config`
+    /// queryable; how long to wait for it, seconds
+    #[arg(long, default_value_t = 30.0)]
+    pub spec_timeout_s: f64,
+}
+
+/// Parses the command line, joins the trial, runs the node and exits with 0 when the trial ended
+/// normally, 1 with a one-line `error:` otherwise.
+pub fn node_main<N: ChainNode>(build: fn(&TrialSpec) -> Result<N, TransportError>) -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = NodeCli::parse();
+    match run(cli, build) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: explore-{}: {e}", N::NAME);
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run<N: ChainNode>(
+    cli: NodeCli,
+    build: fn(&TrialSpec) -> Result<N, TransportError>,
+) -> Result<(), TransportError> {
+    if !(cli.spec_timeout_s.is_finite() && cli.spec_timeout_s > 0.0) {
+        return Err(TransportError::Config(format!(
+            "--spec-timeout-s must be a positive number, got {}",
+            cli.spec_timeout_s
+        )));
+    }
+    let keys = TrialKeys::new(&cli.trial, &cli.robot)
+        .map_err(|message| TransportError::Setup { node: N::NAME, message })?;
+    let options = SessionOptions {
+        connect: cli.connect,
+        listen: cli.listen,
+        config_file: cli.zenoh_config,
+        mode: None,
+    };
+    // Validate before starting any thread: a bad endpoint or file is a start-up error.
+    options.zenoh_config()?;
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .map_err(|e| TransportError::Setup { node: N::NAME, message: format!("tokio runtime: {e}") })?;
+    let result = runtime.block_on(async move {
+        let cancel = CancellationToken::new();
+        spawn_signal_handler(cancel.clone());
+        let session = open_session(&options).await?;
+        let loop_options = NodeLoopOptions::default();
+        let result = async {
+            let spec = tokio::select! {
+                s = fetch_spec(&session, &keys, Duration::from_secs_f64(cli.spec_timeout_s)) => s?,
+                _ = cancel.cancelled() => return Err(TransportError::Interrupted),
+            };
+            let node = build(&spec)?;
+            run_node(&session, &keys, node, cancel.clone(), &loop_options).await
+        }
+        .await;
+        close_bounded(&session).await;
+        let report = result?;
+        tracing::info!(
+            node = N::NAME,
+            ticks = report.ticks_stepped,
+            rejected = report.rejected.total(),
+            "done"
+        );
+        Ok(())
+    });
+    runtime.shutdown_timeout(Duration::from_secs(1));
+    result
+}
+
+/// Closes a session, giving up after two seconds.
+pub async fn close_bounded(session: &zenoh::Session) {
+    if tokio::time::timeout(Duration::from_secs(2), session.close()).await.is_err() {
+        tracing::warn!("the Zenoh session did not close within 2 s");
+    }
+}
+
+/// Cancels `cancel` on SIGTERM or SIGINT; if the process has not ended three seconds later (a
+/// publication blocked by a stalled network), exits it with status 130.
+pub fn spawn_signal_handler(cancel: CancellationToken) {
+    tokio::spawn(async move {
+        let term = async {
+            match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+                Ok(mut s) => {
+                    s.recv().await;
+                }
+                Err(_) => std::future::pending::<()>().await,
+            }
+        };
+        tokio::select! {
+            _ = term => {},
+            _ = tokio::signal::ctrl_c() => {},
+            _ = cancel.cancelled() => return,
+        }
+        cancel.cancel();
+        tokio::time::sleep(Duration::from_secs(3)).await;
+        eprintln!("error: still shutting down 3 s after the signal; exiting");
+        std::process::exit(130);
+    });
+}

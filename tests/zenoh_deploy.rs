@@ -1,0 +1,413 @@
+//! `explore run --deploy processes` against the in-process runtime, node loss, bad payloads and
+//! `explore watch`. Every test runs the real binaries on loopback with its own port (multicast
+//! scouting is off in every session), and every wait is bounded.
+#![cfg(feature = "zenoh")]
+
+use explore::codec::{self, Header, MessageKind, SCHEMA_VERSION, TrialSpec};
+use explore::message::TruePose;
+use explore::transport::{Channel, SessionOptions, TrialKeys, open_session};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const EXPLORE: &str = env!("CARGO_BIN_EXE_explore");
+
+fn free_endpoint() -> String {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    format!("tcp/127.0.0.1:{}", l.local_addr().unwrap().port())
+}
+
+fn out_dir_path(name: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("explore-zenoh-test-{}-{name}", std::process::id()))
+}
+
+fn out_dir(name: &str) -> PathBuf {
+    let d = out_dir_path(name);
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn run_args(world: &str, strategy: &str, localization: &str, out: &Path) -> Vec<String> {
+    ["run", "--world", world, "--strategy", strategy, "--localization", localization, "--quiet", "--out"]
+        .iter()
+        .map(|s| s.to_string())
+        .chain([out.display().to_string()])
+        .collect()
+}
+
+/// Waits for `child` at most `limit`, draining its pipes meanwhile (a full pipe would block the
+/// launcher and its nodes, which share its stderr); kills it and fails the test if it is still
+/// running.
+fn wait_bounded(mut child: Child, limit: Duration) -> Output {
+    use std::io::Read;
+    let drain = |pipe: Option<Box<dyn Read + Send>>| {
+        std::thread::spawn(move || {
+            let mut buf = Vec::new();
+            if let Some(mut p) = pipe {
+                let _ = p.read_to_end(&mut buf);
+            }
+            buf
+        })
+    };
+    let out = drain(child.stdout.take().map(|p| Box::new(p) as Box<dyn Read + Send>));
+    let err = drain(child.stderr.take().map(|p| Box::new(p) as Box<dyn Read + Send>));
+    let t0 = Instant::now();
+    let mut status = None;
+    while t0.elapsed() < limit {
+        if let Some(s) = child.try_wait().unwrap() {
+            status = Some(s);
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let timed_out = status.is_none();
+    if timed_out {
+        let _ = child.kill();
+        status = Some(child.wait().unwrap());
+    }
+    let o = Output { status: status.unwrap(), stdout: out.join().unwrap(), stderr: err.join().unwrap() };
+    assert!(!timed_out, "still running after {limit:?}; stderr:\n{}", String::from_utf8_lossy(&o.stderr));
+    o
+}
+
+fn summary(out: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+}
+
+fn run_in_process(world: &str, strategy: &str, localization: &str, name: &str) -> Value {
+    let out = out_dir(name);
+    let child = Command::new(EXPLORE)
+        .args(run_args(world, strategy, localization, &out))
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let o = wait_bounded(child, Duration::from_secs(300));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    summary(&out)
+}
+
+fn spawn_deployed(
+    world: &str,
+    strategy: &str,
+    localization: &str,
+    out: &Path,
+    extra: &[&str],
+) -> (Child, String) {
+    let endpoint = free_endpoint();
+    let child = Command::new(EXPLORE)
+        .args(run_args(world, strategy, localization, out))
+        .args(["--deploy", "processes", "--listen", &endpoint, "--stall-timeout-s", "20"])
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    (child, endpoint)
+}
+
+fn assert_same_result(a: &Value, b: &Value, what: &str) {
+    for key in ["trajectory_sha256", "path_length_m", "goals", "ticks", "termination", "plans", "coverage"] {
+        assert_eq!(a[key], b[key], "{what}: {key} differs");
+    }
+}
+
+fn deployed_matches_in_process(world: &str, strategy: &str, localization: &str) {
+    let name = format!("{world}-{strategy}-{localization}");
+    let reference = run_in_process(world, strategy, localization, &format!("{name}-inproc"));
+    let out = out_dir(&format!("{name}-proc"));
+    let (child, _) = spawn_deployed(world, strategy, localization, &out, &[]);
+    let o = wait_bounded(child, Duration::from_secs(600));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_same_result(&reference, &summary(&out), &name);
+    let goals = |dir: &str| std::fs::read_to_string(out_dir_path(dir).join("goals.csv")).unwrap();
+    assert_eq!(goals(&format!("{name}-inproc")), goals(&format!("{name}-proc")), "{name}: goals.csv differs");
+    let deploy: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("deploy.json")).unwrap()).unwrap();
+    for node in ["sensor", "drive", "slam", "explorer"] {
+        assert!(deploy["nodes"][node].is_object(), "no report from {node}");
+    }
+    for f in ["trajectory.csv", "goals.csv", "map.png", "trajectory_tum.txt", "groundtruth_tum.txt"] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+}
+
+#[test]
+fn processes_match_in_process_on_cave_closest_rr_truth() {
+    deployed_matches_in_process("cave", "closest-rr", "truth");
+}
+
+#[test]
+fn processes_match_in_process_on_cave_closest_rr_slam() {
+    deployed_matches_in_process("cave", "closest-rr", "slam");
+}
+
+#[test]
+#[ignore = "five cave trials each way (about 30 s on 2 cores); run with --ignored"]
+fn processes_match_in_process_for_all_five_strategies() {
+    for strategy in ["random", "closest", "closest-rr", "closest-rr-seg", "dt"] {
+        deployed_matches_in_process("cave", strategy, "slam");
+    }
+}
+
+/// Pids whose parent is `pid`.
+fn children_of(pid: u32) -> Vec<u32> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(child) = entry.file_name().to_string_lossy().parse::<u32>() else { continue };
+        let Ok(stat) = std::fs::read_to_string(entry.path().join("stat")) else { continue };
+        let Some(rest) = stat.rsplit_once(')').map(|(_, r)| r) else { continue };
+        let fields: Vec<&str> = rest.split_whitespace().collect();
+        if fields.get(1).and_then(|p| p.parse::<u32>().ok()) == Some(pid) {
+            out.push(child);
+        }
+    }
+    out
+}
+
+fn is_alive(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .map(|s| s.rsplit_once(')').is_some_and(|(_, r)| !r.trim_start().starts_with('Z')))
+        .unwrap_or(false)
+}
+
+fn cmdline(pid: u32) -> String {
+    std::fs::read_to_string(format!("/proc/{pid}/cmdline")).unwrap_or_default().replace('\0', " ")
+}
+
+/// The launcher's four node processes, once they are all up.
+fn node_pids(launcher: u32) -> Vec<(u32, String)> {
+    let t0 = Instant::now();
+    loop {
+        let kids: Vec<(u32, String)> = children_of(launcher).into_iter().map(|p| (p, cmdline(p))).collect();
+        if kids.len() == 4 {
+            return kids;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(20), "node processes did not start: {kids:?}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+fn wait_gone(pids: &[u32], limit: Duration) {
+    let t0 = Instant::now();
+    while pids.iter().any(|p| is_alive(*p)) {
+        assert!(
+            t0.elapsed() < limit,
+            "orphans left: {:?}",
+            pids.iter().filter(|p| is_alive(**p)).collect::<Vec<_>>()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[test]
+fn killing_a_node_ends_the_trial_with_its_name_and_leaves_no_process() {
+    let out = out_dir("kill-node");
+    let (child, _) = spawn_deployed("hospital", "closest", "truth", &out, &[]);
+    let launcher = child.id();
+    let nodes = node_pids(launcher);
+    std::thread::sleep(Duration::from_millis(1500));
+    let (slam, _) = nodes.iter().find(|(_, c)| c.contains("explore-slam")).expect("slam node").clone();
+    let t_kill = Instant::now();
+    // SAFETY: SIGKILL to the test's own grandchild.
+    unsafe { libc_kill(slam as i32, 9) };
+    let o = wait_bounded(child, Duration::from_secs(10));
+    let took = t_kill.elapsed();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "the trial should fail");
+    assert!(stderr.contains("error:") && stderr.contains("slam"), "error must name the node: {stderr}");
+    assert!(took < Duration::from_secs(5), "took {took:?}");
+    wait_gone(&nodes.iter().map(|(p, _)| *p).collect::<Vec<_>>(), Duration::from_secs(5));
+}
+
+#[test]
+fn killing_the_launcher_leaves_no_orphans() {
+    let out = out_dir("kill-launcher");
+    let (mut child, _) = spawn_deployed("hospital", "closest", "truth", &out, &[]);
+    let nodes = node_pids(child.id());
+    std::thread::sleep(Duration::from_millis(1000));
+    child.kill().unwrap();
+    child.wait().unwrap();
+    wait_gone(&nodes.iter().map(|(p, _)| *p).collect::<Vec<_>>(), Duration::from_secs(5));
+}
+
+unsafe extern "C" {
+    #[link_name = "kill"]
+    fn libc_kill(pid: i32, sig: i32) -> i32;
+}
+
+fn runtime() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap()
+}
+
+async fn client(endpoint: &str) -> zenoh::Session {
+    let options = SessionOptions { connect: vec![endpoint.to_string()], ..SessionOptions::default() };
+    let t0 = Instant::now();
+    loop {
+        match open_session(&options).await {
+            Ok(s) => return s,
+            Err(e) => {
+                assert!(t0.elapsed() < Duration::from_secs(20), "cannot connect: {e}");
+                tokio::time::sleep(Duration::from_millis(100)).await;
+            }
+        }
+    }
+}
+
+async fn fetch_spec(session: &zenoh::Session, keys: &TrialKeys) -> TrialSpec {
+    tokio::time::timeout(
+        Duration::from_secs(20),
+        explore::transport::fetch_spec(session, keys, Duration::from_secs(20)),
+    )
+    .await
+    .expect("spec in time")
+    .expect("spec")
+}
+
+/// Waits until the trial has recorded `tick` (from its `status`).
+async fn wait_for_tick(session: &zenoh::Session, keys: &TrialKeys, run_id: u64, tick: u64) {
+    let sub = session.declare_subscriber(keys.channel(Channel::Status)).await.unwrap();
+    tokio::time::timeout(Duration::from_secs(60), async {
+        loop {
+            let s = sub.recv_async().await.unwrap();
+            let (_, status) =
+                codec::decode::<explore::message::TrialStatus>(&s.payload().to_bytes(), Some(run_id))
+                    .unwrap();
+            if status.tick >= tick {
+                return;
+            }
+        }
+    })
+    .await
+    .expect("the trial should progress");
+}
+
+#[test]
+fn garbage_and_wrong_version_payloads_are_rejected_and_counted() {
+    let reference = run_in_process("cave", "closest-rr", "truth", "garbage-inproc");
+    let out = out_dir("garbage-proc");
+    let (child, endpoint) =
+        spawn_deployed("cave", "closest-rr", "truth", &out, &["--trial", "garbage", "--robot", "r1"]);
+    let keys = TrialKeys::new("garbage", "r1").unwrap();
+    let rt = runtime();
+    let sent = rt.block_on(async {
+        let session = client(&endpoint).await;
+        let spec = fetch_spec(&session, &keys).await;
+        wait_for_tick(&session, &keys, spec.run_id, 5).await;
+        // One publisher per chain key a node listens on, plus the status and start keys.
+        let channels = [
+            Channel::Truth,
+            Channel::Odometry,
+            Channel::Scan,
+            Channel::Pose,
+            Channel::MapUpdate,
+            Channel::Explorer,
+            Channel::Status,
+            Channel::Start,
+        ];
+        let mut sent = 0u64;
+        for round in 0..3u64 {
+            for ch in channels {
+                let p = session.declare_publisher(keys.channel(ch)).await.unwrap();
+                let garbage: Vec<u8> = (0..100u64).map(|i| (i * 37 + round) as u8).collect();
+                let mut wrong_version = Header {
+                    schema_version: SCHEMA_VERSION,
+                    kind: MessageKind::TruePose,
+                    run_id: spec.run_id,
+                    tick: 1_000 + round,
+                    sent_unix_ns: 0,
+                }
+                .to_bytes()
+                .to_vec();
+                wrong_version[4..6].copy_from_slice(&(SCHEMA_VERSION + 7).to_le_bytes());
+                let other_run = codec::encode(
+                    &TruePose { tick: 2_000, true_pose_in_world: Default::default() },
+                    spec.run_id ^ 1,
+                )
+                .unwrap();
+                for payload in [garbage.clone(), garbage[..5].to_vec(), wrong_version, other_run, Vec::new()]
+                {
+                    p.put(payload).await.unwrap();
+                    sent += 1;
+                }
+            }
+            // A duplicate: a real truth payload, published a second time. The subscriber is
+            // dropped right after: an undrained subscriber on a congestion-control-Block key
+            // would hold the whole chain back.
+            let truth_sub = session.declare_subscriber(keys.channel(Channel::Truth)).await.unwrap();
+            let got = tokio::time::timeout(Duration::from_secs(5), truth_sub.recv_async()).await;
+            drop(truth_sub);
+            if let Ok(Ok(s)) = got {
+                session.put(keys.channel(Channel::Truth), s.payload().to_bytes().into_owned()).await.unwrap();
+            }
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+        let _ = session.close().await;
+        sent
+    });
+    let o = wait_bounded(child, Duration::from_secs(120));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(sent > 0);
+    assert_same_result(&reference, &summary(&out), "with garbage");
+    let deploy: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("deploy.json")).unwrap()).unwrap();
+    let rejected = |node: &str, field: &str| deploy["nodes"][node]["rejected"][field].as_u64().unwrap();
+    for node in ["sensor", "drive", "slam", "explorer"] {
+        assert!(rejected(node, "undecodable") >= 3, "{node}: {}", deploy["nodes"][node]["rejected"]);
+        assert!(rejected(node, "wrong_version") >= 3, "{node}: {}", deploy["nodes"][node]["rejected"]);
+        assert!(rejected(node, "other_run") >= 3, "{node}: {}", deploy["nodes"][node]["rejected"]);
+    }
+    let dup_or_stale = rejected("sensor", "duplicate") + rejected("sensor", "stale");
+    assert!(dup_or_stale >= 1, "the republished truth must be rejected");
+    assert!(deploy["launcher_rejected"]["undecodable"].as_u64().unwrap() >= 3);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("rejected payload") && stderr.contains("explore/garbage/r1/"),
+        "logged with the key"
+    );
+}
+
+#[test]
+fn watch_started_mid_trial_gets_the_map_snapshot_and_live_updates() {
+    let out = out_dir("watch");
+    let (child, endpoint) = spawn_deployed("cave", "closest-rr", "slam", &out, &["--trial", "watched"]);
+    let keys = TrialKeys::new("watched", "robot1").unwrap();
+    let rt = runtime();
+    rt.block_on(async {
+        let session = client(&endpoint).await;
+        let spec = fetch_spec(&session, &keys).await;
+        wait_for_tick(&session, &keys, spec.run_id, 100).await;
+        let _ = session.close().await;
+    });
+    let watch = Command::new(EXPLORE)
+        .args(["watch", "--connect", &endpoint, "--timeout-s", "120", "--every-s", "0.2", "watched"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let w = wait_bounded(watch, Duration::from_secs(150));
+    let o = wait_bounded(child, Duration::from_secs(300));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&w.stdout);
+    assert!(w.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&w.stderr));
+    let snapshot_line = stdout.lines().find(|l| l.contains("map snapshot: tick")).expect(&stdout);
+    let tick: u64 = snapshot_line
+        .split("map snapshot: tick ")
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(tick >= 100, "{snapshot_line}");
+    let cells: u64 =
+        snapshot_line.split(" updates, ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    assert!(cells > 1000, "the snapshot has the map seen so far: {snapshot_line}");
+    let last = stdout.lines().last().unwrap();
+    assert!(last.contains("finished"), "{stdout}");
+    let live: u64 = last.split("; ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    assert!(live > 10, "{last}");
+    assert!(stdout.lines().any(|l| l.starts_with("tick ") && l.contains("coverage")), "{stdout}");
+}

@@ -1,0 +1,383 @@
+//! Remote workers over Zenoh on loopback: `explore experiment --workers 0 --listen ...` with
+//! `explore worker --connect ...` processes. Real binaries, explicit endpoints, bounded waits;
+//! every child is killed when a test fails.
+#![cfg(feature = "zenoh")]
+
+use std::collections::BTreeMap;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+const EXE: &str = env!("CARGO_BIN_EXE_explore");
+const LIMIT: Duration = Duration::from_secs(300);
+
+/// Four short trials.
+const TINY: &str = "worlds = [\"cave\"]\nstrategies = [\"closest\", \"random\"]\nruns = 2\ntime_limit_s = 120.0\nmax_attempts = 3\n[config.trial]\nsim_time_cap_s = 20.0\n";
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("explore-remote-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn write_experiment(dir: &Path, name: &str) -> PathBuf {
+    write_experiment_text(dir, name, TINY)
+}
+
+fn write_experiment_text(dir: &Path, name: &str, body: &str) -> PathBuf {
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(&path, format!("name = \"{name}\"\n{body}")).unwrap();
+    path
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+/// A child process whose stderr lines arrive on a channel (and are kept); killed on drop.
+struct Proc {
+    name: String,
+    child: Child,
+    lines: mpsc::Receiver<String>,
+    seen: Vec<String>,
+}
+
+impl Proc {
+    fn spawn(name: &str, args: &[&str], env: &[(&str, &str)]) -> Self {
+        let mut cmd = Command::new(EXE);
+        cmd.args(args).stdin(Stdio::null()).stdout(Stdio::null()).stderr(Stdio::piped());
+        for (k, v) in env {
+            cmd.env(k, v);
+        }
+        let mut child = cmd.spawn().expect("binary starts");
+        let stderr = child.stderr.take().unwrap();
+        let (tx, lines) = mpsc::channel();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stderr).lines() {
+                let Ok(line) = line else { break };
+                if tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+        Self { name: name.to_string(), child, lines, seen: Vec::new() }
+    }
+
+    fn drain(&mut self) {
+        while let Ok(l) = self.lines.try_recv() {
+            self.seen.push(l);
+        }
+    }
+
+    fn log(&mut self) -> String {
+        self.drain();
+        self.seen.join("\n")
+    }
+
+    fn fail(&mut self, what: &str) -> ! {
+        let log = self.log();
+        panic!("{} {what}:\n{log}", self.name)
+    }
+
+    /// Waits for a stderr line containing `needle`.
+    fn wait_line(&mut self, needle: &str, limit: Duration) -> String {
+        let start = Instant::now();
+        loop {
+            if let Some(l) = self.seen.iter().find(|l| l.contains(needle)) {
+                return l.clone();
+            }
+            match self.lines.recv_timeout(Duration::from_millis(50)) {
+                Ok(l) => self.seen.push(l),
+                Err(mpsc::RecvTimeoutError::Timeout) => {}
+                Err(mpsc::RecvTimeoutError::Disconnected) => {
+                    self.fail(&format!("ended without printing {needle:?}"))
+                }
+            }
+            if start.elapsed() >= limit {
+                self.fail(&format!("printed no {needle:?} within {limit:?}"));
+            }
+        }
+    }
+
+    /// Waits for the process to exit (at most `limit`); its exit status's success.
+    fn wait(&mut self, limit: Duration) -> bool {
+        let start = Instant::now();
+        loop {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                // Let the reader thread deliver the last lines.
+                std::thread::sleep(Duration::from_millis(50));
+                self.drain();
+                return status.success();
+            }
+            if start.elapsed() >= limit {
+                self.fail(&format!("did not exit within {limit:?}"));
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    fn kill(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        self.kill();
+    }
+}
+
+fn results(dir: &Path) -> Vec<serde_json::Value> {
+    let text = std::fs::read_to_string(dir.join("results.jsonl")).unwrap_or_default();
+    text.lines().map(|l| serde_json::from_str(l).expect("complete JSON lines")).collect()
+}
+
+/// index -> (status, trajectory sha256), checking that each trial appears once.
+fn by_index(lines: &[serde_json::Value]) -> BTreeMap<u64, (String, String)> {
+    let mut m = BTreeMap::new();
+    for l in lines {
+        let i = l["index"].as_u64().unwrap();
+        let sha = l["summary"]["trajectory_sha256"].as_str().unwrap_or("").to_string();
+        assert!(m.insert(i, (l["status"].as_str().unwrap().to_string(), sha)).is_none(), "trial {i} twice");
+    }
+    m
+}
+
+fn supervisor(file: &Path, out: &Path, port: u16, workers: &str) -> Proc {
+    let listen = format!("tcp/127.0.0.1:{port}");
+    let args =
+        ["experiment", file.to_str().unwrap(), "--workers", workers, "--quiet", "--listen", &listen, "--out"];
+    let mut args: Vec<&str> = args.to_vec();
+    args.push(out.to_str().unwrap());
+    let mut p = Proc::spawn("supervisor", &args, &[]);
+    p.wait_line("serving remote workers", Duration::from_secs(60));
+    p
+}
+
+fn worker(name: &str, port: u16, out: &Path, env: &[(&str, &str)]) -> Proc {
+    let connect = format!("tcp/127.0.0.1:{port}");
+    let args = [
+        "worker",
+        "--connect",
+        &connect,
+        "--slots",
+        "1",
+        "--id",
+        name,
+        "--patience-s",
+        "30",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    Proc::spawn(name, &args, env)
+}
+
+#[test]
+fn two_workers_over_loopback_give_the_results_of_a_local_run() {
+    let dir = temp_dir("two");
+    let file = write_experiment(&dir, "two");
+    let local = dir.join("local");
+    let mut p = Proc::spawn(
+        "local supervisor",
+        &[
+            "experiment",
+            file.to_str().unwrap(),
+            "--workers",
+            "2",
+            "--quiet",
+            "--out",
+            local.to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert!(p.wait(LIMIT), "{}", p.log());
+    let expected = by_index(&results(&local));
+    assert_eq!(expected.len(), 4);
+
+    let port = free_port();
+    let out = dir.join("remote");
+    let mut sup = supervisor(&file, &out, port, "0");
+    let mut w1 = worker("w1", port, &dir.join("w1"), &[]);
+    let mut w2 = worker("w2", port, &dir.join("w2"), &[]);
+    assert!(sup.wait(LIMIT), "supervisor failed:\n{}", sup.log());
+    assert!(w1.wait(Duration::from_secs(30)), "w1:\n{}", w1.log());
+    assert!(w2.wait(Duration::from_secs(30)), "w2:\n{}", w2.log());
+    let (l1, l2) = (w1.log(), w2.log());
+    assert!(l1.contains("the experiment is done") && l2.contains("the experiment is done"), "{l1}\n{l2}");
+    let lines = results(&out);
+    assert_eq!(by_index(&lines), expected, "trial for trial the results of the local run");
+    for l in &lines {
+        assert_eq!(l["attempts"], 1);
+        let i = l["index"].as_u64().unwrap();
+        assert_eq!(l["trial_dir"].as_str(), Some(format!("trials/{i}").as_str()));
+        assert!(out.join(format!("trials/{i}/summary.json")).is_file(), "the trial's files came back");
+        let reproduce = l["reproduce"].as_str().unwrap();
+        assert!(reproduce.starts_with("explore run") && !reproduce.contains("/w1/"), "{reproduce}");
+    }
+    let ran = |log: &str| log.matches("result accepted").count();
+    assert_eq!(ran(&l1) + ran(&l2), 4, "{l1}\n{l2}");
+    assert!(sup.log().contains("2 joined"), "{}", sup.log());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Processes still running (not zombies) whose command line mentions `needle`.
+fn processes_mentioning(needle: &str) -> Vec<u32> {
+    let mut found = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else { continue };
+        let Ok(cmdline) = std::fs::read(e.path().join("cmdline")) else { continue };
+        if !cmdline.is_empty() && String::from_utf8_lossy(&cmdline).contains(needle) {
+            found.push(pid);
+        }
+    }
+    found
+}
+
+#[test]
+fn a_killed_worker_s_trial_is_run_again_elsewhere_and_recorded_once() {
+    let dir = temp_dir("kill");
+    let file = write_experiment(&dir, "kill");
+    let port = free_port();
+    let out = dir.join("out");
+    let mut sup = supervisor(&file, &out, port, "0");
+    // Trial 1 hangs on its first attempt, on whichever worker gets it.
+    let fault = [("EXPLORE_TRIAL_FAULT", "hang:1")];
+    let (d1, d2) = (dir.join("w1"), dir.join("w2"));
+    let mut workers = [worker("w1", port, &d1, &fault), worker("w2", port, &d2, &fault)];
+    let start = Instant::now();
+    let victim = loop {
+        if let Some(i) = workers.iter_mut().position(|w| {
+            w.drain();
+            w.seen.iter().any(|l| l.contains("trial 1 (") && l.contains("attempt 1"))
+        }) {
+            break i;
+        }
+        assert!(start.elapsed() < LIMIT, "nobody got trial 1:\n{}", sup.log());
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    std::thread::sleep(Duration::from_millis(300)); // the trial process is hanging now
+    workers[victim].kill(); // SIGKILL: its liveliness token goes with its connection
+    let victim_dir = if victim == 0 { &d1 } else { &d2 };
+    let survivor = &mut workers[1 - victim];
+    assert!(sup.wait(LIMIT), "supervisor failed:\n{}", sup.log());
+    assert!(survivor.wait(Duration::from_secs(30)), "{}", survivor.log());
+    let log = sup.log();
+    assert!(log.contains("was lost"), "the retry names the lost worker: {log}");
+    let lines = results(&out);
+    let m = by_index(&lines);
+    assert_eq!(m.len(), 4, "every trial once: {log}");
+    assert!(m.values().all(|(s, _)| s == "ok"), "{m:?}");
+    let one = lines.iter().find(|l| l["index"] == 1).unwrap();
+    assert_eq!(one["attempts"], 2, "run again after the worker was lost");
+    // The killed worker's hanging trial process died with it.
+    let needle = victim_dir.to_str().unwrap().to_string();
+    let start = Instant::now();
+    while !processes_mentioning(&needle).is_empty() {
+        assert!(start.elapsed() < Duration::from_secs(10), "trial processes outlived their worker");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_remote_trial_past_its_time_limit_is_killed_and_run_again() {
+    let dir = temp_dir("limit");
+    let body = TINY.replace("time_limit_s = 120.0", "time_limit_s = 4.0");
+    let file = write_experiment_text(&dir, "limit", &body);
+    let port = free_port();
+    let out = dir.join("out");
+    let mut sup = supervisor(&file, &out, port, "0");
+    let mut w = worker("w1", port, &dir.join("w1"), &[("EXPLORE_TRIAL_FAULT", "hang:2")]);
+    assert!(sup.wait(LIMIT), "supervisor failed:\n{}", sup.log());
+    assert!(w.wait(Duration::from_secs(30)), "{}", w.log());
+    let log = sup.log();
+    assert!(log.contains("on worker w1") && log.contains("time limit"), "{log}");
+    let lines = results(&out);
+    assert_eq!(by_index(&lines).len(), 4, "{log}");
+    let two = lines.iter().find(|l| l["index"] == 2).unwrap();
+    assert_eq!((two["status"].as_str(), two["attempts"].as_u64()), (Some("ok"), Some(2)));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_result_for_a_trial_the_worker_was_not_given_is_rejected() {
+    use explore::experiment_remote::{
+        RemoteKeys, ReportedOutcome, ResultReply, ResultReport, discover, send_result,
+    };
+    use explore::transport::{SessionOptions, open_session};
+    let dir = temp_dir("foreign");
+    let file = write_experiment(&dir, "foreign");
+    let port = free_port();
+    let out = dir.join("out");
+    let mut sup = supervisor(&file, &out, port, "0");
+    let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
+    let reply = runtime.block_on(async {
+        let options =
+            SessionOptions { connect: vec![format!("tcp/127.0.0.1:{port}")], ..SessionOptions::default() };
+        let session = tokio::time::timeout(Duration::from_secs(20), open_session(&options))
+            .await
+            .expect("bounded")
+            .expect("session");
+        let offer = discover(&session, None, Duration::from_secs(20)).await.expect("the experiment on offer");
+        let keys = RemoteKeys::new(&offer.sha256);
+        let report = ResultReport {
+            lease_id: 9999,
+            worker: "intruder".into(),
+            index: 0,
+            attempt: 1,
+            outcome: ReportedOutcome::Finished { result_json: "{}".into() },
+            files: vec![],
+        };
+        let reply = send_result(&session, &keys, &report, Duration::from_secs(10)).await;
+        let garbage =
+            session.get(keys.result()).payload(b"garbage".to_vec()).timeout(Duration::from_secs(10));
+        let replies = garbage.await.unwrap();
+        while tokio::time::timeout(Duration::from_secs(10), replies.recv_async())
+            .await
+            .is_ok_and(|r| r.is_ok())
+        {}
+        let _ = tokio::time::timeout(Duration::from_secs(5), session.close()).await;
+        reply
+    });
+    match reply {
+        Ok(Some(ResultReply::Rejected { reason })) => assert!(reason.contains("not under way"), "{reason}"),
+        other => panic!("expected a rejection, got {other:?}"),
+    }
+    // The experiment still runs to its end, every trial once.
+    let mut w = worker("w1", port, &dir.join("w1"), &[]);
+    assert!(sup.wait(LIMIT), "supervisor failed:\n{}", sup.log());
+    assert!(w.wait(Duration::from_secs(30)), "{}", w.log());
+    let log = sup.log();
+    assert!(log.contains("2 results rejected"), "{log}");
+    assert!(log.contains("rejected a result"), "and logged: {log}");
+    assert_eq!(by_index(&results(&out)).len(), 4);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_endpoints_are_clear_errors_at_start_up() {
+    let dir = temp_dir("bad");
+    let file = write_experiment(&dir, "bad");
+    let f = file.to_str().unwrap();
+    let o = dir.join("o");
+    let o = o.to_str().unwrap();
+    let port = free_port();
+    let unreachable = format!("tcp/127.0.0.1:{port}");
+    let cases: [(&[&str], &str); 4] = [
+        (&["worker", "--connect", &unreachable, "--patience-s", "1"], "no supervisor"),
+        (&["worker", "--connect", "nonsense", "--patience-s", "1"], "invalid Zenoh configuration"),
+        (&["worker", "--slots", "1"], "--connect"),
+        (&["experiment", f, "--workers", "0", "--listen", "nonsense", "--out", o], "invalid"),
+    ];
+    for (args, needle) in cases {
+        let mut p = Proc::spawn("bad", args, &[]);
+        assert!(!p.wait(Duration::from_secs(60)), "explore {args:?} succeeded");
+        let log = p.log();
+        assert!(log.contains(needle) && !log.contains("panicked"), "explore {args:?}: {log}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
