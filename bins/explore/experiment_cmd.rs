@@ -52,6 +52,9 @@ pub struct ExperimentArgs {
     /// Print the trials (index and key) and exit
     #[arg(long)]
     pub list: bool,
+    /// Do not write DIR/report.md and DIR/figures/ when every trial has a result
+    #[arg(long)]
+    pub no_report: bool,
     /// Also serve remote workers (`explore worker --connect ...`) on this Zenoh endpoint, e.g.
     /// tcp/0.0.0.0:7447; with it, --workers may be 0 (only remote workers run trials)
     #[arg(long)]
@@ -443,8 +446,9 @@ pub fn experiment(args: ExperimentArgs) -> Result<()> {
         &record(SessionEvent::End, totals.completed, totals.failed, totals.retries, Some(totals.wall_time_s)),
     )?;
     let failed_total = store.results().values().filter(|l| l.status == ResultStatus::Failed).count();
+    let complete = store.results().len() == experiment.trials.len();
     eprintln!(
-        "{} trials ok, {} failed, {} retries in {:.1} s this session; {} of {} trials have a result ({} failed). Next: explore report {}",
+        "{} trials ok, {} failed, {} retries in {:.1} s this session; {} of {} trials have a result ({} failed).",
         totals.completed,
         totals.failed,
         totals.retries,
@@ -452,7 +456,12 @@ pub fn experiment(args: ExperimentArgs) -> Result<()> {
         store.results().len(),
         experiment.trials.len(),
         failed_total,
-        out.display()
     );
+    drop(store);
+    if complete && !args.no_report {
+        crate::report_cmd::report(crate::report_cmd::ReportArgs { dir: out.clone() })?;
+    } else if !complete {
+        eprintln!("Resume with: explore experiment {} --out {} --resume", args.file.display(), out.display());
+    }
     Ok(())
 }

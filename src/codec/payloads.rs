@@ -128,6 +128,8 @@ pub struct NodeReport {
     pub step_max_ms: f64,
     /// Explorer: plans computed.
     pub plans: u64,
+    /// Explorer: times the robot got stuck on its path and it planned around.
+    pub stuck_events: u64,
     /// Drive: moves its footprint blocked.
     pub blocked_moves: u64,
     /// SLAM node: the localization's counters.

@@ -113,6 +113,7 @@ pub fn run_trial(
     let counters = NodeCounters {
         plans: explorer.plans(),
         blocked_moves: drive.blocked_moves(),
+        stuck_events: explorer.stuck_events(),
         localization: localization.stats(),
         timing_ms,
     };

@@ -6,5 +6,5 @@ mod trial_record;
 mod trial_result;
 
 pub use in_process::{TrialError, TrialSetup, run_trial};
-pub use trial_record::{COVERAGE_SAMPLE_PERIOD_S, NodeCounters, TrialRecord};
+pub use trial_record::{COVERAGE_SAMPLE_PERIOD_S, NodeCounters, TrialRecord, cap_ticks, termination_at};
 pub use trial_result::{CoverageSample, NodeTiming, TrajectoryError, TrialResult, TrialSummary};

@@ -4,7 +4,7 @@ use crate::config::TrialConfig;
 use crate::evaluation::{TrajectoryRecorder, TrajectoryRow};
 use crate::grid::ReflectionGrid;
 use crate::message::{
-    ExplorerState, ExplorerStatus, Goal, PoseEstimate, Termination, TrialState, TrialStatus, TruePose,
+    ExplorerState, ExplorerStatus, Goal, PoseEstimate, Termination, Tick, TrialState, TrialStatus, TruePose,
 };
 use crate::nodes::LocalizationStats;
 use std::collections::BTreeMap;
@@ -12,11 +12,31 @@ use std::collections::BTreeMap;
 /// Sim-time period of the coverage curve's samples (and of the coverage in [`TrialStatus`]).
 pub const COVERAGE_SAMPLE_PERIOD_S: f64 = 5.0;
 
+/// The trial ends with tick `tick` when the explorer found no frontier left (the paper's
+/// criterion) or the tick reached the sim-time cap. Every runtime, and the drive process of the
+/// Zenoh deployment, applies this one rule.
+pub fn termination_at(config: &TrialConfig, tick: Tick, explorer: &ExplorerStatus) -> Option<Termination> {
+    if explorer.state == ExplorerState::NoFrontier {
+        Some(Termination::NoFrontier)
+    } else if tick >= cap_ticks(config) {
+        Some(Termination::TimeCap)
+    } else {
+        None
+    }
+}
+
+/// The last tick a trial may run: `ceil(sim_time_cap_s / dt_s)`.
+pub fn cap_ticks(config: &TrialConfig) -> Tick {
+    (config.sim_time_cap_s / config.dt_s).ceil() as Tick
+}
+
 /// What the nodes counted, gathered by the runtime at the end of a trial.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct NodeCounters {
     pub plans: u64,
     pub blocked_moves: u64,
+    /// Explorer: times the robot got stuck on its path and the explorer planned around.
+    pub stuck_events: u64,
     pub localization: LocalizationStats,
     pub timing_ms: BTreeMap<String, NodeTiming>,
 }
@@ -28,7 +48,6 @@ pub struct TrialRecord<'a> {
     setup: &'a TrialSetup,
     recorder: TrajectoryRecorder,
     goals: Vec<Goal>,
-    cap_ticks: u64,
     sample_every_ticks: u64,
     coverage_curve: Vec<CoverageSample>,
     last_tick: u64,
@@ -41,7 +60,6 @@ impl<'a> TrialRecord<'a> {
             setup,
             recorder: TrajectoryRecorder::default(),
             goals: Vec::new(),
-            cap_ticks: (config.sim_time_cap_s / config.dt_s).ceil() as u64,
             sample_every_ticks: ((COVERAGE_SAMPLE_PERIOD_S / config.dt_s).round() as u64).max(1),
             coverage_curve: Vec::new(),
             last_tick: 0,
@@ -69,13 +87,7 @@ impl<'a> TrialRecord<'a> {
         if let Some(goal) = goal {
             self.goals.push(*goal);
         }
-        let finished = if explorer.state == ExplorerState::NoFrontier {
-            Some(Termination::NoFrontier)
-        } else if tick >= self.cap_ticks {
-            Some(Termination::TimeCap)
-        } else {
-            None
-        };
+        let finished = termination_at(self.config, tick, explorer);
         if tick % self.sample_every_ticks == 0 || finished.is_some() {
             self.coverage_curve.push(CoverageSample {
                 sim_time_s: tick as f64 * self.config.dt_s,
@@ -121,6 +133,7 @@ impl<'a> TrialRecord<'a> {
             termination,
             trajectory_sha256: self.recorder.sha256_hex(),
             blocked_moves: counters.blocked_moves,
+            stuck_events: counters.stuck_events,
             ate_rmse_m: ate.rmse_m,
             ate_max_m: ate.max_m,
             ate_rmse_deg: ate.rmse_deg,

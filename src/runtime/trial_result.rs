@@ -34,6 +34,8 @@ pub struct TrialSummary {
     pub termination: Termination,
     pub trajectory_sha256: String,
     pub blocked_moves: u64,
+    /// Times the robot made no progress on its path for 5 s and the explorer planned around.
+    pub stuck_events: u64,
     /// Absolute trajectory error of the estimate against the true pose, over every tick. The map
     /// frame starts equal to the world frame, so no alignment is applied (a stricter figure than
     /// the aligned ATE of the TUM tools).

@@ -5,8 +5,9 @@
 use super::{Channel, TransportError};
 use crate::codec::{self, CodecError, ExplorerTick, MapSnapshot, NodeReport, TrialSpec, WireMessage};
 use crate::config::TrialConfig;
-use crate::message::{ExplorerState, MapUpdate, Odometry, PoseEstimate, Scan, Tick, TruePose};
+use crate::message::{MapUpdate, Odometry, PoseEstimate, Scan, Tick, TruePose};
 use crate::nodes::{DriveNode, ExplorerNode, LocalizationNode, SensorNode};
+use crate::runtime::termination_at;
 use crate::world::{FreeRule, World, resolve_world};
 use std::sync::Arc;
 
@@ -233,25 +234,24 @@ impl ChainNode for ExplorerChain {
 
     fn report(&self, report: &mut NodeReport) {
         report.plans = self.explorer.plans();
+        report.stuck_events = self.explorer.stuck_events();
     }
 }
 
 /// `explore-drive`: pose estimate, explorer tick → command, next truth and odometry. It starts
 /// the chain (tick 0's truth and odometry) and ends it: it does not step a tick with which the
-/// trial ends, the same rule as [`crate::runtime::TrialRecord::record_tick`] (no frontier left,
-/// or the tick reached the sim-time cap).
+/// trial ends ([`crate::runtime::termination_at`], the rule every runtime applies).
 pub struct DriveChain {
     run_id: u64,
     drive: DriveNode,
-    cap_ticks: Tick,
+    config: TrialConfig,
 }
 
 impl DriveChain {
     pub fn new(spec: &TrialSpec) -> Result<Self, TransportError> {
         let (config, world) = load(spec, Self::NAME)?;
         let drive = DriveNode::new(config.drive, config.dt_s, &world, spec.start_pose_in_world, config.seed);
-        let cap_ticks = (config.sim_time_cap_s / config.dt_s).ceil() as Tick;
-        Ok(Self { run_id: spec.run_id, drive, cap_ticks })
+        Ok(Self { run_id: spec.run_id, drive, config })
     }
 }
 
@@ -278,7 +278,7 @@ impl ChainNode for DriveChain {
         let estimate = inputs.estimate.ok_or_else(|| missing(Channel::Pose))?;
         let explorer = inputs.explorer.ok_or_else(|| missing(Channel::Explorer))?;
         let mut out = StepOutputs::default();
-        if explorer.status.state == ExplorerState::NoFrontier || estimate.tick >= self.cap_ticks {
+        if termination_at(&self.config, estimate.tick, &explorer.status).is_some() {
             out.last = true;
             return Ok(out);
         }

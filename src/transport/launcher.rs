@@ -4,8 +4,8 @@
 
 use super::lockstep::TickBuffer;
 use super::node_loop::{
-    Incoming, declare_err, forward_samples, forward_tokens, monitor_publisher, publisher, put,
-    shutdown_bounded, subscribe,
+    Incoming, declare_err, forward_samples, monitor_publisher, publisher, put, shutdown_bounded, subscribe,
+    watch_node_tokens,
 };
 use super::{Channel, NODE_NAMES, TransportError, TrialKeys};
 use crate::codec::{
@@ -247,14 +247,7 @@ pub async fn run_launcher(
         let sub = subscribe(session, &keys.channel(ch)).await?;
         forward_samples(&mut tasks, sub, ch, tx.clone(), stop.clone());
     }
-    let tokens_key = keys.all_node_tokens();
-    let tokens = session
-        .liveliness()
-        .declare_subscriber(tokens_key.clone())
-        .history(true)
-        .await
-        .map_err(declare_err("liveliness subscriber", &tokens_key))?;
-    forward_tokens(&mut tasks, tokens, tx.clone(), stop.clone());
+    watch_node_tokens(session, &keys, &mut tasks, tx.clone(), stop.clone()).await?;
     drop(tx);
     let status_pub = publisher(session, &keys.channel(Channel::Status)).await?;
     let json_pub = monitor_publisher(session, &keys.channel(Channel::StatusJson)).await?;
@@ -433,6 +426,7 @@ async fn drive_trial(
     let counters = NodeCounters {
         plans: reports.get("explorer").map_or(0, |r| r.plans),
         blocked_moves: reports.get("drive").map_or(0, |r| r.blocked_moves),
+        stuck_events: reports.get("explorer").map_or(0, |r| r.stuck_events),
         localization: reports.get("slam").and_then(|r| r.localization.clone()).unwrap_or_default(),
         timing_ms,
     };

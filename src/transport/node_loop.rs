@@ -125,8 +125,28 @@ pub(crate) fn forward_samples(
     });
 }
 
+/// Subscribes to the liveliness tokens of every node of the trial (with the ones already there)
+/// and forwards their changes until cancelled.
+pub(crate) async fn watch_node_tokens(
+    session: &Session,
+    keys: &TrialKeys,
+    tasks: &mut JoinSet<()>,
+    tx: mpsc::Sender<Incoming>,
+    cancel: CancellationToken,
+) -> Result<(), TransportError> {
+    let tokens_key = keys.all_node_tokens();
+    let tokens = session
+        .liveliness()
+        .declare_subscriber(tokens_key.clone())
+        .history(true)
+        .await
+        .map_err(declare_err("liveliness subscriber", &tokens_key))?;
+    forward_tokens(tasks, tokens, tx, cancel);
+    Ok(())
+}
+
 /// Forwards liveliness changes (`alive` false when a token went away) until cancelled.
-pub(crate) fn forward_tokens(
+fn forward_tokens(
     tasks: &mut JoinSet<()>,
     sub: Subscriber<FifoChannelHandler<Sample>>,
     tx: mpsc::Sender<Incoming>,
@@ -253,14 +273,7 @@ pub async fn run_node<N: ChainNode>(
         let sub = subscribe(session, &keys.channel(ch)).await?;
         forward_samples(&mut tasks, sub, ch, tx.clone(), stop.clone());
     }
-    let tokens_key = keys.all_node_tokens();
-    let tokens = session
-        .liveliness()
-        .declare_subscriber(tokens_key.clone())
-        .history(true)
-        .await
-        .map_err(declare_err("liveliness subscriber", &tokens_key))?;
-    forward_tokens(&mut tasks, tokens, tx.clone(), stop.clone());
+    watch_node_tokens(session, keys, &mut tasks, tx.clone(), stop.clone()).await?;
     let stats_key = keys.stats(N::NAME);
     let q =
         session.declare_queryable(stats_key.clone()).await.map_err(declare_err("queryable", &stats_key))?;
