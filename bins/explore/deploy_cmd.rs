@@ -225,11 +225,7 @@ mod imp {
             .context("locating the node binaries")?;
         let mut options = LaunchOptions::new(&trial, &args.robot);
         options.stall_timeout = Duration::from_secs_f64(args.stall_timeout_s);
-        let runtime = tokio::runtime::Builder::new_multi_thread()
-            .worker_threads(2)
-            .enable_all()
-            .build()
-            .context("starting the tokio runtime")?;
+        let runtime = explore::transport::zenoh_runtime().context("starting the tokio runtime")?;
         eprintln!(
             "zenoh: trial keys explore/{trial}/{}/…, nodes connect to {node_endpoint} (watch with: explore watch --connect {node_endpoint} {trial})",
             args.robot

@@ -45,11 +45,7 @@ pub fn watch(args: WatchArgs) -> Result<()> {
         ..SessionOptions::default()
     };
     options.zenoh_config()?;
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .context("starting the tokio runtime")?;
+    let runtime = explore::transport::zenoh_runtime().context("starting the tokio runtime")?;
     runtime.block_on(async {
         let session = open_session(&options).await?;
         let r = tokio::time::timeout(Duration::from_secs_f64(args.timeout_s), follow(&session, &args)).await;

@@ -85,11 +85,7 @@ pub fn worker(args: WorkerArgs) -> Result<()> {
         ..SessionOptions::default()
     };
     options.zenoh_config()?;
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .context("starting the tokio runtime")?;
+    let runtime = explore::transport::zenoh_runtime().context("starting the tokio runtime")?;
     let result = runtime.block_on(run_worker(&args, options, id, slots));
     runtime.shutdown_timeout(Duration::from_secs(2));
     result

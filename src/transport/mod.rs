@@ -24,4 +24,4 @@ pub use launcher::{DeployOutcome, DeployReport, LaunchOptions, NodeSupervisor, n
 pub use lockstep::TickBuffer;
 pub use node_loop::{NodeLoopOptions, fetch_spec, run_node};
 pub use node_main::{NodeCli, close_bounded, node_main, spawn_signal_handler};
-pub use session::{SessionOptions, open_session, read_vm_kib};
+pub use session::{SessionOptions, open_session, read_vm_kib, zenoh_runtime};

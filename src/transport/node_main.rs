@@ -74,10 +74,7 @@ fn run<N: ChainNode>(
     };
     // Validate before starting any thread: a bad endpoint or file is a start-up error.
     options.zenoh_config()?;
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
+    let runtime = super::zenoh_runtime()
         .map_err(|e| TransportError::Setup { node: N::NAME, message: format!("tokio runtime: {e}") })?;
     let result = runtime.block_on(async move {
         let cancel = CancellationToken::new();

@@ -80,6 +80,12 @@ impl SessionOptions {
     }
 }
 
+/// The tokio runtime of every Zenoh process: multi-threaded (Zenoh panics under the
+/// current-thread runtime) with two workers, which the nodes' light I/O never outgrows.
+pub fn zenoh_runtime() -> std::io::Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()
+}
+
 /// Opens a session; an unreachable endpoint or an invalid configuration is an error, not a hang.
 pub async fn open_session(options: &SessionOptions) -> Result<zenoh::Session, TransportError> {
     let config = options.zenoh_config()?;
