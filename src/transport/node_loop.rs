@@ -250,6 +250,10 @@ fn reject(rejected: &mut RejectCounts, key: &str, e: &CodecError) {
     tracing::warn!(key, error = %e, "rejected payload");
 }
 
+/// How long a node waits, after a peer's liveliness token went away, for the status that says the
+/// trial finished (the peer then simply exited) before it reports the peer lost.
+pub const PEER_LOSS_GRACE: Duration = Duration::from_millis(1000);
+
 /// Runs `node` until the trial finished and its report was fetched (or `finish_grace` passed),
 /// a peer's or the launcher's liveliness token went away, or `cancel` fired. Returns the final
 /// report.
@@ -318,12 +322,23 @@ pub async fn run_node<N: ChainNode>(
     let mut finished_at: Option<Instant> = None;
     let mut report_served = false;
     let mut peers = BTreeSet::new();
+    // A peer whose token went away before this node saw the trial finish: (name, tick, when).
+    // The trial's end races the peers' exits (status and liveliness travel separately), so the
+    // loss counts only if no finished status follows within PEER_LOSS_GRACE.
+    let mut peer_lost: Option<(String, u64, Instant)> = None;
     let far = Duration::from_secs(365 * 24 * 3600);
     let result = loop {
-        let deadline = finished_at.map_or(Instant::now() + far, |t| t + options.finish_grace);
+        let deadline = match (finished_at, &peer_lost) {
+            (Some(t), _) => t + options.finish_grace,
+            (None, Some((_, _, at))) => *at + PEER_LOSS_GRACE,
+            (None, None) => Instant::now() + far,
+        };
         let incoming = tokio::select! {
             _ = cancel.cancelled() => break Err(TransportError::Interrupted),
-            _ = tokio::time::sleep_until(deadline.into()) => break Ok(()),
+            _ = tokio::time::sleep_until(deadline.into()) => match (finished_at, peer_lost.take()) {
+                (None, Some((node, tick, _))) => break Err(TransportError::PeerLost { node, tick }),
+                _ => break Ok(()),
+            },
             m = rx.recv() => m,
         };
         let Some(incoming) = incoming else {
@@ -369,11 +384,8 @@ pub async fn run_node<N: ChainNode>(
                 let Some(name) = keys.token_node(&key) else { continue };
                 if alive {
                     peers.insert(name.to_string());
-                } else if finished_at.is_none() && name != N::NAME {
-                    break Err(TransportError::PeerLost {
-                        node: name.to_string(),
-                        tick: st.buffer.next_tick(),
-                    });
+                } else if finished_at.is_none() && name != N::NAME && peer_lost.is_none() {
+                    peer_lost = Some((name.to_string(), st.buffer.next_tick(), Instant::now()));
                 }
             }
             Incoming::Query { map: true, query } => {
