@@ -101,6 +101,33 @@ pub(crate) async fn put(publisher: &Publisher<'_>, bytes: Vec<u8>) -> Result<(),
     })
 }
 
+/// Forwards what a subscriber or queryable receives, wrapped by `wrap`, into the loop's channel
+/// until cancelled or the loop is gone.
+fn forward<T, H>(
+    tasks: &mut JoinSet<()>,
+    handler: H,
+    tx: mpsc::Sender<Incoming>,
+    cancel: CancellationToken,
+    wrap: impl Fn(T) -> Incoming + Send + 'static,
+) where
+    T: Send + 'static,
+    H: std::ops::Deref<Target = FifoChannelHandler<T>> + Send + 'static,
+{
+    tasks.spawn(async move {
+        loop {
+            tokio::select! {
+                _ = cancel.cancelled() => break,
+                r = handler.recv_async() => {
+                    let Ok(item) = r else { break };
+                    if tx.send(wrap(item)).await.is_err() {
+                        break;
+                    }
+                }
+            }
+        }
+    });
+}
+
 /// Forwards a subscriber's samples into the loop's channel until cancelled.
 pub(crate) fn forward_samples(
     tasks: &mut JoinSet<()>,
@@ -109,19 +136,9 @@ pub(crate) fn forward_samples(
     tx: mpsc::Sender<Incoming>,
     cancel: CancellationToken,
 ) {
-    tasks.spawn(async move {
-        loop {
-            tokio::select! {
-                _ = cancel.cancelled() => break,
-                r = sub.recv_async() => {
-                    let Ok(s) = r else { break };
-                    let bytes = s.payload().to_bytes().into_owned();
-                    if tx.send(Incoming::Sample { channel, bytes }).await.is_err() {
-                        break;
-                    }
-                }
-            }
-        }
+    forward(tasks, sub, tx, cancel, move |s: Sample| Incoming::Sample {
+        channel,
+        bytes: s.payload().to_bytes().into_owned(),
     });
 }
 
@@ -152,19 +169,9 @@ fn forward_tokens(
     tx: mpsc::Sender<Incoming>,
     cancel: CancellationToken,
 ) {
-    tasks.spawn(async move {
-        loop {
-            tokio::select! {
-                _ = cancel.cancelled() => break,
-                r = sub.recv_async() => {
-                    let Ok(s) = r else { break };
-                    let token = Incoming::Token { key: s.key_expr().to_string(), alive: s.kind() == SampleKind::Put };
-                    if tx.send(token).await.is_err() {
-                        break;
-                    }
-                }
-            }
-        }
+    forward(tasks, sub, tx, cancel, |s: Sample| Incoming::Token {
+        key: s.key_expr().to_string(),
+        alive: s.kind() == SampleKind::Put,
     });
 }
 
@@ -175,19 +182,7 @@ fn forward_queries(
     tx: mpsc::Sender<Incoming>,
     cancel: CancellationToken,
 ) {
-    tasks.spawn(async move {
-        loop {
-            tokio::select! {
-                _ = cancel.cancelled() => break,
-                r = q.recv_async() => {
-                    let Ok(query) = r else { break };
-                    if tx.send(Incoming::Query { map, query }).await.is_err() {
-                        break;
-                    }
-                }
-            }
-        }
-    });
+    forward(tasks, q, tx, cancel, move |query| Incoming::Query { map, query });
 }
 
 /// Asks the launcher for the trial specification, retrying until `timeout`.
