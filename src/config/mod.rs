@@ -2,6 +2,7 @@
 //! says, every key optional and unknown keys rejected; [`TrialConfig`] is the validated result, with
 //! every default a named constant that cites its source.
 
+mod localization_section;
 mod trial_config;
 mod trial_file;
 

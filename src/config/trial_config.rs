@@ -1,10 +1,7 @@
 use super::TrialFile;
 use crate::geometry::Pose2;
 use crate::grid::TraversabilityParams;
-use crate::nodes::{
-    DriveConfig, ExplorerConfig, LaserConfig, LocalizationConfig, LocalizationMode, MapConfig,
-};
-use crate::slam::SlamConfig;
+use crate::nodes::{DriveConfig, ExplorerConfig, LaserConfig, LocalizationConfig, MapConfig};
 use crate::strategy::{DecisionTheoreticParams, StrategyConfig, StrategyKind, UnknownStrategy};
 use serde::{Deserialize, Serialize};
 
@@ -41,7 +38,7 @@ pub struct TrialConfig {
     pub localization: LocalizationConfig,
 }
 
-fn positive(key: &'static str, v: f64) -> Result<f64, ConfigError> {
+pub(super) fn positive(key: &'static str, v: f64) -> Result<f64, ConfigError> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
     } else {
@@ -49,7 +46,7 @@ fn positive(key: &'static str, v: f64) -> Result<f64, ConfigError> {
     }
 }
 
-fn non_negative(key: &'static str, v: f64) -> Result<f64, ConfigError> {
+pub(super) fn non_negative(key: &'static str, v: f64) -> Result<f64, ConfigError> {
     if v.is_finite() && v >= 0.0 {
         Ok(v)
     } else {
@@ -57,7 +54,7 @@ fn non_negative(key: &'static str, v: f64) -> Result<f64, ConfigError> {
     }
 }
 
-fn finite(key: &'static str, v: f64) -> Result<f64, ConfigError> {
+pub(super) fn finite(key: &'static str, v: f64) -> Result<f64, ConfigError> {
     if v.is_finite() {
         Ok(v)
     } else {
@@ -204,8 +201,18 @@ impl TrialConfig {
         if let Some(v) = e.goal_timeout_per_m_s {
             explorer.goal_timeout_per_m_s = non_negative("explorer.goal_timeout_per_m_s", v)?;
         }
+        if let Some(n) = e.max_stuck_attempts {
+            if n == 0 {
+                return Err(ConfigError::Invalid {
+                    key: "explorer.max_stuck_attempts",
+                    what: "at least 1",
+                    value: "0".into(),
+                });
+            }
+            explorer.max_stuck_attempts = n;
+        }
 
-        let localization = resolve_localization(file, laser.beam_count)?;
+        let localization = super::localization_section::resolve_localization(file, laser.beam_count, &drive.odometry_noise)?;
 
         Ok(Self {
             world: t.world.clone().unwrap_or_else(|| WORLD_DEFAULT.to_string()),
@@ -232,74 +239,6 @@ impl TrialConfig {
         let g = world.geometry();
         self.map.geometry_for(g.origin, g.max_corner())
     }
-}
-
-fn resolve_localization(file: &TrialFile, beam_count: usize) -> Result<LocalizationConfig, ConfigError> {
-    let mode = match &file.localization.mode {
-        Some(m) => m.parse::<LocalizationMode>().map_err(|_| ConfigError::Invalid {
-            key: "localization.mode",
-            what: "'truth' or 'slam'",
-            value: m.clone(),
-        })?,
-        None => LocalizationMode::default(),
-    };
-    let s = &file.slam;
-    let mut slam = SlamConfig::default();
-    if let Some(v) = s.min_point_distance_m {
-        slam.min_point_distance_m = positive("slam.min_point_distance_m", v)?;
-    }
-    if let Some(n) = s.max_iterations {
-        if n == 0 {
-            return Err(ConfigError::Invalid {
-                key: "slam.max_iterations",
-                what: "at least 1",
-                value: "0".into(),
-            });
-        }
-        slam.max_iterations = n;
-    }
-    if let Some(v) = s.correspondence_start_m {
-        slam.correspondence_start_m = positive("slam.correspondence_start_m", v)?;
-    }
-    if let Some(v) = s.correspondence_end_m {
-        slam.correspondence_end_m = positive("slam.correspondence_end_m", v)?;
-    }
-    if slam.correspondence_end_m > slam.correspondence_start_m {
-        return Err(ConfigError::Invalid {
-            key: "slam.correspondence_end_m",
-            what: "at most slam.correspondence_start_m",
-            value: slam.correspondence_end_m.to_string(),
-        });
-    }
-    if let Some(v) = s.convergence_translation_m {
-        slam.convergence_translation_m = positive("slam.convergence_translation_m", v)?;
-    }
-    if let Some(v) = s.convergence_rotation_deg {
-        slam.convergence_rotation_rad = positive("slam.convergence_rotation_deg", v)?.to_radians();
-    }
-    if let Some(n) = s.min_correspondences {
-        if n < 3 {
-            return Err(ConfigError::Invalid {
-                key: "slam.min_correspondences",
-                what: "at least 3 (a planar pose has three unknowns)",
-                value: n.to_string(),
-            });
-        }
-        slam.min_correspondences = n;
-    }
-    if let Some(v) = s.max_rmse_m {
-        slam.max_rmse_m = positive("slam.max_rmse_m", v)?;
-    }
-    if let Some(v) = s.max_correction_m {
-        slam.max_correction_m = positive("slam.max_correction_m", v)?;
-    }
-    if let Some(v) = s.max_correction_deg {
-        slam.max_correction_rad = positive("slam.max_correction_deg", v)?.to_radians();
-    }
-    if let Some(v) = s.degenerate_information {
-        slam.degenerate_information = non_negative("slam.degenerate_information", v)?;
-    }
-    Ok(LocalizationConfig { mode, slam, beam_count })
 }
 
 #[cfg(test)]

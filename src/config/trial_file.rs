@@ -81,6 +81,7 @@ pub struct ExplorerSection {
     pub goal_tolerance_m: Option<f64>,
     pub goal_timeout_min_s: Option<f64>,
     pub goal_timeout_per_m_s: Option<f64>,
+    pub max_stuck_attempts: Option<u32>,
 }
 
 /// Parameters of the decision-theoretic strategy (`dt`).
@@ -120,4 +121,9 @@ pub struct SlamSection {
     pub max_correction_m: Option<f64>,
     pub max_correction_deg: Option<f64>,
     pub degenerate_information: Option<f64>,
+    pub odometry_prior: Option<bool>,
+    pub scan_sigma_m: Option<f64>,
+    pub pose_sigma_floor_m: Option<f64>,
+    pub pose_sigma_floor_deg: Option<f64>,
+    pub max_odometry_disagreement_chi2: Option<f64>,
 }

@@ -54,6 +54,9 @@ pub enum ExplorerState {
     Exploring,
     /// No reachable frontier cell is left: the paper's common termination criterion.
     NoFrontier,
+    /// The robot made no progress through the configured number of consecutive recovery
+    /// attempts: the explorer gives up (termination `stuck`).
+    Stuck,
 }
 
 /// Published by the explorer on every tick, so that a consumer knows which goal and path

@@ -9,14 +9,30 @@ pub enum Termination {
     NoFrontier,
     /// The configured cap on simulated time was reached first.
     TimeCap,
+    /// The robot made no progress through a bounded number of recovery attempts (it is wedged
+    /// where its map says free, or its map no longer matches the world).
+    Stuck,
+    /// The trial could not run to an end (a node or the transport failed); the detail says why.
+    Error,
 }
 
 impl Termination {
+    pub const ALL: [Termination; 4] =
+        [Termination::NoFrontier, Termination::TimeCap, Termination::Stuck, Termination::Error];
+
     pub fn as_str(self) -> &'static str {
         match self {
             Termination::NoFrontier => "no_frontier",
             Termination::TimeCap => "time_cap",
+            Termination::Stuck => "stuck",
+            Termination::Error => "error",
         }
+    }
+}
+
+impl std::fmt::Display for Termination {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
     }
 }
 

@@ -157,7 +157,7 @@ impl DriveNode {
                 self.follower.set_path(path.waypoints_in_map.clone());
             }
         }
-        if status.state == ExplorerState::NoFrontier {
+        if status.state != ExplorerState::Exploring {
             self.follower.clear();
         }
         let (v_wanted, w_wanted) =

@@ -33,6 +33,15 @@ pub const BUMPED_RADIUS_M: f64 = 0.15;
 pub const BUMPED_AHEAD_M: f64 = 0.25;
 /// Cells marked so are impassable for this long, then tried again.
 pub const BUMPED_EXPIRY_S: f64 = 60.0;
+/// A stuck event farther than this from the first of the current series of stuck events starts a
+/// new series: the robot got somewhere in between.
+pub const STUCK_SERIES_RESET_M: f64 = 1.0;
+/// Consecutive stuck events (each after [`STUCK_TIME_S`] without progress, each followed by a
+/// replan around the marked cells) within [`STUCK_SERIES_RESET_M`] and without reaching a goal,
+/// after which the explorer gives up with termination `stuck`: 12 attempts are at least a minute
+/// of sim time, enough to try every way around a blockage a bumper would find, and the trial
+/// ends well before any time cap instead of staying wedged for an hour.
+pub const MAX_STUCK_ATTEMPTS_DEFAULT: u32 = 12;
 /// Bound on the escape region grown from a robot that stands outside traversable space
 /// (about 25 m² at 5 cm cells).
 pub const ESCAPE_MAX_CELLS: usize = 10_000;
@@ -47,6 +56,8 @@ pub struct ExplorerConfig {
     pub goal_timeout_per_m_s: f64,
     pub goal_timeout_min_s: f64,
     pub unobservable_radius_m: f64,
+    /// See [`MAX_STUCK_ATTEMPTS_DEFAULT`].
+    pub max_stuck_attempts: u32,
 }
 
 impl Default for ExplorerConfig {
@@ -60,6 +71,7 @@ impl Default for ExplorerConfig {
             goal_timeout_per_m_s: GOAL_TIMEOUT_PER_M_DEFAULT_S,
             goal_timeout_min_s: GOAL_TIMEOUT_MIN_DEFAULT_S,
             unobservable_radius_m: UNOBSERVABLE_RADIUS_DEFAULT_M,
+            max_stuck_attempts: MAX_STUCK_ATTEMPTS_DEFAULT,
         }
     }
 }
@@ -101,6 +113,8 @@ pub struct ExplorerNode {
     /// got stuck).
     bumped_until: Vec<Tick>,
     stuck_events: u64,
+    /// The current series of stuck events: how many, and where the first was.
+    stuck_series: (u32, WorldPoint),
     path_blocked: bool,
     strategy: Box<dyn Strategy>,
     rng: ChaCha8Rng,
@@ -128,6 +142,7 @@ impl ExplorerNode {
             progress_anchor: (0, WorldPoint::new(f64::NAN, f64::NAN)),
             bumped_until: vec![0; n],
             stuck_events: 0,
+            stuck_series: (0, WorldPoint::new(f64::NAN, f64::NAN)),
             path_blocked: false,
             strategy,
             rng: rng_stream::rng(seed, rng_stream::EXPLORER),
@@ -156,7 +171,7 @@ impl ExplorerNode {
         let tick = estimate.tick;
         self.apply(update);
         let mut output = ExplorerOutput { goal: None, path: None, status: self.status(tick) };
-        if self.state == ExplorerState::NoFrontier {
+        if self.state != ExplorerState::Exploring {
             return output;
         }
         let pose = estimate.pose_in_map;
@@ -168,6 +183,7 @@ impl ExplorerNode {
             None => Some(GoalReason::NewGoal),
             Some(goal) if pose.position().distance_m(goal.center) <= self.config.goal_tolerance_m => {
                 let flat = goal.flat;
+                self.stuck_series.0 = 0;
                 self.finish_goal(flat);
                 Some(GoalReason::NewGoal)
             }
@@ -181,6 +197,12 @@ impl ExplorerNode {
             Some(_) => None,
         };
         let reason = reason.or_else(|| self.check_stuck(tick, pose.position()).then_some(GoalReason::Replan));
+        if self.stuck_series.0 >= self.config.max_stuck_attempts {
+            self.state = ExplorerState::Stuck;
+            self.goal = None;
+            output.status = self.status(tick);
+            return output;
+        }
         if let Some(reason) = reason {
             self.plan(tick, pose, robot_flat, reason, &mut output);
             output.status = self.status(tick);
@@ -344,6 +366,13 @@ impl ExplorerNode {
         }
         self.progress_anchor = (tick, position);
         self.stuck_events += 1;
+        let (count, first) = self.stuck_series;
+        // NaN (no series yet) starts one.
+        self.stuck_series = if count > 0 && position.distance_m(first) <= STUCK_SERIES_RESET_M {
+            (count + 1, first)
+        } else {
+            (1, position)
+        };
         let geometry = *self.grid.geometry();
         let Some(ahead) = self
             .path_cells

@@ -2,6 +2,7 @@ use super::in_process::TrialSetup;
 use super::trial_result::{CoverageSample, NodeTiming, TrajectoryError, TrialResult, TrialSummary};
 use crate::config::TrialConfig;
 use crate::evaluation::{TrajectoryRecorder, TrajectoryRow};
+use crate::geometry::Pose2;
 use crate::grid::ReflectionGrid;
 use crate::message::{
     ExplorerState, ExplorerStatus, Goal, PoseEstimate, Termination, Tick, TrialState, TrialStatus, TruePose,
@@ -13,11 +14,13 @@ use std::collections::BTreeMap;
 pub const COVERAGE_SAMPLE_PERIOD_S: f64 = 5.0;
 
 /// The trial ends with tick `tick` when the explorer found no frontier left (the paper's
-/// criterion) or the tick reached the sim-time cap. Every runtime, and the drive process of the
+/// criterion), gave up as stuck, or the tick reached the sim-time cap. Every runtime, and the drive process of the
 /// Zenoh deployment, applies this one rule.
 pub fn termination_at(config: &TrialConfig, tick: Tick, explorer: &ExplorerStatus) -> Option<Termination> {
     if explorer.state == ExplorerState::NoFrontier {
         Some(Termination::NoFrontier)
+    } else if explorer.state == ExplorerState::Stuck {
+        Some(Termination::Stuck)
     } else if tick >= cap_ticks(config) {
         Some(Termination::TimeCap)
     } else {
@@ -51,6 +54,8 @@ pub struct TrialRecord<'a> {
     sample_every_ticks: u64,
     coverage_curve: Vec<CoverageSample>,
     last_tick: u64,
+    last_pose_in_map: Pose2,
+    last_frontier_cells: u32,
 }
 
 impl<'a> TrialRecord<'a> {
@@ -63,6 +68,8 @@ impl<'a> TrialRecord<'a> {
             sample_every_ticks: ((COVERAGE_SAMPLE_PERIOD_S / config.dt_s).round() as u64).max(1),
             coverage_curve: Vec::new(),
             last_tick: 0,
+            last_pose_in_map: Pose2::default(),
+            last_frontier_cells: 0,
         }
     }
 
@@ -79,6 +86,8 @@ impl<'a> TrialRecord<'a> {
     ) -> TrialStatus {
         let tick = truth.tick;
         self.last_tick = tick;
+        self.last_pose_in_map = estimate.pose_in_map;
+        self.last_frontier_cells = explorer.frontier_cells;
         self.recorder.push(TrajectoryRow {
             tick,
             true_pose_in_world: truth.true_pose_in_world,
@@ -103,6 +112,24 @@ impl<'a> TrialRecord<'a> {
             coverage: self.coverage_curve.last().map_or(0.0, |s| s.coverage),
             registration_failures: estimate.registration_failures,
             state: finished.map_or(TrialState::Running, TrialState::Finished),
+        }
+    }
+
+    /// Why the trial ended, in words, with the figures that say so.
+    fn termination_detail(&self, termination: Termination, counters: &NodeCounters) -> String {
+        let p = self.last_pose_in_map;
+        match termination {
+            Termination::NoFrontier => "no reachable frontier left".to_string(),
+            Termination::TimeCap => format!(
+                "sim-time cap of {} s reached with {} frontier cells left",
+                self.config.sim_time_cap_s, self.last_frontier_cells
+            ),
+            Termination::Stuck => format!(
+                "no progress through {} consecutive recovery attempts (stuck events: {} in all, \
+                 blocked moves: {}) near ({:.2}, {:.2}) m in the map frame",
+                self.config.explorer.max_stuck_attempts, counters.stuck_events, counters.blocked_moves, p.x_m, p.y_m
+            ),
+            Termination::Error => "the trial failed".to_string(),
         }
     }
 
@@ -131,6 +158,7 @@ impl<'a> TrialRecord<'a> {
             goals: self.goals.len() as u32,
             plans: counters.plans,
             termination,
+            termination_detail: self.termination_detail(termination, &counters),
             trajectory_sha256: self.recorder.sha256_hex(),
             blocked_moves: counters.blocked_moves,
             stuck_events: counters.stuck_events,

@@ -32,6 +32,8 @@ pub struct TrialSummary {
     pub goals: u32,
     pub plans: u64,
     pub termination: Termination,
+    /// Why the trial ended, in words (for `stuck`: the attempts and where).
+    pub termination_detail: String,
     pub trajectory_sha256: String,
     pub blocked_moves: u64,
     /// Times the robot made no progress on its path for 5 s and the explorer planned around.

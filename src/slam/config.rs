@@ -33,6 +33,46 @@ pub const MAX_CORRECTION_DEFAULT_DEG: f64 = 10.0;
 /// about 0.003; any wall across the view gives far more than 0.02.
 pub const DEGENERATE_INFORMATION_DEFAULT: f64 = 0.02;
 
+/// Effective σ of one scan-to-map residual in the ICP solve with the odometry prior: the laser's
+/// 1 cm noise, the map points' own noise and the correlation between successive scans matched
+/// against the same stored points (each scan is not independent evidence), hence three times the
+/// 1.5 cm inlier RMS that registrations reach on the shipped worlds.
+pub const SCAN_SIGMA_DEFAULT_M: f64 = 0.03;
+/// Floor of the pose uncertainty relative to the map (σ): however many walls a scan matched, the
+/// map itself is only this good (half a 5 cm cell in translation, and the normals' angular
+/// spread), so the prior never becomes rigid.
+pub const POSE_SIGMA_FLOOR_DEFAULT_M: f64 = 0.01;
+pub const POSE_SIGMA_FLOOR_DEFAULT_DEG: f64 = 0.5;
+/// A registered pose whose correction of the odometry prediction has a squared Mahalanobis
+/// distance above this under the prediction's covariance disagrees with odometry beyond its noise
+/// model: a wrong minimum (aliased structure, a shifted map). 25 is a 5σ excursion in one
+/// direction; χ²₃ exceeds it with probability 1.5·10⁻⁵ for a correct registration.
+pub const MAX_ODOMETRY_DISAGREEMENT_DEFAULT_CHI2: f64 = 25.0;
+
+/// The odometry noise model the estimator assumes (σ per tick increment; the simulator's bias is
+/// unknown to the robot and counted as noise): see `[odometry]` of `config/trial.toml`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct OdometryModel {
+    /// σ of the distance travelled, as a fraction of it.
+    pub translation_sigma_frac: f64,
+    /// σ of the heading change per metre travelled.
+    pub rotation_sigma_rad_per_m: f64,
+    /// σ of the heading change, as a fraction of it.
+    pub rotation_sigma_frac: f64,
+}
+
+impl Default for OdometryModel {
+    /// The drive's default noise, its bias counted as noise: √(2² + 1²) % of the distance,
+    /// √(1² + 0.25²) °/m, 1 % of turns.
+    fn default() -> Self {
+        Self {
+            translation_sigma_frac: 0.02f64.hypot(0.01),
+            rotation_sigma_rad_per_m: 1.0f64.hypot(0.25).to_radians(),
+            rotation_sigma_frac: 0.01,
+        }
+    }
+}
+
 /// The ICP scan-to-map registration and its map (Holz and Behnke, "Sancta simplicitas", ICRA 2010,
 /// as summarised in Holz et al. 2010, sec. 2.1).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -48,6 +88,14 @@ pub struct SlamConfig {
     pub max_correction_m: f64,
     pub max_correction_rad: f64,
     pub degenerate_information: f64,
+    /// Use the odometry prediction, with its propagated covariance, as a prior in the ICP solve
+    /// (false: the plain ICP of Holz et al. 2010 with the degeneracy projection).
+    pub odometry_prior: bool,
+    pub scan_sigma_m: f64,
+    pub pose_sigma_floor_m: f64,
+    pub pose_sigma_floor_rad: f64,
+    pub max_odometry_disagreement_chi2: f64,
+    pub odometry_model: OdometryModel,
 }
 
 impl Default for SlamConfig {
@@ -64,6 +112,12 @@ impl Default for SlamConfig {
             max_correction_m: MAX_CORRECTION_DEFAULT_M,
             max_correction_rad: MAX_CORRECTION_DEFAULT_DEG.to_radians(),
             degenerate_information: DEGENERATE_INFORMATION_DEFAULT,
+            odometry_prior: true,
+            scan_sigma_m: SCAN_SIGMA_DEFAULT_M,
+            pose_sigma_floor_m: POSE_SIGMA_FLOOR_DEFAULT_M,
+            pose_sigma_floor_rad: POSE_SIGMA_FLOOR_DEFAULT_DEG.to_radians(),
+            max_odometry_disagreement_chi2: MAX_ODOMETRY_DISAGREEMENT_DEFAULT_CHI2,
+            odometry_model: OdometryModel::default(),
         }
     }
 }

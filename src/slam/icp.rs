@@ -7,6 +7,12 @@ const LIMIT_CYCLE_ITERATIONS: u32 = 4;
 /// How much larger than the convergence thresholds such a limit cycle may be.
 const LIMIT_CYCLE_SLACK: f64 = 10.0;
 
+/// A return whose nearest stored point on a line-like surface is farther along that surface than
+/// this many point spacings (the map's minimum point distance) lies beyond the mapped part of it.
+/// Along a mapped wall the nearest stored point is within one spacing (plus the half cell of the
+/// nearest-point lookup); 1.5 spacings leaves room for both.
+const BEYOND_SURFACE_SPACINGS: f64 = 1.5;
+
 /// What one ICP registration found.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IcpOutcome {
@@ -17,6 +23,23 @@ pub struct IcpOutcome {
     pub rmse_m: f64,
     pub iterations: u32,
     pub converged: bool,
+    /// Information of the scan's correspondences about the pose at the final gate and pose,
+    /// per unit residual weight (`Σ j jᵀ`, x and y in metres, θ in radians); multiply by
+    /// `1 / scan_sigma_m²` for the information in the estimator's units.
+    pub scan_information: Matrix3<f64>,
+}
+
+/// What the estimator knows about the pose before the scan: the odometry prediction and its
+/// information (the inverse of its covariance, x and y in metres, θ in radians, map frame).
+/// With a prior, ICP minimises the scan's weighted residuals plus the prior's Mahalanobis term,
+/// so a direction the scan barely constrains (along a corridor) follows the odometry instead of
+/// snapping back onto what is already mapped (the maximum a posteriori estimate of the pose).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PosePrior {
+    pub pose_in_map: Pose2,
+    pub information: Matrix3<f64>,
+    /// Weight of one unit of scan residual: `1 / scan_sigma_m²`.
+    pub scan_weight: f64,
 }
 
 /// Accumulates the normal equations of one Gauss-Newton step, or the residuals at a pose.
@@ -56,11 +79,25 @@ fn solve_nondegenerate(acc: &Normal, degenerate_information: f64) -> Option<Vect
     constrained.then_some(step)
 }
 
+/// The Gauss-Newton step of the scan's normal equations combined with the prior's.
+fn solve_with_prior(acc: &Normal, pose: Pose2, prior: &PosePrior) -> Option<Vector3<f64>> {
+    let delta = Vector3::new(
+        pose.x_m - prior.pose_in_map.x_m,
+        pose.y_m - prior.pose_in_map.y_m,
+        normalize_angle_rad(pose.theta_rad - prior.pose_in_map.theta_rad),
+    );
+    let h = acc.h * prior.scan_weight + prior.information;
+    let g = acc.g * prior.scan_weight + prior.information * delta;
+    let step = h.cholesky()?.solve(&g);
+    (step.iter().all(|v| v.is_finite())).then_some(-step)
+}
+
 /// Correspondences of `scan` at `pose` within `gate_m`, with the rows of the linearised
 /// point-to-line (or point-to-point) residuals.
 fn accumulate(scan: &ScanPoints, map: &PointMap, pose: Pose2, gate_m: f64) -> Normal {
     let (s, c) = pose.theta_rad.sin_cos();
     let gate2 = gate_m * gate_m;
+    let beyond_m = BEYOND_SURFACE_SPACINGS * map.min_distance_m();
     let mut acc = Normal::default();
     for p in &scan.points_in_robot {
         let q = WorldPoint::new(pose.x_m + c * p.x_m - s * p.y_m, pose.y_m + s * p.x_m + c * p.y_m);
@@ -72,7 +109,24 @@ fn accumulate(scan: &ScanPoints, map: &PointMap, pose: Pose2, gate_m: f64) -> No
         }
         // d(q)/d(theta) for q = R(theta) p + t.
         let (rx, ry) = (-s * p.x_m - c * p.y_m, c * p.x_m - s * p.y_m);
-        match map.surface(j) {
+        // The direction from the scan point towards the sensor: a map point seen from the other
+        // side of its surface (the far face of a thin wall or a door jamb) is no correspondence,
+        // however near: matching it would pull new returns back onto what is already mapped.
+        let (vx, vy) = (pose.x_m - q.x_m, pose.y_m - q.y_m);
+        let [wx, wy] = map.view(j);
+        let surface = map.surface(j);
+        let seen_side = match surface {
+            Surface::Line([nx, ny], _) => (nx * vx + ny * vy) * (nx * wx + ny * wy) >= 0.0,
+            _ => vx * wx + vy * wy >= 0.0,
+        };
+        if !seen_side {
+            continue;
+        }
+        match surface {
+            // A return farther along the surface from its nearest stored point than the map's
+            // point spacing allows lies beyond the mapped end of that surface (new wall ahead of
+            // the robot): matching it to the end would pull the scan back onto the mapped part.
+            Surface::Line([nx, ny], _) if (ny * dx - nx * dy).abs() > beyond_m => continue,
             Surface::Line([nx, ny], anchor) => {
                 let r = nx * (q.x_m - anchor.x_m) + ny * (q.y_m - anchor.y_m);
                 acc.add_row(Vector3::new(nx, ny, nx * rx + ny * ry), r);
@@ -94,6 +148,18 @@ fn accumulate(scan: &ScanPoints, map: &PointMap, pose: Pose2, gate_m: f64) -> No
 /// held at the prediction (see [`solve_nondegenerate`]), converged when a step at the
 /// final gate moves less than the convergence thresholds.
 pub fn register(scan: &ScanPoints, map: &PointMap, prediction: Pose2, config: &SlamConfig) -> IcpOutcome {
+    register_with_prior(scan, map, prediction, None, config)
+}
+
+/// [`register`] with the odometry prediction's information as a prior (see [`PosePrior`]); with
+/// `None`, directions the scan leaves unconstrained are held at the prediction instead.
+pub fn register_with_prior(
+    scan: &ScanPoints,
+    map: &PointMap,
+    prediction: Pose2,
+    prior: Option<&PosePrior>,
+    config: &SlamConfig,
+) -> IcpOutcome {
     let mut pose = prediction;
     let mut gate_m = config.correspondence_start_m;
     let mut iterations = 0;
@@ -105,7 +171,11 @@ pub fn register(scan: &ScanPoints, map: &PointMap, prediction: Pose2, config: &S
         if acc.inliers < 3 {
             break;
         }
-        let Some(step) = solve_nondegenerate(&acc, config.degenerate_information) else { break };
+        let step = match prior {
+            Some(prior) => solve_with_prior(&acc, pose, prior),
+            None => solve_nondegenerate(&acc, config.degenerate_information),
+        };
+        let Some(step) = step else { break };
         pose = Pose2::new(pose.x_m + step.x, pose.y_m + step.y, normalize_angle_rad(pose.theta_rad + step.z));
         if gate_m <= config.correspondence_end_m {
             at_final_gate_for += 1;
@@ -130,5 +200,21 @@ pub fn register(scan: &ScanPoints, map: &PointMap, prediction: Pose2, config: &S
         rmse_m: (fin.residual_sq / rows).sqrt(),
         iterations,
         converged,
+        scan_information: fin.h,
     }
+}
+
+/// The smallest eigenvalue of the scan's information per inlier: how well the worst-constrained
+/// direction of the pose is observed (a fraction of one correspondence's full information; 0 in
+/// a featureless corridor, about 0.3 or more where walls cross the view). `None` without inliers.
+pub fn information_per_inlier_min(outcome: &IcpOutcome) -> Option<f64> {
+    if outcome.inliers == 0 {
+        return None;
+    }
+    let h = outcome.scan_information;
+    // Translation and rotation have different units: judge translation alone, where a
+    // corridor is degenerate (rotation is constrained by any wall).
+    let t = nalgebra::Matrix2::new(h[(0, 0)], h[(0, 1)], h[(1, 0)], h[(1, 1)]);
+    let e = t.symmetric_eigenvalues();
+    Some(e.min() / f64::from(outcome.inliers))
 }

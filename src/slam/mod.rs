@@ -12,10 +12,12 @@
 mod config;
 mod icp;
 mod point_map;
+mod pose_uncertainty;
 mod scan_points;
 
 pub use config::*;
-pub use icp::{IcpOutcome, register};
+pub use icp::{IcpOutcome, PosePrior, information_per_inlier_min, register, register_with_prior};
+pub use pose_uncertainty::PoseUncertainty;
 pub use point_map::{PointMap, Surface};
 pub use scan_points::ScanPoints;
 
@@ -42,6 +44,9 @@ pub enum RegistrationFailure {
     ResidualTooLarge,
     CorrectionTooLarge,
     NotConverged,
+    /// The registered pose disagrees with the odometry prediction beyond the odometry's noise
+    /// model (a wrong minimum: aliased structure, a shifted map).
+    OdometryDisagreement,
 }
 
 /// Durations, a reporting figure only (never fed back into the trial).
@@ -71,6 +76,8 @@ pub struct FailureCounts {
     pub residual_too_large: u64,
     pub correction_too_large: u64,
     pub not_converged: u64,
+    #[serde(default)]
+    pub odometry_disagreement: u64,
 }
 
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -86,6 +93,11 @@ pub struct SlamStats {
     /// Readings skipped: NaN, `-inf`, negative, or finite beyond the range maximum.
     pub invalid_readings: u64,
     pub map_points: u64,
+    /// Accepted registrations whose scan left a translation direction unconstrained (information
+    /// per inlier below `degenerate_information`, as along a corridor): that direction followed
+    /// the odometry prior.
+    #[serde(default)]
+    pub degenerate_registrations: u64,
     pub icp_iterations: u64,
     pub registration_time_ms: DurationSummary,
 }
@@ -97,6 +109,8 @@ pub struct Slam {
     map: PointMap,
     /// The last estimate and the odometry pose it belongs to.
     last: Option<(Pose2, Pose2)>,
+    /// The covariance of the last estimate relative to the map.
+    uncertainty: PoseUncertainty,
     stats: SlamStats,
     registration_ms: Vec<f64>,
 }
@@ -109,6 +123,7 @@ impl Slam {
             config,
             beam_count,
             last: None,
+            uncertainty: PoseUncertainty::at_floor(&config),
             stats: SlamStats::default(),
             registration_ms: Vec::new(),
         }
@@ -116,6 +131,11 @@ impl Slam {
 
     pub fn map(&self) -> &PointMap {
         &self.map
+    }
+
+    /// The covariance of the current estimate relative to the map.
+    pub fn uncertainty(&self) -> &PoseUncertainty {
+        &self.uncertainty
     }
 
     pub fn registration_failures(&self) -> u64 {
@@ -137,6 +157,13 @@ impl Slam {
             self.stats.skipped_scans += 1;
             return Registration::Rejected(self.last.map_or(Pose2::default(), |(p, _)| p));
         };
+        let predicted = match self.last {
+            Some((pose, last_odom)) => {
+                self.uncertainty.predict(pose, last_odom.between(odom), &self.config.odometry_model)
+            }
+            None => self.uncertainty,
+        };
+        self.uncertainty = predicted;
         self.last = Some((prediction, odom));
         if scan.ranges_m.len() != self.beam_count {
             self.stats.skipped_scans += 1;
@@ -152,14 +179,30 @@ impl Slam {
             self.insert(&points, prediction);
             return Registration::Accepted(prediction);
         }
+        let prior = self.prior(prediction, &predicted);
         let t0 = Instant::now();
-        let outcome = register(&points, &self.map, prediction, &self.config);
+        let outcome = register_with_prior(&points, &self.map, prediction, prior.as_ref(), &self.config);
         self.registration_ms.push(t0.elapsed().as_secs_f64() * 1e3);
         self.stats.registrations += 1;
         self.stats.icp_iterations += u64::from(outcome.iterations);
-        match self.check(&outcome, prediction) {
+        let verdict = self.check(&outcome, prediction).and_then(|()| {
+            let chi2 = predicted.mahalanobis_sq(outcome.pose_in_map, prediction);
+            if prior.is_some() && !(chi2 <= self.config.max_odometry_disagreement_chi2) {
+                Err(RegistrationFailure::OdometryDisagreement)
+            } else {
+                Ok(())
+            }
+        });
+        match verdict {
             Ok(()) => {
                 let pose = outcome.pose_in_map;
+                if information_per_inlier_min(&outcome).is_some_and(|i| i < self.config.degenerate_information) {
+                    self.stats.degenerate_registrations += 1;
+                }
+                if let Some(prior) = &prior {
+                    let information = outcome.scan_information * prior.scan_weight + prior.information;
+                    self.uncertainty = predicted.update(&information, &self.config);
+                }
                 self.last = Some((pose, odom));
                 self.insert(&points, pose);
                 Registration::Accepted(pose)
@@ -172,10 +215,23 @@ impl Slam {
                     RegistrationFailure::ResidualTooLarge => f.residual_too_large += 1,
                     RegistrationFailure::CorrectionTooLarge => f.correction_too_large += 1,
                     RegistrationFailure::NotConverged => f.not_converged += 1,
+                    RegistrationFailure::OdometryDisagreement => f.odometry_disagreement += 1,
                 }
                 Registration::Rejected(prediction)
             }
         }
+    }
+
+    /// The odometry prior of this tick's registration, if configured.
+    fn prior(&self, prediction: Pose2, predicted: &PoseUncertainty) -> Option<PosePrior> {
+        if !self.config.odometry_prior {
+            return None;
+        }
+        Some(PosePrior {
+            pose_in_map: prediction,
+            information: predicted.information()?,
+            scan_weight: 1.0 / (self.config.scan_sigma_m * self.config.scan_sigma_m),
+        })
     }
 
     fn predict(&self, odom: Pose2) -> Option<Pose2> {
@@ -209,7 +265,7 @@ impl Slam {
 
     fn insert(&mut self, points: &ScanPoints, pose: Pose2) {
         for p in &points.points_in_robot {
-            self.map.insert(pose.transform_point(*p));
+            self.map.insert_seen_from(pose.transform_point(*p), pose.position());
         }
     }
 }

@@ -43,6 +43,9 @@ pub struct PointMap {
     /// against passes through it (a smoother anchor than the one noisy return).
     anchors: Vec<WorldPoint>,
     normal_support: Vec<u8>,
+    /// Per point, the unit vector from it towards the sensor that first observed it (`[0, 0]`
+    /// if unknown): which side of its surface was seen.
+    views: Vec<[f64; 2]>,
     min_distance_m: f64,
     buckets: GridGeometry,
     bucket_head: Vec<u32>,
@@ -63,6 +66,7 @@ impl PointMap {
             normals: Vec::new(),
             anchors: Vec::new(),
             normal_support: Vec::new(),
+            views: Vec::new(),
             min_distance_m,
             bucket_head: vec![NONE; buckets.len()],
             buckets,
@@ -82,6 +86,11 @@ impl PointMap {
         self.points_in_map.is_empty()
     }
 
+    /// The minimum distance between two stored points: the map's point spacing.
+    pub fn min_distance_m(&self) -> f64 {
+        self.min_distance_m
+    }
+
     pub fn point(&self, index: u32) -> WorldPoint {
         self.points_in_map[index as usize]
     }
@@ -89,6 +98,13 @@ impl PointMap {
     /// The unit normal stored with point `index`, `[0, 0]` if none.
     pub fn normal(&self, index: u32) -> [f64; 2] {
         self.normals[index as usize]
+    }
+
+    /// The unit vector from point `index` towards the sensor that first observed it, `[0, 0]` if
+    /// it was inserted without one.
+    #[inline]
+    pub fn view(&self, index: u32) -> [f64; 2] {
+        self.views[index as usize]
     }
 
     /// How ICP may use point `index` as a correspondence.
@@ -190,6 +206,12 @@ impl PointMap {
     /// Adds `p` unless a stored point lies within the minimum distance or `p` is outside the map,
     /// and refreshes the normals around it. Returns whether it was added.
     pub fn insert(&mut self, p: WorldPoint) -> bool {
+        self.insert_seen_from(p, p)
+    }
+
+    /// [`Self::insert`] for a point observed from `sensor_in_map`, which is remembered as the side
+    /// of the surface that was seen (none if the two coincide).
+    pub fn insert_seen_from(&mut self, p: WorldPoint, sensor_in_map: WorldPoint) -> bool {
         if !p.is_finite() || self.has_point_near(p) {
             return false;
         }
@@ -201,6 +223,9 @@ impl PointMap {
         self.normals.push([0.0, 0.0]);
         self.anchors.push(p);
         self.normal_support.push(0);
+        let (vx, vy) = (sensor_in_map.x_m - p.x_m, sensor_in_map.y_m - p.y_m);
+        let norm = vx.hypot(vy);
+        self.views.push(if norm > 0.0 && norm.is_finite() { [vx / norm, vy / norm] } else { [0.0, 0.0] });
         self.bucket_next.push(self.bucket_head[bucket]);
         self.bucket_head[bucket] = index;
         self.stamp(index, p);

@@ -1,0 +1,101 @@
+//! The `[localization]` and `[slam]` sections of a trial file, resolved.
+
+use super::trial_config::{non_negative, positive};
+use super::{ConfigError, TrialFile};
+use crate::nodes::{LocalizationConfig, LocalizationMode, OdometryNoise};
+use crate::slam::{OdometryModel, SlamConfig};
+
+/// The `[localization]` and `[slam]` sections, resolved; the estimator's odometry model is the
+/// drive's `[odometry]` noise with its bias counted as noise (the robot does not know the bias).
+pub(super) fn resolve_localization(
+    file: &TrialFile,
+    beam_count: usize,
+    odometry: &OdometryNoise,
+) -> Result<LocalizationConfig, ConfigError> {
+    let mode = match &file.localization.mode {
+        Some(m) => m.parse::<LocalizationMode>().map_err(|_| ConfigError::Invalid {
+            key: "localization.mode",
+            what: "'truth' or 'slam'",
+            value: m.clone(),
+        })?,
+        None => LocalizationMode::default(),
+    };
+    let s = &file.slam;
+    let mut slam = SlamConfig::default();
+    if let Some(v) = s.min_point_distance_m {
+        slam.min_point_distance_m = positive("slam.min_point_distance_m", v)?;
+    }
+    if let Some(n) = s.max_iterations {
+        if n == 0 {
+            return Err(ConfigError::Invalid {
+                key: "slam.max_iterations",
+                what: "at least 1",
+                value: "0".into(),
+            });
+        }
+        slam.max_iterations = n;
+    }
+    if let Some(v) = s.correspondence_start_m {
+        slam.correspondence_start_m = positive("slam.correspondence_start_m", v)?;
+    }
+    if let Some(v) = s.correspondence_end_m {
+        slam.correspondence_end_m = positive("slam.correspondence_end_m", v)?;
+    }
+    if slam.correspondence_end_m > slam.correspondence_start_m {
+        return Err(ConfigError::Invalid {
+            key: "slam.correspondence_end_m",
+            what: "at most slam.correspondence_start_m",
+            value: slam.correspondence_end_m.to_string(),
+        });
+    }
+    if let Some(v) = s.convergence_translation_m {
+        slam.convergence_translation_m = positive("slam.convergence_translation_m", v)?;
+    }
+    if let Some(v) = s.convergence_rotation_deg {
+        slam.convergence_rotation_rad = positive("slam.convergence_rotation_deg", v)?.to_radians();
+    }
+    if let Some(n) = s.min_correspondences {
+        if n < 3 {
+            return Err(ConfigError::Invalid {
+                key: "slam.min_correspondences",
+                what: "at least 3 (a planar pose has three unknowns)",
+                value: n.to_string(),
+            });
+        }
+        slam.min_correspondences = n;
+    }
+    if let Some(v) = s.max_rmse_m {
+        slam.max_rmse_m = positive("slam.max_rmse_m", v)?;
+    }
+    if let Some(v) = s.max_correction_m {
+        slam.max_correction_m = positive("slam.max_correction_m", v)?;
+    }
+    if let Some(v) = s.max_correction_deg {
+        slam.max_correction_rad = positive("slam.max_correction_deg", v)?.to_radians();
+    }
+    if let Some(v) = s.degenerate_information {
+        slam.degenerate_information = non_negative("slam.degenerate_information", v)?;
+    }
+    if let Some(v) = s.odometry_prior {
+        slam.odometry_prior = v;
+    }
+    if let Some(v) = s.scan_sigma_m {
+        slam.scan_sigma_m = positive("slam.scan_sigma_m", v)?;
+    }
+    if let Some(v) = s.pose_sigma_floor_m {
+        slam.pose_sigma_floor_m = positive("slam.pose_sigma_floor_m", v)?;
+    }
+    if let Some(v) = s.pose_sigma_floor_deg {
+        slam.pose_sigma_floor_rad = positive("slam.pose_sigma_floor_deg", v)?.to_radians();
+    }
+    if let Some(v) = s.max_odometry_disagreement_chi2 {
+        slam.max_odometry_disagreement_chi2 = positive("slam.max_odometry_disagreement_chi2", v)?;
+    }
+    slam.odometry_model = OdometryModel {
+        translation_sigma_frac: odometry.translation_sigma_frac.hypot(odometry.translation_bias_frac),
+        rotation_sigma_rad_per_m: odometry.rotation_sigma_rad_per_m.hypot(odometry.rotation_bias_rad_per_m),
+        rotation_sigma_frac: odometry.rotation_sigma_frac,
+    };
+    Ok(LocalizationConfig { mode, slam, beam_count })
+}
+
