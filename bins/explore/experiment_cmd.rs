@@ -10,6 +10,7 @@ use explore::experiment::{
     TrialResultLine, append_session, supervise, unix_now_s,
 };
 use explore::runtime::TrialSetup;
+use explore::world::StartPose;
 use std::collections::BTreeSet;
 use std::fs::{self, OpenOptions};
 use std::io::{IsTerminal, Read, Seek, SeekFrom, Write};
@@ -346,7 +347,11 @@ fn serve_remote(
 fn check_worlds(experiment: &Experiment) -> Result<()> {
     let mut seen = BTreeSet::new();
     for t in &experiment.trials {
-        if seen.insert((t.config.world.clone(), t.config.start.map(|s| (s.x_m.to_bits(), s.y_m.to_bits())))) {
+        let start_key = t.config.start.map(|s| match s {
+            StartPose::Auto => None,
+            StartPose::At(p) => Some((p.x_m.to_bits(), p.y_m.to_bits())),
+        });
+        if seen.insert((t.config.world.clone(), start_key)) {
             let (world, start) = load_world(&t.config.world, t.config.start)
                 .with_context(|| format!("world '{}'", t.world))?;
             TrialSetup::new(world, start, &t.config).with_context(|| format!("world '{}'", t.world))?;

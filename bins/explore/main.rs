@@ -3,9 +3,8 @@
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use explore::bench::run_kernels;
-use explore::evaluation::widest_free_pose;
 use explore::geometry::Pose2;
-use explore::world::{FreeRule, World, resolve_world};
+use explore::world::{FreeRule, START_AUTO, StartPose, World, resolve_world};
 use std::process::ExitCode;
 use std::sync::Arc;
 
@@ -19,6 +18,7 @@ mod trial_cmd;
 mod watch_cmd;
 #[cfg(feature = "zenoh")]
 mod worker_cmd;
+mod worldgen_cmd;
 
 #[derive(Parser)]
 #[command(
@@ -61,6 +61,10 @@ enum Command {
     /// them and send back their results, until the experiment is done.
     #[cfg(feature = "zenoh")]
     Worker(worker_cmd::WorkerArgs),
+    /// Generate a procedural floor plan (office, corridor, loop, aliasing, clutter, hall) and write
+    /// it as DIR/gen-KIND-SEED.yaml + .pgm (map_server format); `--world gen:KIND:SEED` uses the
+    /// same map without writing it.
+    Worldgen(worldgen_cmd::WorldgenArgs),
 }
 
 #[derive(Args)]
@@ -76,10 +80,14 @@ struct BenchArgs {
     repeats: usize,
 }
 
-pub(crate) fn parse_start(s: &str) -> Result<Pose2> {
+/// `--start`: `auto` or `x_m,y_m,theta_deg`.
+pub(crate) fn parse_start(s: &str) -> Result<StartPose> {
+    if s.trim() == START_AUTO {
+        return Ok(StartPose::Auto);
+    }
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
     if parts.len() != 3 {
-        bail!("--start: expected \"x_m,y_m,theta_deg\", got \"{s}\"");
+        bail!("--start: expected \"auto\" or \"x_m,y_m,theta_deg\", got \"{s}\"");
     }
     let mut v = [0.0; 3];
     for (slot, p) in v.iter_mut().zip(&parts) {
@@ -89,20 +97,15 @@ pub(crate) fn parse_start(s: &str) -> Result<Pose2> {
             .filter(|x| x.is_finite())
             .with_context(|| format!("--start: \"{p}\" is not a finite number"))?;
     }
-    Ok(Pose2::new(v[0], v[1], v[2].to_radians()))
+    Ok(StartPose::At(Pose2::new(v[0], v[1], v[2].to_radians())))
 }
 
-/// The world and its start pose: `start` if given, else the world's own, else the widest free cell.
-pub(crate) fn load_world(arg: &str, start: Option<Pose2>) -> Result<(Arc<World>, Pose2)> {
+/// The world and its start pose: `start` if given (`auto`: the widest free cell), else the
+/// world's own, else the widest free cell.
+pub(crate) fn load_world(arg: &str, start: Option<StartPose>) -> Result<(Arc<World>, Pose2)> {
     let spec = resolve_world(arg, FreeRule::MapServer).with_context(|| format!("--world {arg}"))?;
-    let world = spec.world;
-    let start = match start.or(spec.start) {
-        Some(s) => s,
-        None => {
-            widest_free_pose(&world).with_context(|| format!("--world {arg}: the map has no free cell"))?
-        }
-    };
-    Ok((Arc::new(world), start))
+    let start = spec.start_pose(start).with_context(|| format!("--world {arg}: the map has no free cell"))?;
+    Ok((Arc::new(spec.world), start))
 }
 
 fn bench(args: BenchArgs) -> Result<()> {
@@ -155,6 +158,7 @@ fn main() -> ExitCode {
         Command::Report(a) => report_cmd::report(a),
         #[cfg(feature = "zenoh")]
         Command::Worker(a) => worker_cmd::worker(a),
+        Command::Worldgen(a) => worldgen_cmd::worldgen(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -15,12 +15,14 @@ use crate::{load_world, parse_start};
 
 #[derive(Args)]
 pub struct RunArgs {
-    /// World: a built-in name (cave, hospital, avz), a map_server .yaml, or a world.toml
-    /// [default: cave, or the config file's trial.world]
+    /// World: a built-in name (cave, hospital, avz), gen:KIND:SEED (a generated floor plan, KIND
+    /// one of office, corridor, loop, aliasing, clutter, hall), a map_server .yaml, or a
+    /// world.toml [default: cave, or the config file's trial.world]
     #[arg(long)]
     pub world: Option<String>,
-    /// Start pose "x_m,y_m,theta_deg" in the world frame [default: the world's start pose; for a
-    /// bare .yaml, the free cell with the largest clearance]
+    /// Start pose "x_m,y_m,theta_deg" in the world frame, or "auto": the free cell farthest from
+    /// any obstacle (ties: lowest cell index), heading 0 [default: the world's start pose; for a
+    /// bare .yaml, as auto]
     #[arg(long, allow_hyphen_values = true)]
     pub start: Option<String>,
     /// Exploration strategy: random, closest, closest-rr (repetitive re-checking), closest-rr-seg
@@ -108,7 +110,7 @@ pub fn resolve_run(args: &RunArgs) -> Result<(TrialConfig, TrialSetup, PathBuf)>
     let out = args.out.clone().unwrap_or_else(|| {
         let stem = std::path::Path::new(&config.world)
             .file_stem()
-            .map_or("world".into(), |s| s.to_string_lossy().into_owned());
+            .map_or("world".into(), |s| s.to_string_lossy().replace(':', "-"));
         PathBuf::from("runs").join(format!("{stem}-{}-seed{}", config.strategy, config.seed))
     });
 

@@ -7,5 +7,6 @@ mod trial_file;
 
 pub use trial_config::{ConfigError, SIM_TIME_CAP_DEFAULT_S, TICK_DT_DEFAULT_S, TrialConfig};
 pub use trial_file::{
-    DriveSection, ExplorerSection, LaserSection, MapSection, OdometrySection, TrialFile, TrialSection,
+    DriveSection, ExplorerSection, LaserSection, MapSection, OdometrySection, StartValue, TrialFile,
+    TrialSection,
 };

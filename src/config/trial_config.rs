@@ -1,4 +1,5 @@
 use super::TrialFile;
+use super::trial_file::StartValue;
 use crate::geometry::Pose2;
 use crate::grid::TraversabilityParams;
 use crate::nodes::{
@@ -6,6 +7,7 @@ use crate::nodes::{
 };
 use crate::slam::SlamConfig;
 use crate::strategy::{DecisionTheoreticParams, StrategyConfig, StrategyKind, UnknownStrategy};
+use crate::world::{START_AUTO, StartPose};
 use serde::{Deserialize, Serialize};
 
 /// Default tick length: 0.1 s, a 10 Hz control and scan cycle (the LMS 200 scans at up to 75 Hz;
@@ -28,8 +30,8 @@ pub enum ConfigError {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrialConfig {
     pub world: String,
-    /// `None`: the world's own start pose.
-    pub start: Option<Pose2>,
+    /// `None`: the world's own start pose (for a bare map, the widest free cell).
+    pub start: Option<StartPose>,
     pub strategy: StrategyKind,
     pub seed: u64,
     pub dt_s: f64,
@@ -69,12 +71,20 @@ impl TrialConfig {
     /// Defaults, overridden by what `file` sets, validated.
     pub fn resolve(file: &TrialFile) -> Result<Self, ConfigError> {
         let t = &file.trial;
-        let start = match t.start {
-            Some([x, y, th]) => Some(Pose2::new(
-                finite("trial.start x", x)?,
-                finite("trial.start y", y)?,
-                finite("trial.start theta_deg", th)?.to_radians(),
-            )),
+        let start = match &t.start {
+            Some(StartValue::Pose([x, y, th])) => Some(StartPose::At(Pose2::new(
+                finite("trial.start x", *x)?,
+                finite("trial.start y", *y)?,
+                finite("trial.start theta_deg", *th)?.to_radians(),
+            ))),
+            Some(StartValue::Keyword(k)) if k == START_AUTO => Some(StartPose::Auto),
+            Some(StartValue::Keyword(k)) => {
+                return Err(ConfigError::Invalid {
+                    key: "trial.start",
+                    what: "[x_m, y_m, theta_deg] or \"auto\"",
+                    value: format!("\"{k}\""),
+                });
+            }
             None => None,
         };
         let strategy = match &t.strategy {
@@ -324,6 +334,18 @@ mod tests {
         let f = TrialFile::from_toml("[trial]\nstrategy = \"nope\"\n").unwrap();
         assert!(TrialConfig::resolve(&f).unwrap_err().to_string().contains("unknown strategy 'nope'"));
         assert!(TrialFile::from_toml("[laser]\nbeams = 3\n").is_err());
+    }
+
+    #[test]
+    fn start_is_a_pose_or_auto() {
+        let f = TrialFile::from_toml("[trial]\nstart = \"auto\"\n").unwrap();
+        assert_eq!(TrialConfig::resolve(&f).unwrap().start, Some(StartPose::Auto));
+        let f = TrialFile::from_toml("[trial]\nstart = [1.0, 2.0, 90.0]\n").unwrap();
+        let Some(StartPose::At(p)) = TrialConfig::resolve(&f).unwrap().start else { panic!("a pose") };
+        assert!((p.x_m, p.y_m) == (1.0, 2.0) && (p.theta_rad - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        let f = TrialFile::from_toml("[trial]\nstart = \"centre\"\n").unwrap();
+        let e = TrialConfig::resolve(&f).unwrap_err().to_string();
+        assert!(e.contains("trial.start") && e.contains("auto") && e.contains("centre"), "{e}");
     }
 
     #[test]

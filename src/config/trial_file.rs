@@ -28,12 +28,20 @@ pub struct TrialFile {
 #[serde(deny_unknown_fields)]
 pub struct TrialSection {
     pub world: Option<String>,
-    /// `[x_m, y_m, theta_deg]`
-    pub start: Option<[f64; 3]>,
+    /// `[x_m, y_m, theta_deg]` or `"auto"`.
+    pub start: Option<StartValue>,
     pub strategy: Option<String>,
     pub seed: Option<u64>,
     pub dt_s: Option<f64>,
     pub sim_time_cap_s: Option<f64>,
+}
+
+/// `trial.start` as written: a pose `[x_m, y_m, theta_deg]` or a keyword (`"auto"`).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum StartValue {
+    Pose([f64; 3]),
+    Keyword(String),
 }
 
 #[derive(Debug, Clone, Default, Deserialize)]

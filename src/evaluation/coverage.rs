@@ -1,6 +1,6 @@
-use crate::geometry::{Pose2, WorldPoint};
+use crate::geometry::WorldPoint;
 use crate::grid::{DistanceTransform, ReflectionGrid};
-use crate::world::World;
+use crate::world::{World, clearance_sq_cells};
 
 /// The world's free cells that the robot's circular footprint can reach from the start: the
 /// denominator of `coverage`.
@@ -8,22 +8,6 @@ pub struct CoverageReference {
     /// World-grid flat indices of the reference cells.
     cells: Vec<u32>,
     centers: Vec<WorldPoint>,
-}
-
-/// Per world cell, the clearance in cells to the nearest obstacle, counting outside the image as
-/// obstacle.
-fn clearance_sq_cells(world: &World) -> Vec<f32> {
-    let g = world.geometry();
-    let (w, h) = (g.width as usize, g.height as usize);
-    let mut edt = DistanceTransform::default();
-    edt.compute(w, h, |i| !world.is_free_flat(i));
-    let mut out = edt.squared_distance_cells().to_vec();
-    for (i, d) in out.iter_mut().enumerate() {
-        let (x, y) = (i % w, i / w);
-        let border = (x + 1).min(w - x).min(y + 1).min(h - y) as f32;
-        *d = d.min(border * border);
-    }
-    out
 }
 
 impl CoverageReference {
@@ -86,21 +70,4 @@ impl CoverageReference {
             .count();
         observed as f64 / self.cells.len() as f64
     }
-}
-
-/// The free pose with the largest clearance (ties to the lowest cell index), heading 0: the start
-/// used for a map that comes without one.
-pub fn widest_free_pose(world: &World) -> Option<Pose2> {
-    let g = world.geometry();
-    let clearance = clearance_sq_cells(world);
-    let mut best: Option<(f32, usize)> = None;
-    for (i, &c) in clearance.iter().enumerate() {
-        if world.is_free_flat(i) && best.is_none_or(|(b, _)| c > b) {
-            best = Some((c, i));
-        }
-    }
-    best.map(|(_, i)| {
-        let p = g.center_of(g.cell_at(i));
-        Pose2::new(p.x_m, p.y_m, 0.0)
-    })
 }

@@ -4,5 +4,6 @@
 mod coverage;
 mod trajectory;
 
-pub use coverage::{CoverageReference, widest_free_pose};
+pub use crate::world::widest_free_pose;
+pub use coverage::CoverageReference;
 pub use trajectory::{TrajectoryRecorder, TrajectoryRow};

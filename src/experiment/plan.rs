@@ -3,6 +3,7 @@ use super::result_line::SweepSetting;
 use crate::config::{ConfigError, TrialConfig, TrialFile};
 use crate::strategy::{StrategyKind, UnknownStrategy};
 use crate::world::builtin_world_names;
+use crate::world::floorplan::parse_gen_spec;
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 
@@ -27,9 +28,12 @@ pub enum ExperimentError {
     #[error("{what} is empty: list at least one")]
     Empty { what: &'static str },
     #[error(
-        "unknown world '{name}': not a built-in world ({known}) nor an existing .yaml or world.toml file"
+        "unknown world '{name}': not a built-in world ({known}), a gen:KIND:SEED spec nor an existing \
+         .yaml or world.toml file"
     )]
     UnknownWorld { name: String, known: String },
+    #[error("{0}")]
+    GeneratedWorld(String),
     #[error("world '{0}' is listed twice")]
     DuplicateWorld(String),
     #[error("strategy #{position}: {source}")]
@@ -214,7 +218,8 @@ impl Experiment {
     }
 }
 
-/// `(name as written, argument for the trial config)`: built-in names stay, paths become absolute.
+/// `(name as written, argument for the trial config)`: built-in names and `gen:KIND:SEED` specs
+/// stay, paths become absolute.
 fn resolve_worlds(names: &[String], base_dir: &Path) -> Result<Vec<(String, String)>, ExperimentError> {
     if names.is_empty() {
         return Err(ExperimentError::Empty { what: "worlds" });
@@ -225,6 +230,10 @@ fn resolve_worlds(names: &[String], base_dir: &Path) -> Result<Vec<(String, Stri
             return Err(ExperimentError::DuplicateWorld(name.clone()));
         }
         let arg = if builtin_world_names().contains(&name.as_str()) {
+            name.clone()
+        } else if let Some(parsed) = parse_gen_spec(name) {
+            // A generated floor plan: not a path; the spec is checked here, the map made per trial.
+            parsed.map_err(|e| ExperimentError::GeneratedWorld(e.to_string()))?;
             name.clone()
         } else {
             let path = Path::new(name);
@@ -465,6 +474,20 @@ sim_time_cap_s = 100.0
         assert_eq!(e.trials[11].key, "hospital/dt-100/seed3");
         assert_eq!(e.trials[11].config.world, "hospital");
         assert_eq!(resolve(BASE).unwrap().trials, e.trials, "expansion is deterministic");
+    }
+
+    #[test]
+    fn generated_worlds_and_auto_starts_pass_through() {
+        let text = BASE
+            .replace("\"hospital\"]", "\"gen:office:3\"]")
+            .replace("sim_time_cap_s = 100.0", "sim_time_cap_s = 100.0\nstart = \"auto\"");
+        let e = resolve(&text).unwrap();
+        let t = e.trials.iter().find(|t| t.world == "gen:office:3").unwrap();
+        assert_eq!(t.config.world, "gen:office:3");
+        assert_eq!(t.config.start, Some(crate::world::StartPose::Auto));
+        assert!(t.key.starts_with("gen:office:3/closest/seed1"), "{}", t.key);
+        let e = resolve(&BASE.replace("hospital", "gen:kitchen:1")).unwrap_err().to_string();
+        assert!(e.contains("gen:kitchen:1") && e.contains("office, corridor"), "{e}");
     }
 
     #[test]

@@ -1,5 +1,6 @@
-//! Named worlds: the built-in ones (embedded in the binary from `config/worlds/`), and worlds
-//! described by a `world.toml` or a bare map_server YAML on disk.
+//! Named worlds: the built-in ones (embedded in the binary from `config/worlds/`), generated
+//! floor plans (`gen:KIND:SEED`, see [`super::floorplan`]), and worlds described by a
+//! `world.toml` or a bare map_server YAML on disk.
 //!
 //! A `world.toml`:
 //!
@@ -11,9 +12,10 @@
 //! paper = "Table 1"                # optional: what of Holz et al. (2010) it corresponds to
 //! ```
 
+use super::floorplan::{FloorPlanKind, generate, parse_gen_spec};
 use super::occupancy::{FreeRule, World, WorldError};
 use crate::geometry::{Pose2, normalize_angle_rad};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 macro_rules! world_file {
@@ -65,7 +67,23 @@ pub enum WorldSource {
     WorldToml(PathBuf),
     /// A bare map_server YAML on disk (no start pose).
     MapYaml(PathBuf),
+    /// A generated floor plan (`gen:KIND:SEED`).
+    Generated { kind: FloorPlanKind, seed: u64 },
 }
+
+/// A start pose other than the world's own: `--start auto` or `--start x,y,theta`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StartPose {
+    /// The free cell farthest from any obstacle (ties: lowest flat index), heading 0
+    /// ([`super::widest_free_pose`]).
+    Auto,
+    /// This pose in the world frame.
+    At(Pose2),
+}
+
+/// The keyword of [`StartPose::Auto`] in flags and configuration files.
+pub const START_AUTO: &str = "auto";
 
 /// A world together with what its description says about it.
 #[derive(Debug, Clone)]
@@ -79,6 +97,19 @@ pub struct WorldSpec {
     /// Which part of Holz et al. (2010) the world corresponds to (empty if none).
     pub paper: String,
     pub source: WorldSource,
+}
+
+impl WorldSpec {
+    /// The start pose of a trial in this world: `choice` if given (`Auto`: the widest free cell),
+    /// else the world's own, else (a bare YAML) the widest free cell. `None` only if the world has
+    /// no free cell.
+    pub fn start_pose(&self, choice: Option<StartPose>) -> Option<Pose2> {
+        match choice {
+            Some(StartPose::At(p)) => Some(p),
+            Some(StartPose::Auto) => super::widest_free_pose(&self.world),
+            None => self.start.or_else(|| super::widest_free_pose(&self.world)),
+        }
+    }
 }
 
 /// `start = { x_m, y_m, theta_deg }` in a `world.toml`.
@@ -175,11 +206,29 @@ pub fn load_world_toml(path: &Path, rule: FreeRule) -> Result<WorldSpec, WorldEr
     t.into_spec(world, &file, WorldSource::WorldToml(path.to_path_buf()))
 }
 
-/// Resolves a `--world` argument: a built-in name, a path to a map_server `.yaml`/`.yml` (no
-/// start pose), or a path to a `world.toml` (any `.toml` file).
+/// The generated world of `kind` and `seed` (see [`super::floorplan`]), named `gen-KIND-SEED`.
+pub fn generated_world(kind: FloorPlanKind, seed: u64) -> Result<WorldSpec, WorldError> {
+    let plan = generate(kind, seed)?;
+    Ok(WorldSpec {
+        name: plan.name,
+        world: plan.world,
+        start: Some(plan.start),
+        description: format!("generated {kind} floor plan, seed {seed}, {} rooms", plan.room_count),
+        paper: String::new(),
+        source: WorldSource::Generated { kind, seed },
+    })
+}
+
+/// Resolves a `--world` argument: a built-in name, `gen:KIND:SEED` (a generated floor plan), a
+/// path to a map_server `.yaml`/`.yml` (no start pose), or a path to a `world.toml` (any `.toml`
+/// file).
 pub fn resolve_world(arg: &str, rule: FreeRule) -> Result<WorldSpec, WorldError> {
     if let Some(spec) = builtin_world(arg, rule) {
         return spec;
+    }
+    if let Some(parsed) = parse_gen_spec(arg) {
+        let (kind, seed) = parsed?;
+        return generated_world(kind, seed);
     }
     let path = Path::new(arg);
     let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
@@ -325,8 +374,9 @@ mod tests {
         let e = resolve_world("kitchen", FreeRule::MapServer).unwrap_err().to_string();
         assert_eq!(
             e,
-            "unknown world 'kitchen' (built-in: cave, hospital, avz; or a path to a map_server \
-             .yaml or a world.toml)"
+            "unknown world 'kitchen' (built-in: cave, hospital, avz; gen:KIND:SEED with KIND one of \
+             office, corridor, loop, aliasing, clutter, hall; or a path to a map_server .yaml or a \
+             world.toml)"
         );
         let e = resolve_world("/nonexistent/m.yaml", FreeRule::MapServer).unwrap_err();
         assert!(e.to_string().contains("/nonexistent/m.yaml"), "{e}");

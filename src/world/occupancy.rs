@@ -53,10 +53,14 @@ pub enum WorldError {
     #[error("{file}: {problem}")]
     WorldToml { file: String, problem: String },
     #[error(
-        "unknown world '{0}' (built-in: {names}; or a path to a map_server .yaml or a world.toml)",
-        names = super::catalog::builtin_world_names().join(", ")
+        "unknown world '{0}' (built-in: {names}; gen:KIND:SEED with KIND one of {kinds}; or a path \
+         to a map_server .yaml or a world.toml)",
+        names = super::catalog::builtin_world_names().join(", "),
+        kinds = super::floorplan::FloorPlanKind::names()
     )]
     UnknownWorld(String),
+    #[error(transparent)]
+    FloorPlan(#[from] super::floorplan::FloorPlanError),
 }
 
 /// The simulated ground truth: which cells of the map image are free. Only free pixels are
