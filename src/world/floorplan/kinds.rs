@@ -240,7 +240,7 @@ fn hall(rng: &mut ChaCha8Rng) -> Layout {
     layout.start = StartRule::Cell(cx, cy);
     layout.probes.push(Probe { label: "hall centre".into(), cell: (cx, cy) });
     let pillar = draw_cells(rng, 0.4, 0.6);
-    let spacing = draw_cells(rng, 5.0, 7.0);
+    let spacing = draw_cells(rng, 4.0, 5.0);
     let clear_sq = {
         let c = cells(super::HALL_START_CLEAR_M) + pillar;
         i64::from(c) * i64::from(c)

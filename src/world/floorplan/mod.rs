@@ -15,7 +15,7 @@
 //! * `aliasing`: 6–9 identical rooms (same size, same door position) on each side of a corridor
 //!   (perceptual aliasing);
 //! * `clutter`: 5–7 m lab rooms furnished with tables on 5–10 cm legs and 0.3–0.6 m boxes;
-//! * `hall`: a 24–28 m hall, wider than the laser's 8 m range, with the start in its centre and
+//! * `hall`: a 24–28 m hall, wider than the laser's 8 m range, with pillars on a 4–5 m grid, the start in its centre and
 //!   nothing within [`HALL_START_CLEAR_M`] of it, so every beam at the start returns no echo.
 //!
 //! Walls are 0.1–0.2 m thick and everything outside the building is occupied. The start is the
