@@ -77,6 +77,11 @@ fn run_writes_summary_trajectory_goals_and_map() {
     let png = std::fs::read(dir.join("map.png")).unwrap();
     assert!(png.starts_with(b"\x89PNG\r\n\x1a\n"));
     assert!(!dir.join("segments.png").exists());
+    assert!(dir.join("map.yaml").is_file() && dir.join("map.pgm").is_file());
+    let rpe = s["rpe"].as_array().unwrap();
+    assert_eq!(rpe[0]["window_m"], 1.0);
+    assert!(rpe[0]["translation_rmse_pct"].as_f64().unwrap() < 10.0, "{rpe:?}");
+    assert!(s["map_inconsistent_fraction"].as_f64().unwrap() < 0.2, "{}", s["map_inconsistent_fraction"]);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -101,5 +106,38 @@ fn truth_localization_reproduces_the_pass_through_trajectory() {
     assert_eq!(s["registration_failures"], 0);
     // The closest-frontier trajectory of cave, seed 1, with the true pose (issue 2's figure).
     assert_eq!(s["trajectory_sha256"], "cebace87cfca46785bf09eb2edddf91b0580de506fac37a93d8d6b76f1d3c8b4");
+    // On the true pose the relative pose error is 0 and the map's walls are the world's.
+    let rpe = s["rpe"].as_array().unwrap();
+    assert_eq!(rpe.len(), 2, "{rpe:?}");
+    for (r, window_m) in rpe.iter().zip([1.0, 5.0]) {
+        assert_eq!(r["window_m"], window_m);
+        assert!(r["pairs"].as_u64().unwrap() > 100, "{r}");
+        assert_eq!(r["translation_rmse_m"], 0.0);
+        assert_eq!(r["rotation_rmse_deg"], 0.0);
+    }
+    assert!(s["map_occupied_cells"].as_u64().unwrap() > 1000, "{}", s["map_occupied_cells"]);
+    let inconsistent = s["map_inconsistent_fraction"].as_f64().unwrap();
+    assert!(inconsistent < 0.01, "map inconsistent fraction {inconsistent}");
+    // map.yaml + map.pgm load back as a world whose free cells are the map's observed free cells.
+    let yaml = std::fs::read_to_string(dir.join("map.yaml")).unwrap();
+    assert!(yaml.contains("image: map.pgm\n") && yaml.contains("negate: 0\n"), "{yaml}");
+    assert!(yaml.contains("occupied_thresh: 0.65\n") && yaml.contains("free_thresh: 0.196\n"), "{yaml}");
+    let pgm = std::fs::read(dir.join("map.pgm")).unwrap();
+    assert!(pgm.starts_with(b"P5\n"));
+    let map = explore::world::World::load(&dir.join("map.yaml"), explore::world::FreeRule::MapServer)
+        .expect("map.yaml loads with the project's map loader");
+    let cave = explore::world::resolve_world("cave", explore::world::FreeRule::MapServer).unwrap().world;
+    assert_eq!(map.geometry().resolution_m, s["config"]["map"]["resolution_m"].as_f64().unwrap());
+    assert!(map.free_cell_count() > 0);
+    // Every free map cell is free in the world (the true pose observes no free space in walls).
+    let g = map.geometry();
+    let wrong = (0..g.len())
+        .filter(|&i| map.is_free_flat(i) && !cave.is_free_point(g.center_of(g.cell_at(i))))
+        .count();
+    assert!(
+        wrong * 100 < map.free_cell_count(),
+        "{wrong} of {} free map cells in walls",
+        map.free_cell_count()
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

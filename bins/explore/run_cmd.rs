@@ -186,6 +186,19 @@ pub fn run(args: RunArgs) -> Result<()> {
             s.map_points
         );
     }
+    for r in &s.rpe {
+        println!(
+            "relative error   {:.3} m ({:.2} %), {:.2}° RMSE over {} m windows ({} pairs)",
+            r.translation_rmse_m, r.translation_rmse_pct, r.rotation_rmse_deg, r.window_m, r.pairs
+        );
+    }
+    match s.map_inconsistent_fraction {
+        Some(f) => println!(
+            "map consistency  {:.4} of {} obstacle cells off the true obstacles",
+            f, s.map_occupied_cells
+        ),
+        None => println!("map consistency  no obstacle cells"),
+    }
     println!("sim time         {:.1} s", s.sim_time_s);
     println!(
         "wall time        {:.3} s ({:.0}x real time)",

@@ -1,8 +1,15 @@
-//! Measuring a trial against the ground truth: coverage of the reachable free space, and the
-//! fingerprint of the true trajectory.
+//! Measuring a trial against the ground truth: coverage of the reachable free space, the
+//! fingerprint of the true trajectory, the relative pose error of the estimate and the
+//! consistency of the map with the world.
 
 mod coverage;
+mod map_consistency;
+mod relative_pose_error;
 mod trajectory;
 
 pub use coverage::{CoverageReference, widest_free_pose};
+pub use map_consistency::{MAP_CONSISTENCY_TOLERANCE_M, MapConsistency, map_consistency};
+pub use relative_pose_error::{
+    RPE_START_SPACING_M, RPE_WINDOWS_M, RelativePoseError, relative_pose_error, relative_pose_errors,
+};
 pub use trajectory::{TrajectoryRecorder, TrajectoryRow};

@@ -15,6 +15,7 @@ mod plan;
 mod raster;
 mod report;
 mod report_figures;
+mod report_slam;
 mod result_line;
 mod results_store;
 mod session_log;
@@ -34,8 +35,10 @@ pub use report::{
     FIGURES_DIR, REPORT_FILE, ReportError, ReportOutput, RunStats, StrategyRow, TRIAL_RESULT_FILE, WorldRows,
     merge_trial_results, render_report, run_stats, summarize, world_table, write_report,
 };
+pub use report_slam::{LocalizationRow, WorldLocalization, localization_table, summarize_localization};
 pub use result_line::{
-    CurvePoint, PROGRAM_VERSION, ResultStatus, SweepSetting, TrialMetrics, TrialResultLine, reproduce_command,
+    CurvePoint, PROGRAM_VERSION, REPORTED_RPE_WINDOW_M, ResultStatus, SweepSetting, TrialMetrics,
+    TrialResultLine, reproduce_command,
 };
 pub use results_store::{
     OpenReport, RESULTS_FILE, ResultsError, ResultsStore, TORN_FILE, TornTail, read_results,

@@ -4,6 +4,7 @@
 
 use super::paper::{PAPER_RUNS, PaperResult, paper_result, paper_table};
 use super::report_figures::{WorldFigures, write_world_figures};
+use super::report_slam::localization_section;
 use super::result_line::{ResultStatus, SweepSetting, TrialResultLine};
 use super::results_store::{OpenReport, ResultsError, ResultsStore, read_results};
 use super::session_log::{SessionEvent, SessionRecord, read_sessions};
@@ -342,6 +343,11 @@ pub fn render_report(
         let _ = writeln!(out, "## {}\n", w.world);
         out.push_str(&world_table(w));
         out.push('\n');
+        let localization = localization_section(w);
+        if !localization.is_empty() {
+            out.push_str(&localization);
+            out.push('\n');
+        }
         if let Some([svg, _]) = &f.path_length {
             let _ = writeln!(out, "![{} path length]({FIGURES_DIR}/{svg})\n", w.world);
         }

@@ -20,6 +20,10 @@ pub struct SweepSetting {
     pub value: String,
 }
 
+/// The window of `summary.json`'s `rpe` that result lines keep, metres (the first of
+/// [`crate::evaluation::RPE_WINDOWS_M`]).
+pub const REPORTED_RPE_WINDOW_M: f64 = crate::evaluation::RPE_WINDOWS_M[0];
+
 /// One point of a trial's coverage curve.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CurvePoint {
@@ -45,12 +49,25 @@ pub struct TrialMetrics {
     pub blocked_moves: u64,
     /// `None` when not finite.
     pub ate_rmse_m: Option<f64>,
+    /// `None` when not finite (and in results written before it was kept).
+    #[serde(default)]
+    pub ate_max_m: Option<f64>,
+    /// The relative pose error over [`REPORTED_RPE_WINDOW_M`] of true path; `None` for a path
+    /// shorter than the window.
+    #[serde(default)]
+    pub rpe_1m_translation_rmse_m: Option<f64>,
+    #[serde(default)]
+    pub rpe_1m_rotation_rmse_deg: Option<f64>,
+    /// See `summary.json`; `None` without observed obstacles.
+    #[serde(default)]
+    pub map_inconsistent_fraction: Option<f64>,
     pub registration_failures: u64,
     pub coverage_curve: Vec<CurvePoint>,
 }
 
 impl TrialMetrics {
     pub fn of(s: &TrialSummary) -> Self {
+        let rpe_1m = s.rpe.iter().find(|r| r.window_m == REPORTED_RPE_WINDOW_M);
         Self {
             path_length_m: s.path_length_m,
             coverage: s.coverage,
@@ -63,6 +80,10 @@ impl TrialMetrics {
             trajectory_sha256: s.trajectory_sha256.clone(),
             blocked_moves: s.blocked_moves,
             ate_rmse_m: Some(s.ate_rmse_m).filter(|v| v.is_finite()),
+            ate_max_m: Some(s.ate_max_m).filter(|v| v.is_finite()),
+            rpe_1m_translation_rmse_m: rpe_1m.map(|r| r.translation_rmse_m).filter(|v| v.is_finite()),
+            rpe_1m_rotation_rmse_deg: rpe_1m.map(|r| r.rotation_rmse_deg).filter(|v| v.is_finite()),
+            map_inconsistent_fraction: s.map_inconsistent_fraction.filter(|v| v.is_finite()),
             registration_failures: s.registration_failures,
             coverage_curve: s
                 .coverage_curve

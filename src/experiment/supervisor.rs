@@ -320,6 +320,10 @@ mod tests {
                 trajectory_sha256: format!("{}", trial.index),
                 blocked_moves: 0,
                 ate_rmse_m: None,
+                ate_max_m: None,
+                rpe_1m_translation_rmse_m: None,
+                rpe_1m_rotation_rmse_deg: None,
+                map_inconsistent_fraction: None,
                 registration_failures: 0,
                 coverage_curve: vec![],
             });

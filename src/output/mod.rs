@@ -1,10 +1,15 @@
-//! Writing a trial's results: `summary.json`, `trajectory.csv`, `goals.csv` and `map.png`.
+//! Writing a trial's results: `summary.json`, `trajectory.csv`, `goals.csv`, `map.png` and the
+//! final map as a map_server map (`map.yaml`, `map.pgm`).
 //! Every file is written to a temporary name and renamed into place, so an interrupted run never
 //! leaves a half-written file where a complete one was.
 
+mod map_file;
 mod map_image;
 mod trial_files;
 
+pub use map_file::{
+    PGM_FREE, PGM_OCCUPIED, PGM_UNKNOWN, YAML_FREE_THRESH, YAML_OCCUPIED_THRESH, map_pgm, map_yaml,
+};
 pub use map_image::{MapImage, render_map};
 pub(crate) use trial_files::write_atomically;
-pub use trial_files::{OutputError, tum_trajectory, write_trial_outputs};
+pub use trial_files::{MAP_PGM_FILE, MAP_YAML_FILE, OutputError, tum_trajectory, write_trial_outputs};

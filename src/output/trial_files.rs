@@ -1,3 +1,4 @@
+use super::map_file::{map_pgm, map_yaml};
 use super::map_image::render_map;
 use crate::runtime::TrialResult;
 use crate::segmentation::render_segments_png;
@@ -14,6 +15,11 @@ pub enum OutputError {
     #[error("cannot encode {path}: {message}")]
     Encode { path: PathBuf, message: String },
 }
+
+/// The final map's map_server description (loads with `explore run --world DIR/map.yaml`).
+pub const MAP_YAML_FILE: &str = "map.yaml";
+/// The final map's image, named by [`MAP_YAML_FILE`].
+pub const MAP_PGM_FILE: &str = "map.pgm";
 
 /// Writes `bytes` to `dir/name` through a temporary file and a rename.
 pub(crate) fn write_atomically(dir: &Path, name: &str, bytes: &[u8]) -> Result<PathBuf, OutputError> {
@@ -75,9 +81,12 @@ pub fn write_trial_outputs(dir: &Path, result: &TrialResult) -> Result<Vec<PathB
     let png = image.encode_png().map_err(|message| OutputError::Encode { path: png_path, message })?;
     written.push(write_atomically(dir, "map.png", &png)?);
 
+    let p_free = result.summary.config.explorer.traversability.p_free;
+    written.push(write_atomically(dir, MAP_PGM_FILE, &map_pgm(&result.final_map, p_free))?);
+    written.push(write_atomically(dir, MAP_YAML_FILE, map_yaml(&result.final_map, MAP_PGM_FILE).as_bytes())?);
+
     let strategy = &result.summary.config.explorer.strategy;
     if strategy.kind == StrategyKind::ClosestRrSeg {
-        let p_free = result.summary.config.explorer.traversability.p_free;
         let mut free = Vec::new();
         if let Some((seg, _, _)) =
             segment_known_space(&result.final_map, p_free, &strategy.segmentation, &mut free)

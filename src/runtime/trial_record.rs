@@ -1,7 +1,10 @@
 use super::in_process::TrialSetup;
 use super::trial_result::{CoverageSample, NodeTiming, TrajectoryError, TrialResult, TrialSummary};
 use crate::config::TrialConfig;
-use crate::evaluation::{TrajectoryRecorder, TrajectoryRow};
+use crate::evaluation::{
+    MAP_CONSISTENCY_TOLERANCE_M, RPE_WINDOWS_M, TrajectoryRecorder, TrajectoryRow, map_consistency,
+    relative_pose_errors,
+};
 use crate::grid::ReflectionGrid;
 use crate::message::{
     ExplorerState, ExplorerStatus, Goal, PoseEstimate, Termination, Tick, TrialState, TrialStatus, TruePose,
@@ -117,6 +120,9 @@ impl<'a> TrialRecord<'a> {
         let config = self.config;
         let ate = TrajectoryError::of(self.recorder.rows());
         let slam = counters.localization.slam.clone().unwrap_or_default();
+        let rpe = relative_pose_errors(self.recorder.rows(), &RPE_WINDOWS_M);
+        let p_free = config.explorer.traversability.p_free;
+        let consistency = map_consistency(&final_map, &self.setup.world, p_free, MAP_CONSISTENCY_TOLERANCE_M);
         let summary = TrialSummary {
             world: config.world.clone(),
             strategy: config.strategy.to_string(),
@@ -137,6 +143,9 @@ impl<'a> TrialRecord<'a> {
             ate_rmse_m: ate.rmse_m,
             ate_max_m: ate.max_m,
             ate_rmse_deg: ate.rmse_deg,
+            rpe,
+            map_occupied_cells: consistency.occupied_cells,
+            map_inconsistent_fraction: consistency.inconsistent_fraction,
             registration_failures: slam.registration_failures,
             registration_failure_reasons: slam.failures,
             registrations: slam.registrations,

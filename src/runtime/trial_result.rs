@@ -1,5 +1,5 @@
 use crate::config::TrialConfig;
-use crate::evaluation::TrajectoryRow;
+use crate::evaluation::{RelativePoseError, TrajectoryRow};
 use crate::geometry::Pose2;
 use crate::geometry::normalize_angle_rad;
 use crate::grid::ReflectionGrid;
@@ -42,6 +42,16 @@ pub struct TrialSummary {
     pub ate_rmse_m: f64,
     pub ate_max_m: f64,
     pub ate_rmse_deg: f64,
+    /// Relative pose error over travelled-distance windows of the true path
+    /// ([`crate::evaluation::RPE_WINDOWS_M`]); a window longer than the path is left out.
+    pub rpe: Vec<RelativePoseError>,
+    /// Observed cells of the final map with a reflection probability above the explorer's
+    /// `p_free` (observed obstacles).
+    pub map_occupied_cells: u64,
+    /// The fraction of `map_occupied_cells` whose centre lies farther than
+    /// [`crate::evaluation::MAP_CONSISTENCY_TOLERANCE_M`] from every true obstacle of the world;
+    /// `null` without occupied cells.
+    pub map_inconsistent_fraction: Option<f64>,
     pub registration_failures: u64,
     pub registration_failure_reasons: FailureCounts,
     pub registrations: u64,
