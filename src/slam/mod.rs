@@ -12,11 +12,19 @@
 mod config;
 mod icp;
 mod point_map;
+mod pose_graph;
 mod scan_points;
+#[cfg(test)]
+mod tests_backend;
 
 pub use config::*;
 pub use icp::{IcpOutcome, register};
 pub use point_map::{PointMap, Surface};
+pub use pose_graph::{
+    EdgeKind, OptimizationReport, POSE_GRAPH_CONVERGENCE_STEP_DEFAULT, POSE_GRAPH_DCS_ANNEAL_FACTOR_DEFAULT,
+    POSE_GRAPH_DCS_PHI_DEFAULT, POSE_GRAPH_LM_INITIAL_DAMPING_DEFAULT, POSE_GRAPH_MAX_ITERATIONS_DEFAULT,
+    PoseEdge, PoseGraph, PoseGraphConfig, PoseGraphError,
+};
 pub use scan_points::ScanPoints;
 
 use crate::geometry::{Pose2, normalize_angle_rad};

@@ -1,0 +1,545 @@
+//! SE(2) pose-graph optimisation: the back end that turns odometry and loop-closure constraints
+//! into a globally consistent trajectory.
+//!
+//! The error of an edge `i -> j` with measurement `Z` is `e = t2v(Z⁻¹ (Xᵢ⁻¹ Xⱼ))`, the angle
+//! normalised, with the analytic Jacobians of Grisetti, Kümmerle, Stachniss and Burgard, "A
+//! tutorial on graph-based SLAM" (IEEE ITS Magazine 2010, sec. IV-A); the first node is held
+//! fixed (the gauge). Each iteration solves the sparse normal equations with a Cholesky
+//! factorisation (`nalgebra-sparse`), its symbolic part computed once per call under a
+//! minimum-degree ordering of the poses, and Levenberg-Marquardt damping guards the step.
+//!
+//! Robust kernel: **Dynamic Covariance Scaling** (Agarwal, Tipaldi, Spinello, Stachniss and
+//! Burgard, "Robust map optimization using dynamic covariance scaling", ICRA 2013) on loop-closure
+//! edges only: the error of a loop edge is scaled by `s = min(1, 2Φ / (Φ + χ²))`, i.e. its
+//! information by `s²`. DCS was chosen over Cauchy/Huber because its scale is a closed form of
+//! the edge's own χ², it has one parameter with a published, dataset-independent default, and
+//! its scale is directly the "weight" a caller can threshold. A plain DCS from a drifted
+//! odometry initialisation also scales down a *correct* closure whose χ² is still large; `Φ` is
+//! therefore annealed from the largest initial loop χ² down to its final value, the graduated
+//! non-convexity of Yang, Antonante, Tzoumas and Carlone, "Graduated non-convexity for robust
+//! spatial perception" (RA-L 2020), applied to DCS's parameter. Odometry edges are never scaled.
+//!
+//! Everything runs single-threaded in a fixed order (edges in insertion order, sorted block
+//! triplets, ordered sets): two runs on the same input give bit-identical poses.
+
+use crate::geometry::{Pose2, normalize_angle_rad};
+use nalgebra::{DMatrix, Matrix3, Vector3};
+use nalgebra_sparse::factorization::{CscCholesky, CscSymbolicCholesky};
+use nalgebra_sparse::pattern::SparsityPattern;
+use std::collections::BTreeSet;
+
+/// Iterations at most. Annealing `Φ` by [`POSE_GRAPH_DCS_ANNEAL_FACTOR_DEFAULT`] from a χ² of
+/// 10⁶ takes 20 iterations; a handful more converge at the final `Φ`.
+pub const POSE_GRAPH_MAX_ITERATIONS_DEFAULT: u32 = 60;
+/// Converged when no pose component moves more than this in one iteration (metres or radians):
+/// 10 µm / 10 µrad, three orders of magnitude below the laser's 1 cm noise.
+pub const POSE_GRAPH_CONVERGENCE_STEP_DEFAULT: f64 = 1e-5;
+/// DCS's `Φ`: Agarwal et al. 2013 (sec. V) found `Φ = 1` to work across all their datasets.
+pub const POSE_GRAPH_DCS_PHI_DEFAULT: f64 = 1.0;
+/// Per iteration, the annealed `Φ` is divided by this until it reaches its final value. Yang et
+/// al. 2020 use 1.4 per outer iteration of a full solve; one Gauss-Newton step per stage of a
+/// nearly quadratic problem tolerates 2 (checked by the unit tests with a wrong closure).
+pub const POSE_GRAPH_DCS_ANNEAL_FACTOR_DEFAULT: f64 = 2.0;
+/// Initial Levenberg-Marquardt damping, relative to the diagonal of the normal equations
+/// (Marquardt's scaling). Madsen, Nielsen and Tingleff, "Methods for non-linear least squares
+/// problems" (2004, sec. 3.2) recommend 10⁻⁶..10⁻³ when the initial guess is good; odometry is.
+pub const POSE_GRAPH_LM_INITIAL_DAMPING_DEFAULT: f64 = 1e-4;
+
+/// Damping beyond which a step is given up (the problem is not improving any further).
+const MAX_DAMPING: f64 = 1e8;
+/// Smallest damping kept after successful steps.
+const MIN_DAMPING: f64 = 1e-9;
+/// The damping added on a diagonal entry that is zero (a pose without any constraint).
+const DAMPING_FLOOR: f64 = 1e-6;
+
+/// What an edge says.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EdgeKind {
+    Odometry,
+    LoopClosure,
+}
+
+/// A relative-pose constraint between two nodes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PoseEdge {
+    pub from: usize,
+    pub to: usize,
+    /// The pose of `to` expressed in `from`'s frame, i.e. `from.between(to)`.
+    pub measurement: Pose2,
+    /// Information (inverse covariance) of the measurement's (x, y, theta) in `from`'s frame.
+    pub information: Matrix3<f64>,
+    pub kind: EdgeKind,
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PoseGraphError {
+    #[error("edge refers to node {index}, but the graph has {node_count} nodes")]
+    UnknownNode { index: usize, node_count: usize },
+    #[error("edge connects node {0} with itself")]
+    SelfLoop(usize),
+    #[error("edge measurement is not finite: {0:?}")]
+    NonFiniteMeasurement(Pose2),
+    #[error("edge information matrix is not finite")]
+    NonFiniteInformation,
+    #[error("edge information matrix is not symmetric")]
+    AsymmetricInformation,
+    #[error("edge information matrix is not positive semi-definite (smallest eigenvalue {0})")]
+    IndefiniteInformation(f64),
+}
+
+/// Parameters of [`PoseGraph::optimize`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PoseGraphConfig {
+    pub max_iterations: u32,
+    pub convergence_step: f64,
+    pub dcs_phi: f64,
+    pub dcs_anneal_factor: f64,
+    pub lm_initial_damping: f64,
+}
+
+impl Default for PoseGraphConfig {
+    fn default() -> Self {
+        Self {
+            max_iterations: POSE_GRAPH_MAX_ITERATIONS_DEFAULT,
+            convergence_step: POSE_GRAPH_CONVERGENCE_STEP_DEFAULT,
+            dcs_phi: POSE_GRAPH_DCS_PHI_DEFAULT,
+            dcs_anneal_factor: POSE_GRAPH_DCS_ANNEAL_FACTOR_DEFAULT,
+            lm_initial_damping: POSE_GRAPH_LM_INITIAL_DAMPING_DEFAULT,
+        }
+    }
+}
+
+/// What [`PoseGraph::optimize`] did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OptimizationReport {
+    /// Linear solves whose step was taken.
+    pub iterations: u32,
+    /// Robust cost before and after: the sum over odometry edges of χ² = eᵀΩe plus, over loop
+    /// edges, DCS's cost at the final `Φ` (χ² up to `Φ`, then `3Φ − 4Φ²/(Φ + χ²)`).
+    pub initial_chi2: f64,
+    pub final_chi2: f64,
+    /// Per loop-closure edge (index into [`PoseGraph::edges`]), its DCS scale `s` in `0..=1` at
+    /// the final poses and `Φ`: a closure well below 1 (say 0.1) was rejected.
+    pub loop_edge_weights: Vec<(usize, f64)>,
+    /// The last step was below the convergence threshold at the final `Φ`.
+    pub converged: bool,
+}
+
+/// Poses in the map frame and the constraints between them.
+#[derive(Debug, Clone, Default)]
+pub struct PoseGraph {
+    nodes: Vec<Pose2>,
+    edges: Vec<PoseEdge>,
+    /// Per edge, the information of the error `e` (in the measurement's frame): `Mᵀ Ω M` with
+    /// `M = diag(R(Z), 1)`, since `e`'s translation is the `from`-frame residual rotated by `Z⁻¹`.
+    error_information: Vec<Matrix3<f64>>,
+}
+
+/// DCS's scale of an error with `chi2` (Agarwal et al. 2013, eq. 11).
+fn dcs_scale(phi: f64, chi2: f64) -> f64 {
+    (2.0 * phi / (phi + chi2)).min(1.0)
+}
+
+/// The robust cost whose IRLS weight `ρ'(χ²)` is DCS's `s²` (continuous at `χ² = Φ`).
+fn dcs_cost(phi: f64, chi2: f64) -> f64 {
+    if chi2 <= phi { chi2 } else { 3.0 * phi - 4.0 * phi * phi / (phi + chi2) }
+}
+
+/// An edge's error and its Jacobians with respect to the poses of `from` (A) and `to` (B).
+fn linearize(xi: Pose2, xj: Pose2, z: Pose2) -> (Vector3<f64>, Matrix3<f64>, Matrix3<f64>) {
+    let (si, ci) = xi.theta_rad.sin_cos();
+    let (sz, cz) = z.theta_rad.sin_cos();
+    let (dx, dy) = (xj.x_m - xi.x_m, xj.y_m - xi.y_m);
+    // Rᵢᵀ (tⱼ − tᵢ) and its derivative with respect to θᵢ.
+    let (lx, ly) = (ci * dx + si * dy, -si * dx + ci * dy);
+    let (ldx, ldy) = (-si * dx + ci * dy, -ci * dx - si * dy);
+    let (ex, ey) = (lx - z.x_m, ly - z.y_m);
+    let e = Vector3::new(
+        cz * ex + sz * ey,
+        -sz * ex + cz * ey,
+        normalize_angle_rad(xj.theta_rad - xi.theta_rad - z.theta_rad),
+    );
+    // Rzᵀ Rᵢᵀ: the rotation of the world-frame translation into the error's frame.
+    let (c, s) = (cz * ci - sz * si, cz * si + sz * ci);
+    let rot = Matrix3::new(c, s, 0.0, -s, c, 0.0, 0.0, 0.0, 1.0);
+    let b = rot;
+    let mut a = -rot;
+    a[(0, 2)] = cz * ldx + sz * ldy;
+    a[(1, 2)] = -sz * ldx + cz * ldy;
+    (e, a, b)
+}
+
+impl PoseGraph {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Adds a node at `initial` (map frame) and returns its index.
+    pub fn add_node(&mut self, initial: Pose2) -> usize {
+        self.nodes.push(initial);
+        self.nodes.len() - 1
+    }
+
+    /// Adds `edge` after checking its nodes, measurement and information matrix.
+    pub fn add_edge(&mut self, edge: PoseEdge) -> Result<(), PoseGraphError> {
+        let node_count = self.nodes.len();
+        for index in [edge.from, edge.to] {
+            if index >= node_count {
+                return Err(PoseGraphError::UnknownNode { index, node_count });
+            }
+        }
+        if edge.from == edge.to {
+            return Err(PoseGraphError::SelfLoop(edge.from));
+        }
+        if !edge.measurement.is_finite() {
+            return Err(PoseGraphError::NonFiniteMeasurement(edge.measurement));
+        }
+        let info = edge.information;
+        if info.iter().any(|v| !v.is_finite()) {
+            return Err(PoseGraphError::NonFiniteInformation);
+        }
+        let scale = info.abs().max().max(f64::MIN_POSITIVE);
+        if (info - info.transpose()).abs().max() > 1e-9 * scale {
+            return Err(PoseGraphError::AsymmetricInformation);
+        }
+        let symmetric = (info + info.transpose()) * 0.5;
+        let smallest = symmetric.symmetric_eigenvalues().min();
+        if smallest < -1e-9 * scale {
+            return Err(PoseGraphError::IndefiniteInformation(smallest));
+        }
+        let (s, c) = edge.measurement.theta_rad.sin_cos();
+        let m = Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0);
+        self.error_information.push(m.transpose() * symmetric * m);
+        self.edges.push(edge);
+        Ok(())
+    }
+
+    pub fn nodes(&self) -> &[Pose2] {
+        &self.nodes
+    }
+
+    pub fn edges(&self) -> &[PoseEdge] {
+        &self.edges
+    }
+
+    /// χ² of every edge at `poses`.
+    fn chi2s<'a>(&'a self, poses: &'a [Pose2]) -> impl Iterator<Item = (&'a PoseEdge, f64)> + 'a {
+        self.edges.iter().zip(&self.error_information).map(move |(edge, info)| {
+            let (e, _, _) = linearize(poses[edge.from], poses[edge.to], edge.measurement);
+            (edge, e.dot(&(info * e)))
+        })
+    }
+
+    /// The robust cost at `poses` with DCS parameter `phi` (see [`OptimizationReport`]).
+    fn cost(&self, poses: &[Pose2], phi: f64) -> f64 {
+        self.chi2s(poses)
+            .map(|(edge, chi2)| match edge.kind {
+                EdgeKind::Odometry => chi2,
+                EdgeKind::LoopClosure => dcs_cost(phi, chi2),
+            })
+            .sum()
+    }
+
+    /// Optimises all poses but the first (see the module documentation).
+    pub fn optimize(&mut self, config: &PoseGraphConfig) -> OptimizationReport {
+        let phi_final = if config.dcs_phi.is_finite() && config.dcs_phi > 0.0 {
+            config.dcs_phi
+        } else {
+            POSE_GRAPH_DCS_PHI_DEFAULT
+        };
+        let anneal = if config.dcs_anneal_factor.is_finite() && config.dcs_anneal_factor > 1.0 {
+            config.dcs_anneal_factor
+        } else {
+            f64::INFINITY
+        };
+        let initial_chi2 = self.cost(&self.nodes, phi_final);
+        let mut report = OptimizationReport {
+            iterations: 0,
+            initial_chi2,
+            final_chi2: initial_chi2,
+            loop_edge_weights: Vec::new(),
+            converged: false,
+        };
+        if self.nodes.len() < 2 || self.edges.is_empty() {
+            report.converged = true;
+            report.loop_edge_weights = self.loop_weights(phi_final);
+            return report;
+        }
+        let max_loop_chi2 = self
+            .chi2s(&self.nodes)
+            .filter(|(edge, _)| edge.kind == EdgeKind::LoopClosure)
+            .map(|(_, chi2)| chi2)
+            .fold(0.0, f64::max);
+        let mut phi = if max_loop_chi2.is_finite() { max_loop_chi2.max(phi_final) } else { phi_final };
+        let system = BlockSystem::new(self.nodes.len(), &self.edges);
+        let mut solver = Solver::new(&system);
+        let mut damping = config.lm_initial_damping.max(MIN_DAMPING);
+        let mut candidate = self.nodes.clone();
+        for _ in 0..config.max_iterations {
+            solver.assemble(self, &system, phi);
+            let cost_before = self.cost(&self.nodes, phi);
+            let mut accepted = None;
+            while damping <= MAX_DAMPING {
+                let Some(step) = solver.solve(damping) else {
+                    damping *= 10.0;
+                    continue;
+                };
+                let mut step_max = 0.0f64;
+                for (node, pose) in self.nodes.iter().enumerate() {
+                    candidate[node] = match system.position[node] {
+                        None => *pose,
+                        Some(p) => {
+                            let d = &step[3 * p..3 * p + 3];
+                            step_max = step_max.max(d[0].abs()).max(d[1].abs()).max(d[2].abs());
+                            Pose2::new(
+                                pose.x_m + d[0],
+                                pose.y_m + d[1],
+                                normalize_angle_rad(pose.theta_rad + d[2]),
+                            )
+                        }
+                    };
+                }
+                let cost_after = self.cost(&candidate, phi);
+                if cost_after <= cost_before || step_max < config.convergence_step {
+                    accepted = Some(step_max);
+                    break;
+                }
+                damping *= 10.0;
+            }
+            let Some(step_max) = accepted else { break };
+            std::mem::swap(&mut self.nodes, &mut candidate);
+            report.iterations += 1;
+            damping = (damping * 0.1).max(MIN_DAMPING);
+            if phi <= phi_final && step_max < config.convergence_step {
+                report.converged = true;
+                break;
+            }
+            phi = (phi / anneal).max(phi_final);
+        }
+        report.final_chi2 = self.cost(&self.nodes, phi_final);
+        report.loop_edge_weights = self.loop_weights(phi_final);
+        report
+    }
+
+    fn loop_weights(&self, phi: f64) -> Vec<(usize, f64)> {
+        self.chi2s(&self.nodes)
+            .enumerate()
+            .filter(|(_, (edge, _))| edge.kind == EdgeKind::LoopClosure)
+            .map(|(index, (_, chi2))| (index, dcs_scale(phi, chi2)))
+            .collect()
+    }
+}
+
+/// The block structure of the normal equations: the free poses (all but node 0) in a
+/// minimum-degree order, the CSC pattern of the full symmetric matrix in 3×3 blocks, and per
+/// edge where its four blocks go.
+struct BlockSystem {
+    /// Per node, its block column (`None` for the fixed first node).
+    position: Vec<Option<usize>>,
+    /// Scalar column offsets of the CSC matrix.
+    col_offsets: Vec<usize>,
+    /// Per edge: the slot (index of the block in its block column) of (from, from), (to, to),
+    /// (from row, to column) and (to row, from column).
+    slots: Vec<[usize; 4]>,
+    /// Per block column, the slot of its diagonal block.
+    diagonal_slots: Vec<usize>,
+    pattern: SparsityPattern,
+}
+
+/// A minimum-degree elimination order of the graph over `free` nodes (exact degrees, explicit
+/// fill; ties broken by the lowest node index). The chain of odometry edges contracts first, so
+/// the fill stays near the loop closures' endpoints.
+fn minimum_degree_order(adjacency: &mut [BTreeSet<usize>]) -> Vec<usize> {
+    let mut queue: BTreeSet<(usize, usize)> =
+        adjacency.iter().enumerate().map(|(v, n)| (n.len(), v)).collect();
+    let mut order = Vec::with_capacity(adjacency.len());
+    while let Some((_, v)) = queue.pop_first() {
+        order.push(v);
+        let neighbours: Vec<usize> = std::mem::take(&mut adjacency[v]).into_iter().collect();
+        for &a in &neighbours {
+            queue.remove(&(adjacency[a].len(), a));
+            adjacency[a].remove(&v);
+        }
+        for (k, &a) in neighbours.iter().enumerate() {
+            for &b in &neighbours[k + 1..] {
+                adjacency[a].insert(b);
+                adjacency[b].insert(a);
+            }
+        }
+        for &a in &neighbours {
+            queue.insert((adjacency[a].len(), a));
+        }
+    }
+    order
+}
+
+impl BlockSystem {
+    fn new(node_count: usize, edges: &[PoseEdge]) -> Self {
+        // Free nodes are 1..node_count, numbered 0.. in the adjacency.
+        let free = node_count - 1;
+        let mut adjacency = vec![BTreeSet::new(); free];
+        for e in edges {
+            if e.from > 0 && e.to > 0 {
+                adjacency[e.from - 1].insert(e.to - 1);
+                adjacency[e.to - 1].insert(e.from - 1);
+            }
+        }
+        let order = minimum_degree_order(&mut adjacency);
+        let mut position = vec![None; node_count];
+        for (p, &v) in order.iter().enumerate() {
+            position[v + 1] = Some(p);
+        }
+        // Block triplets (column, row), sorted and deduplicated.
+        let mut blocks: Vec<(usize, usize)> = (0..free).map(|p| (p, p)).collect();
+        for e in edges {
+            if let (Some(i), Some(j)) = (position[e.from], position[e.to]) {
+                blocks.push((i, j));
+                blocks.push((j, i));
+            }
+        }
+        blocks.sort_unstable();
+        blocks.dedup();
+        let mut block_col_start = vec![0usize; free + 1];
+        for &(c, _) in &blocks {
+            block_col_start[c + 1] += 1;
+        }
+        for c in 0..free {
+            block_col_start[c + 1] += block_col_start[c];
+        }
+        let slot = |row: usize, col: usize| -> usize {
+            let lane = &blocks[block_col_start[col]..block_col_start[col + 1]];
+            lane.partition_point(|&(_, r)| r < row)
+        };
+        let mut col_offsets = Vec::with_capacity(3 * free + 1);
+        let mut row_indices = Vec::with_capacity(9 * blocks.len());
+        col_offsets.push(0);
+        for c in 0..free {
+            let lane = &blocks[block_col_start[c]..block_col_start[c + 1]];
+            for _ in 0..3 {
+                for &(_, r) in lane {
+                    row_indices.extend_from_slice(&[3 * r, 3 * r + 1, 3 * r + 2]);
+                }
+                col_offsets.push(row_indices.len());
+            }
+        }
+        let slots = edges
+            .iter()
+            .map(|e| {
+                let (i, j) = (position[e.from], position[e.to]);
+                let d = |p: Option<usize>| p.map_or(0, |p| slot(p, p));
+                match (i, j) {
+                    (Some(i), Some(j)) => [d(Some(i)), d(Some(j)), slot(i, j), slot(j, i)],
+                    _ => [d(i), d(j), 0, 0],
+                }
+            })
+            .collect();
+        let diagonal_slots = (0..free).map(|p| slot(p, p)).collect();
+        // The offsets and indices are sorted and in range by construction.
+        let pattern = SparsityPattern::try_from_offsets_and_indices(
+            3 * free,
+            3 * free,
+            col_offsets.clone(),
+            row_indices,
+        )
+        .expect("block pattern is well-formed by construction");
+        Self { position, col_offsets, slots, diagonal_slots, pattern }
+    }
+
+    #[inline]
+    fn add_block(&self, values: &mut [f64], col_block: usize, slot: usize, m: &Matrix3<f64>) {
+        for ci in 0..3 {
+            let base = self.col_offsets[3 * col_block + ci] + 3 * slot;
+            for ri in 0..3 {
+                values[base + ri] += m[(ri, ci)];
+            }
+        }
+    }
+}
+
+/// The numeric side: values, right-hand side and the factorisation, reused across iterations.
+struct Solver {
+    values: Vec<f64>,
+    damped: Vec<f64>,
+    /// Minus the gradient, per scalar column.
+    rhs: Vec<f64>,
+    solution: DMatrix<f64>,
+    symbolic: CscSymbolicCholesky,
+    factor: Option<CscCholesky<f64>>,
+    diagonal_indices: Vec<usize>,
+}
+
+impl Solver {
+    fn new(system: &BlockSystem) -> Self {
+        let n = system.col_offsets.len() - 1;
+        let nnz = system.col_offsets[n];
+        let diagonal_indices =
+            (0..n).map(|k| system.col_offsets[k] + 3 * system.diagonal_slots[k / 3] + k % 3).collect();
+        Self {
+            values: vec![0.0; nnz],
+            damped: vec![0.0; nnz],
+            rhs: vec![0.0; n],
+            solution: DMatrix::zeros(n, 1),
+            symbolic: CscSymbolicCholesky::factor(system.pattern.clone()),
+            factor: None,
+            diagonal_indices,
+        }
+    }
+
+    /// The normal equations at the graph's poses, loop edges scaled by DCS with `phi`.
+    fn assemble(&mut self, graph: &PoseGraph, system: &BlockSystem, phi: f64) {
+        self.values.fill(0.0);
+        self.rhs.fill(0.0);
+        for ((edge, info), slots) in graph.edges.iter().zip(&graph.error_information).zip(&system.slots) {
+            let (e, a, b) = linearize(graph.nodes[edge.from], graph.nodes[edge.to], edge.measurement);
+            let info = match edge.kind {
+                EdgeKind::Odometry => *info,
+                EdgeKind::LoopClosure => {
+                    let s = dcs_scale(phi, e.dot(&(info * e)));
+                    info * (s * s)
+                }
+            };
+            let (ia, ib) = (a.transpose() * info, b.transpose() * info);
+            let (pi, pj) = (system.position[edge.from], system.position[edge.to]);
+            if let Some(i) = pi {
+                system.add_block(&mut self.values, i, slots[0], &(ia * a));
+                let g = ia * e;
+                for k in 0..3 {
+                    self.rhs[3 * i + k] -= g[k];
+                }
+            }
+            if let Some(j) = pj {
+                system.add_block(&mut self.values, j, slots[1], &(ib * b));
+                let g = ib * e;
+                for k in 0..3 {
+                    self.rhs[3 * j + k] -= g[k];
+                }
+            }
+            if let (Some(i), Some(j)) = (pi, pj) {
+                system.add_block(&mut self.values, j, slots[2], &(ia * b));
+                system.add_block(&mut self.values, i, slots[3], &(ib * a));
+            }
+        }
+    }
+
+    /// The step for damping `lambda` (Marquardt: `λ·diag(H)`), `None` if not positive definite.
+    fn solve(&mut self, lambda: f64) -> Option<&[f64]> {
+        self.damped.copy_from_slice(&self.values);
+        for &k in &self.diagonal_indices {
+            self.damped[k] += lambda * self.values[k].max(DAMPING_FLOOR);
+        }
+        let refactored = match self.factor.as_mut() {
+            Some(f) => f.refactor(&self.damped).is_ok(),
+            None => false,
+        };
+        if !refactored {
+            // A failed factorisation may leave its work space dirty: start from the symbolic one.
+            self.factor = CscCholesky::factor_numerical(self.symbolic.clone(), &self.damped).ok();
+            self.factor.as_ref()?;
+        }
+        let factor = self.factor.as_ref()?;
+        self.solution.as_mut_slice().copy_from_slice(&self.rhs);
+        factor.solve_mut(&mut self.solution);
+        let step = self.solution.as_slice();
+        step.iter().all(|v| v.is_finite()).then_some(step)
+    }
+}
