@@ -10,6 +10,7 @@
 //! by the localization node from the same accepted poses.
 
 mod config;
+mod correlative;
 mod icp;
 mod point_map;
 mod pose_graph;
@@ -18,6 +19,12 @@ mod scan_points;
 mod tests_backend;
 
 pub use config::*;
+pub use correlative::{
+    CORRELATIVE_AMBIGUITY_ANGLE_DEFAULT_DEG, CORRELATIVE_AMBIGUITY_DISTANCE_DEFAULT_M,
+    CORRELATIVE_CUTOFF_SIGMAS_DEFAULT, CORRELATIVE_LEVELS_DEFAULT, CORRELATIVE_MAX_GRID_CELLS,
+    CORRELATIVE_MIN_SCORE_DEFAULT, CORRELATIVE_RESOLUTION_DEFAULT_M, CORRELATIVE_SIGMA_DEFAULT_M,
+    CorrelativeConfig, CorrelativeError, CorrelativeGrid, CorrelativeMatch, SearchWindow, match_scan,
+};
 pub use icp::{IcpOutcome, register};
 pub use point_map::{PointMap, Surface};
 pub use pose_graph::{

@@ -257,5 +257,151 @@ fn large_graph_converges() {
     assert!(report.loop_edge_weights.iter().all(|(_, w)| *w > 0.5), "{report:?}");
 }
 
-#[allow(dead_code)]
-fn unused(_: WorldPoint) {}
+type Segment = (WorldPoint, WorldPoint);
+
+/// The closed polygon through `corners`, shifted by `dx_m`.
+fn polygon(corners: &[(f64, f64)], dx_m: f64) -> Vec<Segment> {
+    let p = |i: usize| WorldPoint::new(corners[i % corners.len()].0 + dx_m, corners[i % corners.len()].1);
+    (0..corners.len()).map(|i| (p(i), p(i + 1))).collect()
+}
+
+/// Points every 1 cm along the segments.
+fn sample(segments: &[Segment]) -> Vec<WorldPoint> {
+    let mut points = Vec::new();
+    for (a, b) in segments {
+        let n = (a.distance_m(*b) / 0.01).ceil() as usize;
+        for k in 0..n {
+            let t = k as f64 / n as f64;
+            points.push(WorldPoint::new(a.x_m + t * (b.x_m - a.x_m), a.y_m + t * (b.y_m - a.y_m)));
+        }
+    }
+    points
+}
+
+/// The LMS 200 at `pose`: 181 beams over 180 degrees, 8 m, returns in the robot frame, with 1 cm
+/// of uniform noise on the range.
+fn ray_cast(segments: &[Segment], pose: Pose2, rng: &mut ChaCha8Rng) -> Vec<WorldPoint> {
+    let mut scan = Vec::new();
+    for beam in 0..181 {
+        let bearing = (beam as f64 - 90.0).to_radians();
+        let (s, c) = (pose.theta_rad + bearing).sin_cos();
+        let mut nearest = f64::INFINITY;
+        for (a, b) in segments {
+            // pose + t (c, s) = a + u (b − a)
+            let (ex, ey) = (b.x_m - a.x_m, b.y_m - a.y_m);
+            let det = -c * ey + s * ex;
+            if det.abs() < 1e-12 {
+                continue;
+            }
+            let (wx, wy) = (a.x_m - pose.x_m, a.y_m - pose.y_m);
+            let t = (-wx * ey + wy * ex) / det;
+            let u = (c * wy - s * wx) / det;
+            if t > 0.0 && (0.0..=1.0).contains(&u) {
+                nearest = nearest.min(t);
+            }
+        }
+        if nearest < 8.0 {
+            let r = nearest + rng.random_range(-0.01..0.01);
+            scan.push(WorldPoint::new(r * bearing.cos(), r * bearing.sin()));
+        }
+    }
+    scan
+}
+
+const L_ROOM: [(f64, f64); 6] = [(0.0, 0.0), (8.0, 0.0), (8.0, 3.0), (3.0, 3.0), (3.0, 7.0), (0.0, 7.0)];
+const SMALL_ROOM: [(f64, f64); 6] = [(0.0, 0.0), (4.0, 0.0), (4.0, 1.5), (2.0, 1.5), (2.0, 3.0), (0.0, 3.0)];
+
+fn window(half_x_m: f64, half_y_m: f64, half_theta_deg: f64) -> SearchWindow {
+    SearchWindow { half_x_m, half_y_m, half_theta_rad: half_theta_deg.to_radians() }
+}
+
+#[test]
+fn correlative_match_recovers_a_far_guess() {
+    let walls = polygon(&L_ROOM, 0.0);
+    let config = CorrelativeConfig::default();
+    let grid = CorrelativeGrid::new(&sample(&walls), &config).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    for truth in [Pose2::new(1.5, 1.2, 0.4), Pose2::new(1.5, 5.0, -1.2), Pose2::new(6.0, 1.5, 2.5)] {
+        let scan = ray_cast(&walls, truth, &mut rng);
+        let guess = Pose2::new(truth.x_m + 0.45, truth.y_m - 0.4, truth.theta_rad + 12f64.to_radians());
+        let m = match_scan(&scan, &grid, guess, window(1.0, 1.0, 20.0), &config).unwrap();
+        let error_m = m.pose_in_map.position().distance_m(truth.position());
+        let error_deg = normalize_angle_rad(m.pose_in_map.theta_rad - truth.theta_rad).abs().to_degrees();
+        assert!(error_m < 0.03 && error_deg < 1.0, "{truth:?}: {m:?}, {error_m} m, {error_deg} deg");
+        assert!(m.score > 0.7, "{m:?}");
+        assert!(m.second_best_score < 0.8 * m.score, "{m:?}");
+    }
+}
+
+#[test]
+fn correlative_match_flags_look_alike_rooms() {
+    let truth = Pose2::new(1.0, 0.7, 0.3);
+    let guess = Pose2 { x_m: truth.x_m + 2.5, ..truth };
+    let config = CorrelativeConfig::default();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let one = polygon(&SMALL_ROOM, 0.0);
+    let scan = ray_cast(&one, truth, &mut rng);
+    let unique = CorrelativeGrid::new(&sample(&one), &config).unwrap();
+    let m = match_scan(&scan, &unique, guess, window(3.0, 0.5, 10.0), &config).unwrap();
+    assert!(m.pose_in_map.position().distance_m(truth.position()) < 0.03, "{m:?}");
+    assert!(m.second_best_score < 0.7 * m.score, "unique room: {m:?}");
+    let mut twins = one.clone();
+    twins.extend(polygon(&SMALL_ROOM, 5.0));
+    let twin = CorrelativeGrid::new(&sample(&twins), &config).unwrap();
+    let m = match_scan(&scan, &twin, guess, window(3.0, 0.5, 10.0), &config).unwrap();
+    assert!(m.second_best_score > 0.95 * m.score, "twin rooms: {m:?}");
+    // Ties go to the lowest index: the room at the lower x offset, the true one.
+    assert!(m.pose_in_map.position().distance_m(truth.position()) < 0.03, "{m:?}");
+}
+
+#[test]
+fn correlative_bad_inputs() {
+    let config = CorrelativeConfig::default();
+    assert_eq!(CorrelativeGrid::new(&[], &config).unwrap_err(), CorrelativeError::NoReferencePoints);
+    let nan = [WorldPoint::new(f64::NAN, 0.0)];
+    assert_eq!(CorrelativeGrid::new(&nan, &config).unwrap_err(), CorrelativeError::NoReferencePoints);
+    let far = [WorldPoint::new(0.0, 0.0), WorldPoint::new(1e6, 1e6)];
+    assert!(matches!(CorrelativeGrid::new(&far, &config), Err(CorrelativeError::GridTooLarge { .. })));
+    let bad = CorrelativeConfig { resolution_m: 0.0, ..config };
+    assert!(matches!(CorrelativeGrid::new(&far, &bad), Err(CorrelativeError::InvalidConfig(_))));
+    let grid = CorrelativeGrid::new(&sample(&polygon(&SMALL_ROOM, 0.0)), &config).unwrap();
+    let scan = [WorldPoint::new(1.0, 0.0)];
+    assert!(match_scan(&[], &grid, Pose2::default(), window(1.0, 1.0, 5.0), &config).is_none());
+    assert!(
+        match_scan(&scan, &grid, Pose2::new(f64::NAN, 0.0, 0.0), window(1.0, 1.0, 5.0), &config).is_none()
+    );
+    assert!(match_scan(&scan, &grid, Pose2::default(), window(-1.0, 1.0, 5.0), &config).is_none());
+    // Far outside the grid every score is zero: the lowest index wins, nothing panics.
+    let m = match_scan(&scan, &grid, Pose2::new(1e9, 0.0, 0.0), window(0.2, 0.2, 1.0), &config).unwrap();
+    assert_eq!(m.score, 0.0);
+}
+
+/// Timing: `cargo test --release --no-default-features --lib slam::tests_backend -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn time_correlative_match() {
+    let walls = polygon(&L_ROOM, 0.0);
+    let config = CorrelativeConfig::default();
+    let reference = sample(&walls);
+    let t0 = std::time::Instant::now();
+    let grid = CorrelativeGrid::new(&reference, &config).unwrap();
+    let grid_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let truth = Pose2::new(1.5, 1.2, 0.4);
+    let scan = ray_cast(&walls, truth, &mut rng);
+    let guess = Pose2::new(truth.x_m + 0.45, truth.y_m - 0.4, truth.theta_rad + 12f64.to_radians());
+    let mut times_ms = Vec::new();
+    let mut evaluated = 0;
+    for _ in 0..21 {
+        let t0 = std::time::Instant::now();
+        let m = match_scan(&scan, &grid, guess, window(1.0, 1.0, 20.0), &config).unwrap();
+        times_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        evaluated = m.evaluated_candidates;
+    }
+    println!(
+        "correlative: {} reference points, {} scan points, grid {grid_ms:.2} ms, match {:?}, {evaluated} candidates",
+        reference.len(),
+        scan.len(),
+        DurationSummary::of(&times_ms)
+    );
+}
