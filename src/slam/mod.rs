@@ -10,15 +10,30 @@
 //! by the localization node from the same accepted poses.
 
 mod config;
+mod correlative;
 mod icp;
 mod point_map;
 mod pose_uncertainty;
+mod pose_graph;
 mod scan_points;
+#[cfg(test)]
+mod tests_backend;
 
 pub use config::*;
 pub use icp::{IcpOutcome, PosePrior, information_per_inlier_min, register, register_with_prior};
 pub use pose_uncertainty::PoseUncertainty;
+pub use correlative::{
+    CORRELATIVE_AMBIGUITY_ANGLE_DEFAULT_DEG, CORRELATIVE_AMBIGUITY_DISTANCE_DEFAULT_M,
+    CORRELATIVE_CUTOFF_SIGMAS_DEFAULT, CORRELATIVE_LEVELS_DEFAULT, CORRELATIVE_MAX_GRID_CELLS,
+    CORRELATIVE_MIN_SCORE_DEFAULT, CORRELATIVE_RESOLUTION_DEFAULT_M, CORRELATIVE_SIGMA_DEFAULT_M,
+    CorrelativeConfig, CorrelativeError, CorrelativeGrid, CorrelativeMatch, SearchWindow, match_scan,
+};
 pub use point_map::{PointMap, Surface};
+pub use pose_graph::{
+    EdgeKind, OptimizationReport, POSE_GRAPH_CONVERGENCE_STEP_DEFAULT, POSE_GRAPH_DCS_ANNEAL_FACTOR_DEFAULT,
+    POSE_GRAPH_DCS_PHI_DEFAULT, POSE_GRAPH_LM_INITIAL_DAMPING_DEFAULT, POSE_GRAPH_MAX_ITERATIONS_DEFAULT,
+    PoseEdge, PoseGraph, PoseGraphConfig, PoseGraphError,
+};
 pub use scan_points::ScanPoints;
 
 use crate::geometry::{Pose2, normalize_angle_rad};
