@@ -30,7 +30,7 @@ fn step(e: &mut ExplorerNode, tick: u64, cells: Vec<CellUpdate>) -> ExplorerOutp
         pose_in_map: Pose2::new(5.5 * 0.05, 10.5 * 0.05, 0.0),
         registration_failures: 0,
     };
-    e.step(&estimate, &MapUpdate { tick, insertions: Vec::new(), cells })
+    e.step(&estimate, &MapUpdate { tick, rebase: Vec::new(), insertions: Vec::new(), cells })
 }
 
 fn run(kind: StrategyKind) -> Vec<ExplorerOutput> {

@@ -19,7 +19,7 @@ fn explorer() -> ExplorerNode {
 fn step(e: &mut ExplorerNode, tick: u64, x_m: f64, cells: Vec<CellUpdate>) -> ExplorerOutput {
     let estimate =
         PoseEstimate { tick, pose_in_map: Pose2::new(x_m, 20.5 * RES_M, 0.0), registration_failures: 0 };
-    e.step(&estimate, &MapUpdate { tick, insertions: Vec::new(), cells })
+    e.step(&estimate, &MapUpdate { tick, rebase: Vec::new(), insertions: Vec::new(), cells })
 }
 
 /// Known free: columns 0..60 of a 2 m wide room, unknown beyond; the closest frontier is

@@ -84,6 +84,25 @@ async fn discover(
     bail!("no running trial found on this network (no {pattern} token)")
 }
 
+/// The slam node's current map, if it answers.
+async fn fetch_snapshot(session: &zenoh::Session, keys: &TrialKeys) -> Result<Option<MapSnapshot>> {
+    let replies = session
+        .get(keys.map())
+        .timeout(Duration::from_secs(5))
+        .await
+        .map_err(|e| anyhow::anyhow!("querying {}: {e}", keys.map()))?;
+    let mut snapshot: Option<MapSnapshot> = None;
+    while let Ok(reply) = replies.recv_async().await {
+        if let Ok(sample) = reply.result() {
+            match codec::decode::<MapSnapshot>(&sample.payload().to_bytes(), None) {
+                Ok((_, s)) => snapshot = Some(s),
+                Err(e) => tracing::warn!(key = %sample.key_expr(), error = %e, "rejected map snapshot"),
+            }
+        }
+    }
+    Ok(snapshot)
+}
+
 async fn follow(session: &zenoh::Session, args: &WatchArgs) -> Result<()> {
     let (trial, robot) = discover(session, args.trial.as_deref(), args.robot.as_deref()).await?;
     let keys = TrialKeys::new(&trial, &robot).map_err(anyhow::Error::msg)?;
@@ -101,20 +120,7 @@ async fn follow(session: &zenoh::Session, args: &WatchArgs) -> Result<()> {
         .map_err(err)?;
 
     // Subscribed first, so no update between the snapshot and the subscription is lost.
-    let replies = session
-        .get(keys.map())
-        .timeout(Duration::from_secs(5))
-        .await
-        .map_err(|e| anyhow::anyhow!("querying {}: {e}", keys.map()))?;
-    let mut snapshot: Option<MapSnapshot> = None;
-    while let Ok(reply) = replies.recv_async().await {
-        if let Ok(sample) = reply.result() {
-            match codec::decode::<MapSnapshot>(&sample.payload().to_bytes(), None) {
-                Ok((_, s)) => snapshot = Some(s),
-                Err(e) => tracing::warn!(key = %sample.key_expr(), error = %e, "rejected map snapshot"),
-            }
-        }
-    }
+    let snapshot = fetch_snapshot(session, &keys).await?;
     let (mut grid, mut applied_through): (Option<ReflectionGrid>, Option<Tick>) = match &snapshot {
         Some(s) => {
             let grid = s.to_grid().context("the map snapshot's counts do not fill its grid")?;
@@ -185,6 +191,18 @@ async fn follow(session: &zenoh::Session, args: &WatchArgs) -> Result<()> {
                 match codec::decode::<MapUpdate>(&s.payload().to_bytes(), run_id) {
                     Ok((_, u)) => {
                         let fresh = applied_through.is_none_or(|t| u.tick > t);
+                        if !u.rebase.is_empty() && fresh && grid.is_some() {
+                            // A loop closure moved past insertions, which this replica (started
+                            // from a snapshot) does not hold: take a fresh snapshot instead.
+                            if let Some(s) = fetch_snapshot(session, &keys).await? {
+                                if let Some(g) = s.to_grid() {
+                                    println!("map rebased by a loop closure at tick {}: new snapshot of tick {}", u.tick, s.tick);
+                                    grid = Some(g);
+                                    applied_through = Some(s.tick);
+                                }
+                            }
+                            continue;
+                        }
                         if let Some(g) = grid.as_mut().filter(|_| fresh) {
                             apply_map_update(g, &u, |_| {});
                             applied_through = Some(u.tick);

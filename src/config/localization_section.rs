@@ -91,6 +91,36 @@ pub(super) fn resolve_localization(
     if let Some(v) = s.max_odometry_disagreement_chi2 {
         slam.max_odometry_disagreement_chi2 = positive("slam.max_odometry_disagreement_chi2", v)?;
     }
+    let l = &mut slam.loop_closure;
+    if let Some(v) = s.loop_closure {
+        l.enabled = v;
+    }
+    if let Some(v) = s.loop_check_every_m {
+        l.check_every_m = positive("slam.loop_check_every_m", v)?;
+    }
+    if let Some(v) = s.loop_search_radius_m {
+        l.search_radius_m = positive("slam.loop_search_radius_m", v)?;
+    }
+    if let Some(v) = s.loop_min_travel_m {
+        l.min_travel_m = positive("slam.loop_min_travel_m", v)?;
+    }
+    if let Some(v) = s.loop_search_half_width_m {
+        l.search_half_width_m = positive("slam.loop_search_half_width_m", v)?;
+    }
+    if let Some(v) = s.loop_search_half_angle_deg {
+        l.search_half_angle_rad = positive("slam.loop_search_half_angle_deg", v)?.to_radians();
+    }
+    for (key, value, target) in [
+        ("slam.loop_min_score", s.loop_min_score, &mut l.min_score),
+        ("slam.loop_max_ambiguity", s.loop_max_ambiguity, &mut l.max_ambiguity),
+    ] {
+        if let Some(v) = value {
+            if !(v > 0.0 && v <= 1.0) {
+                return Err(ConfigError::Invalid { key, what: "a number in (0, 1]", value: v.to_string() });
+            }
+            *target = v;
+        }
+    }
     slam.odometry_model = OdometryModel {
         translation_sigma_frac: odometry.translation_sigma_frac.hypot(odometry.translation_bias_frac),
         rotation_sigma_rad_per_m: odometry.rotation_sigma_rad_per_m.hypot(odometry.rotation_bias_rad_per_m),

@@ -134,4 +134,12 @@ pub struct SlamSection {
     pub pose_sigma_floor_m: Option<f64>,
     pub pose_sigma_floor_deg: Option<f64>,
     pub max_odometry_disagreement_chi2: Option<f64>,
+    pub loop_closure: Option<bool>,
+    pub loop_check_every_m: Option<f64>,
+    pub loop_search_radius_m: Option<f64>,
+    pub loop_min_travel_m: Option<f64>,
+    pub loop_search_half_width_m: Option<f64>,
+    pub loop_search_half_angle_deg: Option<f64>,
+    pub loop_min_score: Option<f64>,
+    pub loop_max_ambiguity: Option<f64>,
 }

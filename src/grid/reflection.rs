@@ -166,6 +166,17 @@ impl ReflectionGrid {
     /// beam was reflected there (`is_return`), a miss otherwise (a max-range reading). Cells
     /// outside the grid are skipped; the traversal stops once the beam leaves the grid.
     pub fn integrate_beam(&mut self, origin: WorldPoint, end: WorldPoint, is_return: bool) {
+        self.beam::<false>(origin, end, is_return);
+    }
+
+    /// Takes back exactly what [`Self::integrate_beam`] with the same arguments added (counts are
+    /// integers, so a retracted beam leaves no trace): how a map replica moves a scan to a
+    /// corrected pose after a loop closure.
+    pub fn retract_beam(&mut self, origin: WorldPoint, end: WorldPoint, is_return: bool) {
+        self.beam::<true>(origin, end, is_return);
+    }
+
+    fn beam<const RETRACT: bool>(&mut self, origin: WorldPoint, end: WorldPoint, is_return: bool) {
         let g = self.geometry;
         let res = g.resolution_m;
         let gx0 = (origin.x_m - g.origin.x_m) / res;
@@ -177,7 +188,7 @@ impl ReflectionGrid {
         if !(gx1.is_finite() && gy1.is_finite() && inside(gx0, gy0)) {
             // Rare: the sensor outside the grid (or non-finite input). The generic traversal
             // handles entering the grid from outside.
-            self.integrate_beam_generic(origin, end, is_return);
+            self.integrate_beam_generic::<RETRACT>(origin, end, is_return);
             return;
         }
         // The same Amanatides & Woo traversal as `traverse_segment`, specialised: flat-index
@@ -195,7 +206,7 @@ impl ReflectionGrid {
         self.include_in_bounds(cx, cy);
         self.include_in_bounds(ex.clamp(0, w - 1), ey.clamp(0, h - 1));
         for _ in 0..steps {
-            self.add_observation(flat as usize, false);
+            self.add_observation::<RETRACT>(flat as usize, false);
             if t_max_x <= t_max_y {
                 t_max_x += t_delta_x;
                 cx += step_x;
@@ -212,11 +223,11 @@ impl ReflectionGrid {
                 flat += stride_y;
             }
         }
-        self.add_observation(flat as usize, is_return && cx == ex && cy == ey);
+        self.add_observation::<RETRACT>(flat as usize, is_return && cx == ex && cy == ey);
     }
 
     /// [`Self::integrate_beam`] through the generic [`traverse_segment`].
-    fn integrate_beam_generic(&mut self, origin: WorldPoint, end: WorldPoint, is_return: bool) {
+    fn integrate_beam_generic<const RETRACT: bool>(&mut self, origin: WorldPoint, end: WorldPoint, is_return: bool) {
         let geometry = self.geometry;
         let end_cell = geometry.cell_of(end);
         let mut entered = false;
@@ -228,7 +239,7 @@ impl ReflectionGrid {
             entered = true;
             self.include_in_bounds(i64::from(crossing.cell.x), i64::from(crossing.cell.y));
             let hit = is_return && crossing.cell == end_cell;
-            self.add_observation(flat, hit);
+            self.add_observation::<RETRACT>(flat, hit);
             ControlFlow::Continue(())
         });
     }
@@ -254,17 +265,29 @@ impl ReflectionGrid {
         changes
     }
 
-    /// One more hit or miss on an in-grid cell.
+    /// One more hit or miss on an in-grid cell (with `RETRACT`, one fewer).
     #[inline]
-    fn add_observation(&mut self, flat: usize, hit: bool) {
+    fn add_observation<const RETRACT: bool>(&mut self, flat: usize, hit: bool) {
         let cell = &mut self.counts[flat];
-        if cell.is_unknown() {
-            self.observed_cells += 1;
-        }
-        if hit {
-            cell.hits = cell.hits.saturating_add(1);
+        if RETRACT {
+            let was_unknown = cell.is_unknown();
+            if hit {
+                cell.hits = cell.hits.saturating_sub(1);
+            } else {
+                cell.misses = cell.misses.saturating_sub(1);
+            }
+            if !was_unknown && cell.is_unknown() {
+                self.observed_cells -= 1;
+            }
         } else {
-            cell.misses = cell.misses.saturating_add(1);
+            if cell.is_unknown() {
+                self.observed_cells += 1;
+            }
+            if hit {
+                cell.hits = cell.hits.saturating_add(1);
+            } else {
+                cell.misses = cell.misses.saturating_add(1);
+            }
         }
         self.record_change(flat);
     }

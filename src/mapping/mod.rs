@@ -5,4 +5,4 @@
 
 mod scan_insertion;
 
-pub use scan_insertion::{InsertionStats, apply_map_update, integrate_scan};
+pub use scan_insertion::{InsertionStats, MapReplica, apply_map_update, integrate_scan, retract_scan};

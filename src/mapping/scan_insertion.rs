@@ -1,6 +1,6 @@
 use crate::geometry::{Pose2, WorldPoint};
 use crate::grid::ReflectionGrid;
-use crate::message::{MapUpdate, Scan};
+use crate::message::{MapUpdate, Scan, ScanInsertion};
 
 /// What inserting scans did.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -9,12 +9,31 @@ pub struct InsertionStats {
     pub invalid_readings: u64,
     /// Beams integrated.
     pub beams: u64,
+    /// Past insertions moved to a corrected pose.
+    pub rebased: u64,
+    /// Rebase entries for a tick this replica holds no insertion of (it joined late, or keeps no
+    /// history): skipped.
+    pub rebase_unknown: u64,
 }
 
 /// Integrates `scan`, taken at `sensor_pose_in_map`, into `grid` by ray traversal: one miss in each
 /// cell a beam passes, one hit in the cell where it returns; a beam without return (`+inf`) counts
 /// misses up to the range maximum. `on_hit` sees the flat index of every cell that got a hit.
 pub fn integrate_scan(
+    grid: &mut ReflectionGrid,
+    sensor_pose_in_map: Pose2,
+    scan: &Scan,
+    on_hit: impl FnMut(usize),
+) -> InsertionStats {
+    scan_beams::<false>(grid, sensor_pose_in_map, scan, on_hit)
+}
+
+/// Takes back exactly what [`integrate_scan`] with the same arguments added.
+pub fn retract_scan(grid: &mut ReflectionGrid, sensor_pose_in_map: Pose2, scan: &Scan) -> InsertionStats {
+    scan_beams::<true>(grid, sensor_pose_in_map, scan, |_| {})
+}
+
+fn scan_beams<const RETRACT: bool>(
     grid: &mut ReflectionGrid,
     sensor_pose_in_map: Pose2,
     scan: &Scan,
@@ -39,7 +58,11 @@ pub fn integrate_scan(
         };
         let angle = sensor_pose_in_map.theta_rad + scan.beam_angle_rad(i);
         let end = WorldPoint::new(origin.x_m + range_m * angle.cos(), origin.y_m + range_m * angle.sin());
-        grid.integrate_beam(origin, end, is_return);
+        if RETRACT {
+            grid.retract_beam(origin, end, is_return);
+        } else {
+            grid.integrate_beam(origin, end, is_return);
+        }
         stats.beams += 1;
         if is_return {
             if let Some(flat) = geometry.flat_index(geometry.cell_of(end)) {
@@ -50,8 +73,72 @@ pub fn integrate_scan(
     stats
 }
 
-/// Applies a map update to a replica of the grid: its scan insertions first, then its cell
-/// overrides. Cell indices outside the grid are skipped and counted as invalid.
+/// A replica of the reflection grid, kept identical to the map owner's by applying the owner's
+/// [`MapUpdate`]s in tick order. With a history it also keeps every insertion it applied, so that
+/// it can follow a rebase (past insertions moved to corrected poses after a loop closure); without
+/// one (truth localization, or a SLAM without loop closure, where no rebase ever comes) it keeps
+/// nothing and counts any rebase entry as unknown.
+#[derive(Debug, Clone)]
+pub struct MapReplica {
+    grid: ReflectionGrid,
+    /// Every insertion applied, in ascending tick order, with its current pose.
+    history: Option<Vec<ScanInsertion>>,
+}
+
+impl MapReplica {
+    pub fn new(grid: ReflectionGrid, keep_history: bool) -> Self {
+        Self { grid, history: keep_history.then(Vec::new) }
+    }
+
+    pub fn grid(&self) -> &ReflectionGrid {
+        &self.grid
+    }
+
+    pub fn into_grid(self) -> ReflectionGrid {
+        self.grid
+    }
+
+    /// The insertions applied so far (empty without a history).
+    pub fn history(&self) -> &[ScanInsertion] {
+        self.history.as_deref().unwrap_or(&[])
+    }
+
+    /// Applies `update`: its rebase, its scan insertions, then its cell overrides. Cell indices
+    /// outside the grid are skipped and counted as invalid. `on_hit` sees the cells hit by this
+    /// tick's insertions (not by rebased ones).
+    pub fn apply(&mut self, update: &MapUpdate, on_hit: impl FnMut(usize)) -> InsertionStats {
+        let mut stats = InsertionStats::default();
+        for moved in &update.rebase {
+            let found = self.history.as_mut().and_then(|h| {
+                h.binary_search_by_key(&moved.tick, |i| i.scan.tick).ok().map(|at| &mut h[at])
+            });
+            match found {
+                Some(entry) => {
+                    retract_scan(&mut self.grid, entry.sensor_pose_in_map, &entry.scan);
+                    entry.sensor_pose_in_map = moved.sensor_pose_in_map;
+                    integrate_scan(&mut self.grid, entry.sensor_pose_in_map, &entry.scan, |_| {});
+                    stats.rebased += 1;
+                }
+                None => stats.rebase_unknown += 1,
+            }
+        }
+        let s = apply_map_update(&mut self.grid, update, on_hit);
+        stats.invalid_readings += s.invalid_readings;
+        stats.beams += s.beams;
+        if let Some(history) = &mut self.history {
+            for insertion in &update.insertions {
+                // Ticks only grow; an out-of-order insertion could not be found by a rebase.
+                if history.last().is_none_or(|last| last.scan.tick < insertion.scan.tick) {
+                    history.push(insertion.clone());
+                }
+            }
+        }
+        stats
+    }
+}
+
+/// Applies a map update's scan insertions and cell overrides (not its rebase: see
+/// [`MapReplica`]) to a grid. Cell indices outside the grid are skipped and counted as invalid.
 pub fn apply_map_update(
     grid: &mut ReflectionGrid,
     update: &MapUpdate,

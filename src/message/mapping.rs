@@ -30,12 +30,25 @@ pub struct ScanInsertion {
     pub scan: Scan,
 }
 
-/// What changed in the map during one tick: scans inserted (in order), then cells set outright
-/// (for corrections that are not scan insertions). The grid geometry is fixed for a trial and
-/// known to every node from the trial configuration.
+/// A scan inserted at an earlier tick, moved to a corrected pose: after a loop closure the SLAM
+/// back end corrects the poses of past insertions, and every replica takes back what the
+/// insertion of tick `tick` added (the counts are integers, so nothing is left of it) and
+/// integrates the same scan again at `sensor_pose_in_map`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RebasedInsertion {
+    pub tick: Tick,
+    pub sensor_pose_in_map: Pose2,
+}
+
+/// What changed in the map during one tick, applied in this order: past insertions moved to
+/// corrected poses (`rebase`, in ascending tick order; empty except after a loop closure), the
+/// scans inserted this tick, then cells set outright (for corrections that are not scan
+/// insertions). The grid geometry is fixed for a trial and known to every node from the trial
+/// configuration.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct MapUpdate {
     pub tick: Tick,
+    pub rebase: Vec<RebasedInsertion>,
     pub insertions: Vec<ScanInsertion>,
     pub cells: Vec<CellUpdate>,
 }

@@ -9,7 +9,7 @@ mod sensing;
 mod trial;
 
 pub use control::VelocityCommand;
-pub use mapping::{CellUpdate, MapUpdate, PoseEstimate, ScanInsertion};
+pub use mapping::{CellUpdate, MapUpdate, PoseEstimate, RebasedInsertion, ScanInsertion};
 pub use planning::{ExplorerState, ExplorerStatus, Goal, GoalReason, Path};
 pub use sensing::{Odometry, Scan, TruePose};
 pub use trial::{Termination, TrialState, TrialStatus};

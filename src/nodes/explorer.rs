@@ -4,7 +4,7 @@ use crate::grid::{
     CellIndex, GridGeometry, ReachabilityMap, ReflectionGrid, TraversabilityMap, TraversabilityParams,
     extract_frontiers,
 };
-use crate::mapping::apply_map_update;
+use crate::mapping::MapReplica;
 use crate::message::{ExplorerState, ExplorerStatus, Goal, GoalReason, MapUpdate, Path, PoseEstimate, Tick};
 use crate::strategy::{ExplorationView, Strategy, StrategyConfig};
 use rand_chacha::ChaCha8Rng;
@@ -97,7 +97,7 @@ struct ActiveGoal {
 pub struct ExplorerNode {
     config: ExplorerConfig,
     dt_s: f64,
-    grid: ReflectionGrid,
+    replica: MapReplica,
     traversability: TraversabilityMap,
     reachability: ReachabilityMap,
     passable: Vec<bool>,
@@ -131,7 +131,7 @@ impl ExplorerNode {
         Self {
             config,
             dt_s,
-            grid: ReflectionGrid::new(geometry),
+            replica: MapReplica::new(ReflectionGrid::new(geometry), false),
             traversability: TraversabilityMap::default(),
             reachability: ReachabilityMap::default(),
             passable: vec![false; n],
@@ -153,8 +153,15 @@ impl ExplorerNode {
         }
     }
 
+    /// Keep every insertion, so that the replica can follow the SLAM back end's rebases (see
+    /// [`crate::nodes::LocalizationConfig::keeps_scan_history`]).
+    pub fn with_scan_history(mut self, keep: bool) -> Self {
+        self.replica = MapReplica::new(self.replica.grid().clone(), keep);
+        self
+    }
+
     pub fn grid(&self) -> &ReflectionGrid {
-        &self.grid
+        self.replica.grid()
     }
 
     /// How many times the explorer computed traversability, reachability and frontiers.
@@ -175,7 +182,7 @@ impl ExplorerNode {
             return output;
         }
         let pose = estimate.pose_in_map;
-        let Some(robot_flat) = self.grid.geometry().flat_index(self.grid.geometry().cell_of(pose.position()))
+        let Some(robot_flat) = self.replica.grid().geometry().flat_index(self.replica.grid().geometry().cell_of(pose.position()))
         else {
             return output;
         };
@@ -192,7 +199,7 @@ impl ExplorerNode {
                 self.finish_goal(flat);
                 Some(GoalReason::NewGoal)
             }
-            Some(goal) if !self.strategy.keep_goal(&self.grid, goal.flat) => Some(GoalReason::Recheck),
+            Some(goal) if !self.strategy.keep_goal(self.replica.grid(), goal.flat) => Some(GoalReason::Recheck),
             Some(_) if self.path_blocked => Some(GoalReason::Replan),
             Some(_) => None,
         };
@@ -228,15 +235,20 @@ impl ExplorerNode {
         let active = self.goal.is_some();
         let corridor = &self.corridor;
         let mut hits_in_corridor: Vec<usize> = Vec::new();
-        apply_map_update(&mut self.grid, update, |flat| {
+        let stats = self.replica.apply(update, |flat| {
             if active && corridor[flat] == revision {
                 hits_in_corridor.push(flat);
             }
         });
+        let grid = self.replica.grid();
         if hits_in_corridor.iter().any(|&f| {
-            let c = self.grid.get(f);
+            let c = grid.get(f);
             !c.is_unknown() && c.probability() > p_free
         }) {
+            self.path_blocked = true;
+        }
+        // A loop closure moved the map under the path: plan again on the corrected map.
+        if active && stats.rebased > 0 {
             self.path_blocked = true;
         }
         for cell in &update.cells {
@@ -256,8 +268,8 @@ impl ExplorerNode {
     /// marked unobservable so that the robot does not pick them again and again.
     fn finish_goal(&mut self, flat: usize) {
         self.goal = None;
-        if self.grid.has_unknown_neighbour(flat) {
-            let geometry = *self.grid.geometry();
+        if self.replica.grid().has_unknown_neighbour(flat) {
+            let geometry = *self.replica.grid().geometry();
             let r = (self.config.unobservable_radius_m / geometry.resolution_m).ceil() as i32;
             let c = geometry.cell_at(flat);
             for dy in -r..=r {
@@ -281,9 +293,9 @@ impl ExplorerNode {
         output: &mut ExplorerOutput,
     ) {
         self.plans += 1;
-        self.traversability.compute(&self.grid, &self.config.traversability);
+        self.traversability.compute(self.replica.grid(), &self.config.traversability);
         self.fill_passable(robot_flat, tick);
-        let geometry = *self.grid.geometry();
+        let geometry = *self.replica.grid().geometry();
         self.reachability.compute(
             geometry.width as usize,
             geometry.height as usize,
@@ -311,7 +323,7 @@ impl ExplorerNode {
             return;
         }
         let view = ExplorationView {
-            grid: &self.grid,
+            grid: self.replica.grid(),
             traversability: &self.traversability,
             reachability: &self.reachability,
             frontiers: &self.frontiers,
@@ -373,7 +385,7 @@ impl ExplorerNode {
         } else {
             (1, position)
         };
-        let geometry = *self.grid.geometry();
+        let geometry = *self.replica.grid().geometry();
         let Some(ahead) = self
             .path_cells
             .iter()
@@ -423,7 +435,7 @@ impl ExplorerNode {
 
     /// Extracts the frontier cells of the current reachability map, less the unobservable ones.
     fn find_frontiers(&mut self) {
-        extract_frontiers(&self.grid, &self.traversability, &self.reachability, &mut self.frontiers);
+        extract_frontiers(self.replica.grid(), &self.traversability, &self.reachability, &mut self.frontiers);
         let unobservable = &self.unobservable;
         self.frontiers.retain(|&f| !unobservable[f as usize]);
     }
@@ -437,7 +449,7 @@ impl ExplorerNode {
         stop_at_traversable: bool,
         tick: Tick,
     ) -> bool {
-        let geometry = *self.grid.geometry();
+        let geometry = *self.replica.grid().geometry();
         let p_free = self.config.traversability.p_free;
         let mut visited = vec![false; geometry.len()];
         visited[robot_flat] = true;
@@ -454,7 +466,7 @@ impl ExplorerNode {
             let c = geometry.cell_at(i);
             for (dx, dy) in crate::grid::NEIGHBOURS_8 {
                 let Some(n) = geometry.flat_index(c.offset(dx, dy)) else { continue };
-                let counts = self.grid.get(n);
+                let counts = self.replica.grid().get(n);
                 if !visited[n]
                     && self.bumped_until[n] <= tick
                     && !counts.is_unknown()
@@ -473,7 +485,7 @@ impl ExplorerNode {
 
     /// Marks the cells within footprint radius plus margin of the path.
     fn mark_corridor(&mut self, cells: &[usize], revision: u32) {
-        let geometry = *self.grid.geometry();
+        let geometry = *self.replica.grid().geometry();
         let p_free = self.config.traversability.p_free;
         let r_m = self.config.footprint_radius_m + self.config.path_block_margin_m;
         let r = (r_m / geometry.resolution_m).ceil() as i32;
@@ -490,7 +502,7 @@ impl ExplorerNode {
                         if let Some(i) = geometry.flat_index(c.offset(dx, dy)) {
                             // Obstacles known at planning time were accepted by the planner
                             // (the escape region may pass near them); only new ones block.
-                            let known = self.grid.get(i);
+                            let known = self.replica.grid().get(i);
                             if known.is_unknown() || known.probability() <= p_free {
                                 self.corridor[i] = revision;
                             }

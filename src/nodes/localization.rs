@@ -1,7 +1,7 @@
 use crate::geometry::{Pose2, WorldPoint};
 use crate::grid::{GridGeometry, ReflectionGrid};
-use crate::mapping::apply_map_update;
-use crate::message::{MapUpdate, Odometry, PoseEstimate, Scan, ScanInsertion, TruePose};
+use crate::mapping::MapReplica;
+use crate::message::{MapUpdate, Odometry, PoseEstimate, RebasedInsertion, Scan, ScanInsertion, TruePose};
 use crate::slam::{Registration, Slam, SlamConfig, SlamStats};
 use serde::{Deserialize, Serialize};
 
@@ -80,6 +80,13 @@ pub struct LocalizationConfig {
     pub beam_count: usize,
 }
 
+impl LocalizationConfig {
+    /// Whether map replicas must keep every insertion: only a SLAM with loop closure rebases.
+    pub fn keeps_scan_history(&self) -> bool {
+        self.mode == LocalizationMode::Slam && self.slam.loop_closure.enabled
+    }
+}
+
 /// What localization publishes every tick: where the robot is, and which map cells changed.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LocalizationOutput {
@@ -102,7 +109,7 @@ pub struct LocalizationStats {
 /// the point-cloud map, starting from the odometry prediction. A scan whose registration fails
 /// its quality test is not inserted, so one bad scan never corrupts the map.
 pub struct LocalizationNode {
-    grid: ReflectionGrid,
+    grid: MapReplica,
     mode: LocalizationMode,
     slam: Slam,
     invalid_readings: u64,
@@ -111,7 +118,7 @@ pub struct LocalizationNode {
 impl LocalizationNode {
     pub fn new(config: &LocalizationConfig, geometry: GridGeometry) -> Self {
         Self {
-            grid: ReflectionGrid::new(geometry),
+            grid: MapReplica::new(ReflectionGrid::new(geometry), config.keeps_scan_history()),
             mode: config.mode,
             slam: Slam::new(config.slam, config.beam_count, geometry),
             invalid_readings: 0,
@@ -119,7 +126,7 @@ impl LocalizationNode {
     }
 
     pub fn grid(&self) -> &ReflectionGrid {
-        &self.grid
+        self.grid.grid()
     }
 
     pub fn mode(&self) -> LocalizationMode {
@@ -147,8 +154,14 @@ impl LocalizationNode {
         } else {
             Vec::new()
         };
-        let map_update = MapUpdate { tick: scan.tick, insertions, cells: Vec::new() };
-        self.invalid_readings += apply_map_update(&mut self.grid, &map_update, |_| {}).invalid_readings;
+        let rebase = self
+            .slam
+            .take_rebase()
+            .into_iter()
+            .map(|(tick, sensor_pose_in_map)| RebasedInsertion { tick, sensor_pose_in_map })
+            .collect();
+        let map_update = MapUpdate { tick: scan.tick, rebase, insertions, cells: Vec::new() };
+        self.invalid_readings += self.grid.apply(&map_update, |_| {}).invalid_readings;
         let registration_failures = self.slam.registration_failures();
         let estimate = PoseEstimate { tick: scan.tick, pose_in_map, registration_failures };
         LocalizationOutput { estimate, map_update }

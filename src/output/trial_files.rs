@@ -58,6 +58,10 @@ pub fn write_trial_outputs(dir: &Path, result: &TrialResult) -> Result<Vec<PathB
     written.push(write_atomically(dir, "trajectory_tum.txt", estimate.as_bytes())?);
     let truth = tum_trajectory(result.trajectory.iter().map(|r| (r.tick, r.true_pose_in_world)), dt_s);
     written.push(write_atomically(dir, "groundtruth_tum.txt", truth.as_bytes())?);
+    if !result.optimized_trajectory.is_empty() {
+        let optimized = tum_trajectory(result.optimized_trajectory.iter().copied(), dt_s);
+        written.push(write_atomically(dir, "trajectory_optimized_tum.txt", optimized.as_bytes())?);
+    }
 
     let mut goals = String::from("tick,revision,cell_x,cell_y,x_m,y_m,path_cost_m,reason\n");
     for g in &result.goals {

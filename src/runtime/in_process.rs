@@ -80,7 +80,8 @@ pub fn run_trial(
     let mut sensor = SensorNode::new(config.laser, world.clone(), seed);
     let mut drive = DriveNode::new(config.drive, config.dt_s, world, setup.start, seed);
     let mut localization = LocalizationNode::new(&config.localization, map_geometry);
-    let mut explorer = ExplorerNode::new(config.explorer.clone(), config.dt_s, map_geometry, seed);
+    let mut explorer = ExplorerNode::new(config.explorer.clone(), config.dt_s, map_geometry, seed)
+        .with_scan_history(config.localization.keeps_scan_history());
 
     let mut watches: [Stopwatch; 4] = Default::default();
     let mut record = TrialRecord::new(config, setup);

@@ -150,6 +150,16 @@ impl<'a> TrialRecord<'a> {
         let rpe = relative_pose_errors(self.recorder.rows(), &RPE_WINDOWS_M);
         let p_free = config.explorer.traversability.p_free;
         let consistency = map_consistency(&final_map, &self.setup.world, p_free, MAP_CONSISTENCY_TOLERANCE_M);
+        let rows = self.recorder.rows();
+        let optimized_rows: Vec<TrajectoryRow> = slam
+            .optimized_trajectory
+            .iter()
+            .filter_map(|&(tick, pose)| {
+                let r = rows.get(usize::try_from(tick).ok()?).filter(|r| r.tick == tick)?;
+                Some(TrajectoryRow { pose_in_map: pose, ..*r })
+            })
+            .collect();
+        let optimized = (!optimized_rows.is_empty()).then(|| TrajectoryError::of(&optimized_rows));
         let summary = TrialSummary {
             world: config.world.clone(),
             strategy: config.strategy.to_string(),
@@ -181,11 +191,15 @@ impl<'a> TrialRecord<'a> {
             skipped_scans: slam.skipped_scans,
             invalid_readings: counters.localization.invalid_readings + slam.invalid_readings,
             map_points: slam.map_points,
+            degenerate_registrations: slam.degenerate_registrations,
+            loop_closure: slam.loop_closure.clone(),
+            optimized_ate_rmse_m: optimized.map(|e| e.rmse_m),
+            optimized_ate_max_m: optimized.map(|e| e.max_m),
             registration_time_ms: slam.registration_time_ms,
             coverage_curve: self.coverage_curve,
             timing_ms: counters.timing_ms,
             config: config.clone(),
         };
-        TrialResult { summary, trajectory: self.recorder.rows().to_vec(), goals: self.goals, final_map }
+        TrialResult { summary, trajectory: self.recorder.rows().to_vec(), optimized_trajectory: slam.optimized_trajectory, goals: self.goals, final_map }
     }
 }

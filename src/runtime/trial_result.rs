@@ -61,6 +61,15 @@ pub struct TrialSummary {
     pub skipped_scans: u64,
     pub invalid_readings: u64,
     pub map_points: u64,
+    /// Accepted registrations whose scan left a translation direction to the odometry prior.
+    pub degenerate_registrations: u64,
+    /// The SLAM back end: keyframes, loop closures proposed / accepted / rejected by reason,
+    /// optimisations and their wall time, insertions rebased.
+    pub loop_closure: crate::slam::LoopClosureStats,
+    /// ATE of the back end's final (optimised) poses of every inserted scan; `None` without SLAM.
+    /// `ate_rmse_m` is of the online estimate, the poses the explorer used.
+    pub optimized_ate_rmse_m: Option<f64>,
+    pub optimized_ate_max_m: Option<f64>,
     pub registration_time_ms: DurationSummary,
     /// Coverage against sim time and distance travelled, sampled every
     /// [`super::COVERAGE_SAMPLE_PERIOD_S`] and at the end.
@@ -73,6 +82,8 @@ pub struct TrialSummary {
 pub struct TrialResult {
     pub summary: TrialSummary,
     pub trajectory: Vec<TrajectoryRow>,
+    /// The SLAM back end's final pose of every inserted scan, by tick (empty without SLAM).
+    pub optimized_trajectory: Vec<(u64, Pose2)>,
     pub goals: Vec<Goal>,
     pub final_map: ReflectionGrid,
 }

@@ -96,6 +96,8 @@ pub struct SlamConfig {
     pub pose_sigma_floor_rad: f64,
     pub max_odometry_disagreement_chi2: f64,
     pub odometry_model: OdometryModel,
+    /// The back end (`slam.loop_closure = false` switches it off).
+    pub loop_closure: super::LoopClosureConfig,
 }
 
 impl Default for SlamConfig {
@@ -118,6 +120,7 @@ impl Default for SlamConfig {
             pose_sigma_floor_rad: POSE_SIGMA_FLOOR_DEFAULT_DEG.to_radians(),
             max_odometry_disagreement_chi2: MAX_ODOMETRY_DISAGREEMENT_DEFAULT_CHI2,
             odometry_model: OdometryModel::default(),
+            loop_closure: super::LoopClosureConfig::default(),
         }
     }
 }

@@ -9,6 +9,7 @@
 //! and add nothing, so that one bad scan never corrupts the map. The reflection grid is updated
 //! by the localization node from the same accepted poses.
 
+mod back_end;
 mod config;
 mod correlative;
 mod icp;
@@ -19,6 +20,11 @@ mod scan_points;
 #[cfg(test)]
 mod tests_backend;
 
+pub use back_end::{
+    BackEnd, Correction, KEYFRAME_DISTANCE_M, KEYFRAME_ROTATION_DEG, LOOP_CHECK_EVERY_DEFAULT_M,
+    LOOP_MAX_AMBIGUITY_DEFAULT, LOOP_MIN_SCORE_DEFAULT, LOOP_MIN_TRAVEL_DEFAULT_M, LOOP_SEARCH_HALF_ANGLE_DEFAULT_DEG,
+    LOOP_SEARCH_HALF_WIDTH_DEFAULT_M, LOOP_SEARCH_RADIUS_DEFAULT_M, LoopClosureConfig, LoopClosureStats,
+};
 pub use config::*;
 pub use icp::{IcpOutcome, PosePrior, information_per_inlier_min, register, register_with_prior};
 pub use pose_uncertainty::PoseUncertainty;
@@ -38,7 +44,7 @@ pub use scan_points::ScanPoints;
 
 use crate::geometry::{Pose2, normalize_angle_rad};
 use crate::grid::GridGeometry;
-use crate::message::{Odometry, Scan};
+use crate::message::{Odometry, Scan, Tick};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
@@ -115,6 +121,12 @@ pub struct SlamStats {
     pub degenerate_registrations: u64,
     pub icp_iterations: u64,
     pub registration_time_ms: DurationSummary,
+    /// The back end: keyframes, loop closures proposed, accepted and rejected, optimisations.
+    #[serde(default)]
+    pub loop_closure: LoopClosureStats,
+    /// Every inserted scan's tick and final (optimised) pose, for the optimised trajectory.
+    #[serde(default)]
+    pub optimized_trajectory: Vec<(Tick, Pose2)>,
 }
 
 /// The SLAM state: the point-cloud map, the current estimate and the counters.
@@ -128,6 +140,10 @@ pub struct Slam {
     uncertainty: PoseUncertainty,
     stats: SlamStats,
     registration_ms: Vec<f64>,
+    back_end: BackEnd,
+    geometry: GridGeometry,
+    /// Insertions of earlier ticks moved by the last step's loop closure (ascending ticks).
+    rebase: Vec<(Tick, Pose2)>,
 }
 
 impl Slam {
@@ -141,6 +157,9 @@ impl Slam {
             uncertainty: PoseUncertainty::at_floor(&config),
             stats: SlamStats::default(),
             registration_ms: Vec::new(),
+            back_end: BackEnd::new(config.loop_closure, config),
+            geometry,
+            rebase: Vec::new(),
         }
     }
 
@@ -161,8 +180,16 @@ impl Slam {
         SlamStats {
             map_points: self.map.len() as u64,
             registration_time_ms: DurationSummary::of(&self.registration_ms),
+            loop_closure: self.back_end.stats(),
+            optimized_trajectory: self.back_end.trajectory(),
             ..self.stats.clone()
         }
+    }
+
+    /// The insertions of earlier ticks that the last [`Self::step`] moved to corrected poses
+    /// (after a loop closure; empty otherwise), in ascending tick order.
+    pub fn take_rebase(&mut self) -> Vec<(Tick, Pose2)> {
+        std::mem::take(&mut self.rebase)
     }
 
     /// The estimate for `scan`'s tick. The first tick's odometry pose defines the map frame.
@@ -192,7 +219,7 @@ impl Slam {
         }
         if self.map.is_empty() {
             self.insert(&points, prediction);
-            return Registration::Accepted(prediction);
+            return Registration::Accepted(self.after_insertion(scan.tick, prediction, odom, &points));
         }
         let prior = self.prior(prediction, &predicted);
         let t0 = Instant::now();
@@ -220,7 +247,7 @@ impl Slam {
                 }
                 self.last = Some((pose, odom));
                 self.insert(&points, pose);
-                Registration::Accepted(pose)
+                Registration::Accepted(self.after_insertion(scan.tick, pose, odom, &points))
             }
             Err(reason) => {
                 self.stats.registration_failures += 1;
@@ -235,6 +262,26 @@ impl Slam {
                 Registration::Rejected(prediction)
             }
         }
+    }
+
+    /// Hands the insertion to the back end. After a loop closure that moved poses, rebuilds the
+    /// point cloud from the keyframes at their corrected poses, keeps the moves of earlier ticks
+    /// for [`Self::take_rebase`] and returns this tick's corrected pose (else `pose`).
+    fn after_insertion(&mut self, tick: Tick, pose: Pose2, odom: Pose2, points: &ScanPoints) -> Pose2 {
+        let Some(correction) = self.back_end.on_insertion(tick, pose, points) else {
+            return pose;
+        };
+        let mut map = PointMap::new(self.geometry, self.config.min_point_distance_m, self.config.correspondence_start_m);
+        for (kf_pose, kf_points) in self.back_end.keyframe_scans() {
+            for p in kf_points {
+                map.insert_seen_from(kf_pose.transform_point(*p), kf_pose.position());
+            }
+        }
+        self.map = map;
+        self.rebase = correction.moved.into_iter().filter(|(t, _)| *t < tick).collect();
+        let current = correction.current_pose_in_map;
+        self.last = Some((current, odom));
+        current
     }
 
     /// The odometry prior of this tick's registration, if configured.

@@ -205,7 +205,8 @@ impl ExplorerChain {
     pub fn new(spec: &TrialSpec) -> Result<Self, TransportError> {
         let (config, world) = load(spec, Self::NAME)?;
         let geometry = config.map_geometry(&world);
-        let explorer = ExplorerNode::new(config.explorer.clone(), config.dt_s, geometry, config.seed);
+        let explorer = ExplorerNode::new(config.explorer.clone(), config.dt_s, geometry, config.seed)
+            .with_scan_history(config.localization.keeps_scan_history());
         Ok(Self { run_id: spec.run_id, explorer })
     }
 }

@@ -14,7 +14,7 @@ use crate::codec::{
 };
 use crate::config::TrialConfig;
 use crate::grid::ReflectionGrid;
-use crate::mapping::apply_map_update;
+use crate::mapping::MapReplica;
 use crate::message::{MapUpdate, PoseEstimate, Tick, TrialState, TrialStatus, TruePose};
 use crate::runtime::{NodeCounters, NodeTiming, TrialRecord, TrialResult, TrialSetup};
 use serde::Serialize;
@@ -305,7 +305,10 @@ async fn drive_trial(
         rejected: RejectCounts::default(),
     };
     let mut record = TrialRecord::new(config, setup);
-    let mut replica = ReflectionGrid::new(config.map_geometry(&setup.world));
+    let mut replica = MapReplica::new(
+        ReflectionGrid::new(config.map_geometry(&setup.world)),
+        config.localization.keeps_scan_history(),
+    );
     let mut goal_in_map = None;
     let mut started: Option<Instant> = None;
     let mut last_progress = Instant::now();
@@ -341,7 +344,7 @@ async fn drive_trial(
                     else {
                         unreachable!("complete() checked every slot");
                     };
-                    apply_map_update(&mut replica, &update, |_| {});
+                    replica.apply(&update, |_| {});
                     if let Some(g) = &explorer.goal {
                         goal_in_map = Some(g.goal_in_map);
                     }
@@ -350,7 +353,7 @@ async fn drive_trial(
                         &estimate,
                         explorer.goal.as_ref(),
                         &explorer.status,
-                        &replica,
+                        replica.grid(),
                     );
                     last_progress = Instant::now();
                     let json = StatusJson {
@@ -430,7 +433,7 @@ async fn drive_trial(
         localization: reports.get("slam").and_then(|r| r.localization.clone()).unwrap_or_default(),
         timing_ms,
     };
-    let result = record.finish(termination, replica, counters, wall_time_s);
+    let result = record.finish(termination, replica.into_grid(), counters, wall_time_s);
     let total_bytes: u64 = books.bytes.values().sum();
     let report = DeployReport {
         trial: keys.trial.clone(),
