@@ -80,7 +80,7 @@ fn corridor() -> Arc<World> {
 
 fn estimate(r: Registration) -> Pose2 {
     match r {
-        Registration::Accepted(p) | Registration::Rejected(p) => p,
+        Registration::Accepted(p) | Registration::Rejected(p) | Registration::NoReturns(p) => p,
     }
 }
 

@@ -147,6 +147,7 @@ impl LocalizationNode {
             LocalizationMode::Slam => match self.slam.step(scan, odometry) {
                 Registration::Accepted(p) => (p, true),
                 Registration::Rejected(p) => (p, false),
+                Registration::NoReturns(p) => (p, true),
             },
         };
         let insertions = if insert {

@@ -48,6 +48,11 @@ use crate::message::{Odometry, Scan, Tick};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
+/// A scan whose registration found too few correspondences is new ground, mapped at the
+/// odometry prediction, when fewer than this fraction of its points lie within the correspondence
+/// lookup radius (0.5 m) of any stored point: most of what it sees is not in the map at all.
+pub const NOVEL_SCAN_MAX_OVERLAP: f64 = 0.2;
+
 /// The outcome of one tick's registration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Registration {
@@ -56,6 +61,11 @@ pub enum Registration {
     /// The odometry prediction, used because the scan was unusable or failed the quality test;
     /// the scan must not be added to the map.
     Rejected(Pose2),
+    /// The odometry prediction for a scan without a single return (every beam `+inf`, as in a
+    /// hall wider than the laser's range): nothing to register, but the scan says the space
+    /// around is free up to the range maximum, so the grid takes it at the prediction (the
+    /// point cloud gets nothing).
+    NoReturns(Pose2),
 }
 
 /// Why a registration failed its quality test.
@@ -113,6 +123,14 @@ pub struct SlamStats {
     pub skipped_scans: u64,
     /// Readings skipped: NaN, `-inf`, negative, or finite beyond the range maximum.
     pub invalid_readings: u64,
+    /// Skipped scans without a single return but with `+inf` beams: inserted into the grid at
+    /// the odometry prediction as free space (see [`Registration::NoReturns`]).
+    #[serde(default)]
+    pub no_return_scans: u64,
+    /// Scans with too few correspondences that saw mostly unmapped ground, mapped at the
+    /// odometry prediction (see [`NOVEL_SCAN_MAX_OVERLAP`]).
+    #[serde(default)]
+    pub novel_scans: u64,
     pub map_points: u64,
     /// Accepted registrations whose scan left a translation direction unconstrained (information
     /// per inlier below `degenerate_information`, as along a corridor): that direction followed
@@ -215,6 +233,10 @@ impl Slam {
         self.stats.invalid_readings += points.invalid_readings;
         if points.is_empty() {
             self.stats.skipped_scans += 1;
+            if scan.ranges_m.iter().any(|&r| r == f32::INFINITY) {
+                self.stats.no_return_scans += 1;
+                return Registration::NoReturns(prediction);
+            }
             return Registration::Rejected(prediction);
         }
         if self.map.is_empty() {
@@ -249,6 +271,18 @@ impl Slam {
                 self.insert(&points, pose);
                 Registration::Accepted(self.after_insertion(scan.tick, pose, odom, &points))
             }
+            Err(RegistrationFailure::TooFewCorrespondences)
+                if points.len() >= self.config.min_correspondences as usize
+                    && self.overlap_fraction(&points, prediction) < NOVEL_SCAN_MAX_OVERLAP =>
+            {
+                // The scan sees mostly what is not mapped yet (the robot left the mapped part, or
+                // the first returns were few): nothing to register against, so map it at the
+                // odometry prediction, as every SLAM does on entering new ground. Without this a
+                // map started from a handful of points would never grow.
+                self.stats.novel_scans += 1;
+                self.insert(&points, prediction);
+                Registration::Accepted(self.after_insertion(scan.tick, prediction, odom, &points))
+            }
             Err(reason) => {
                 self.stats.registration_failures += 1;
                 let f = &mut self.stats.failures;
@@ -262,6 +296,16 @@ impl Slam {
                 Registration::Rejected(prediction)
             }
         }
+    }
+
+    /// The fraction of the scan's points at `pose` with a stored point within the lookup radius.
+    fn overlap_fraction(&self, points: &ScanPoints, pose: Pose2) -> f64 {
+        let near = points
+            .points_in_robot
+            .iter()
+            .filter(|p| self.map.nearest_to(pose.transform_point(**p)).is_some())
+            .count();
+        near as f64 / points.len().max(1) as f64
     }
 
     /// Hands the insertion to the back end. After a loop closure that moved poses, rebuilds the
