@@ -93,7 +93,7 @@ struct Drive {
 fn drive_path(
     world: &Arc<World>,
     start: Pose2,
-    waypoints: Vec<WorldPoint>,
+    legs: &[Vec<WorldPoint>],
     drive_config: DriveConfig,
     localization: &LocalizationConfig,
     max_ticks: u64,
@@ -104,7 +104,13 @@ fn drive_path(
     let mut drive = DriveNode::new(drive_config, DT_S, world, start, SEED);
     let mut node = LocalizationNode::new(localization, geometry);
     let mut replica = MapReplica::new(ReflectionGrid::new(geometry), true);
-    let path = Path { tick: 0, revision: 1, waypoints_in_map: densify(&waypoints, 0.05) };
+    let paths: Vec<Path> = legs
+        .iter()
+        .zip(1u32..)
+        .map(|(corners, revision)| Path { tick: 0, revision, waypoints_in_map: densify(corners, 0.05) })
+        .collect();
+    let mut leg = 0;
+    let mut send = true;
     let (mut true_pose, mut odometry) = drive.initial_outputs();
     let mut out = Drive {
         truth: Vec::new(),
@@ -124,15 +130,21 @@ fn drive_path(
         out.estimate.push(loc.estimate.pose_in_map);
         out.odometry.push(odometry.pose_in_odom);
         let status =
-            ExplorerStatus { tick, state: ExplorerState::Exploring, goal_revision: 1, frontier_cells: 0 };
-        let moved = drive.step(&loc.estimate, &status, (tick == 0).then_some(&path));
+            ExplorerStatus { tick, state: ExplorerState::Exploring, goal_revision: leg as u32 + 1, frontier_cells: 0 };
+        let moved = drive.step(&loc.estimate, &status, if send { paths.get(leg) } else { None });
+        send = false;
         let speed_m_s = moved.command.linear_m_s.abs() + moved.command.angular_rad_s.abs();
         still_ticks = if tick > 10 && speed_m_s < 1e-6 { still_ticks + 1 } else { 0 };
         if std::env::var("DBG").is_ok() && tick < 40 { println!("{tick} {:?} {:?} est {:?}", moved.command, true_pose.true_pose_in_world, loc.estimate.pose_in_map); }
         true_pose = moved.true_pose;
         odometry = moved.odometry;
         if still_ticks > 20 {
-            break;
+            leg += 1;
+            if leg >= paths.len() {
+                break;
+            }
+            send = true;
+            still_ticks = 0;
         }
     }
     out.stats = node.stats().slam.expect("slam stats");
@@ -183,7 +195,7 @@ fn long_corridor_distance_is_better_than_odometry() {
     let run = drive_path(
         &world,
         start,
-        vec![start.position(), end],
+        &[vec![start.position(), end]],
         DriveConfig::default(),
         &localization_config(&noise, true),
         1500,
@@ -239,25 +251,32 @@ fn ring_centre_lines(world: &World) -> (f64, f64, f64, f64) {
     (corridor((-1, 0), (0, 1)), corridor((1, 0), (0, 1)), corridor((0, -1), (1, 0)), corridor((0, 1), (1, 0)))
 }
 
-/// A lap of the ring of `gen:loop:1` and 5 m more, with a heading bias of 1.5 °/m (six times the
+/// A lap of the ring of `gen:loop:1` from the middle of its south corridor to just short of the start, with a heading bias of 1.5 °/m (six times the
 /// default) so that odometry alone drifts by metres.
 fn ring_lap(loop_closure: bool) -> (Drive, Pose2) {
     let (world, _) = generated("gen:loop:1");
     let (west_x_m, east_x_m, south_y_m, north_y_m) = ring_centre_lines(&world);
     let mid_x_m = (west_x_m + east_x_m) / 2.0;
+    println!("ring centre lines: west x {west_x_m:.2}, east x {east_x_m:.2}, south y {south_y_m:.2}, north y {north_y_m:.2}");
     let start = Pose2::new(mid_x_m, south_y_m, 0.0);
-    let waypoints = vec![
+    let lap = vec![
         start.position(),
         WorldPoint::new(east_x_m, south_y_m),
         WorldPoint::new(east_x_m, north_y_m),
         WorldPoint::new(west_x_m, north_y_m),
         WorldPoint::new(west_x_m, south_y_m),
-        WorldPoint::new(mid_x_m + 5.0, south_y_m),
+        // Short of the start: the follower arrives at the first time it is near the last waypoint.
+        WorldPoint::new(mid_x_m - 0.5, south_y_m),
     ];
     let noise = OdometryNoise { rotation_bias_rad_per_m: 1.5f64.to_radians(), ..OdometryNoise::default() };
     let drive_config = DriveConfig { odometry_noise: noise, ..DriveConfig::default() };
-    let run =
-        drive_path(&world, start, waypoints, drive_config, &localization_config(&noise, loop_closure), 3000);
+    // Then on past the start and up the east corridor: more chances to close the loop.
+    let on = vec![
+        WorldPoint::new(mid_x_m - 0.5, south_y_m),
+        WorldPoint::new(east_x_m, south_y_m),
+        WorldPoint::new(east_x_m, north_y_m - 3.0),
+    ];
+    let run = drive_path(&world, start, &[lap, on], drive_config, &localization_config(&noise, loop_closure), 4000);
     (run, start)
 }
 
@@ -290,6 +309,7 @@ fn corridor_ring_lap_closes_the_loop() {
         );
         (final_error_m, odometry_error_m, optimized_ate_m)
     };
+    println!("last true pose {:?}", on.truth.last());
     let (final_on_m, odometry_on_m, optimized_on_m) = report("on", &on);
     let (final_off_m, _, _) = report("off", &off);
     assert!(on.truth.len() > 1000, "the lap took only {} ticks", on.truth.len());

@@ -22,7 +22,10 @@ fn every_body_round_trips_bit_exactly() {
 
     let update = MapUpdate {
         tick: 7,
-        rebase: vec![crate::message::RebasedInsertion { tick: 3, sensor_pose_in_map: Pose2::new(0.0, 0.1, 0.2) }],
+        rebase: vec![crate::message::RebasedInsertion {
+            tick: 3,
+            sensor_pose_in_map: Pose2::new(0.0, 0.1, 0.2),
+        }],
         insertions: vec![ScanInsertion { sensor_pose_in_map: Pose2::new(0.1, 0.2, 0.3), scan }],
         cells: vec![],
     };

@@ -128,4 +128,3 @@ pub(super) fn resolve_localization(
     };
     Ok(LocalizationConfig { mode, slam, beam_count })
 }
-

@@ -222,7 +222,8 @@ impl TrialConfig {
             explorer.max_stuck_attempts = n;
         }
 
-        let localization = super::localization_section::resolve_localization(file, laser.beam_count, &drive.odometry_noise)?;
+        let localization =
+            super::localization_section::resolve_localization(file, laser.beam_count, &drive.odometry_noise)?;
 
         Ok(Self {
             world: t.world.clone().unwrap_or_else(|| WORLD_DEFAULT.to_string()),

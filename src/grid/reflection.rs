@@ -227,7 +227,12 @@ impl ReflectionGrid {
     }
 
     /// [`Self::integrate_beam`] through the generic [`traverse_segment`].
-    fn integrate_beam_generic<const RETRACT: bool>(&mut self, origin: WorldPoint, end: WorldPoint, is_return: bool) {
+    fn integrate_beam_generic<const RETRACT: bool>(
+        &mut self,
+        origin: WorldPoint,
+        end: WorldPoint,
+        is_return: bool,
+    ) {
         let geometry = self.geometry;
         let end_cell = geometry.cell_of(end);
         let mut entered = false;

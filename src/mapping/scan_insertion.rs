@@ -109,9 +109,10 @@ impl MapReplica {
     pub fn apply(&mut self, update: &MapUpdate, on_hit: impl FnMut(usize)) -> InsertionStats {
         let mut stats = InsertionStats::default();
         for moved in &update.rebase {
-            let found = self.history.as_mut().and_then(|h| {
-                h.binary_search_by_key(&moved.tick, |i| i.scan.tick).ok().map(|at| &mut h[at])
-            });
+            let found = self
+                .history
+                .as_mut()
+                .and_then(|h| h.binary_search_by_key(&moved.tick, |i| i.scan.tick).ok().map(|at| &mut h[at]));
             match found {
                 Some(entry) => {
                     retract_scan(&mut self.grid, entry.sensor_pose_in_map, &entry.scan);

@@ -182,7 +182,11 @@ impl ExplorerNode {
             return output;
         }
         let pose = estimate.pose_in_map;
-        let Some(robot_flat) = self.replica.grid().geometry().flat_index(self.replica.grid().geometry().cell_of(pose.position()))
+        let Some(robot_flat) = self
+            .replica
+            .grid()
+            .geometry()
+            .flat_index(self.replica.grid().geometry().cell_of(pose.position()))
         else {
             return output;
         };
@@ -199,7 +203,9 @@ impl ExplorerNode {
                 self.finish_goal(flat);
                 Some(GoalReason::NewGoal)
             }
-            Some(goal) if !self.strategy.keep_goal(self.replica.grid(), goal.flat) => Some(GoalReason::Recheck),
+            Some(goal) if !self.strategy.keep_goal(self.replica.grid(), goal.flat) => {
+                Some(GoalReason::Recheck)
+            }
             Some(_) if self.path_blocked => Some(GoalReason::Replan),
             Some(_) => None,
         };

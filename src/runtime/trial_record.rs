@@ -130,7 +130,11 @@ impl<'a> TrialRecord<'a> {
             Termination::Stuck => format!(
                 "no progress through {} consecutive recovery attempts (stuck events: {} in all, \
                  blocked moves: {}) near ({:.2}, {:.2}) m in the map frame",
-                self.config.explorer.max_stuck_attempts, counters.stuck_events, counters.blocked_moves, p.x_m, p.y_m
+                self.config.explorer.max_stuck_attempts,
+                counters.stuck_events,
+                counters.blocked_moves,
+                p.x_m,
+                p.y_m
             ),
             Termination::Error => "the trial failed".to_string(),
         }
@@ -200,6 +204,12 @@ impl<'a> TrialRecord<'a> {
             timing_ms: counters.timing_ms,
             config: config.clone(),
         };
-        TrialResult { summary, trajectory: self.recorder.rows().to_vec(), optimized_trajectory: slam.optimized_trajectory, goals: self.goals, final_map }
+        TrialResult {
+            summary,
+            trajectory: self.recorder.rows().to_vec(),
+            optimized_trajectory: slam.optimized_trajectory,
+            goals: self.goals,
+            final_map,
+        }
     }
 }

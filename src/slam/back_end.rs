@@ -20,8 +20,8 @@
 //!   point cloud and sends the moves to every map replica.
 
 use super::{
-    CorrelativeConfig, CorrelativeGrid, PointMap, PoseEdge, PoseGraph, PoseGraphConfig, ScanPoints, SearchWindow,
-    SlamConfig, EdgeKind, match_scan, register,
+    CorrelativeConfig, CorrelativeGrid, EdgeKind, PointMap, PoseEdge, PoseGraph, PoseGraphConfig, ScanPoints,
+    SearchWindow, SlamConfig, match_scan, register,
 };
 use crate::geometry::{Pose2, WorldPoint, normalize_angle_rad};
 use crate::grid::GridGeometry;
@@ -196,7 +196,12 @@ impl BackEnd {
 
     /// Records the insertion of `points` at `pose_in_map` at `tick`; may add a keyframe, look
     /// for a loop closure and optimise. Returns the correction when poses moved.
-    pub fn on_insertion(&mut self, tick: Tick, pose_in_map: Pose2, points: &ScanPoints) -> Option<Correction> {
+    pub fn on_insertion(
+        &mut self,
+        tick: Tick,
+        pose_in_map: Pose2,
+        points: &ScanPoints,
+    ) -> Option<Correction> {
         if let Some(last) = self.last_pose {
             self.travelled_m += last.position().distance_m(pose_in_map.position());
         }
@@ -277,7 +282,8 @@ impl BackEnd {
             half_y_m: self.config.search_half_width_m,
             half_theta_rad: self.config.search_half_angle_rad,
         };
-        let Some(found) = match_scan(&now.points_in_robot, &grid, now.pose_in_map, window, &self.correlative) else {
+        let Some(found) = match_scan(&now.points_in_robot, &grid, now.pose_in_map, window, &self.correlative)
+        else {
             self.stats.rejected_low_score += 1;
             return None;
         };
@@ -312,7 +318,8 @@ impl BackEnd {
             WorldPoint::new(hi.x_m + margin, hi.y_m + margin),
             self.correlative.resolution_m,
         );
-        let mut map = PointMap::new(geometry, self.slam.min_point_distance_m, self.slam.correspondence_start_m);
+        let mut map =
+            PointMap::new(geometry, self.slam.min_point_distance_m, self.slam.correspondence_start_m);
         for k in submap {
             for p in &k.points_in_robot {
                 map.insert_seen_from(k.pose_in_map.transform_point(*p), k.pose_in_map.position());

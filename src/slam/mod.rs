@@ -14,32 +14,33 @@ mod config;
 mod correlative;
 mod icp;
 mod point_map;
-mod pose_uncertainty;
 mod pose_graph;
+mod pose_uncertainty;
 mod scan_points;
 #[cfg(test)]
 mod tests_backend;
 
 pub use back_end::{
     BackEnd, Correction, KEYFRAME_DISTANCE_M, KEYFRAME_ROTATION_DEG, LOOP_CHECK_EVERY_DEFAULT_M,
-    LOOP_MAX_AMBIGUITY_DEFAULT, LOOP_MIN_SCORE_DEFAULT, LOOP_MIN_TRAVEL_DEFAULT_M, LOOP_SEARCH_HALF_ANGLE_DEFAULT_DEG,
-    LOOP_SEARCH_HALF_WIDTH_DEFAULT_M, LOOP_SEARCH_RADIUS_DEFAULT_M, LoopClosureConfig, LoopClosureStats,
+    LOOP_MAX_AMBIGUITY_DEFAULT, LOOP_MIN_SCORE_DEFAULT, LOOP_MIN_TRAVEL_DEFAULT_M,
+    LOOP_SEARCH_HALF_ANGLE_DEFAULT_DEG, LOOP_SEARCH_HALF_WIDTH_DEFAULT_M, LOOP_SEARCH_RADIUS_DEFAULT_M,
+    LoopClosureConfig, LoopClosureStats,
 };
 pub use config::*;
-pub use icp::{IcpOutcome, PosePrior, information_per_inlier_min, register, register_with_prior};
-pub use pose_uncertainty::PoseUncertainty;
 pub use correlative::{
     CORRELATIVE_AMBIGUITY_ANGLE_DEFAULT_DEG, CORRELATIVE_AMBIGUITY_DISTANCE_DEFAULT_M,
     CORRELATIVE_CUTOFF_SIGMAS_DEFAULT, CORRELATIVE_LEVELS_DEFAULT, CORRELATIVE_MAX_GRID_CELLS,
     CORRELATIVE_MIN_SCORE_DEFAULT, CORRELATIVE_RESOLUTION_DEFAULT_M, CORRELATIVE_SIGMA_DEFAULT_M,
     CorrelativeConfig, CorrelativeError, CorrelativeGrid, CorrelativeMatch, SearchWindow, match_scan,
 };
+pub use icp::{IcpOutcome, PosePrior, information_per_inlier_min, register, register_with_prior};
 pub use point_map::{PointMap, Surface};
 pub use pose_graph::{
     EdgeKind, OptimizationReport, POSE_GRAPH_CONVERGENCE_STEP_DEFAULT, POSE_GRAPH_DCS_ANNEAL_FACTOR_DEFAULT,
     POSE_GRAPH_DCS_PHI_DEFAULT, POSE_GRAPH_LM_INITIAL_DAMPING_DEFAULT, POSE_GRAPH_MAX_ITERATIONS_DEFAULT,
     PoseEdge, PoseGraph, PoseGraphConfig, PoseGraphError,
 };
+pub use pose_uncertainty::PoseUncertainty;
 pub use scan_points::ScanPoints;
 
 use crate::geometry::{Pose2, normalize_angle_rad};
@@ -238,7 +239,9 @@ impl Slam {
         match verdict {
             Ok(()) => {
                 let pose = outcome.pose_in_map;
-                if information_per_inlier_min(&outcome).is_some_and(|i| i < self.config.degenerate_information) {
+                if information_per_inlier_min(&outcome)
+                    .is_some_and(|i| i < self.config.degenerate_information)
+                {
                     self.stats.degenerate_registrations += 1;
                 }
                 if let Some(prior) = &prior {
@@ -271,7 +274,11 @@ impl Slam {
         let Some(correction) = self.back_end.on_insertion(tick, pose, points) else {
             return pose;
         };
-        let mut map = PointMap::new(self.geometry, self.config.min_point_distance_m, self.config.correspondence_start_m);
+        let mut map = PointMap::new(
+            self.geometry,
+            self.config.min_point_distance_m,
+            self.config.correspondence_start_m,
+        );
         for (kf_pose, kf_points) in self.back_end.keyframe_scans() {
             for p in kf_points {
                 map.insert_seen_from(kf_pose.transform_point(*p), kf_pose.position());

@@ -36,7 +36,8 @@ impl PoseUncertainty {
         let f = Matrix3::new(1.0, 0.0, -s * dx - c * dy, 0.0, 1.0, c * dx - s * dy, 0.0, 0.0, 1.0);
         let distance_m = dx.hypot(dy);
         let sigma_t = model.translation_sigma_frac * distance_m;
-        let sigma_r = (model.rotation_sigma_frac * increment.theta_rad).hypot(model.rotation_sigma_rad_per_m * distance_m);
+        let sigma_r = (model.rotation_sigma_frac * increment.theta_rad)
+            .hypot(model.rotation_sigma_rad_per_m * distance_m);
         // Translation noise along the direction of travel (robot frame), rotated into the map.
         let (ux, uy) = if distance_m > 0.0 { (dx / distance_m, dy / distance_m) } else { (1.0, 0.0) };
         let along = Vector3::new(c * ux - s * uy, s * ux + c * uy, 0.0);
