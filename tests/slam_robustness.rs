@@ -439,8 +439,6 @@ fn identical_rooms_out_and_back_closes_no_wrong_loop() {
 /// `STUCK_TIME_S` without progress is one stuck event and one replan around the marked spot;
 /// after `max_stuck_attempts` of them it gives up with `ExplorerState::Stuck`.
 #[test]
-#[ignore = "library bug: a robot that cannot move at all is ringed in by its own bump marks and the explorer \
-            ends NoFrontier at tick 450 after 9 stuck events, before max_stuck_attempts = 12 makes it Stuck"]
 fn a_wedged_robot_makes_the_explorer_give_up() {
     const W: u32 = 80;
     const H: u32 = 41;
@@ -549,8 +547,6 @@ fn a_trial_against_an_invisible_wall_ends_stuck() {
 /// `gen:hall:1`: every beam at the start returns no echo (+inf). The SLAM trial must not end at
 /// once: it explores, or ends with a termination whose detail says why.
 #[test]
-#[ignore = "library bug: the all-+inf first scan is skipped by SLAM (skipped_scans = 1) and never inserted, \
-            so the explorer sees an all-unknown map and the trial ends NoFrontier after 1 tick, coverage 0"]
 fn a_start_that_sees_nothing_does_not_end_the_trial() {
     let file =
         TrialFile::from_toml("[trial]\nworld = \"gen:hall:1\"\nsim_time_cap_s = 600.0\n").expect("file");

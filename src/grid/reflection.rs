@@ -506,9 +506,25 @@ mod fast_path_tests {
             let e = WorldPoint::new(rng.random_range(-3.0..6.0), rng.random_range(-4.0..4.0));
             let ret = i % 3 != 0;
             fast.integrate_beam(o, e, ret);
-            generic.integrate_beam_generic(o, e, ret);
+            generic.integrate_beam_generic::<false>(o, e, ret);
         }
         assert_eq!(fast.counts(), generic.counts());
+        // Retracting every beam again, in another order, leaves an all-unknown grid.
+        let before = fast.clone();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let beams: Vec<(WorldPoint, WorldPoint, bool)> = (0..5000)
+            .map(|i| {
+                let o = WorldPoint::new(rng.random_range(-1.0..3.5), rng.random_range(-2.0..1.5));
+                let e = WorldPoint::new(rng.random_range(-3.0..6.0), rng.random_range(-4.0..4.0));
+                (o, e, i % 3 != 0)
+            })
+            .collect();
+        let mut retracted = before.clone();
+        for &(o, e, ret) in beams.iter().rev() {
+            retracted.retract_beam(o, e, ret);
+        }
+        assert!(retracted.counts().iter().all(|c| c.is_unknown()), "a retracted beam leaves no trace");
+        assert_eq!(retracted.observed_cells(), 0);
         let observed: Vec<usize> = (0..g.len()).filter(|&i| !fast.is_unknown(i)).collect();
         let (x0, y0, x1, y1) = fast.observed_bounds().unwrap();
         let w = g.width as usize;

@@ -309,6 +309,19 @@ impl ExplorerNode {
             robot_flat,
         );
         self.find_frontiers();
+        if self.frontiers.is_empty() && self.stuck_series.0 > 0 {
+            // The robot's own bump marks may box it in: forget them before concluding that
+            // nothing is left (if it is still wedged, the stuck series goes on to `Stuck`).
+            self.bumped_until.iter_mut().for_each(|t| *t = 0);
+            self.fill_passable(robot_flat, tick);
+            self.reachability.compute(
+                geometry.width as usize,
+                geometry.height as usize,
+                &self.passable,
+                robot_flat,
+            );
+            self.find_frontiers();
+        }
         if self.frontiers.is_empty() {
             // The robot may stand in a pocket of traversable space cut off by clutter (or the
             // escape region may have led only into one). Before concluding that nothing is left,

@@ -372,7 +372,8 @@ impl BackEnd {
         let last = self.insertions.last()?;
         self.last_pose = Some(last.sensor_pose_in_map);
         self.stats.rebased_insertions += moved.len() as u64;
-        (!moved.is_empty()).then(|| Correction { moved, current_pose_in_map: last.sensor_pose_in_map })
+        let current_pose_in_map = last.sensor_pose_in_map;
+        (!moved.is_empty()).then_some(Correction { moved, current_pose_in_map })
     }
 }
 

@@ -252,7 +252,8 @@ impl Slam {
         self.stats.icp_iterations += u64::from(outcome.iterations);
         let verdict = self.check(&outcome, prediction).and_then(|()| {
             let chi2 = predicted.mahalanobis_sq(outcome.pose_in_map, prediction);
-            if prior.is_some() && !(chi2 <= self.config.max_odometry_disagreement_chi2) {
+            // NaN (a singular covariance) disagrees too.
+            if prior.is_some() && (chi2.is_nan() || chi2 > self.config.max_odometry_disagreement_chi2) {
                 Err(RegistrationFailure::OdometryDisagreement)
             } else {
                 Ok(())
