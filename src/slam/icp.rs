@@ -94,10 +94,9 @@ fn solve_with_prior(acc: &Normal, pose: Pose2, prior: &PosePrior) -> Option<Vect
 
 /// Correspondences of `scan` at `pose` within `gate_m`, with the rows of the linearised
 /// point-to-line (or point-to-point) residuals.
-fn accumulate(scan: &ScanPoints, map: &PointMap, pose: Pose2, gate_m: f64) -> Normal {
+fn accumulate(scan: &ScanPoints, map: &PointMap, pose: Pose2, gate_m: f64, beyond_m: f64) -> Normal {
     let (s, c) = pose.theta_rad.sin_cos();
     let gate2 = gate_m * gate_m;
-    let beyond_m = BEYOND_SURFACE_SPACINGS * map.min_distance_m();
     let mut acc = Normal::default();
     for p in &scan.points_in_robot {
         let q = WorldPoint::new(pose.x_m + c * p.x_m - s * p.y_m, pose.y_m + s * p.x_m + c * p.y_m);
@@ -117,7 +116,8 @@ fn accumulate(scan: &ScanPoints, map: &PointMap, pose: Pose2, gate_m: f64) -> No
         let surface = map.surface(j);
         let seen_side = match surface {
             Surface::Line([nx, ny], _) => (nx * vx + ny * vy) * (nx * wx + ny * wy) >= 0.0,
-            _ => vx * wx + vy * wy >= 0.0,
+            // A corner has no one side; its point-to-point residual is gated by distance.
+            _ => true,
         };
         if !seen_side {
             continue;
@@ -161,13 +161,19 @@ pub fn register_with_prior(
     config: &SlamConfig,
 ) -> IcpOutcome {
     let mut pose = prediction;
+    // The beyond-the-mapped-end test serves the incremental registration, whose map ends where
+    // the robot has not been yet; the plain registration (against a submap, or two scans of one
+    // place) keeps every correspondence within the gate, where the test only makes the
+    // correspondence set flip between iterations.
+    let beyond_m =
+        if prior.is_some() { BEYOND_SURFACE_SPACINGS * map.min_distance_m() } else { f64::INFINITY };
     let mut gate_m = config.correspondence_start_m;
     let mut iterations = 0;
     let mut converged = false;
     let mut at_final_gate_for = 0;
     while iterations < config.max_iterations {
         iterations += 1;
-        let acc = accumulate(scan, map, pose, gate_m);
+        let acc = accumulate(scan, map, pose, gate_m, beyond_m);
         if acc.inliers < 3 {
             break;
         }
@@ -192,7 +198,7 @@ pub fn register_with_prior(
         }
         gate_m = (gate_m * 0.5).max(config.correspondence_end_m);
     }
-    let fin = accumulate(scan, map, pose, config.correspondence_end_m);
+    let fin = accumulate(scan, map, pose, config.correspondence_end_m, beyond_m);
     let rows = fin.inliers.max(1) as f64;
     IcpOutcome {
         pose_in_map: pose,

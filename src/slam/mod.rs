@@ -54,6 +54,9 @@ use std::time::Instant;
 /// lookup radius (0.5 m) of any stored point: most of what it sees is not in the map at all.
 pub const NOVEL_SCAN_MAX_OVERLAP: f64 = 0.2;
 
+/// ... while the map holds fewer than this many times `min_correspondences` points.
+pub const NOVEL_MAP_MAX_CORRESPONDENCES: usize = 2;
+
 /// The outcome of one tick's registration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Registration {
@@ -277,12 +280,14 @@ impl Slam {
             }
             Err(RegistrationFailure::TooFewCorrespondences)
                 if points.len() >= self.config.min_correspondences as usize
+                    && self.map.len() < NOVEL_MAP_MAX_CORRESPONDENCES * self.config.min_correspondences as usize
                     && self.overlap_fraction(&points, prediction) < NOVEL_SCAN_MAX_OVERLAP =>
             {
-                // The scan sees mostly what is not mapped yet (the robot left the mapped part, or
-                // the first returns were few): nothing to register against, so map it at the
-                // odometry prediction, as every SLAM does on entering new ground. Without this a
-                // map started from a handful of points would never grow.
+                // The map is still a handful of points (the first returns were few, as at a start
+                // in a hall wider than the laser's range) and the scan sees mostly what is not in
+                // it: nothing to register against, so map it at the odometry prediction. Without
+                // this such a map would never grow. Once the map holds a couple of scans' worth,
+                // a scan that matches nothing is a bad scan and is refused as before.
                 self.stats.novel_scans += 1;
                 self.insert(&points, prediction);
                 Registration::Accepted(self.after_insertion(scan.tick, prediction, odom, &points))

@@ -88,7 +88,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn driving_grows_the_uncertainty_along_the_motion_only() {
+    fn driving_grows_the_uncertainty() {
         let config = SlamConfig::default();
         let mut u = PoseUncertainty::at_floor(&config);
         let pose = Pose2::new(0.0, 0.0, 0.0);
@@ -98,7 +98,9 @@ mod tests {
         let p = u.covariance();
         // 100 increments of 5 cm at 2.24 % σ: σ² grows by 100 · (1.12 mm)² = 1.25e-4 m².
         assert!((p[(0, 0)] - 1e-4 - 1.25e-4).abs() < 1e-6, "{p}");
-        assert!((p[(1, 1)] - 1e-4).abs() < 1e-9, "no lateral noise without a turn: {p}");
+        // Heading noise per metre grows the heading variance, and through it the lateral one.
+        assert!(p[(2, 2)] > 1.5 * (0.5f64.to_radians()).powi(2), "{p}");
+        assert!(p[(1, 1)] > 1e-3, "heading uncertainty becomes lateral uncertainty: {p}");
         let standing = u.predict(pose, Pose2::new(0.0, 0.0, 0.0), &config.odometry_model);
         assert_eq!(standing.covariance(), p, "standing still adds nothing");
     }
