@@ -143,6 +143,30 @@ fn processes_match_in_process_on_cave_closest_rr_slam() {
     deployed_matches_in_process("cave", "closest-rr", "slam");
 }
 
+/// A world where the SLAM back end closes a loop and rebases past insertions: every replica (the
+/// explorer's, the launcher's) follows the rebase through the message stream, so both runtimes
+/// still give the same trajectory, and the launcher's replica of the final map equals the
+/// localization node's map of the in-process run cell for cell (`map.pgm`).
+#[test]
+fn processes_match_in_process_on_a_world_with_loop_closures() {
+    let world = "gen:office:1";
+    deployed_matches_in_process(world, "closest-rr", "slam");
+    let name = format!("{world}-closest-rr-slam");
+    let reference = summary(&out_dir_path(&format!("{name}-inproc")));
+    assert!(
+        reference["loop_closure"]["accepted"].as_u64() > Some(0),
+        "no closure: {}",
+        reference["loop_closure"]
+    );
+    assert!(
+        reference["loop_closure"]["rebased_insertions"].as_u64() > Some(0),
+        "no rebase: {}",
+        reference["loop_closure"]
+    );
+    let pgm = |dir: String| std::fs::read(out_dir_path(&dir).join("map.pgm")).expect("map.pgm");
+    assert!(pgm(format!("{name}-inproc")) == pgm(format!("{name}-proc")), "the final maps differ");
+}
+
 #[test]
 #[ignore = "five cave trials each way (about 30 s on 2 cores); run with --ignored"]
 fn processes_match_in_process_for_all_five_strategies() {

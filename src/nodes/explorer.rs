@@ -302,38 +302,20 @@ impl ExplorerNode {
         self.traversability.compute(self.replica.grid(), &self.config.traversability);
         self.fill_passable(robot_flat, tick);
         let geometry = *self.replica.grid().geometry();
-        self.reachability.compute(
-            geometry.width as usize,
-            geometry.height as usize,
-            &self.passable,
-            robot_flat,
-        );
-        self.find_frontiers();
+        self.reach_frontiers(robot_flat);
         if self.frontiers.is_empty() && self.stuck_series.0 > 0 {
             // The robot's own bump marks may box it in: forget them before concluding that
             // nothing is left (if it is still wedged, the stuck series goes on to `Stuck`).
             self.bumped_until.iter_mut().for_each(|t| *t = 0);
             self.fill_passable(robot_flat, tick);
-            self.reachability.compute(
-                geometry.width as usize,
-                geometry.height as usize,
-                &self.passable,
-                robot_flat,
-            );
-            self.find_frontiers();
+            self.reach_frontiers(robot_flat);
         }
         if self.frontiers.is_empty() {
             // The robot may stand in a pocket of traversable space cut off by clutter (or the
             // escape region may have led only into one). Before concluding that nothing is left,
             // let it pass through every known-free cell around it where its footprint fits.
             self.grow_escape_region(robot_flat, self.config.footprint_radius_m, false, tick);
-            self.reachability.compute(
-                geometry.width as usize,
-                geometry.height as usize,
-                &self.passable,
-                robot_flat,
-            );
-            self.find_frontiers();
+            self.reach_frontiers(robot_flat);
         }
         self.goal = None;
         self.path_blocked = false;
@@ -450,6 +432,18 @@ impl ExplorerNode {
                 return;
             }
         }
+    }
+
+    /// Dijkstra from the robot over the passable cells, then the frontiers it reaches.
+    fn reach_frontiers(&mut self, robot_flat: usize) {
+        let geometry = *self.replica.grid().geometry();
+        self.reachability.compute(
+            geometry.width as usize,
+            geometry.height as usize,
+            &self.passable,
+            robot_flat,
+        );
+        self.find_frontiers();
     }
 
     /// Extracts the frontier cells of the current reachability map, less the unobservable ones.

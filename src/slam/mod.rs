@@ -237,7 +237,7 @@ impl Slam {
         self.stats.invalid_readings += points.invalid_readings;
         if points.is_empty() {
             self.stats.skipped_scans += 1;
-            if scan.ranges_m.iter().any(|&r| r == f32::INFINITY) {
+            if scan.ranges_m.contains(&f32::INFINITY) {
                 self.stats.no_return_scans += 1;
                 return Registration::NoReturns(prediction);
             }
@@ -280,7 +280,8 @@ impl Slam {
             }
             Err(RegistrationFailure::TooFewCorrespondences)
                 if points.len() >= self.config.min_correspondences as usize
-                    && self.map.len() < NOVEL_MAP_MAX_CORRESPONDENCES * self.config.min_correspondences as usize
+                    && self.map.len()
+                        < NOVEL_MAP_MAX_CORRESPONDENCES * self.config.min_correspondences as usize
                     && self.overlap_fraction(&points, prediction) < NOVEL_SCAN_MAX_OVERLAP =>
             {
                 // The map is still a handful of points (the first returns were few, as at a start
