@@ -64,9 +64,12 @@ pub const ODOMETRY_EDGE_SIGMA_BASE_M: f64 = 0.01;
 pub const ODOMETRY_EDGE_SIGMA_FRAC: f64 = 0.02;
 pub const ODOMETRY_EDGE_SIGMA_BASE_DEG: f64 = 0.25;
 pub const ODOMETRY_EDGE_SIGMA_DEG_PER_M: f64 = 0.5;
-/// σ of a verified loop-closure edge.
-pub const LOOP_EDGE_SIGMA_M: f64 = 0.02;
-pub const LOOP_EDGE_SIGMA_DEG: f64 = 0.5;
+/// A verified loop-closure edge's information is the verifying ICP's: the scan's residual
+/// information at this σ per residual (as the front end's `scan_sigma_m`), so a closure in a
+/// corridor constrains across it and hardly along it. It is capped at the information of this
+/// σ in the best direction: no closure is trusted more than the map's own resolution allows.
+pub const LOOP_EDGE_SCAN_SIGMA_M: f64 = 0.03;
+pub const LOOP_EDGE_SIGMA_MIN_M: f64 = 0.01;
 /// Insertions whose corrected pose moved less than this are not rebased (the map's cells are
 /// 5 cm: a millimetre changes no beam's cells in practice, and resending it costs every replica).
 pub const REBASE_MIN_SHIFT_M: f64 = 0.002;
@@ -224,8 +227,8 @@ impl BackEnd {
             return None;
         }
         self.next_check_m = self.travelled_m + self.config.check_every_m;
-        let (candidate, measurement) = self.verified_closure(keyframe)?;
-        self.close_loop(candidate, keyframe, measurement)
+        let (candidate, measurement, information) = self.verified_closure(keyframe)?;
+        self.close_loop(candidate, keyframe, measurement, information)
     }
 
     fn add_keyframe(&mut self, pose_in_map: Pose2, points: &ScanPoints) {
@@ -254,7 +257,7 @@ impl BackEnd {
 
     /// The nearest keyframe far enough behind, verified against keyframe `current`'s scan: the
     /// candidate and the measured pose of `current` relative to it.
-    fn verified_closure(&mut self, current: usize) -> Option<(usize, Pose2)> {
+    fn verified_closure(&mut self, current: usize) -> Option<(usize, Pose2, Matrix3<f64>)> {
         let now = &self.keyframes[current];
         let here = now.pose_in_map.position();
         let candidate = self.keyframes[..current]
@@ -296,14 +299,23 @@ impl BackEnd {
             return None;
         }
         // Refine by ICP against the submap's points, with the strict quality test.
-        let Some(refined) = self.refine(&submap, &now.points_in_robot, found.pose_in_map) else {
+        let Some((refined, scan_information)) = self.refine(&submap, &now.points_in_robot, found.pose_in_map)
+        else {
             self.stats.rejected_registration += 1;
             return None;
         };
-        Some((candidate, self.keyframes[candidate].pose_in_map.between(refined)))
+        let from = self.keyframes[candidate].pose_in_map;
+        Some((candidate, from.between(refined), loop_information(&scan_information, from)))
     }
 
-    fn refine(&self, submap: &[&Keyframe], scan: &[WorldPoint], guess: Pose2) -> Option<Pose2> {
+    /// ICP of `scan` against the submap from `guess`: the pose and the scan's information at it
+    /// (`Σ j jᵀ`, map frame), if it passes the strict quality test.
+    fn refine(
+        &self,
+        submap: &[&Keyframe],
+        scan: &[WorldPoint],
+        guess: Pose2,
+    ) -> Option<(Pose2, Matrix3<f64>)> {
         let (mut lo, mut hi) = (guess.position(), guess.position());
         for k in submap {
             for p in &k.points_in_robot {
@@ -329,18 +341,19 @@ impl BackEnd {
         let outcome = register(&points, &map, guess, &self.slam);
         let enough = f64::from(outcome.inliers) >= LOOP_MIN_INLIER_FRACTION * scan.len() as f64
             && outcome.inliers >= self.slam.min_correspondences;
-        (outcome.converged && enough && outcome.rmse_m <= LOOP_MAX_RMSE_M).then_some(outcome.pose_in_map)
+        (outcome.converged && enough && outcome.rmse_m <= LOOP_MAX_RMSE_M)
+            .then_some((outcome.pose_in_map, outcome.scan_information))
     }
 
     /// Adds the loop edge, optimises, and returns the correction if the closure was kept.
-    fn close_loop(&mut self, from: usize, to: usize, measurement: Pose2) -> Option<Correction> {
-        let edge = PoseEdge {
-            from,
-            to,
-            measurement,
-            information: information(LOOP_EDGE_SIGMA_M, LOOP_EDGE_SIGMA_DEG.to_radians()),
-            kind: EdgeKind::LoopClosure,
-        };
+    fn close_loop(
+        &mut self,
+        from: usize,
+        to: usize,
+        measurement: Pose2,
+        information: Matrix3<f64>,
+    ) -> Option<Correction> {
+        let edge = PoseEdge { from, to, measurement, information, kind: EdgeKind::LoopClosure };
         self.graph.add_edge(edge).ok()?;
         let edge_index = self.graph.edges().len() - 1;
         let t0 = Instant::now();
@@ -375,6 +388,24 @@ impl BackEnd {
         let current_pose_in_map = last.sensor_pose_in_map;
         (!moved.is_empty()).then_some(Correction { moved, current_pose_in_map })
     }
+}
+
+/// The information of a loop measurement `from⁻¹ ∘ X` (in `from`'s frame) given the scan's
+/// information about `X` in the map frame, weighted and capped (see [`LOOP_EDGE_SCAN_SIGMA_M`]).
+fn loop_information(scan_information_in_map: &Matrix3<f64>, from: Pose2) -> Matrix3<f64> {
+    // X's translation is from's rotation applied to the measurement's: t = R z + t_from.
+    let (s, c) = from.theta_rad.sin_cos();
+    let a = Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0);
+    let w = 1.0 / (LOOP_EDGE_SCAN_SIGMA_M * LOOP_EDGE_SCAN_SIGMA_M);
+    let mut info = a.transpose() * scan_information_in_map * a * w;
+    info = (info + info.transpose()) * 0.5;
+    let cap = 1.0 / (LOOP_EDGE_SIGMA_MIN_M * LOOP_EDGE_SIGMA_MIN_M);
+    let t = nalgebra::Matrix2::new(info[(0, 0)], info[(0, 1)], info[(1, 0)], info[(1, 1)]);
+    let largest = t.symmetric_eigenvalues().max();
+    if largest > cap {
+        info *= cap / largest;
+    }
+    info
 }
 
 fn information(sigma_t_m: f64, sigma_r_rad: f64) -> Matrix3<f64> {
