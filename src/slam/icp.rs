@@ -116,8 +116,8 @@ fn accumulate(scan: &ScanPoints, map: &PointMap, pose: Pose2, gate_m: f64, beyon
         let surface = map.surface(j);
         let seen_side = match surface {
             Surface::Line([nx, ny], _) => (nx * vx + ny * vy) * (nx * wx + ny * wy) >= 0.0,
-            // A corner has no one side; its point-to-point residual is gated by distance.
-            _ => true,
+            // A corner (a wall's end): seen from the same half-plane as when it was stored.
+            _ => vx * wx + vy * wy >= 0.0,
         };
         if !seen_side {
             continue;
