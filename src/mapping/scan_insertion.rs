@@ -162,3 +162,54 @@ pub fn apply_map_update(
     }
     stats
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::{Pose2, WorldPoint};
+    use crate::grid::GridGeometry;
+    use crate::message::RebasedInsertion;
+
+    fn scan(tick: u64, range_m: f32) -> Scan {
+        let n = 181;
+        Scan {
+            tick,
+            angle_min_rad: -std::f64::consts::FRAC_PI_2,
+            angle_increment_rad: std::f64::consts::PI / (n - 1) as f64,
+            range_max_m: 8.0,
+            ranges_m: (0..n)
+                .map(|i| if i % 7 == 0 { f32::INFINITY } else { range_m + 0.01 * i as f32 })
+                .collect(),
+        }
+    }
+
+    fn update(tick: u64, rebase: Vec<RebasedInsertion>, insertions: Vec<ScanInsertion>) -> MapUpdate {
+        MapUpdate { tick, rebase, insertions, cells: Vec::new() }
+    }
+
+    /// A replica that moves a past insertion ends exactly where one that had inserted it at the
+    /// new pose in the first place does; one without a history counts the rebase as unknown.
+    #[test]
+    fn a_rebase_equals_inserting_at_the_corrected_pose() {
+        let g = GridGeometry::new(WorldPoint::new(-5.0, -5.0), 0.05, 200, 200);
+        let (a, b) = (Pose2::new(0.0, 0.0, 0.1), Pose2::new(0.5, 0.2, 0.4));
+        let a_corrected = Pose2::new(0.07, -0.04, 0.13);
+        let ins = |pose, s: Scan| ScanInsertion { sensor_pose_in_map: pose, scan: s };
+        let mut replica = MapReplica::new(ReflectionGrid::new(g), true);
+        replica.apply(&update(0, vec![], vec![ins(a, scan(0, 2.0))]), |_| {});
+        replica.apply(&update(1, vec![], vec![ins(b, scan(1, 3.0))]), |_| {});
+        let moved = RebasedInsertion { tick: 0, sensor_pose_in_map: a_corrected };
+        let stats = replica.apply(&update(2, vec![moved], vec![]), |_| {});
+        assert_eq!((stats.rebased, stats.rebase_unknown), (1, 0));
+
+        let mut fresh = MapReplica::new(ReflectionGrid::new(g), false);
+        fresh.apply(&update(0, vec![], vec![ins(a_corrected, scan(0, 2.0))]), |_| {});
+        fresh.apply(&update(1, vec![], vec![ins(b, scan(1, 3.0))]), |_| {});
+        assert!(replica.grid().counts() == fresh.grid().counts(), "the rebased replica differs");
+        assert_eq!(replica.grid().observed_cells(), fresh.grid().observed_cells());
+        assert_eq!(replica.history()[0].sensor_pose_in_map, a_corrected);
+
+        let stats = fresh.apply(&update(3, vec![moved], vec![]), |_| {});
+        assert_eq!((stats.rebased, stats.rebase_unknown), (0, 1));
+    }
+}

@@ -72,8 +72,14 @@ pub const LOOP_EDGE_SCAN_SIGMA_M: f64 = 0.03;
 pub const LOOP_EDGE_SIGMA_MIN_M: f64 = 0.01;
 /// Insertions whose corrected pose moved less than this are not rebased (the map's cells are
 /// 5 cm: a millimetre changes no beam's cells in practice, and resending it costs every replica).
-pub const REBASE_MIN_SHIFT_M: f64 = 0.002;
-pub const REBASE_MIN_TURN_DEG: f64 = 0.05;
+pub const REBASE_MIN_SHIFT_M: f64 = 0.01;
+pub const REBASE_MIN_TURN_DEG: f64 = 0.25;
+/// A verified closure that agrees with the current estimates within this (the measured pose of
+/// the current keyframe against its estimate) joins the graph without an optimisation: it would
+/// move nothing a 5 cm grid shows, and each optimisation costs a point-cloud rebuild and a rebase
+/// of every replica. The next closure that disagrees optimises with it.
+pub const LOOP_CONSISTENT_SHIFT_M: f64 = 0.02;
+pub const LOOP_CONSISTENT_TURN_DEG: f64 = 0.3;
 
 /// The back end's settings (`[slam]` keys `loop_closure`, `loop_*`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -109,8 +115,11 @@ pub struct LoopClosureStats {
     pub keyframes: u64,
     /// Candidates verified.
     pub proposed: u64,
-    /// Closures kept by the optimisation.
+    /// Closures kept by the optimisation (or consistent with the estimate already).
     pub accepted: u64,
+    /// Accepted closures that agreed with the current estimate, added without an optimisation.
+    #[serde(default)]
+    pub consistent: u64,
     pub rejected_low_score: u64,
     pub rejected_ambiguous: u64,
     pub rejected_registration: u64,
@@ -356,6 +365,16 @@ impl BackEnd {
         let edge = PoseEdge { from, to, measurement, information, kind: EdgeKind::LoopClosure };
         self.graph.add_edge(edge).ok()?;
         let edge_index = self.graph.edges().len() - 1;
+        let predicted = self.keyframes[from].pose_in_map.compose(measurement);
+        let current = self.keyframes[to].pose_in_map;
+        if predicted.position().distance_m(current.position()) < LOOP_CONSISTENT_SHIFT_M
+            && normalize_angle_rad(predicted.theta_rad - current.theta_rad).abs()
+                < LOOP_CONSISTENT_TURN_DEG.to_radians()
+        {
+            self.stats.accepted += 1;
+            self.stats.consistent += 1;
+            return None;
+        }
         let t0 = Instant::now();
         let report = self.graph.optimize(&PoseGraphConfig::default());
         self.optimization_ms.push(t0.elapsed().as_secs_f64() * 1e3);
