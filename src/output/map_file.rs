@@ -3,7 +3,7 @@
 //! Loaded with map_server's trinary rule and the thresholds below, 254 reads as free and 205 and
 //! 0 as not free, so the file gives back exactly the map's free cells.
 
-use crate::grid::ReflectionGrid;
+use crate::grid::{GridGeometry, ReflectionGrid};
 
 /// Grey value of an observed obstacle (map_saver's occupied).
 pub const PGM_OCCUPIED: u8 = 0;
@@ -20,27 +20,39 @@ pub const YAML_FREE_THRESH: f64 = 0.196;
 /// a reflection probability above `p_free` (the explorer's obstacles) [`PGM_OCCUPIED`], other
 /// observed cells [`PGM_FREE`].
 pub fn map_pgm(map: &ReflectionGrid, p_free: f32) -> Vec<u8> {
-    let g = map.geometry();
-    let (w, h) = (g.width as usize, g.height as usize);
+    let counts = map.counts();
+    grid_pgm(map.geometry(), |flat| {
+        let c = counts[flat];
+        if c.is_unknown() {
+            PGM_UNKNOWN
+        } else if c.probability() > p_free {
+            PGM_OCCUPIED
+        } else {
+            PGM_FREE
+        }
+    })
+}
+
+/// A P5 PGM of the cells of `geometry`, top image row = the grid's last row, each cell's grey
+/// given by `grey(flat index)`.
+pub fn grid_pgm(geometry: &GridGeometry, grey: impl Fn(usize) -> u8) -> Vec<u8> {
+    let (w, h) = (geometry.width as usize, geometry.height as usize);
     let mut out = format!("P5\n{w} {h}\n255\n").into_bytes();
     out.reserve(w * h);
     for y in (0..h).rev() {
-        for counts in &map.counts()[y * w..(y + 1) * w] {
-            out.push(if counts.is_unknown() {
-                PGM_UNKNOWN
-            } else if counts.probability() > p_free {
-                PGM_OCCUPIED
-            } else {
-                PGM_FREE
-            });
-        }
+        out.extend((y * w..(y + 1) * w).map(&grey));
     }
     out
 }
 
 /// The map_server description of `image` holding `map` (as [`map_pgm`] writes it).
 pub fn map_yaml(map: &ReflectionGrid, image: &str) -> String {
-    let g = map.geometry();
+    grid_yaml(map.geometry(), image)
+}
+
+/// The map_server description of `image`, a [`grid_pgm`] of `geometry`.
+pub fn grid_yaml(geometry: &GridGeometry, image: &str) -> String {
+    let g = geometry;
     // `{:?}` prints the shortest text that reads back as the same f64 (and always a decimal point).
     format!(
         "image: {image}\nresolution: {:?}\norigin: [{:?}, {:?}, 0.0]\nnegate: 0\noccupied_thresh: {YAML_OCCUPIED_THRESH}\nfree_thresh: {YAML_FREE_THRESH}\n",

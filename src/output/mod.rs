@@ -8,7 +8,8 @@ mod map_image;
 mod trial_files;
 
 pub use map_file::{
-    PGM_FREE, PGM_OCCUPIED, PGM_UNKNOWN, YAML_FREE_THRESH, YAML_OCCUPIED_THRESH, map_pgm, map_yaml,
+    PGM_FREE, PGM_OCCUPIED, PGM_UNKNOWN, YAML_FREE_THRESH, YAML_OCCUPIED_THRESH, grid_pgm, grid_yaml,
+    map_pgm, map_yaml,
 };
 pub use map_image::{MapImage, render_map};
 pub(crate) use trial_files::write_atomically;
