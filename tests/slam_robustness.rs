@@ -184,8 +184,6 @@ fn rmse_m(errors_m: impl Iterator<Item = f64>) -> f64 {
 /// it): the SLAM's distance along the corridor is within 0.2 m of the true one and closer than
 /// odometry's (1 % scale bias and 2 % noise by default).
 #[test]
-#[ignore = "library accuracy: with seed 3 the SLAM ends 0.203 m off along the corridor (true 34.748 m, \
-            slam 34.951 m, odometry 35.014 m), just over the 0.2 m bound"]
 fn long_corridor_distance_is_better_than_odometry() {
     let (world, _) = generated("gen:corridor:1");
     let g = *world.geometry();
@@ -576,4 +574,75 @@ fn a_start_that_sees_nothing_does_not_end_the_trial() {
         s.termination,
         s.termination_detail
     );
+}
+
+/// Two empty rooms 20 m apart in solid rock, of different shapes (so neither scan fits the other
+/// room): room A is 8 m × 8 m, room B 6 m × 10 m.
+fn two_rooms() -> Arc<World> {
+    let res = 0.05;
+    let (w, h) = (1000u32, 240u32);
+    let free = (0..(w * h) as usize)
+        .map(|i| {
+            let (x, y) = ((i % w as usize) as f64 * res, (i / w as usize) as f64 * res);
+            let a = (1.0..9.0).contains(&x) && (1.0..9.0).contains(&y);
+            let b = (31.0..37.0).contains(&x) && (1.0..11.0).contains(&y);
+            a || b
+        })
+        .collect();
+    let g = GridGeometry::new(WorldPoint::new(0.0, 0.0), res, w, h);
+    Arc::new(World::from_free_mask("two-rooms", g, free).expect("two-room world"))
+}
+
+/// Out of a stretch where the laser saw nothing (a hall wider than its range) the robot reaches
+/// ground the map has never seen: after `NOVEL_SCAN_STREAK` such scans that ground is mapped at
+/// the odometry prediction and registration resumes there, where before it dead-reckoned until
+/// it came back to mapped ground. One scan that fits nothing is still refused.
+#[test]
+fn unseen_ground_after_a_blind_stretch_is_mapped_but_one_odd_scan_is_not() {
+    use explore::message::TruePose;
+    use explore::slam::{NOVEL_SCAN_STREAK, Registration, Slam};
+    let world = two_rooms();
+    let g = world.geometry();
+    let mut sensor = SensorNode::new(Default::default(), world.clone(), SEED);
+    let mut slam =
+        Slam::new(SlamConfig::default(), 181, MapConfig::default().geometry_for(g.origin, g.max_corner()));
+    let (a, b) = (Pose2::new(5.0, 5.0, 0.3), Pose2::new(34.0, 6.0, 0.3));
+    let mut tick = 0u64;
+    let mut step = |truth: Pose2, odometry: Pose2, slam: &mut Slam| {
+        let scan = sensor.step(&TruePose { tick, true_pose_in_world: truth });
+        let r = slam.step(&scan, &explore::message::Odometry { tick, pose_in_odom: odometry });
+        tick += 1;
+        r
+    };
+    for _ in 0..3 {
+        assert!(matches!(step(a, a, &mut slam), Registration::Accepted(_)));
+    }
+    let points_in_a = slam.map().len();
+    assert!(points_in_a > 100, "room A mapped: {points_in_a} points");
+    // One scan of room B while odometry says room A: refused, the map unchanged, and the next
+    // scan of room A registers as before.
+    assert!(matches!(step(b, a, &mut slam), Registration::Rejected(_)));
+    assert_eq!(slam.map().len(), points_in_a);
+    assert!(matches!(step(a, a, &mut slam), Registration::Accepted(_)));
+    // Odometry (and the truth) now in room B: the first scans are refused, the streak's last is
+    // mapped at the prediction, and the next registers against it.
+    for k in 1..NOVEL_SCAN_STREAK {
+        let r = step(b, b, &mut slam);
+        assert!(matches!(r, Registration::Rejected(_)), "scan {k} of room B: {r:?}");
+    }
+    assert_eq!(slam.map().len(), points_in_a, "no scan of room B reached the map yet");
+    let r = step(b, b, &mut slam);
+    assert!(
+        matches!(r, Registration::Accepted(p) if position_error_m(p, b) < 0.02),
+        "scan {NOVEL_SCAN_STREAK} of room B, mapped at the prediction: {r:?}"
+    );
+    assert!(slam.map().len() > points_in_a + 100, "room B mapped: {} points", slam.map().len());
+    let nudged = Pose2::new(b.x_m + 0.1, b.y_m, b.theta_rad);
+    match step(nudged, nudged, &mut slam) {
+        Registration::Accepted(p) => assert!(position_error_m(p, nudged) < 0.01, "{p:?} for {nudged:?}"),
+        other => panic!("the scan after room B was mapped: {other:?}"),
+    }
+    let stats = slam.stats();
+    assert_eq!(stats.novel_scans, 1);
+    assert_eq!(stats.registration_failures, u64::from(NOVEL_SCAN_STREAK));
 }

@@ -79,6 +79,9 @@ pub(super) fn resolve_localization(
     if let Some(v) = s.odometry_prior {
         slam.odometry_prior = v;
     }
+    if let Some(v) = s.odometry_calibration {
+        slam.odometry_calibration = v;
+    }
     if let Some(v) = s.scan_sigma_m {
         slam.scan_sigma_m = positive("slam.scan_sigma_m", v)?;
     }

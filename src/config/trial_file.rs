@@ -130,6 +130,7 @@ pub struct SlamSection {
     pub max_correction_deg: Option<f64>,
     pub degenerate_information: Option<f64>,
     pub odometry_prior: Option<bool>,
+    pub odometry_calibration: Option<bool>,
     pub scan_sigma_m: Option<f64>,
     pub pose_sigma_floor_m: Option<f64>,
     pub pose_sigma_floor_deg: Option<f64>,

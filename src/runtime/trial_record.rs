@@ -196,6 +196,7 @@ impl<'a> TrialRecord<'a> {
             invalid_readings: counters.localization.invalid_readings + slam.invalid_readings,
             map_points: slam.map_points,
             degenerate_registrations: slam.degenerate_registrations,
+            odometry_correction: slam.odometry_correction,
             loop_closure: slam.loop_closure.clone(),
             optimized_ate_rmse_m: optimized.map(|e| e.rmse_m),
             optimized_ate_max_m: optimized.map(|e| e.max_m),

@@ -63,6 +63,10 @@ pub struct TrialSummary {
     pub map_points: u64,
     /// Accepted registrations whose scan left a translation direction to the odometry prior.
     pub degenerate_registrations: u64,
+    /// The odometry's systematic error the SLAM learnt (translation scale, heading drift per
+    /// metre, turn scale error); no error without SLAM.
+    #[serde(default)]
+    pub odometry_correction: crate::slam::OdometryCorrection,
     /// The SLAM back end: keyframes, loop closures proposed / accepted / rejected by reason,
     /// optimisations and their wall time, insertions rebased.
     pub loop_closure: crate::slam::LoopClosureStats,

@@ -59,11 +59,16 @@ pub const SUBMAP_HALF_KEYFRAMES: usize = 6;
 /// A loop closure whose robust-kernel weight ends below this after optimisation was rejected.
 pub const LOOP_MIN_WEIGHT: f64 = 0.5;
 /// σ of an odometry edge between consecutive keyframes (the front end's registered relative
-/// pose): a base plus a fraction of the distance.
-pub const ODOMETRY_EDGE_SIGMA_BASE_M: f64 = 0.01;
-pub const ODOMETRY_EDGE_SIGMA_FRAC: f64 = 0.02;
-pub const ODOMETRY_EDGE_SIGMA_BASE_DEG: f64 = 0.25;
-pub const ODOMETRY_EDGE_SIGMA_DEG_PER_M: f64 = 0.5;
+/// pose): a base plus a fraction of the distance. Of the order of the front end's relative error
+/// over a keyframe's 0.3 m (RPE over 1 m is about 1 cm on the office maps; heading changes
+/// between neighbouring registrations agree to a few hundredths of a degree): edges four times
+/// as loose as this (issue 10's first back end) let one slightly wrong corridor closure bend the
+/// ring of `gen:loop:1` locally (optimised ATE 0.05 m against 0.018 m without closures, with the
+/// odometry calibration on), where with these the robust kernel switches it off.
+pub const ODOMETRY_EDGE_SIGMA_BASE_M: f64 = 0.005;
+pub const ODOMETRY_EDGE_SIGMA_FRAC: f64 = 0.01;
+pub const ODOMETRY_EDGE_SIGMA_BASE_DEG: f64 = 0.05;
+pub const ODOMETRY_EDGE_SIGMA_DEG_PER_M: f64 = 0.1;
 /// A verified loop-closure edge's information is the verifying ICP's: the scan's residual
 /// information at this σ per residual (as the front end's `scan_sigma_m`), so a closure in a
 /// corridor constrains across it and hardly along it. It is capped at the information of this

@@ -91,6 +91,9 @@ pub struct SlamConfig {
     /// Use the odometry prediction, with its propagated covariance, as a prior in the ICP solve
     /// (false: the plain ICP of Holz et al. 2010 with the degeneracy projection).
     pub odometry_prior: bool,
+    /// Learn the odometry's systematic error online and correct the prediction by it (see
+    /// [`super::OdometryCalibration`]).
+    pub odometry_calibration: bool,
     pub scan_sigma_m: f64,
     pub pose_sigma_floor_m: f64,
     pub pose_sigma_floor_rad: f64,
@@ -115,6 +118,7 @@ impl Default for SlamConfig {
             max_correction_rad: MAX_CORRECTION_DEFAULT_DEG.to_radians(),
             degenerate_information: DEGENERATE_INFORMATION_DEFAULT,
             odometry_prior: true,
+            odometry_calibration: true,
             scan_sigma_m: SCAN_SIGMA_DEFAULT_M,
             pose_sigma_floor_m: POSE_SIGMA_FLOOR_DEFAULT_M,
             pose_sigma_floor_rad: POSE_SIGMA_FLOOR_DEFAULT_DEG.to_radians(),

@@ -13,6 +13,7 @@ mod back_end;
 mod config;
 mod correlative;
 mod icp;
+mod odometry_calibration;
 mod point_map;
 mod pose_graph;
 mod pose_uncertainty;
@@ -34,6 +35,10 @@ pub use correlative::{
     CorrelativeConfig, CorrelativeError, CorrelativeGrid, CorrelativeMatch, SearchWindow, match_scan,
 };
 pub use icp::{IcpOutcome, PosePrior, information_per_inlier_min, register, register_with_prior};
+pub use odometry_calibration::{
+    CALIBRATION_MAX_DRIFT_RAD_PER_M, CALIBRATION_MAX_SCALE_ERROR, CALIBRATION_MEMORY_M,
+    CALIBRATION_PRIOR_WEIGHT, OdometryCalibration, OdometryCorrection,
+};
 pub use point_map::{PointMap, Surface};
 pub use pose_graph::{
     EdgeKind, OptimizationReport, POSE_GRAPH_CONVERGENCE_STEP_DEFAULT, POSE_GRAPH_DCS_ANNEAL_FACTOR_DEFAULT,
@@ -54,8 +59,13 @@ use std::time::Instant;
 /// lookup radius (0.5 m) of any stored point: most of what it sees is not in the map at all.
 pub const NOVEL_SCAN_MAX_OVERLAP: f64 = 0.2;
 
-/// ... while the map holds fewer than this many times `min_correspondences` points.
+/// ... while the map holds fewer than this many times `min_correspondences` points; on a larger
+/// map, once this many consecutive scans were such (half a second at 10 Hz: the robot has come
+/// out of a place where the laser saw next to nothing, such as a hall wider than its range, into
+/// ground the map has never seen, and would otherwise dead-reckon until it returns to mapped
+/// ground; one bad scan is still refused).
 pub const NOVEL_MAP_MAX_CORRESPONDENCES: usize = 2;
+pub const NOVEL_SCAN_STREAK: u32 = 5;
 
 /// The outcome of one tick's registration.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -141,6 +151,9 @@ pub struct SlamStats {
     /// the odometry prior.
     #[serde(default)]
     pub degenerate_registrations: u64,
+    /// The odometry's systematic error as learnt by the end (see [`OdometryCalibration`]).
+    #[serde(default)]
+    pub odometry_correction: OdometryCorrection,
     pub icp_iterations: u64,
     pub registration_time_ms: DurationSummary,
     /// The back end: keyframes, loop closures proposed, accepted and rejected, optimisations.
@@ -166,6 +179,10 @@ pub struct Slam {
     geometry: GridGeometry,
     /// Insertions of earlier ticks moved by the last step's loop closure (ascending ticks).
     rebase: Vec<(Tick, Pose2)>,
+    /// The odometry's systematic error, learnt from the registered motion.
+    calibration: OdometryCalibration,
+    /// Consecutive scans that saw mostly unmapped ground and matched too little of the map.
+    novel_streak: u32,
 }
 
 impl Slam {
@@ -182,6 +199,8 @@ impl Slam {
             back_end: BackEnd::new(config.loop_closure, config),
             geometry,
             rebase: Vec::new(),
+            calibration: OdometryCalibration::new(),
+            novel_streak: 0,
         }
     }
 
@@ -204,6 +223,7 @@ impl Slam {
             registration_time_ms: DurationSummary::of(&self.registration_ms),
             loop_closure: self.back_end.stats(),
             optimized_trajectory: self.back_end.trajectory(),
+            odometry_correction: self.calibration.correction(),
             ..self.stats.clone()
         }
     }
@@ -216,6 +236,17 @@ impl Slam {
 
     /// The estimate for `scan`'s tick. The first tick's odometry pose defines the map frame.
     pub fn step(&mut self, scan: &Scan, odometry: &Odometry) -> Registration {
+        let fed = self.calibration.window_ticks();
+        let r = self.estimate(scan, odometry);
+        // Only an accepted registration continues the calibration's window (see
+        // `OdometryCalibration::on_registered`); anything else breaks it.
+        if self.calibration.window_ticks() == fed {
+            self.calibration.interrupt();
+        }
+        r
+    }
+
+    fn estimate(&mut self, scan: &Scan, odometry: &Odometry) -> Registration {
         let odom = odometry.pose_in_odom;
         let Some(prediction) = self.predict(odom) else {
             self.stats.skipped_scans += 1;
@@ -223,7 +254,7 @@ impl Slam {
         };
         let predicted = match self.last {
             Some((pose, last_odom)) => {
-                self.uncertainty.predict(pose, last_odom.between(odom), &self.config.odometry_model)
+                self.uncertainty.predict(pose, self.increment(last_odom, odom), &self.config.odometry_model)
             }
             None => self.uncertainty,
         };
@@ -265,11 +296,13 @@ impl Slam {
         match verdict {
             Ok(()) => {
                 let pose = outcome.pose_in_map;
-                if information_per_inlier_min(&outcome)
-                    .is_some_and(|i| i < self.config.degenerate_information)
-                {
+                let degenerate = information_per_inlier_min(&outcome)
+                    .is_some_and(|i| i < self.config.degenerate_information);
+                if degenerate {
                     self.stats.degenerate_registrations += 1;
                 }
+                self.calibration.on_registered(pose, odom, !degenerate);
+                self.novel_streak = 0;
                 if let Some(prior) = &prior {
                     let information = outcome.scan_information * prior.scan_weight + prior.information;
                     self.uncertainty = predicted.update(&information, &self.config);
@@ -278,22 +311,22 @@ impl Slam {
                 self.insert(&points, pose);
                 Registration::Accepted(self.after_insertion(scan.tick, pose, odom, &points))
             }
-            Err(RegistrationFailure::TooFewCorrespondences)
-                if points.len() >= self.config.min_correspondences as usize
-                    && self.map.len()
-                        < NOVEL_MAP_MAX_CORRESPONDENCES * self.config.min_correspondences as usize
-                    && self.overlap_fraction(&points, prediction) < NOVEL_SCAN_MAX_OVERLAP =>
-            {
+            Err(RegistrationFailure::TooFewCorrespondences) if self.is_new_ground(&points, prediction) => {
                 // The map is still a handful of points (the first returns were few, as at a start
                 // in a hall wider than the laser's range) and the scan sees mostly what is not in
                 // it: nothing to register against, so map it at the odometry prediction. Without
                 // this such a map would never grow. Once the map holds a couple of scans' worth,
-                // a scan that matches nothing is a bad scan and is refused as before.
+                // a scan that matches nothing is a bad scan and is refused as before, unless
+                // scans like it keep coming (see [`NOVEL_SCAN_STREAK`]).
+                self.novel_streak = 0;
                 self.stats.novel_scans += 1;
                 self.insert(&points, prediction);
                 Registration::Accepted(self.after_insertion(scan.tick, prediction, odom, &points))
             }
             Err(reason) => {
+                if reason != RegistrationFailure::TooFewCorrespondences {
+                    self.novel_streak = 0;
+                }
                 self.stats.registration_failures += 1;
                 let f = &mut self.stats.failures;
                 match reason {
@@ -306,6 +339,18 @@ impl Slam {
                 Registration::Rejected(prediction)
             }
         }
+    }
+
+    /// Whether a scan that matched too few stored points is new ground to map at `prediction`
+    /// (see [`NOVEL_SCAN_MAX_OVERLAP`]); counts the streak of such scans.
+    fn is_new_ground(&mut self, points: &ScanPoints, prediction: Pose2) -> bool {
+        let min = self.config.min_correspondences as usize;
+        if points.len() < min || self.overlap_fraction(points, prediction) >= NOVEL_SCAN_MAX_OVERLAP {
+            self.novel_streak = 0;
+            return false;
+        }
+        self.novel_streak += 1;
+        self.map.len() < NOVEL_MAP_MAX_CORRESPONDENCES * min || self.novel_streak >= NOVEL_SCAN_STREAK
     }
 
     /// The fraction of the scan's points at `pose` with a stored point within the lookup radius.
@@ -325,6 +370,7 @@ impl Slam {
         let Some(correction) = self.back_end.on_insertion(tick, pose, points) else {
             return pose;
         };
+        self.calibration.interrupt();
         let mut map = PointMap::new(
             self.geometry,
             self.config.min_point_distance_m,
@@ -360,9 +406,21 @@ impl Slam {
         }
         let p = match self.last {
             None => odom,
-            Some((pose, last_odom)) => pose.compose(last_odom.between(odom)),
+            Some((pose, last_odom)) => pose.compose(self.increment(last_odom, odom)),
         };
         p.is_finite().then_some(p)
+    }
+
+    /// The odometry increment from `last_odom` to `odom` (robot frame), corrected by the
+    /// calibration when it is on.
+    fn increment(&self, last_odom: Pose2, odom: Pose2) -> Pose2 {
+        let measured = last_odom.between(odom);
+        if self.config.odometry_calibration { self.calibration.corrected(measured) } else { measured }
+    }
+
+    /// The odometry's systematic error as estimated so far.
+    pub fn odometry_correction(&self) -> OdometryCorrection {
+        self.calibration.correction()
     }
 
     /// The quality test of section "Robust behaviour" (issue 4).
