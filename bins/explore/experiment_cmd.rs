@@ -5,9 +5,9 @@
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use explore::experiment::{
-    AttemptOutcome, Experiment, PlannedTrial, Progress, ProgressEvent, ProgressObserver, RESULTS_FILE,
-    ResultStatus, ResultsStore, SessionEvent, SessionRecord, TRIAL_RESULT_FILE, TrialExecutor,
-    TrialResultLine, append_session, supervise, unix_now_s,
+    AttemptOutcome, Experiment, MissingReason, PlannedTrial, Progress, ProgressEvent, ProgressObserver,
+    RESULTS_FILE, ResultStatus, ResultsStore, SessionEvent, SessionRecord, TRIAL_RESULT_FILE, TrialExecutor,
+    TrialResultLine, append_session, missing_trials, supervise, unix_now_s,
 };
 use explore::runtime::TrialSetup;
 use explore::world::StartPose;
@@ -53,6 +53,11 @@ pub struct ExperimentArgs {
     /// Print the trials (index and key) and exit
     #[arg(long)]
     pub list: bool,
+    /// Print the indices of the trials without a valid DIR/trials/<index>/result.json, one per
+    /// line, and exit (for resubmitting only those to a batch scheduler; why each is missing
+    /// goes to stderr)
+    #[arg(long, conflicts_with_all = ["list", "resume"])]
+    pub missing: bool,
     /// Do not write DIR/report.md and DIR/figures/ when every trial has a result
     #[arg(long)]
     pub no_report: bool,
@@ -360,6 +365,26 @@ fn check_worlds(experiment: &Experiment) -> Result<()> {
     Ok(())
 }
 
+/// `--missing`: the indices on stdout, the reasons other than "no result" and a count on stderr.
+fn print_missing(experiment: &Experiment, out: &Path) -> Result<()> {
+    let missing = missing_trials(experiment, out)?;
+    let mut stdout = std::io::stdout().lock();
+    for m in &missing {
+        writeln!(stdout, "{}", m.index)?;
+        if m.reason != MissingReason::NoResult {
+            eprintln!("trial {} ({}): {}", m.index, m.key, m.reason);
+        }
+    }
+    eprintln!(
+        "{} of {} trials of {} have no valid result in {}",
+        missing.len(),
+        experiment.trials.len(),
+        experiment.name,
+        out.join("trials").display()
+    );
+    Ok(())
+}
+
 pub fn experiment(args: ExperimentArgs) -> Result<()> {
     let experiment = Experiment::load(&args.file)?;
     if args.list {
@@ -367,6 +392,10 @@ pub fn experiment(args: ExperimentArgs) -> Result<()> {
             println!("{}\t{}", t.index, t.key);
         }
         return Ok(());
+    }
+    if args.missing {
+        let out = args.out.clone().unwrap_or_else(|| Path::new("runs").join(&experiment.name));
+        return print_missing(&experiment, &out);
     }
     let remote = args.listen.is_some() || args.zenoh_config.is_some();
     let workers = match args.workers {

@@ -10,6 +10,7 @@
 mod bitmap_font;
 mod chart;
 mod experiment_file;
+mod missing;
 mod paper;
 mod plan;
 mod raster;
@@ -25,6 +26,7 @@ mod work_queue;
 
 pub use chart::{Anchor, Raster, Rgb, Scene, Shape};
 pub use experiment_file::{ExperimentFile, StrategyEntry, SweepEntry};
+pub use missing::{MissingError, MissingReason, MissingTrial, missing_trials};
 pub use paper::{PAPER_RESULTS, PAPER_RUNS, PaperResult, paper_result};
 pub use plan::{
     Experiment, ExperimentError, FIRST_SEED_DEFAULT, MAX_ATTEMPTS_DEFAULT, PlannedTrial, StrategySpec, Sweep,
