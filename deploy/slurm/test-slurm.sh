@@ -17,6 +17,7 @@
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/../.."
 repo=$(pwd)
+export PATH=$PATH:/usr/sbin:/sbin # slurmctld, slurmd and munged live there
 experiment=$repo/${1:-config/experiments/quick.toml}
 timeout_s=${SLURM_TEST_TIMEOUT_S:-900}
 pack=${SLURM_TEST_PACK:-3}
@@ -106,7 +107,7 @@ cpus=$(nproc)
 
 dd if=/dev/urandom of="$tmp/munge-key/munge.key" bs=1024 count=1 status=none
 chmod 400 "$tmp/munge-key/munge.key"
-/usr/sbin/munged --key-file="$tmp/munge-key/munge.key" --socket="$tmp/munge/munge.socket" \
+"$(command -v munged)" --key-file="$tmp/munge-key/munge.key" --socket="$tmp/munge/munge.socket" \
   --pid-file="$tmp/munge/munged.pid" --log-file="$tmp/log/munged.log" \
   --seed-file="$tmp/munge-key/munged.seed" || fail "munged did not start (see $tmp/log/munged.log)"
 
