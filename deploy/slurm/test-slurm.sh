@@ -2,10 +2,11 @@
 # Starts a real one-node Slurm cluster (Debian's slurm-wlm and munge; configuration, state and
 # spool in a temporary directory, ports away from Slurm's defaults), runs an experiment through
 # submit.sh (job array + dependent report job), runs the same experiment with the local
-# supervisor, and checks that every trial's trajectory_sha256 is the same. Then it corrupts one
-# trial's result and removes another's, resubmits with `submit.sh --missing`, and checks that
-# exactly those two run again, with the same shas. The cluster is torn down however the script
-# ends.
+# supervisor, and checks that every trial's trajectory_sha256 is the same. Then it removes one
+# trial's result and tears another's, checks that `--missing` lists exactly those two,
+# resubmits them with `submit.sh --missing` while one of them fails (the report job must fail
+# and name it), resubmits again, and checks the shas. The cluster is torn down however the
+# script ends.
 #
 #   deploy/slurm/test-slurm.sh [EXPERIMENT]      (default config/experiments/quick.toml)
 #
@@ -213,17 +214,28 @@ echo '{"index": ' > "$slurm_out/trials/$last/result.json"
 expected=$(printf '%s\n' "$first" "$last")
 listed=$("$EXPLORE" experiment "$experiment" --missing --out "$slurm_out" 2>/dev/null)
 [[ $listed == "$expected" ]] || fail "--missing listed '$listed', not trials $first and $last"
+# First with trial $first failing on every attempt (the test hook of `explore trial`): its task
+# fails, the report job fails and names it in missing.txt, trial $last is repaired.
 started=$(now)
-submitted=$(bash deploy/slurm/submit.sh "$experiment" "$slurm_out" --missing --pack "$pack" --explore "$EXPLORE")
+submitted=$(EXPLORE_TRIAL_FAULT="fail:$first" bash deploy/slurm/submit.sh "$experiment" "$slurm_out" \
+  --missing --pack "$pack" --explore "$EXPLORE")
 echo "$submitted"
 grep -q "submitted 2 trials" <<< "$submitted" || fail "the resubmission is not of 2 trials"
 report_id=$(tail -n 1 <<< "$submitted" | sed -n 's/.*report=\([0-9]*\).*/\1/p')
 state=$(wait_job "$report_id")
+[[ $state == FAILED ]] || fail "with trial $first failing, the report job $report_id ended $state, not FAILED"
+[[ $(cat "$slurm_out/missing.txt") == "$first" ]] || fail "missing.txt is '$(cat "$slurm_out/missing.txt")', not trial $first"
+[[ $(sha_of "$slurm_out/trials/$last/result.json") == "${slurm_sha[$last]}" ]] || fail "trial $last: another sha after the resubmission"
+echo "resume: with trial $first failing, the report job failed and listed it; trial $last rerun, same sha"
+# Then the one still missing.
+submitted=$(bash deploy/slurm/submit.sh "$experiment" "$slurm_out" --missing --pack "$pack" --explore "$EXPLORE")
+echo "$submitted"
+grep -q "submitted 1 trials" <<< "$submitted" || fail "the second resubmission is not of 1 trial"
+report_id=$(tail -n 1 <<< "$submitted" | sed -n 's/.*report=\([0-9]*\).*/\1/p')
+state=$(wait_job "$report_id")
 resume_wall=$(elapsed "$started" "$(now)")
-[[ $state == COMPLETED ]] || fail "the resubmission's report job $report_id ended $state"
-for i in "$first" "$last"; do
-  a=$(sha_of "$slurm_out/trials/$i/result.json") || fail "trial $i: no sha after the resubmission"
-  [[ $a == "${slurm_sha[$i]}" ]] || fail "trial $i: sha $a after the resubmission, ${slurm_sha[$i]} before"
-done
-echo "resume: trials $first and $last rerun through Slurm in ${resume_wall} s, same shas"
+[[ $state == COMPLETED ]] || fail "the second resubmission's report job $report_id ended $state"
+[[ $(sha_of "$slurm_out/trials/$first/result.json") == "${slurm_sha[$first]}" ]] || fail "trial $first: another sha after the resubmission"
+[[ -z $("$EXPLORE" experiment "$experiment" --missing --out "$slurm_out" 2>/dev/null) ]] || fail "trials still missing"
+echo "resume: trial $first rerun, same sha; nothing missing (both resubmissions: ${resume_wall} s)"
 echo "PASS: slurm ${slurm_wall} s, local ${local_wall} s, resume ${resume_wall} s, ${#indices[@]} trials"
