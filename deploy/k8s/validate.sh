@@ -113,7 +113,7 @@ if ! "$venv/bin/python" -c "import importlib.metadata as m, sys; sys.exit(m.vers
     skip "pip could not install eclipse-zenoh==$zenoh_version (the zenoh of Cargo.lock)"
 fi
 "$venv/bin/python" - "$EXPLORE" deploy/k8s/supervisor-job.yaml deploy/k8s/worker.yaml <<'PY'
-import socket, subprocess, sys, tempfile, pathlib, yaml, zenoh
+import atexit, shutil, socket, subprocess, sys, tempfile, pathlib, yaml, zenoh
 from importlib.metadata import version
 explore, supervisor_file, worker_file = sys.argv[1:]
 
@@ -128,6 +128,7 @@ with socket.socket() as s:
     port = s.getsockname()[1]
 here = f"tcp/127.0.0.1:{port}"
 tmp = pathlib.Path(tempfile.mkdtemp(prefix="explore-k8s-topology."))
+atexit.register(shutil.rmtree, tmp, ignore_errors=True)
 (tmp / "tiny.toml").write_text('name = "tiny"\nworlds = ["cave"]\nstrategies = ["closest"]\nruns = 2\n'
                                'time_limit_s = 120.0\n[config.trial]\nsim_time_cap_s = 20.0\n')
 client = next(d for d in yaml.safe_load_all(open(supervisor_file)) if d and d["kind"] == "ConfigMap")
@@ -172,7 +173,6 @@ if s.returncode != 0 or w.returncode != 0 or len(results) != 2 or not all('"stat
     print(f"FAIL: the supervisor (status {s.returncode}) and worker (status {w.returncode}) through a router:\n"
           f"--- supervisor\n{sup_out[-2000:]}\n--- worker\n{wrk_out[-2000:]}", file=sys.stderr)
     sys.exit(1)
-subprocess.run(["rm", "-rf", str(tmp)])
 print(f"topology: supervisor and worker with the manifests' arguments ran 2 trials through a zenoh {version('eclipse-zenoh')} router")
 PY
 echo "PASS: deploy/k8s"
