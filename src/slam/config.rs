@@ -91,8 +91,8 @@ pub struct SlamConfig {
     /// Use the odometry prediction, with its propagated covariance, as a prior in the ICP solve
     /// (false: the plain ICP of Holz et al. 2010 with the degeneracy projection).
     pub odometry_prior: bool,
-    /// Learn the odometry's systematic error online and correct the prediction by it (see
-    /// [`super::OdometryCalibration`]).
+    /// Correct the prediction by the odometry's systematic error learnt online (see
+    /// [`super::OdometryCalibration`]; off by default: README "SLAM" has the measurements).
     pub odometry_calibration: bool,
     pub scan_sigma_m: f64,
     pub pose_sigma_floor_m: f64,
@@ -118,7 +118,7 @@ impl Default for SlamConfig {
             max_correction_rad: MAX_CORRECTION_DEFAULT_DEG.to_radians(),
             degenerate_information: DEGENERATE_INFORMATION_DEFAULT,
             odometry_prior: true,
-            odometry_calibration: true,
+            odometry_calibration: false,
             scan_sigma_m: SCAN_SIGMA_DEFAULT_M,
             pose_sigma_floor_m: POSE_SIGMA_FLOOR_DEFAULT_M,
             pose_sigma_floor_rad: POSE_SIGMA_FLOOR_DEFAULT_DEG.to_radians(),
