@@ -59,12 +59,12 @@ use std::time::Instant;
 /// lookup radius (0.5 m) of any stored point: most of what it sees is not in the map at all.
 pub const NOVEL_SCAN_MAX_OVERLAP: f64 = 0.2;
 
-/// ... while the map holds fewer than this many times `min_correspondences` points; on a larger
-/// map, once this many consecutive scans were such (half a second at 10 Hz: the robot has come
-/// out of a place where the laser saw next to nothing, such as a hall wider than its range, into
-/// ground the map has never seen, and would otherwise dead-reckon until it returns to mapped
-/// ground; one bad scan is still refused).
+/// ... at once while the map holds fewer than this many times `min_correspondences` points ...
 pub const NOVEL_MAP_MAX_CORRESPONDENCES: usize = 2;
+/// ... and on a larger map once this many consecutive scans were such (half a second at 10 Hz:
+/// the robot has come out of a place where the laser saw next to nothing, such as a hall wider
+/// than its range, into ground the map has never seen, and would otherwise dead-reckon until it
+/// returns to mapped ground; one bad scan is still refused).
 pub const NOVEL_SCAN_STREAK: u32 = 5;
 
 /// The outcome of one tick's registration.
