@@ -73,3 +73,70 @@ fn a_robot_that_moves_is_not_stuck() {
     }
     assert_eq!(e.stuck_events(), 0);
 }
+
+/// A corridor too narrow to be traversable (0.25 m from its centre line to either wall, under
+/// d_max = 0.30 m, but wider than the 0.20 m footprint) between walls from x = 15 to x = 65 cells;
+/// known free space goes on to x = 5 and x = 75, open to unknown space, so that the frontiers lie
+/// at both ends. A closed room above the corridor has its doorway next to the robot: the robot's
+/// escape region meets traversable space first in the room, which has no frontier.
+fn corridor_with_a_closed_room() -> Vec<CellUpdate> {
+    let free = CellCounts { hits: 0, misses: 4 };
+    let wall = CellCounts { hits: 4, misses: 0 };
+    let mut cells = Vec::new();
+    for y in 0..H {
+        for x in 0..W {
+            let in_corridor = (5..=75).contains(&x) && (11..=19).contains(&y);
+            let corridor_wall = (15..=65).contains(&x) && (y == 10 || y == 20);
+            let doorway = y == 20 && (38..=46).contains(&x);
+            let in_room = (31..=51).contains(&x) && (21..=39).contains(&y);
+            let room_wall = (30..=52).contains(&x) && (20..=40).contains(&y) && !in_room;
+            let counts = if in_corridor || doorway || in_room {
+                free
+            } else if corridor_wall || room_wall {
+                wall
+            } else {
+                continue;
+            };
+            cells.push(CellUpdate { flat_index: y * W + x, counts });
+        }
+    }
+    cells
+}
+
+#[test]
+fn a_robot_boxed_in_by_its_own_bump_marks_leaves_the_other_way() {
+    let mut e = explorer();
+    let (x0, y0) = (50.5 * RES_M, 15.5 * RES_M);
+    let at =
+        |tick: u64| PoseEstimate { tick, pose_in_map: Pose2::new(x0, y0, 0.0), registration_failures: 0 };
+    let empty = |tick: u64| MapUpdate { tick, rebase: Vec::new(), insertions: Vec::new(), cells: Vec::new() };
+    let first = e.step(
+        &at(0),
+        &MapUpdate {
+            tick: 0,
+            rebase: Vec::new(),
+            insertions: Vec::new(),
+            cells: corridor_with_a_closed_room(),
+        },
+    );
+    let goal0 = first.goal.expect("a goal at tick 0");
+    assert!(goal0.goal_in_map.x_m > x0, "the closest frontier is the corridor's east end: {goal0:?}");
+    let mut replan = None;
+    for tick in 1..=(STUCK_TIME_S / 0.1).round() as u64 + 1 {
+        let out = e.step(&at(tick), &empty(tick));
+        if let Some(goal) = out.goal {
+            replan = Some((goal, out.path.expect("a path with the goal")));
+            break;
+        }
+    }
+    let (goal, path) = replan.expect("the stuck robot replanned");
+    assert_eq!(e.stuck_events(), 1);
+    // The way east is what it bumped into; the way west is open. Forgetting the bump marks
+    // because the first escape region led only into the closed room would send it east again.
+    assert!(goal.goal_in_map.x_m < x0, "replanned east again, into the spot it is stuck at: {goal:?}");
+    let spot = WorldPoint::new(x0 + BUMPED_AHEAD_M, y0);
+    assert!(
+        path.waypoints_in_map.iter().all(|w| w.distance_m(spot) > 0.1),
+        "the replan went through the spot"
+    );
+}

@@ -303,19 +303,24 @@ impl ExplorerNode {
         self.fill_passable(robot_flat, tick);
         let geometry = *self.replica.grid().geometry();
         self.reach_frontiers(robot_flat);
+        if self.frontiers.is_empty() {
+            // The robot may stand in a pocket of traversable space cut off by clutter (or the
+            // escape region may have led only into one). Before concluding that nothing is left,
+            // let it pass through every known-free cell around it where its footprint fits,
+            // still avoiding the cells it bumped into.
+            self.grow_escape_region(robot_flat, self.config.footprint_radius_m, false, tick);
+            self.reach_frontiers(robot_flat);
+        }
         if self.frontiers.is_empty() && self.stuck_series.0 > 0 {
             // The robot's own bump marks may box it in: forget them before concluding that
             // nothing is left (if it is still wedged, the stuck series goes on to `Stuck`).
             self.bumped_until.iter_mut().for_each(|t| *t = 0);
             self.fill_passable(robot_flat, tick);
             self.reach_frontiers(robot_flat);
-        }
-        if self.frontiers.is_empty() {
-            // The robot may stand in a pocket of traversable space cut off by clutter (or the
-            // escape region may have led only into one). Before concluding that nothing is left,
-            // let it pass through every known-free cell around it where its footprint fits.
-            self.grow_escape_region(robot_flat, self.config.footprint_radius_m, false, tick);
-            self.reach_frontiers(robot_flat);
+            if self.frontiers.is_empty() {
+                self.grow_escape_region(robot_flat, self.config.footprint_radius_m, false, tick);
+                self.reach_frontiers(robot_flat);
+            }
         }
         self.goal = None;
         self.path_blocked = false;
