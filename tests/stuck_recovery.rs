@@ -140,3 +140,70 @@ fn a_robot_boxed_in_by_its_own_bump_marks_leaves_the_other_way() {
         "the replan went through the spot"
     );
 }
+
+#[test]
+fn a_goal_closer_than_the_bump_mark_is_given_up_when_the_robot_cannot_reach_it() {
+    // Known free space up to column 14, unknown beyond: the closest frontier is 0.175 m ahead of
+    // the robot, outside the goal tolerance (0.15 m) and closer than the bump mark's distance.
+    let free = CellCounts { hits: 0, misses: 4 };
+    let cells = (0..H)
+        .flat_map(|y| (0..=14).map(move |x| CellUpdate { flat_index: y * W + x, counts: free }))
+        .collect();
+    let mut e = explorer();
+    let x0 = 10.5 * RES_M;
+    let first = step(&mut e, 0, x0, cells).goal.expect("a goal at tick 0");
+    assert!(first.goal_in_map.distance_m(WorldPoint::new(x0, 20.5 * RES_M)) < BUMPED_AHEAD_M);
+    let mut goals = Vec::new();
+    for tick in 1..=(3.0 * STUCK_TIME_S / 0.1).round() as u64 {
+        if let Some(goal) = step(&mut e, tick, x0, Vec::new()).goal {
+            goals.push(goal);
+        }
+    }
+    // A robot that cannot get there is wedged against whatever hides the goal's unknown
+    // neighbours: every replan picks another frontier, never the one it is stuck before.
+    assert!(!goals.is_empty(), "the stuck robot never replanned");
+    for goal in &goals {
+        assert!(
+            goal.goal_in_map.distance_m(first.goal_in_map) > 0.25,
+            "replanned to the goal it cannot reach: {goal:?} after {first:?}"
+        );
+    }
+}
+
+#[test]
+fn the_escape_region_keeps_out_of_gaps_the_footprint_may_not_fit() {
+    // A corridor between walls at y = 10 and y = 20 (0.25 m from the centre line to either wall:
+    // the 0.20 m footprint fits with a cell's margin) from x = 30 to x = 70, narrowed by walls at
+    // y = 11 and y = 19 for x = 30..40 (0.20 m: touching, at the map's resolution). Known free
+    // space goes on to x = 5 and x = 75, open to unknown space. The robot stands in the wide part
+    // at x = 44, nearer the west end, through the narrow part.
+    let free = CellCounts { hits: 0, misses: 4 };
+    let wall = CellCounts { hits: 4, misses: 0 };
+    let mut cells = Vec::new();
+    for y in 10..=20u32 {
+        for x in 5..=75u32 {
+            let outer = (30..=70).contains(&x) && (y == 10 || y == 20);
+            let inner = (30..=40).contains(&x) && (y == 11 || y == 19);
+            let counts = if outer || inner { wall } else { free };
+            cells.push(CellUpdate { flat_index: y * W + x, counts });
+        }
+    }
+    // Open space above and below the corridor's ends, so that the ends are traversable.
+    for y in (0..10u32).chain(21..H) {
+        for x in (5..30u32).chain(71..=75) {
+            cells.push(CellUpdate { flat_index: y * W + x, counts: free });
+        }
+    }
+    let mut e = explorer();
+    let (x0, y0) = (44.5 * RES_M, 15.5 * RES_M);
+    let estimate = PoseEstimate { tick: 0, pose_in_map: Pose2::new(x0, y0, 0.0), registration_failures: 0 };
+    let out = e.step(&estimate, &MapUpdate { tick: 0, rebase: Vec::new(), insertions: Vec::new(), cells });
+    let path = out.path.expect("a path at tick 0");
+    let narrow =
+        |w: &WorldPoint| (30.0 * RES_M..=41.0 * RES_M).contains(&w.x_m) && (0.5..0.95).contains(&w.y_m);
+    assert!(
+        !path.waypoints_in_map.iter().any(narrow),
+        "the path squeezes through the 0.20 m gap: {:?}",
+        out.goal
+    );
+}

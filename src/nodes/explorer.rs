@@ -275,15 +275,20 @@ impl ExplorerNode {
     fn finish_goal(&mut self, flat: usize) {
         self.goal = None;
         if self.replica.grid().has_unknown_neighbour(flat) {
-            let geometry = *self.replica.grid().geometry();
-            let r = (self.config.unobservable_radius_m / geometry.resolution_m).ceil() as i32;
-            let c = geometry.cell_at(flat);
-            for dy in -r..=r {
-                for dx in -r..=r {
-                    if dx * dx + dy * dy <= r * r {
-                        if let Some(i) = geometry.flat_index(c.offset(dx, dy)) {
-                            self.unobservable[i] = true;
-                        }
+            self.mark_unobservable_around(flat);
+        }
+    }
+
+    /// Marks the cells within [`ExplorerConfig::unobservable_radius_m`] of `flat` unobservable.
+    fn mark_unobservable_around(&mut self, flat: usize) {
+        let geometry = *self.replica.grid().geometry();
+        let r = (self.config.unobservable_radius_m / geometry.resolution_m).ceil() as i32;
+        let c = geometry.cell_at(flat);
+        for dy in -r..=r {
+            for dx in -r..=r {
+                if dx * dx + dy * dy <= r * r {
+                    if let Some(i) = geometry.flat_index(c.offset(dx, dy)) {
+                        self.unobservable[i] = true;
                     }
                 }
             }
@@ -308,7 +313,7 @@ impl ExplorerNode {
             // escape region may have led only into one). Before concluding that nothing is left,
             // let it pass through every known-free cell around it where its footprint fits,
             // still avoiding the cells it bumped into.
-            self.grow_escape_region(robot_flat, self.config.footprint_radius_m, false, tick);
+            self.grow_escape_region(robot_flat, self.footprint_fit_m(), false, tick);
             self.reach_frontiers(robot_flat);
         }
         if self.frontiers.is_empty() && self.stuck_series.0 > 0 {
@@ -318,7 +323,7 @@ impl ExplorerNode {
             self.fill_passable(robot_flat, tick);
             self.reach_frontiers(robot_flat);
             if self.frontiers.is_empty() {
-                self.grow_escape_region(robot_flat, self.config.footprint_radius_m, false, tick);
+                self.grow_escape_region(robot_flat, self.footprint_fit_m(), false, tick);
                 self.reach_frontiers(robot_flat);
             }
         }
@@ -392,13 +397,20 @@ impl ExplorerNode {
             (1, position)
         };
         let geometry = *self.replica.grid().geometry();
-        let Some(ahead) = self
+        let ahead = self
             .path_cells
             .iter()
             .map(|&c| geometry.center_of(geometry.cell_at(c)))
-            .find(|p| p.distance_m(position) >= BUMPED_AHEAD_M)
-        else {
-            return true;
+            .find(|p| p.distance_m(position) >= BUMPED_AHEAD_M);
+        let ahead = match (ahead, self.path_cells.last()) {
+            (Some(ahead), _) => ahead,
+            // The goal lies closer than that and the robot cannot get there: whatever hides its
+            // unknown neighbours is in the way. Give it up as unobservable, and mark the spot.
+            (None, Some(&goal_flat)) => {
+                self.mark_unobservable_around(goal_flat);
+                geometry.center_of(geometry.cell_at(goal_flat))
+            }
+            (None, None) => return true,
         };
         let robot_cell = geometry.cell_of(position);
         let until = tick + (BUMPED_EXPIRY_S / self.dt_s).ceil() as Tick;
@@ -432,11 +444,19 @@ impl ExplorerNode {
         }
         // First where the footprint fits; if that region never meets traversable space, any
         // known-free cell (the robot got here, so it can get back).
-        for min_clearance_m in [self.config.footprint_radius_m, 0.0] {
+        for min_clearance_m in [self.footprint_fit_m(), 0.0] {
             if self.grow_escape_region(robot_flat, min_clearance_m, true, tick) {
                 return;
             }
         }
+    }
+
+    /// The clearance of a cell (between cell centres) at which the footprint surely fits: its
+    /// radius plus half a cell's diagonal, since the nearest obstacle cell's edge may lie that
+    /// much closer than its centre.
+    fn footprint_fit_m(&self) -> f64 {
+        let resolution_m = self.replica.grid().geometry().resolution_m;
+        self.config.footprint_radius_m + resolution_m * std::f64::consts::FRAC_1_SQRT_2
     }
 
     /// Dijkstra from the robot over the passable cells, then the frontiers it reaches.

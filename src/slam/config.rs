@@ -92,7 +92,7 @@ pub struct SlamConfig {
     /// (false: the plain ICP of Holz et al. 2010 with the degeneracy projection).
     pub odometry_prior: bool,
     /// Correct the prediction by the odometry's systematic error learnt online (see
-    /// [`super::OdometryCalibration`]; off by default: README "SLAM" has the measurements).
+    /// [`super::OdometryCalibration`]; on by default: README "SLAM" has the measurements).
     pub odometry_calibration: bool,
     pub scan_sigma_m: f64,
     pub pose_sigma_floor_m: f64,
@@ -118,7 +118,7 @@ impl Default for SlamConfig {
             max_correction_rad: MAX_CORRECTION_DEFAULT_DEG.to_radians(),
             degenerate_information: DEGENERATE_INFORMATION_DEFAULT,
             odometry_prior: true,
-            odometry_calibration: false,
+            odometry_calibration: true,
             scan_sigma_m: SCAN_SIGMA_DEFAULT_M,
             pose_sigma_floor_m: POSE_SIGMA_FLOOR_DEFAULT_M,
             pose_sigma_floor_rad: POSE_SIGMA_FLOOR_DEFAULT_DEG.to_radians(),
