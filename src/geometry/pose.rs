@@ -13,8 +13,11 @@ pub struct Pose2 {
 }
 
 /// Wraps an angle to `(-pi, pi]`.
+#[inline]
 pub fn normalize_angle_rad(angle_rad: f64) -> f64 {
-    let mut a = angle_rad % (2.0 * PI);
+    // The remainder of an angle already within one turn is the angle itself (IEEE 754's fmod
+    // is exact), so the library call is only made for the others.
+    let mut a = if angle_rad.abs() < 2.0 * PI { angle_rad } else { angle_rad % (2.0 * PI) };
     if a <= -PI {
         a += 2.0 * PI;
     } else if a > PI {
@@ -85,6 +88,28 @@ mod tests {
         let iso = a.to_isometry() * d.to_isometry();
         let c = Pose2::from_isometry(&iso);
         assert!((c.x_m - b.x_m).abs() < 1e-12 && (c.theta_rad - b.theta_rad).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_in_range_shortcut_is_the_remainder() {
+        let turn = 2.0 * PI;
+        let below = f64::from_bits(turn.to_bits() - 1);
+        let above = f64::from_bits(turn.to_bits() + 1);
+        for a in [0.0, -0.0, 1e-300, 1.0, -1.0, PI, -PI, 4.0, -4.0, 6.0, -6.0, below, -below, turn, -turn, above]
+            .into_iter()
+            .chain([-above, 7.0, -7.0, 1e6, -1e6, f64::NAN, f64::INFINITY, f64::NEG_INFINITY])
+        {
+            let reference = {
+                let mut r = a % turn;
+                if r <= -PI {
+                    r += turn;
+                } else if r > PI {
+                    r -= turn;
+                }
+                r
+            };
+            assert_eq!(normalize_angle_rad(a).to_bits(), reference.to_bits(), "{a}");
+        }
     }
 
     #[test]

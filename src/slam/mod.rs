@@ -18,6 +18,7 @@ mod point_map;
 mod pose_graph;
 mod pose_uncertainty;
 mod scan_points;
+mod sparse_cholesky;
 #[cfg(test)]
 mod tests_backend;
 

@@ -37,23 +37,73 @@ pub enum Surface {
 /// to the query itself; point-to-line residuals along the matched point's normal make that
 /// approximation harmless.
 pub struct PointMap {
-    points_in_map: Vec<WorldPoint>,
-    normals: Vec<[f64; 2]>,
-    /// Per point, the centroid of the neighbourhood its normal came from: the line ICP matches
-    /// against passes through it (a smoother anchor than the one noisy return).
-    anchors: Vec<WorldPoint>,
-    normal_support: Vec<u8>,
-    /// Per point, the unit vector from it towards the sensor that first observed it (`[0, 0]`
-    /// if unknown): which side of its surface was seen.
-    views: Vec<[f64; 2]>,
+    /// Per point, its position and its bucket's next point.
+    stored: Vec<Stored>,
+    /// Per point, what ICP reads of it besides the position.
+    attributes: Vec<Attributes>,
     min_distance_m: f64,
     buckets: GridGeometry,
     bucket_head: Vec<u32>,
-    bucket_next: Vec<u32>,
+    /// Cells of the bucket grid around a query that [`Self::nearest_refined`] searches: the
+    /// minimum distance in bucket cells, rounded up.
+    refine_reach_cells: i32,
+    /// Whether the bucket grid has the lookup grid's origin and cell size (bit for bit), so that a
+    /// query's lookup cell is its bucket cell too and need not be computed twice.
+    buckets_match_lookup: bool,
     lookup: GridGeometry,
     lookup_radius_m: f64,
     nearest: Vec<u32>,
     nearest_d2: Vec<f32>,
+}
+
+/// A stored point in the order of insertion, with the link of its bucket's list (newest first).
+#[derive(Debug, Clone, Copy)]
+struct Stored {
+    point_in_map: WorldPoint,
+    /// The next (older) point of the same bucket, [`NONE`] at the end.
+    next_in_bucket: u32,
+}
+
+/// What a stored point's neighbourhood and observation say (kept apart from the positions the
+/// bucket searches scan).
+#[derive(Debug, Clone, Copy)]
+struct Attributes {
+    /// The unit normal of the stored points around it, `[0, 0]` while not line-like.
+    normal: [f64; 2],
+    /// The centroid of the neighbourhood its normal came from: the line ICP matches against
+    /// passes through it (a smoother anchor than the one noisy return).
+    anchor_in_map: WorldPoint,
+    /// How many points the normal was estimated from.
+    normal_support: u8,
+    /// The unit vector from it towards the sensor that first observed it (`[0, 0]` if unknown):
+    /// which side of its surface was seen.
+    view: [f64; 2],
+}
+
+/// `v.floor() as i32`, bit for bit (saturating, NaN to 0), without the library call `floor` is
+/// on targets without SSE 4.1: truncation towards zero, one less for a negative non-integer.
+#[inline]
+fn floor_to_i32(v: f64) -> i32 {
+    let t = v as i32;
+    if (t as f64) > v { t.saturating_sub(1) } else { t }
+}
+
+/// [`GridGeometry::cell_of`] with [`floor_to_i32`] (the same cell).
+#[inline]
+fn cell_of(g: &GridGeometry, p: WorldPoint) -> (i32, i32) {
+    (
+        floor_to_i32((p.x_m - g.origin.x_m) / g.resolution_m),
+        floor_to_i32((p.y_m - g.origin.y_m) / g.resolution_m),
+    )
+}
+
+/// The cells `c - reach ..= c + reach` of an axis of `size` cells that lie in the grid, in
+/// ascending order.
+#[inline]
+fn clipped_span(c: i32, reach: i32, size: u32) -> std::ops::Range<usize> {
+    let (c, reach) = (i64::from(c), i64::from(reach));
+    let (lo, hi) = ((c - reach).max(0), (c + reach + 1).min(i64::from(size)));
+    if lo < hi { lo as usize..hi as usize } else { 0..0 }
 }
 
 impl PointMap {
@@ -62,15 +112,15 @@ impl PointMap {
     pub fn new(geometry: GridGeometry, min_distance_m: f64, lookup_radius_m: f64) -> Self {
         let buckets = GridGeometry::covering(geometry.origin, geometry.max_corner(), min_distance_m);
         Self {
-            points_in_map: Vec::new(),
-            normals: Vec::new(),
-            anchors: Vec::new(),
-            normal_support: Vec::new(),
-            views: Vec::new(),
+            stored: Vec::new(),
+            attributes: Vec::new(),
             min_distance_m,
             bucket_head: vec![NONE; buckets.len()],
             buckets,
-            bucket_next: Vec::new(),
+            refine_reach_cells: (min_distance_m / buckets.resolution_m).ceil() as i32,
+            buckets_match_lookup: buckets.origin.x_m.to_bits() == geometry.origin.x_m.to_bits()
+                && buckets.origin.y_m.to_bits() == geometry.origin.y_m.to_bits()
+                && buckets.resolution_m.to_bits() == geometry.resolution_m.to_bits(),
             lookup: geometry,
             lookup_radius_m,
             nearest: vec![NONE; geometry.len()],
@@ -79,11 +129,11 @@ impl PointMap {
     }
 
     pub fn len(&self) -> usize {
-        self.points_in_map.len()
+        self.stored.len()
     }
 
     pub fn is_empty(&self) -> bool {
-        self.points_in_map.is_empty()
+        self.stored.is_empty()
     }
 
     /// The minimum distance between two stored points: the map's point spacing.
@@ -92,28 +142,29 @@ impl PointMap {
     }
 
     pub fn point(&self, index: u32) -> WorldPoint {
-        self.points_in_map[index as usize]
+        self.stored[index as usize].point_in_map
     }
 
     /// The unit normal stored with point `index`, `[0, 0]` if none.
     pub fn normal(&self, index: u32) -> [f64; 2] {
-        self.normals[index as usize]
+        self.attributes[index as usize].normal
     }
 
     /// The unit vector from point `index` towards the sensor that first observed it, `[0, 0]` if
     /// it was inserted without one.
     #[inline]
     pub fn view(&self, index: u32) -> [f64; 2] {
-        self.views[index as usize]
+        self.attributes[index as usize].view
     }
 
     /// How ICP may use point `index` as a correspondence.
     #[inline]
     pub fn surface(&self, index: u32) -> Surface {
-        let [nx, ny] = self.normals[index as usize];
+        let a = &self.attributes[index as usize];
+        let [nx, ny] = a.normal;
         if nx != 0.0 || ny != 0.0 {
-            Surface::Line([nx, ny], self.anchors[index as usize])
-        } else if self.normal_support[index as usize] >= NORMAL_SUPPORT_FINAL {
+            Surface::Line([nx, ny], a.anchor_in_map)
+        } else if a.normal_support >= NORMAL_SUPPORT_FINAL {
             Surface::Corner
         } else {
             Surface::Sparse
@@ -124,42 +175,75 @@ impl PointMap {
     /// radius of that centre.
     #[inline]
     pub fn nearest_to(&self, query: WorldPoint) -> Option<u32> {
+        self.lookup_cell(query).map(|(_, n)| n)
+    }
+
+    /// `query`'s lookup cell (x, y) and the stored point nearest to its centre (see
+    /// [`Self::nearest_to`]).
+    #[inline]
+    fn lookup_cell(&self, query: WorldPoint) -> Option<((usize, usize), u32)> {
         let g = &self.lookup;
         let fx = (query.x_m - g.origin.x_m) / g.resolution_m;
         let fy = (query.y_m - g.origin.y_m) / g.resolution_m;
         if !(fx >= 0.0 && fy >= 0.0 && fx < g.width as f64 && fy < g.height as f64) {
             return None;
         }
-        let i = fy as usize * g.width as usize + fx as usize;
-        let n = self.nearest[i];
-        (n != NONE).then_some(n)
+        // Both in [0, width or height), below 2³²: the u32 conversion truncates alike and is
+        // cheaper than the usize one.
+        let (x, y) = (fx as u32 as usize, fy as u32 as usize);
+        let n = self.nearest[y * g.width as usize + x];
+        (n != NONE).then_some(((x, y), n))
     }
 
     /// Calls `f` with every stored point within `radius_m` of `p` until `f` returns true;
-    /// returns whether it did.
+    /// returns whether it did. Buckets are visited row by row, each bucket's points newest first.
     fn any_within(&self, p: WorldPoint, radius_m: f64, mut f: impl FnMut(u32, f64) -> bool) -> bool {
         let g = &self.buckets;
-        let c = g.cell_of(p);
+        let (cx, cy) = cell_of(g, p);
         let reach = (radius_m / g.resolution_m).ceil() as i32;
         let r2 = radius_m * radius_m;
-        for dy in -reach..=reach {
-            for dx in -reach..=reach {
-                let Some(flat) = g.flat_index(crate::grid::CellIndex::new(c.x + dx, c.y + dy)) else {
-                    continue;
-                };
-                let mut j = self.bucket_head[flat];
+        let w = g.width as usize;
+        let xs = clipped_span(cx, reach, g.width);
+        for y in clipped_span(cy, reach, g.height) {
+            for &head in &self.bucket_head[y * w + xs.start..y * w + xs.end] {
+                let mut j = head;
                 while j != NONE {
-                    let q = self.points_in_map[j as usize];
-                    let (ex, ey) = (q.x_m - p.x_m, q.y_m - p.y_m);
+                    let s = self.stored[j as usize];
+                    let (ex, ey) = (s.point_in_map.x_m - p.x_m, s.point_in_map.y_m - p.y_m);
                     let d2 = ex * ex + ey * ey;
                     if d2 <= r2 && f(j, d2) {
                         return true;
                     }
-                    j = self.bucket_next[j as usize];
+                    j = s.next_in_bucket;
                 }
             }
         }
         false
+    }
+
+    /// Lowers `best` (squared distance in m², index) to the stored point strictly nearer to
+    /// `query` than `best.0` in the buckets within [`Self::refine_reach_cells`] of bucket
+    /// `(cx, cy)`, the first such in [`Self::any_within`]'s order on ties.
+    #[inline]
+    fn refine_in_buckets(&self, (cx, cy): (i32, i32), query: WorldPoint, best: &mut (f64, u32)) {
+        let g = &self.buckets;
+        let reach = self.refine_reach_cells;
+        let w = g.width as usize;
+        let xs = clipped_span(cx, reach, g.width);
+        for y in clipped_span(cy, reach, g.height) {
+            for &head in &self.bucket_head[y * w + xs.start..y * w + xs.end] {
+                let mut j = head;
+                while j != NONE {
+                    let s = self.stored[j as usize];
+                    let (ex, ey) = (s.point_in_map.x_m - query.x_m, s.point_in_map.y_m - query.y_m);
+                    let d2 = ex * ex + ey * ey;
+                    if d2 < best.0 {
+                        *best = (d2, j);
+                    }
+                    j = s.next_in_bucket;
+                }
+            }
+        }
     }
 
     /// Whether a stored point lies strictly within the minimum distance of `p`.
@@ -172,35 +256,40 @@ impl PointMap {
     /// else [`Self::nearest_to`]'s candidate.
     #[inline]
     pub fn nearest_refined(&self, query: WorldPoint) -> Option<u32> {
-        let candidate = self.nearest_to(query)?;
-        let q = self.points_in_map[candidate as usize];
+        let ((x, y), candidate) = self.lookup_cell(query)?;
+        let q = self.stored[candidate as usize].point_in_map;
         let (ex, ey) = (q.x_m - query.x_m, q.y_m - query.y_m);
         let mut best = (ex * ex + ey * ey, candidate);
         if best.0 <= self.min_distance_m * self.min_distance_m {
-            self.any_within(query, self.min_distance_m, |j, d2| {
-                if d2 < best.0 {
-                    best = (d2, j);
-                }
-                false
-            });
+            // Only a point strictly nearer than the candidate replaces it, and the candidate lies
+            // within the minimum distance: exactly the points `any_within` would offer. With the
+            // grids aligned, the lookup cell (in the grid, so its coordinates are the floors) is
+            // the bucket cell.
+            let bucket = if self.buckets_match_lookup {
+                (x as i32, y as i32)
+            } else {
+                cell_of(&self.buckets, query)
+            };
+            self.refine_in_buckets(bucket, query, &mut best);
         }
         Some(best.1)
     }
 
     /// Re-estimates the normal of point `j` from the stored points around it.
     fn refresh_normal(&mut self, j: u32) {
-        let p = self.points_in_map[j as usize];
+        let p = self.stored[j as usize].point_in_map;
         let mut near = [WorldPoint::new(0.0, 0.0); 32];
         let mut n = 0usize;
         self.any_within(p, NORMAL_RADIUS_M, |k, _| {
-            near[n] = self.points_in_map[k as usize];
+            near[n] = self.stored[k as usize].point_in_map;
             n += 1;
             n == near.len()
         });
-        self.normal_support[j as usize] = n.min(u8::MAX as usize) as u8;
         let (normal, anchor) = line_normal(&near[..n]);
-        self.normals[j as usize] = normal;
-        self.anchors[j as usize] = anchor;
+        let a = &mut self.attributes[j as usize];
+        a.normal_support = n.min(u8::MAX as usize) as u8;
+        a.normal = normal;
+        a.anchor_in_map = anchor;
     }
 
     /// Adds `p` unless a stored point lies within the minimum distance or `p` is outside the map,
@@ -215,23 +304,21 @@ impl PointMap {
         if !p.is_finite() || self.has_point_near(p) {
             return false;
         }
-        let Some(bucket) = self.buckets.flat_index(self.buckets.cell_of(p)) else {
+        let (bx, by) = cell_of(&self.buckets, p);
+        let Some(bucket) = self.buckets.flat_index(crate::grid::CellIndex::new(bx, by)) else {
             return false;
         };
-        let index = self.points_in_map.len() as u32;
-        self.points_in_map.push(p);
-        self.normals.push([0.0, 0.0]);
-        self.anchors.push(p);
-        self.normal_support.push(0);
+        let index = self.stored.len() as u32;
+        self.stored.push(Stored { point_in_map: p, next_in_bucket: self.bucket_head[bucket] });
         let (vx, vy) = (sensor_in_map.x_m - p.x_m, sensor_in_map.y_m - p.y_m);
         let norm = vx.hypot(vy);
-        self.views.push(if norm > 0.0 && norm.is_finite() { [vx / norm, vy / norm] } else { [0.0, 0.0] });
-        self.bucket_next.push(self.bucket_head[bucket]);
+        let view = if norm > 0.0 && norm.is_finite() { [vx / norm, vy / norm] } else { [0.0, 0.0] };
+        self.attributes.push(Attributes { normal: [0.0, 0.0], anchor_in_map: p, normal_support: 0, view });
         self.bucket_head[bucket] = index;
         self.stamp(index, p);
         let mut stale = Vec::new();
         self.any_within(p, NORMAL_RADIUS_M, |k, _| {
-            if self.normal_support[k as usize] < NORMAL_SUPPORT_FINAL {
+            if self.attributes[k as usize].normal_support < NORMAL_SUPPORT_FINAL {
                 stale.push(k);
             }
             false
@@ -245,11 +332,11 @@ impl PointMap {
     fn stamp(&mut self, index: u32, p: WorldPoint) {
         let g = self.lookup;
         let r_cells = (self.lookup_radius_m / g.resolution_m).ceil() as i64;
-        let c = g.cell_of(p);
+        let (cell_x, cell_y) = cell_of(&g, p);
         let r2 = self.lookup_radius_m * self.lookup_radius_m;
         let (w, h) = (g.width as i64, g.height as i64);
-        let (x0, x1) = ((c.x as i64 - r_cells).max(0), (c.x as i64 + r_cells).min(w - 1));
-        let (y0, y1) = ((c.y as i64 - r_cells).max(0), (c.y as i64 + r_cells).min(h - 1));
+        let (x0, x1) = ((cell_x as i64 - r_cells).max(0), (cell_x as i64 + r_cells).min(w - 1));
+        let (y0, y1) = ((cell_y as i64 - r_cells).max(0), (cell_y as i64 + r_cells).min(h - 1));
         for y in y0..=y1 {
             let cy = g.origin.y_m + (y as f64 + 0.5) * g.resolution_m;
             let ey = cy - p.y_m;
@@ -321,6 +408,55 @@ mod tests {
         assert_eq!(m.nearest_to(WorldPoint::new(-1.0, 1.0)), None, "outside the map");
         assert!(!m.insert(WorldPoint::new(f64::NAN, 1.0)));
         assert_eq!(m.nearest_refined(WorldPoint::new(1.07, 1.01)), Some(1));
+    }
+
+    /// The nearest-point lookup as it was before the aligned-grid shortcut: the candidate, lowered
+    /// through [`PointMap::any_within`].
+    fn nearest_refined_reference(m: &PointMap, query: WorldPoint) -> Option<u32> {
+        let candidate = m.nearest_to(query)?;
+        let q = m.point(candidate);
+        let (ex, ey) = (q.x_m - query.x_m, q.y_m - query.y_m);
+        let mut best = (ex * ex + ey * ey, candidate);
+        if best.0 <= m.min_distance_m * m.min_distance_m {
+            m.any_within(query, m.min_distance_m, |j, d2| {
+                if d2 < best.0 {
+                    best = (d2, j);
+                }
+                false
+            });
+        }
+        Some(best.1)
+    }
+
+    #[test]
+    fn refined_lookup_matches_the_bucket_search() {
+        use rand::{Rng, SeedableRng};
+        for origin in [WorldPoint::new(0.0, 0.0), WorldPoint::new(-3.17, 2.03)] {
+            let mut m = PointMap::new(GridGeometry::new(origin, 0.05, 80, 60), 0.05, 0.5);
+            assert!(m.buckets_match_lookup);
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+            let at = |rng: &mut rand_chacha::ChaCha8Rng| {
+                WorldPoint::new(origin.x_m + rng.random_range(-0.2..4.2), origin.y_m + rng.random_range(-0.2..3.2))
+            };
+            for _ in 0..1500 {
+                let p = at(&mut rng);
+                m.insert(p);
+            }
+            for _ in 0..20000 {
+                let q = at(&mut rng);
+                assert_eq!(m.nearest_refined(q), nearest_refined_reference(&m, q), "{q:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn fast_floor_is_floor() {
+        for v in [0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 2.9999, -2.0000001, 1e10, -1e10, 2147483647.5, -2147483648.5]
+            .into_iter()
+            .chain([f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -2147483648.0, -2147483649.0])
+        {
+            assert_eq!(floor_to_i32(v), v.floor() as i32, "{v}");
+        }
     }
 
     #[test]

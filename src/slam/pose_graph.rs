@@ -5,8 +5,9 @@
 //! normalised, with the analytic Jacobians of Grisetti, Kümmerle, Stachniss and Burgard, "A
 //! tutorial on graph-based SLAM" (IEEE ITS Magazine 2010, sec. IV-A); the first node is held
 //! fixed (the gauge). Each iteration solves the sparse normal equations with a Cholesky
-//! factorisation (`nalgebra-sparse`), its symbolic part computed once per call under a
-//! minimum-degree ordering of the poses, and Levenberg-Marquardt damping guards the step.
+//! factorisation (`nalgebra-sparse`'s algorithm, see [`super::sparse_cholesky`]), its symbolic
+//! part computed once per call under a minimum-degree ordering of the poses, and
+//! Levenberg-Marquardt damping guards the step.
 //!
 //! Robust kernel: **Dynamic Covariance Scaling** (Agarwal, Tipaldi, Spinello, Stachniss and
 //! Burgard, "Robust map optimization using dynamic covariance scaling", ICRA 2013) on loop-closure
@@ -23,9 +24,8 @@
 //! triplets, ordered sets): two runs on the same input give bit-identical poses.
 
 use crate::geometry::{Pose2, normalize_angle_rad};
-use nalgebra::{DMatrix, Matrix3, Vector3};
-use nalgebra_sparse::factorization::{CscCholesky, CscSymbolicCholesky};
-use nalgebra_sparse::pattern::SparsityPattern;
+use super::sparse_cholesky::SparseCholesky;
+use nalgebra::{Matrix3, Vector3};
 use std::collections::BTreeSet;
 
 /// Iterations at most. Annealing `Φ` by [`POSE_GRAPH_DCS_ANNEAL_FACTOR_DEFAULT`] from a χ² of
@@ -133,6 +133,9 @@ pub struct PoseGraph {
     /// Per edge, the information of the error `e` (in the measurement's frame): `Mᵀ Ω M` with
     /// `M = diag(R(Z), 1)`, since `e`'s translation is the `from`-frame residual rotated by `Z⁻¹`.
     error_information: Vec<Matrix3<f64>>,
+    /// Per edge, the sine and cosine of its measurement's angle (computed once, not per
+    /// linearisation).
+    measurement_sin_cos: Vec<(f64, f64)>,
 }
 
 /// DCS's scale of an error with `chi2` (Agarwal et al. 2013, eq. 11).
@@ -145,10 +148,11 @@ fn dcs_cost(phi: f64, chi2: f64) -> f64 {
     if chi2 <= phi { chi2 } else { 3.0 * phi - 4.0 * phi * phi / (phi + chi2) }
 }
 
-/// An edge's error and its Jacobians with respect to the poses of `from` (A) and `to` (B).
-fn linearize(xi: Pose2, xj: Pose2, z: Pose2) -> (Vector3<f64>, Matrix3<f64>, Matrix3<f64>) {
+/// An edge's error and its Jacobians with respect to the poses of `from` (A) and `to` (B), for
+/// the measurement `z` whose angle has sine and cosine `(sz, cz)`.
+#[inline]
+fn linearize(xi: Pose2, xj: Pose2, z: Pose2, (sz, cz): (f64, f64)) -> (Vector3<f64>, Matrix3<f64>, Matrix3<f64>) {
     let (si, ci) = xi.theta_rad.sin_cos();
-    let (sz, cz) = z.theta_rad.sin_cos();
     let (dx, dy) = (xj.x_m - xi.x_m, xj.y_m - xi.y_m);
     // Rᵢᵀ (tⱼ − tᵢ) and its derivative with respect to θᵢ.
     let (lx, ly) = (ci * dx + si * dy, -si * dx + ci * dy);
@@ -210,6 +214,7 @@ impl PoseGraph {
         let (s, c) = edge.measurement.theta_rad.sin_cos();
         let m = Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0);
         self.error_information.push(m.transpose() * symmetric * m);
+        self.measurement_sin_cos.push((s, c));
         self.edges.push(edge);
         Ok(())
     }
@@ -224,10 +229,12 @@ impl PoseGraph {
 
     /// χ² of every edge at `poses`.
     fn chi2s<'a>(&'a self, poses: &'a [Pose2]) -> impl Iterator<Item = (&'a PoseEdge, f64)> + 'a {
-        self.edges.iter().zip(&self.error_information).map(move |(edge, info)| {
-            let (e, _, _) = linearize(poses[edge.from], poses[edge.to], edge.measurement);
-            (edge, e.dot(&(info * e)))
-        })
+        self.edges.iter().zip(&self.error_information).zip(&self.measurement_sin_cos).map(
+            move |((edge, info), &sin_cos)| {
+                let (e, _, _) = linearize(poses[edge.from], poses[edge.to], edge.measurement, sin_cos);
+                (edge, e.dot(&(info * e)))
+            },
+        )
     }
 
     /// The robust cost at `poses` with DCS parameter `phi` (see [`OptimizationReport`]).
@@ -276,8 +283,8 @@ impl PoseGraph {
         let mut damping = config.lm_initial_damping.max(MIN_DAMPING);
         let mut candidate = self.nodes.clone();
         for _ in 0..config.max_iterations {
-            solver.assemble(self, &system, phi);
-            let cost_before = self.cost(&self.nodes, phi);
+            // The same sum as `self.cost(&self.nodes, phi)`, from the linearisation's errors.
+            let cost_before = solver.assemble(self, &system, phi);
             let mut accepted = None;
             while damping <= MAX_DAMPING {
                 let Some(step) = solver.solve(damping) else {
@@ -343,7 +350,8 @@ struct BlockSystem {
     slots: Vec<[usize; 4]>,
     /// Per block column, the slot of its diagonal block.
     diagonal_slots: Vec<usize>,
-    pattern: SparsityPattern,
+    /// Scalar row indices of the CSC matrix, sorted per column.
+    row_indices: Vec<usize>,
 }
 
 /// A minimum-degree elimination order of the graph over `free` nodes (exact degrees, explicit
@@ -434,15 +442,7 @@ impl BlockSystem {
             })
             .collect();
         let diagonal_slots = (0..free).map(|p| slot(p, p)).collect();
-        // The offsets and indices are sorted and in range by construction.
-        let pattern = SparsityPattern::try_from_offsets_and_indices(
-            3 * free,
-            3 * free,
-            col_offsets.clone(),
-            row_indices,
-        )
-        .expect("block pattern is well-formed by construction");
-        Self { position, col_offsets, slots, diagonal_slots, pattern }
+        Self { position, col_offsets, slots, diagonal_slots, row_indices }
     }
 
     #[inline]
@@ -458,14 +458,17 @@ impl BlockSystem {
 
 /// The numeric side: values, right-hand side and the factorisation, reused across iterations.
 struct Solver {
+    /// The normal equations' matrix on the block pattern. Only its lower triangle is assembled
+    /// (the factorisation reads no other entry); the upper off-diagonal blocks stay zero.
     values: Vec<f64>,
     damped: Vec<f64>,
     /// Minus the gradient, per scalar column.
     rhs: Vec<f64>,
-    solution: DMatrix<f64>,
-    symbolic: CscSymbolicCholesky,
-    factor: Option<CscCholesky<f64>>,
+    solution: Vec<f64>,
+    cholesky: SparseCholesky,
     diagonal_indices: Vec<usize>,
+    /// Per edge, its robust cost at the last assembly (summed in edge order).
+    costs: Vec<f64>,
 }
 
 impl Solver {
@@ -478,23 +481,32 @@ impl Solver {
             values: vec![0.0; nnz],
             damped: vec![0.0; nnz],
             rhs: vec![0.0; n],
-            solution: DMatrix::zeros(n, 1),
-            symbolic: CscSymbolicCholesky::factor(system.pattern.clone()),
-            factor: None,
+            solution: vec![0.0; n],
+            cholesky: SparseCholesky::new(system.col_offsets.clone(), system.row_indices.clone()),
             diagonal_indices,
+            costs: Vec::with_capacity(system.slots.len()),
         }
     }
 
-    /// The normal equations at the graph's poses, loop edges scaled by DCS with `phi`.
-    fn assemble(&mut self, graph: &PoseGraph, system: &BlockSystem, phi: f64) {
+    /// The normal equations at the graph's poses, loop edges scaled by DCS with `phi`. Returns
+    /// the robust cost at those poses and `phi`, `graph.cost(&graph.nodes, phi)` bit for bit
+    /// (the same errors, terms and summation).
+    fn assemble(&mut self, graph: &PoseGraph, system: &BlockSystem, phi: f64) -> f64 {
         self.values.fill(0.0);
         self.rhs.fill(0.0);
-        for ((edge, info), slots) in graph.edges.iter().zip(&graph.error_information).zip(&system.slots) {
-            let (e, a, b) = linearize(graph.nodes[edge.from], graph.nodes[edge.to], edge.measurement);
+        self.costs.clear();
+        let edges = graph.edges.iter().zip(&graph.error_information).zip(&graph.measurement_sin_cos);
+        for (((edge, info), &sin_cos), slots) in edges.zip(&system.slots) {
+            let (e, a, b) = linearize(graph.nodes[edge.from], graph.nodes[edge.to], edge.measurement, sin_cos);
+            let chi2 = e.dot(&(info * e));
             let info = match edge.kind {
-                EdgeKind::Odometry => *info,
+                EdgeKind::Odometry => {
+                    self.costs.push(chi2);
+                    *info
+                }
                 EdgeKind::LoopClosure => {
-                    let s = dcs_scale(phi, e.dot(&(info * e)));
+                    self.costs.push(dcs_cost(phi, chi2));
+                    let s = dcs_scale(phi, chi2);
                     info * (s * s)
                 }
             };
@@ -514,11 +526,15 @@ impl Solver {
                     self.rhs[3 * j + k] -= g[k];
                 }
             }
-            if let (Some(i), Some(j)) = (pi, pj) {
-                system.add_block(&mut self.values, j, slots[2], &(ia * b));
-                system.add_block(&mut self.values, i, slots[3], &(ib * a));
+            // Of the two off-diagonal blocks, the one below the diagonal: (row j, column i) if
+            // j comes later in the elimination order, else (row i, column j).
+            match (pi, pj) {
+                (Some(i), Some(j)) if j > i => system.add_block(&mut self.values, i, slots[3], &(ib * a)),
+                (Some(_), Some(j)) => system.add_block(&mut self.values, j, slots[2], &(ia * b)),
+                _ => {}
             }
         }
+        self.costs.iter().copied().sum()
     }
 
     /// The step for damping `lambda` (Marquardt: `λ·diag(H)`), `None` if not positive definite.
@@ -527,18 +543,13 @@ impl Solver {
         for &k in &self.diagonal_indices {
             self.damped[k] += lambda * self.values[k].max(DAMPING_FLOOR);
         }
-        let refactored = match self.factor.as_mut() {
-            Some(f) => f.refactor(&self.damped).is_ok(),
-            None => false,
-        };
-        if !refactored {
-            // A failed factorisation may leave its work space dirty: start from the symbolic one.
-            self.factor = CscCholesky::factor_numerical(self.symbolic.clone(), &self.damped).ok();
-            self.factor.as_ref()?;
+        if !self.cholesky.factor(&self.damped) {
+            return None;
         }
-        let factor = self.factor.as_ref()?;
-        self.solution.as_mut_slice().copy_from_slice(&self.rhs);
-        factor.solve_mut(&mut self.solution);
+        self.solution.copy_from_slice(&self.rhs);
+        if !self.cholesky.solve_in_place(&mut self.solution) {
+            return None;
+        }
         let step = self.solution.as_slice();
         step.iter().all(|v| v.is_finite()).then_some(step)
     }

@@ -1,0 +1,268 @@
+//! Sparse Cholesky factorisation `A = L Lᵀ` of a symmetric positive-definite matrix in
+//! compressed sparse column (CSC) form, for the pose graph's normal equations.
+//!
+//! The numeric phase is the left-looking algorithm of `nalgebra-sparse`'s `CscCholesky` (a port
+//! of Davis' CSparse) operation for operation, in the same order, so its factor and solutions
+//! are bit-identical to that crate's (checked by the tests against it). What differs is the
+//! work around the arithmetic: the symbolic phase clears only the marks it set (that crate
+//! clears all `n` per column, `O(n²)`), an update from column `j` of `L` starts at row `k`
+//! instead of scanning the rows above it, and the triangular solves find the diagonal as the
+//! first entry of its column without searching for it.
+
+/// Marks an elimination-tree root and an unset ancestor.
+const NONE: usize = usize::MAX;
+
+/// The symbolic factorisation of a pattern and the numeric work space, reused across
+/// factorisations of matrices with that pattern.
+pub(super) struct SparseCholesky {
+    /// The pattern of `A`: per column, the offsets into `a_rows` (sorted rows, both triangles).
+    a_offsets: Vec<usize>,
+    a_rows: Vec<usize>,
+    /// The pattern of `L` (per column, sorted rows starting with the diagonal) and its values.
+    l_offsets: Vec<usize>,
+    l_rows: Vec<usize>,
+    l_values: Vec<f64>,
+    /// The pattern of `Lᵀ`: per row `k` of `L`, its columns `j ≤ k`, ascending.
+    u_offsets: Vec<usize>,
+    u_cols: Vec<usize>,
+    /// Dense accumulator of the column being factorised; all zero between columns.
+    work_x: Vec<f64>,
+    /// Per column `j` of `L`, the entry of the row the factorisation has reached.
+    work_c: Vec<usize>,
+}
+
+/// The elimination tree of the symmetric pattern (parent per column, [`NONE`] for a root), as
+/// `nalgebra-sparse` computes it.
+fn elimination_tree(offsets: &[usize], rows: &[usize]) -> Vec<usize> {
+    let n = offsets.len() - 1;
+    let mut parent = vec![NONE; n];
+    let mut ancestor = vec![NONE; n];
+    for k in 0..n {
+        for &row in &rows[offsets[k]..offsets[k + 1]] {
+            let mut i = row;
+            while i < k {
+                let next = ancestor[i];
+                ancestor[i] = k;
+                if next == NONE {
+                    parent[i] = k;
+                    break;
+                }
+                i = next;
+            }
+        }
+    }
+    parent
+}
+
+impl SparseCholesky {
+    /// The symbolic factorisation of the `n × n` symmetric pattern given by CSC column offsets
+    /// (`n + 1` of them) and sorted row indices, including every diagonal entry.
+    pub(super) fn new(a_offsets: Vec<usize>, a_rows: Vec<usize>) -> Self {
+        let n = a_offsets.len() - 1;
+        let parent = elimination_tree(&a_offsets, &a_rows);
+        // Row k of L: the columns reached from A's entries of column k up the tree, up to k.
+        let mut marks = vec![false; n];
+        let mut reached = Vec::new();
+        let mut u_offsets = Vec::with_capacity(n + 1);
+        let mut u_cols = Vec::with_capacity(a_rows.len());
+        u_offsets.push(0);
+        for k in 0..n {
+            for &row in &a_rows[a_offsets[k]..a_offsets[k + 1]] {
+                let mut i = row;
+                while i != NONE && i <= k && !marks[i] {
+                    marks[i] = true;
+                    reached.push(i);
+                    i = parent[i];
+                }
+            }
+            reached.sort_unstable();
+            for &j in &reached {
+                marks[j] = false;
+            }
+            u_cols.append(&mut reached);
+            u_offsets.push(u_cols.len());
+        }
+        // L's columns, the transpose: rows in ascending order, the diagonal first.
+        let mut l_offsets = vec![0usize; n + 1];
+        for &j in &u_cols {
+            l_offsets[j + 1] += 1;
+        }
+        for j in 0..n {
+            l_offsets[j + 1] += l_offsets[j];
+        }
+        let mut fill = l_offsets[..n].to_vec();
+        let mut l_rows = vec![0usize; u_cols.len()];
+        for k in 0..n {
+            for &j in &u_cols[u_offsets[k]..u_offsets[k + 1]] {
+                l_rows[fill[j]] = k;
+                fill[j] += 1;
+            }
+        }
+        Self {
+            a_offsets,
+            a_rows,
+            l_values: vec![0.0; l_rows.len()],
+            l_offsets,
+            l_rows,
+            u_offsets,
+            u_cols,
+            work_x: vec![0.0; n],
+            work_c: vec![0; n],
+        }
+    }
+
+    /// Factorises the matrix with `values` (one per entry of the pattern; only the lower
+    /// triangle is read). Returns false if it is not positive definite.
+    pub(super) fn factor(&mut self, values: &[f64]) -> bool {
+        let n = self.work_x.len();
+        assert_eq!(values.len(), self.a_rows.len(), "one value per pattern entry");
+        self.work_c.copy_from_slice(&self.l_offsets[..n]);
+        for k in 0..n {
+            let x = &mut self.work_x;
+            x[k] = 0.0;
+            let (a_begin, a_end) = (self.a_offsets[k], self.a_offsets[k + 1]);
+            for (&row, &v) in self.a_rows[a_begin..a_end].iter().zip(&values[a_begin..a_end]) {
+                if row >= k {
+                    x[row] = v;
+                }
+            }
+            for &j in &self.u_cols[self.u_offsets[k]..self.u_offsets[k + 1]] {
+                // The entry of row k in column j; the rows after it are the ones below k.
+                let at = self.work_c[j];
+                let factor = -self.l_values[at];
+                self.work_c[j] = at + 1;
+                if j < k {
+                    let end = self.l_offsets[j + 1];
+                    for (&z, &l) in self.l_rows[at..end].iter().zip(&self.l_values[at..end]) {
+                        x[z] += l * factor;
+                    }
+                }
+            }
+            let diag = x[k];
+            let (l_begin, l_end) = (self.l_offsets[k], self.l_offsets[k + 1]);
+            if !(diag > 0.0) {
+                x.fill(0.0);
+                return false;
+            }
+            let denom = diag.sqrt();
+            for (&p, l) in self.l_rows[l_begin..l_end].iter().zip(&mut self.l_values[l_begin..l_end]) {
+                *l = x[p] / denom;
+                x[p] = 0.0;
+            }
+        }
+        true
+    }
+
+    /// Solves `A x = b` in place with the last successful factorisation: `L y = b`, then
+    /// `Lᵀ x = y`. Returns false on a zero diagonal of `L` (which a successful factorisation
+    /// does not produce).
+    pub(super) fn solve_in_place(&self, b: &mut [f64]) -> bool {
+        let n = self.work_x.len();
+        assert_eq!(b.len(), n, "one right-hand side entry per column");
+        for k in 0..n {
+            let (begin, end) = (self.l_offsets[k], self.l_offsets[k + 1]);
+            let l_kk = self.l_values[begin];
+            if l_kk == 0.0 {
+                return false;
+            }
+            b[k] /= l_kk;
+            let x_k = b[k];
+            for (&i, &l_ik) in self.l_rows[begin + 1..end].iter().zip(&self.l_values[begin + 1..end]) {
+                b[i] -= l_ik * x_k;
+            }
+        }
+        for i in (0..n).rev() {
+            let (begin, end) = (self.l_offsets[i], self.l_offsets[i + 1]);
+            let l_ii = self.l_values[begin];
+            if l_ii == 0.0 {
+                return false;
+            }
+            let mut x_i = b[i];
+            for (&k, &l_ki) in self.l_rows[begin + 1..end].iter().zip(&self.l_values[begin + 1..end]) {
+                x_i -= l_ki * b[k];
+            }
+            b[i] = x_i / l_ii;
+        }
+        true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::DMatrix;
+    use nalgebra_sparse::factorization::CscCholesky;
+    use nalgebra_sparse::pattern::SparsityPattern;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// A random sparse symmetric positive-definite matrix (diagonally dominant, so every
+    /// factorisation succeeds) in CSC form: offsets, rows, values.
+    fn random_spd(n: usize, density: f64, rng: &mut ChaCha8Rng) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
+        let mut dense = vec![vec![0.0f64; n]; n];
+        for i in 0..n {
+            for j in 0..i {
+                if rng.random_bool(density) {
+                    let v = rng.random_range(-1.0..1.0);
+                    dense[i][j] = v;
+                    dense[j][i] = v;
+                }
+            }
+        }
+        for i in 0..n {
+            let off: f64 = dense[i].iter().map(|v| v.abs()).sum();
+            dense[i][i] = off + rng.random_range(0.1..2.0);
+        }
+        let (mut offsets, mut rows, mut values) = (vec![0], Vec::new(), Vec::new());
+        for col in 0..n {
+            for (row, line) in dense.iter().enumerate() {
+                if line[col] != 0.0 {
+                    rows.push(row);
+                    values.push(line[col]);
+                }
+            }
+            offsets.push(rows.len());
+        }
+        (offsets, rows, values)
+    }
+
+    #[test]
+    fn bit_identical_to_nalgebra_sparse() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for (n, density) in [(1, 0.0), (2, 1.0), (7, 0.3), (40, 0.08), (120, 0.03), (90, 0.5)] {
+            let (offsets, rows, values) = random_spd(n, density, &mut rng);
+            let pattern =
+                SparsityPattern::try_from_offsets_and_indices(n, n, offsets.clone(), rows.clone()).unwrap();
+            let mut ours = SparseCholesky::new(offsets, rows);
+            let symbolic = nalgebra_sparse::factorization::CscSymbolicCholesky::factor(pattern);
+            assert_eq!(ours.l_rows, symbolic.l_pattern().minor_indices(), "n {n}");
+            assert_eq!(ours.l_offsets, symbolic.l_pattern().major_offsets(), "n {n}");
+            let mut theirs = CscCholesky::factor_numerical(symbolic, &values).unwrap();
+            for round in 0..3 {
+                let values: Vec<f64> = values.iter().map(|v| v * (1.0 + 0.37 * round as f64)).collect();
+                assert!(ours.factor(&values));
+                theirs.refactor(&values).unwrap();
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&ours.l_values), bits(theirs.l().values()), "n {n}");
+                let rhs: Vec<f64> = (0..n).map(|_| rng.random_range(-5.0..5.0)).collect();
+                let mut x = rhs.clone();
+                assert!(ours.solve_in_place(&mut x));
+                let mut expected = DMatrix::from_column_slice(n, 1, &rhs);
+                theirs.solve_mut(&mut expected);
+                assert_eq!(bits(&x), bits(expected.as_slice()), "n {n}");
+            }
+        }
+    }
+
+    #[test]
+    fn an_indefinite_matrix_fails_and_leaves_the_work_space_clean() {
+        // [[1, 2], [2, 1]] is indefinite; the identity afterwards factorises exactly.
+        let mut c = SparseCholesky::new(vec![0, 2, 4], vec![0, 1, 0, 1]);
+        assert!(!c.factor(&[1.0, 2.0, 2.0, 1.0]));
+        assert!(c.work_x.iter().all(|v| *v == 0.0));
+        assert!(c.factor(&[4.0, 0.0, 0.0, 9.0]));
+        let mut b = [8.0, 9.0];
+        assert!(c.solve_in_place(&mut b));
+        assert_eq!(b, [2.0, 1.0]);
+    }
+}
