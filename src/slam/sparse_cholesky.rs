@@ -6,8 +6,10 @@
 //! are bit-identical to that crate's (checked by the tests against it). What differs is the
 //! work around the arithmetic: the symbolic phase clears only the marks it set (that crate
 //! clears all `n` per column, `O(n²)`), an update from column `j` of `L` starts at row `k`
-//! instead of scanning the rows above it, and the triangular solves find the diagonal as the
-//! first entry of its column without searching for it.
+//! instead of scanning the rows above it, three consecutive columns with the same rows below
+//! their diagonal block (a 3×3-block pattern such as the pose graph's) update the column being
+//! factorised in one pass, each entry receiving their three updates in the same order, and the
+//! triangular solves find the diagonal as the first entry of its column without searching.
 
 /// Marks an elimination-tree root and an unset ancestor.
 const NONE: usize = usize::MAX;
@@ -29,6 +31,11 @@ pub(super) struct SparseCholesky {
     work_x: Vec<f64>,
     /// Per column `j` of `L`, the entry of the row the factorisation has reached.
     work_c: Vec<usize>,
+    /// Per column of `A`, its first entry on or below the diagonal.
+    a_lower_begin: Vec<usize>,
+    /// Per column `j` of `L`: whether columns `j + 1` and `j + 2` exist and have the rows of
+    /// column `j` after its first one and two (the columns of one 3×3 diagonal block).
+    block_start: Vec<bool>,
 }
 
 /// The elimination tree of the symmetric pattern (parent per column, [`NONE`] for a root), as
@@ -98,9 +105,18 @@ impl SparseCholesky {
                 fill[j] += 1;
             }
         }
+        let a_lower_begin = (0..n)
+            .map(|k| a_offsets[k] + a_rows[a_offsets[k]..a_offsets[k + 1]].partition_point(|&r| r < k))
+            .collect();
+        let rows_of = |j: usize| &l_rows[l_offsets[j]..l_offsets[j + 1]];
+        let block_start = (0..n)
+            .map(|j| j + 2 < n && rows_of(j + 1) == &rows_of(j)[1..] && rows_of(j + 2) == &rows_of(j)[2..])
+            .collect();
         Self {
             a_offsets,
             a_rows,
+            a_lower_begin,
+            block_start,
             l_values: vec![0.0; l_rows.len()],
             l_offsets,
             l_rows,
@@ -120,22 +136,55 @@ impl SparseCholesky {
         for k in 0..n {
             let x = &mut self.work_x;
             x[k] = 0.0;
-            let (a_begin, a_end) = (self.a_offsets[k], self.a_offsets[k + 1]);
+            // The entries above the diagonal are skipped (`nalgebra-sparse` tests each row).
+            let (a_begin, a_end) = (self.a_lower_begin[k], self.a_offsets[k + 1]);
             for (&row, &v) in self.a_rows[a_begin..a_end].iter().zip(&values[a_begin..a_end]) {
-                if row >= k {
-                    x[row] = v;
-                }
+                x[row] = v;
             }
-            for &j in &self.u_cols[self.u_offsets[k]..self.u_offsets[k + 1]] {
+            // Row k of L: its columns j < k in ascending order, then the diagonal.
+            let lane = &self.u_cols[self.u_offsets[k]..self.u_offsets[k + 1]];
+            let (&diagonal, left) = lane.split_last().expect("row k of L holds the diagonal");
+            debug_assert_eq!(diagonal, k);
+            self.work_c[k] += 1;
+            let mut i = 0;
+            while i < left.len() {
+                let j = left[i];
                 // The entry of row k in column j; the rows after it are the ones below k.
                 let at = self.work_c[j];
-                let factor = -self.l_values[at];
-                self.work_c[j] = at + 1;
-                if j < k {
-                    let end = self.l_offsets[j + 1];
+                let end = self.l_offsets[j + 1];
+                if self.block_start[j] && i + 2 < left.len() && left[i + 1] == j + 1 && left[i + 2] == j + 2 {
+                    // Columns j, j + 1, j + 2 have the same rows from row k on (k is below their
+                    // diagonal block): each entry takes the three updates in column order, as
+                    // three separate passes would give them.
+                    let (at1, at2) = (self.work_c[j + 1], self.work_c[j + 2]);
+                    let len = end - at;
+                    let f0 = -self.l_values[at];
+                    let f1 = -self.l_values[at1];
+                    let f2 = -self.l_values[at2];
+                    self.work_c[j] = at + 1;
+                    self.work_c[j + 1] = at1 + 1;
+                    self.work_c[j + 2] = at2 + 1;
+                    let rows = &self.l_rows[at..end];
+                    let (c0, c1, c2) = (
+                        &self.l_values[at..end],
+                        &self.l_values[at1..at1 + len],
+                        &self.l_values[at2..at2 + len],
+                    );
+                    for (((&z, &l0), &l1), &l2) in rows.iter().zip(c0).zip(c1).zip(c2) {
+                        let mut v = x[z];
+                        v += l0 * f0;
+                        v += l1 * f1;
+                        v += l2 * f2;
+                        x[z] = v;
+                    }
+                    i += 3;
+                } else {
+                    let factor = -self.l_values[at];
+                    self.work_c[j] = at + 1;
                     for (&z, &l) in self.l_rows[at..end].iter().zip(&self.l_values[at..end]) {
                         x[z] += l * factor;
                     }
+                    i += 1;
                 }
             }
             let diag = x[k];
@@ -198,11 +247,21 @@ mod tests {
 
     /// A random sparse symmetric positive-definite matrix (diagonally dominant, so every
     /// factorisation succeeds) in CSC form: offsets, rows, values.
-    fn random_spd(n: usize, density: f64, rng: &mut ChaCha8Rng) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
+    /// With `block > 1`, the pattern is one of `block × block` blocks (all or none of a block).
+    fn random_spd(
+        n: usize,
+        block: usize,
+        density: f64,
+        rng: &mut ChaCha8Rng,
+    ) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
         let mut dense = vec![vec![0.0f64; n]; n];
+        let blocks = n.div_ceil(block);
+        let linked: Vec<Vec<bool>> =
+            (0..blocks).map(|_| (0..blocks).map(|_| rng.random_bool(density)).collect()).collect();
         for i in 0..n {
             for j in 0..i {
-                if rng.random_bool(density) {
+                let (bi, bj) = (i / block, j / block);
+                if bi == bj || linked[bi.max(bj)][bi.min(bj)] {
                     let v = rng.random_range(-1.0..1.0);
                     dense[i][j] = v;
                     dense[j][i] = v;
@@ -229,11 +288,16 @@ mod tests {
     #[test]
     fn bit_identical_to_nalgebra_sparse() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
-        for (n, density) in [(1, 0.0), (2, 1.0), (7, 0.3), (40, 0.08), (120, 0.03), (90, 0.5)] {
-            let (offsets, rows, values) = random_spd(n, density, &mut rng);
+        let cases = [(1, 1, 0.0), (2, 1, 1.0), (7, 1, 0.3), (40, 1, 0.08), (120, 1, 0.03), (90, 1, 0.5)];
+        let block_cases = [(3, 3, 0.0), (9, 3, 1.0), (60, 3, 0.1), (300, 3, 0.02), (301, 3, 0.03), (120, 2, 0.1)];
+        for (n, block, density) in cases.into_iter().chain(block_cases) {
+            let (offsets, rows, values) = random_spd(n, block, density, &mut rng);
             let pattern =
                 SparsityPattern::try_from_offsets_and_indices(n, n, offsets.clone(), rows.clone()).unwrap();
             let mut ours = SparseCholesky::new(offsets, rows);
+            if block == 3 {
+                assert!(ours.block_start.iter().any(|b| *b), "n {n}: the fused update is exercised");
+            }
             let symbolic = nalgebra_sparse::factorization::CscSymbolicCholesky::factor(pattern);
             assert_eq!(ours.l_rows, symbolic.l_pattern().minor_indices(), "n {n}");
             assert_eq!(ours.l_offsets, symbolic.l_pattern().major_offsets(), "n {n}");
