@@ -95,9 +95,10 @@ mod tests {
         let turn = 2.0 * PI;
         let below = f64::from_bits(turn.to_bits() - 1);
         let above = f64::from_bits(turn.to_bits() + 1);
-        for a in [0.0, -0.0, 1e-300, 1.0, -1.0, PI, -PI, 4.0, -4.0, 6.0, -6.0, below, -below, turn, -turn, above]
-            .into_iter()
-            .chain([-above, 7.0, -7.0, 1e6, -1e6, f64::NAN, f64::INFINITY, f64::NEG_INFINITY])
+        for a in
+            [0.0, -0.0, 1e-300, 1.0, -1.0, PI, -PI, 4.0, -4.0, 6.0, -6.0, below, -below, turn, -turn, above]
+                .into_iter()
+                .chain([-above, 7.0, -7.0, 1e6, -1e6, f64::NAN, f64::INFINITY, f64::NEG_INFINITY])
         {
             let reference = {
                 let mut r = a % turn;

@@ -265,11 +265,8 @@ impl PointMap {
             // within the minimum distance: exactly the points `any_within` would offer. With the
             // grids aligned, the lookup cell (in the grid, so its coordinates are the floors) is
             // the bucket cell.
-            let bucket = if self.buckets_match_lookup {
-                (x as i32, y as i32)
-            } else {
-                cell_of(&self.buckets, query)
-            };
+            let bucket =
+                if self.buckets_match_lookup { (x as i32, y as i32) } else { cell_of(&self.buckets, query) };
             self.refine_in_buckets(bucket, query, &mut best);
         }
         Some(best.1)
@@ -436,7 +433,10 @@ mod tests {
             assert!(m.buckets_match_lookup);
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
             let at = |rng: &mut rand_chacha::ChaCha8Rng| {
-                WorldPoint::new(origin.x_m + rng.random_range(-0.2..4.2), origin.y_m + rng.random_range(-0.2..3.2))
+                WorldPoint::new(
+                    origin.x_m + rng.random_range(-0.2..4.2),
+                    origin.y_m + rng.random_range(-0.2..3.2),
+                )
             };
             for _ in 0..1500 {
                 let p = at(&mut rng);
@@ -451,9 +451,10 @@ mod tests {
 
     #[test]
     fn fast_floor_is_floor() {
-        for v in [0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 2.9999, -2.0000001, 1e10, -1e10, 2147483647.5, -2147483648.5]
-            .into_iter()
-            .chain([f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -2147483648.0, -2147483649.0])
+        for v in
+            [0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 2.9999, -2.0000001, 1e10, -1e10, 2147483647.5, -2147483648.5]
+                .into_iter()
+                .chain([f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -2147483648.0, -2147483649.0])
         {
             assert_eq!(floor_to_i32(v), v.floor() as i32, "{v}");
         }

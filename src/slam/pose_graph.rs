@@ -23,8 +23,8 @@
 //! Everything runs single-threaded in a fixed order (edges in insertion order, sorted block
 //! triplets, ordered sets): two runs on the same input give bit-identical poses.
 
-use crate::geometry::{Pose2, normalize_angle_rad};
 use super::sparse_cholesky::SparseCholesky;
+use crate::geometry::{Pose2, normalize_angle_rad};
 use nalgebra::{Matrix3, Vector3};
 use std::collections::BTreeSet;
 
@@ -151,7 +151,12 @@ fn dcs_cost(phi: f64, chi2: f64) -> f64 {
 /// An edge's error and its Jacobians with respect to the poses of `from` (A) and `to` (B), for
 /// the measurement `z` whose angle has sine and cosine `(sz, cz)`.
 #[inline]
-fn linearize(xi: Pose2, xj: Pose2, z: Pose2, (sz, cz): (f64, f64)) -> (Vector3<f64>, Matrix3<f64>, Matrix3<f64>) {
+fn linearize(
+    xi: Pose2,
+    xj: Pose2,
+    z: Pose2,
+    (sz, cz): (f64, f64),
+) -> (Vector3<f64>, Matrix3<f64>, Matrix3<f64>) {
     let (si, ci) = xi.theta_rad.sin_cos();
     let (dx, dy) = (xj.x_m - xi.x_m, xj.y_m - xi.y_m);
     // Rᵢᵀ (tⱼ − tᵢ) and its derivative with respect to θᵢ.
@@ -497,7 +502,8 @@ impl Solver {
         self.costs.clear();
         let edges = graph.edges.iter().zip(&graph.error_information).zip(&graph.measurement_sin_cos);
         for (((edge, info), &sin_cos), slots) in edges.zip(&system.slots) {
-            let (e, a, b) = linearize(graph.nodes[edge.from], graph.nodes[edge.to], edge.measurement, sin_cos);
+            let (e, a, b) =
+                linearize(graph.nodes[edge.from], graph.nodes[edge.to], edge.measurement, sin_cos);
             let chi2 = e.dot(&(info * e));
             let info = match edge.kind {
                 EdgeKind::Odometry => {

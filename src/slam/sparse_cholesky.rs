@@ -289,7 +289,8 @@ mod tests {
     fn bit_identical_to_nalgebra_sparse() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let cases = [(1, 1, 0.0), (2, 1, 1.0), (7, 1, 0.3), (40, 1, 0.08), (120, 1, 0.03), (90, 1, 0.5)];
-        let block_cases = [(3, 3, 0.0), (9, 3, 1.0), (60, 3, 0.1), (300, 3, 0.02), (301, 3, 0.03), (120, 2, 0.1)];
+        let block_cases =
+            [(3, 3, 0.0), (9, 3, 1.0), (60, 3, 0.1), (300, 3, 0.02), (301, 3, 0.03), (120, 2, 0.1)];
         for (n, block, density) in cases.into_iter().chain(block_cases) {
             let (offsets, rows, values) = random_spd(n, block, density, &mut rng);
             let pattern =
