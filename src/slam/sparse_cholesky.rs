@@ -189,7 +189,7 @@ impl SparseCholesky {
             }
             let diag = x[k];
             let (l_begin, l_end) = (self.l_offsets[k], self.l_offsets[k + 1]);
-            if !(diag > 0.0) {
+            if diag.is_nan() || diag <= 0.0 {
                 x.fill(0.0);
                 return false;
             }
@@ -254,23 +254,27 @@ mod tests {
         density: f64,
         rng: &mut ChaCha8Rng,
     ) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
-        let mut dense = vec![vec![0.0f64; n]; n];
         let blocks = n.div_ceil(block);
         let linked: Vec<Vec<bool>> =
             (0..blocks).map(|_| (0..blocks).map(|_| rng.random_bool(density)).collect()).collect();
+        // Below the diagonal: (row, column, value).
+        let mut lower = Vec::new();
         for i in 0..n {
             for j in 0..i {
                 let (bi, bj) = (i / block, j / block);
                 if bi == bj || linked[bi.max(bj)][bi.min(bj)] {
-                    let v = rng.random_range(-1.0..1.0);
-                    dense[i][j] = v;
-                    dense[j][i] = v;
+                    lower.push((i, j, rng.random_range(-1.0..1.0)));
                 }
             }
         }
-        for i in 0..n {
-            let off: f64 = dense[i].iter().map(|v| v.abs()).sum();
-            dense[i][i] = off + rng.random_range(0.1..2.0);
+        let mut dense = vec![vec![0.0f64; n]; n];
+        for &(i, j, v) in &lower {
+            dense[i][j] = v;
+            dense[j][i] = v;
+        }
+        for (i, line) in dense.iter_mut().enumerate() {
+            let off: f64 = line.iter().map(|v| v.abs()).sum();
+            line[i] = off + rng.random_range(0.1..2.0);
         }
         let (mut offsets, mut rows, mut values) = (vec![0], Vec::new(), Vec::new());
         for col in 0..n {
