@@ -4,7 +4,7 @@
 
 use explore::geometry::{Pose2, WorldPoint};
 use explore::grid::{CellCounts, GridGeometry};
-use explore::message::{CellUpdate, GoalReason, MapUpdate, PoseEstimate};
+use explore::message::{CellUpdate, ExplorerState, GoalReason, MapUpdate, PoseEstimate};
 use explore::nodes::{BUMPED_AHEAD_M, ExplorerConfig, ExplorerNode, ExplorerOutput, STUCK_TIME_S};
 
 const W: u32 = 80;
@@ -206,4 +206,48 @@ fn the_escape_region_keeps_out_of_gaps_the_footprint_may_not_fit() {
         "the path squeezes through the 0.20 m gap: {:?}",
         out.goal
     );
+}
+
+#[test]
+fn bump_marks_that_outlive_the_stuck_series_do_not_end_the_exploration() {
+    // A corridor between walls at y = 13 and y = 27 (traversable rows 19..=21; the footprint
+    // surely fits in rows 18..=22, which a bump mark closes), known free from x = 5 to x = 60 and
+    // open to unknown space at both ends.
+    let free = CellCounts { hits: 0, misses: 4 };
+    let wall = CellCounts { hits: 4, misses: 0 };
+    let mut cells = Vec::new();
+    for y in 13..=27u32 {
+        for x in 5..=60u32 {
+            let counts = if y == 13 || y == 27 { wall } else { free };
+            cells.push(CellUpdate { flat_index: y * W + x, counts });
+        }
+    }
+    let mut e = explorer();
+    let y0 = 20.5 * RES_M;
+    let at = |tick: u64, x_m: f64| PoseEstimate {
+        tick,
+        pose_in_map: Pose2::new(x_m, y0, 0.0),
+        registration_failures: 0,
+    };
+    let empty = |tick: u64| MapUpdate { tick, rebase: Vec::new(), insertions: Vec::new(), cells: Vec::new() };
+    let x0 = 40.5 * RES_M;
+    let first = e.step(&at(0, x0), &MapUpdate { tick: 0, rebase: Vec::new(), insertions: Vec::new(), cells });
+    assert!(first.goal.expect("a goal at tick 0").goal_in_map.x_m > x0, "the east end is closer");
+    // Stuck: the bump mark ahead closes the corridor, so the replan goes west.
+    let mut tick = 0;
+    let west = loop {
+        tick += 1;
+        assert!(tick < 100, "the stuck robot never replanned");
+        if let Some(goal) = e.step(&at(tick, x0), &empty(tick)).goal {
+            break goal;
+        }
+    };
+    assert!(west.goal_in_map.x_m < x0, "replanned east through the bump mark: {west:?}");
+    // The robot reaches the west end (that ends the stuck series); nothing is left there, and
+    // the east end is behind its bump marks, which stay for a minute.
+    tick += 1;
+    let out = e.step(&at(tick, west.goal_in_map.x_m), &empty(tick));
+    assert_eq!(out.status.state, ExplorerState::Exploring, "ended the exploration with the east end unseen");
+    let east = out.goal.expect("a new goal once the west end was reached");
+    assert!(east.goal_in_map.x_m > x0, "the new goal is the corridor's east end: {east:?}");
 }

@@ -316,9 +316,10 @@ impl ExplorerNode {
             self.grow_escape_region(robot_flat, self.footprint_fit_m(), false, tick);
             self.reach_frontiers(robot_flat);
         }
-        if self.frontiers.is_empty() && self.stuck_series.0 > 0 {
-            // The robot's own bump marks may box it in: forget them before concluding that
-            // nothing is left (if it is still wedged, the stuck series goes on to `Stuck`).
+        if self.frontiers.is_empty() && self.bumped_until.iter().any(|&until| until > tick) {
+            // The robot's own bump marks may box it in (also after a goal was reached since
+            // they were set): forget them before concluding that nothing is left (if it is
+            // still wedged, the stuck series goes on to `Stuck`).
             self.bumped_until.iter_mut().for_each(|t| *t = 0);
             self.fill_passable(robot_flat, tick);
             self.reach_frontiers(robot_flat);
@@ -326,6 +327,12 @@ impl ExplorerNode {
                 self.grow_escape_region(robot_flat, self.footprint_fit_m(), false, tick);
                 self.reach_frontiers(robot_flat);
             }
+        }
+        if self.frontiers.is_empty() {
+            // Last, gaps where the footprint fits only at the map's resolution (the nearest
+            // obstacle cell's centre exactly a radius away): the robot may well pass them.
+            self.grow_escape_region(robot_flat, self.config.footprint_radius_m, false, tick);
+            self.reach_frontiers(robot_flat);
         }
         self.goal = None;
         self.path_blocked = false;
