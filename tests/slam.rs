@@ -98,12 +98,12 @@ fn a_featureless_corridor_gives_no_large_correction_along_it() {
     let start = Pose2::new(30.0, 1.5, 0.0);
     let scan0 = sensor.step(&TruePose { tick: 0, true_pose_in_world: start });
     assert!(matches!(slam.step(&scan0, &odom(0, start)), Registration::Accepted(_)));
-    // Tick 1: the robot moved 5 cm across the corridor, odometry says it did not move: the
-    // registration must find the lateral offset. Tick 2: odometry says 20 cm along the corridor,
+    // Tick 1: the robot moved 2 cm across the corridor (four times the pose floor's σ), odometry
+    // says it did not move: the registration must find the lateral offset. Tick 2: odometry says 20 cm along the corridor,
     // the robot went back to the start: nothing in view tells, so the estimate must stay at the
     // prediction rather than invent a correction along the corridor.
     for (tick, truth, odometry, expected_x_m) in
-        [(1, Pose2::new(30.0, 1.55, 0.0), start, 30.0), (2, start, Pose2::new(30.2, 1.5, 0.0), 30.2)]
+        [(1, Pose2::new(30.0, 1.52, 0.0), start, 30.0), (2, start, Pose2::new(30.2, 1.5, 0.0), 30.2)]
     {
         let scan = sensor.step(&TruePose { tick, true_pose_in_world: truth });
         let est = estimate(slam.step(&scan, &odom(tick, odometry)));

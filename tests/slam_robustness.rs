@@ -184,7 +184,8 @@ fn rmse_m(errors_m: impl Iterator<Item = f64>) -> f64 {
 /// it): the SLAM's distance along the corridor is within 0.2 m of the true one and closer than
 /// odometry's (1 % scale bias and 2 % noise by default). With the odometry calibration on (the
 /// default, see README "SLAM"; set here so that the test keeps testing it): without it the SLAM
-/// ends 0.203 m off (true 34.748 m, slam 34.951 m, odometry 35.014 m), with it 0.08 m.
+/// ends 0.203 m off (true 34.748 m, slam 34.951 m, odometry 35.014 m), with it 0.08 m; with the
+/// pose floor of 0.5 cm / 0.3°, 0.10 m (true 34.848 m, slam 34.951 m, odometry 35.116 m).
 #[test]
 fn long_corridor_distance_is_better_than_odometry() {
     let (world, _) = generated("gen:corridor:1");

@@ -251,3 +251,49 @@ fn bump_marks_that_outlive_the_stuck_series_do_not_end_the_exploration() {
     let east = out.goal.expect("a new goal once the west end was reached");
     assert!(east.goal_in_map.x_m > x0, "the new goal is the corridor's east end: {east:?}");
 }
+
+#[test]
+fn a_frontier_only_beyond_a_passage_the_robot_keeps_bumping_in_is_given_up_as_no_frontier() {
+    // A corridor between walls at y = 15 and y = 25 (0.25 m from the centre line to either wall:
+    // under d_max, so not traversable, but the footprint fits), closed at its west end (x = 15),
+    // opening at x = 50 into a free area that ends at unknown space at x = 60. The robot stands in
+    // the corridor and never moves (the passage is narrower in the world than in its map). Half
+    // the stuck attempts spent, the frontiers beyond are given up: `no_frontier`, where forgetting
+    // the bump marks each time sent the robot back into the same spot until the last attempt
+    // ended the trial `stuck`.
+    let free = CellCounts { hits: 0, misses: 4 };
+    let wall = CellCounts { hits: 4, misses: 0 };
+    let mut cells = Vec::new();
+    for y in 0..H {
+        for x in 15..=60u32 {
+            let corridor = x < 50;
+            if corridor && !(15..=25).contains(&y) {
+                continue;
+            }
+            let is_wall = corridor && (y == 15 || y == 25 || x == 15);
+            cells.push(CellUpdate { flat_index: y * W + x, counts: if is_wall { wall } else { free } });
+        }
+    }
+    let mut e = explorer();
+    let x0 = 40.5 * RES_M;
+    let first = step(&mut e, 0, x0, cells).goal.expect("a goal at tick 0");
+    assert!(first.goal_in_map.x_m > 50.0 * RES_M, "the frontiers lie beyond the corridor: {first:?}");
+    let attempts = ExplorerConfig::default().max_stuck_attempts;
+    let ticks = (f64::from(attempts + 2) * STUCK_TIME_S / 0.1).round() as u64;
+    let mut end = None;
+    for tick in 1..=ticks {
+        let state = step(&mut e, tick, x0, Vec::new()).status.state;
+        if state != ExplorerState::Exploring {
+            end = Some((tick, state));
+            break;
+        }
+    }
+    let (tick, state) = end.expect("the exploration never ended");
+    assert_eq!(
+        state,
+        ExplorerState::NoFrontier,
+        "ended at tick {tick} after {} stuck events",
+        e.stuck_events()
+    );
+    assert_eq!(u64::from(attempts.div_ceil(2)), e.stuck_events(), "given up after half the attempts");
+}

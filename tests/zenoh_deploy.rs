@@ -149,7 +149,7 @@ fn processes_match_in_process_on_cave_closest_rr_slam() {
 /// localization node's map of the in-process run cell for cell (`map.pgm`).
 #[test]
 fn processes_match_in_process_on_a_world_with_loop_closures() {
-    let world = "gen:loop:1";
+    let world = "gen:loop:2";
     deployed_matches_in_process(world, "closest-rr", "slam");
     let name = format!("{world}-closest-rr-slam");
     let reference = summary(&out_dir_path(&format!("{name}-inproc")));

@@ -316,7 +316,23 @@ impl ExplorerNode {
             self.grow_escape_region(robot_flat, self.footprint_fit_m(), false, tick);
             self.reach_frontiers(robot_flat);
         }
-        if self.frontiers.is_empty() && self.bumped_until.iter().any(|&until| until > tick) {
+        let behind_bump_marks =
+            self.frontiers.is_empty() && self.bumped_until.iter().any(|&until| until > tick);
+        let squeezing = !self.traversability.is_traversable(robot_flat);
+        if behind_bump_marks && squeezing && self.stuck_series.0 >= self.config.max_stuck_attempts.div_ceil(2)
+        {
+            // Half the attempts spent in a passage the map shows barely wide enough (the robot
+            // stands closer than d_max to what is mapped), and only through where it bumped
+            // would it reach a frontier: the passage is narrower in the world than in the map
+            // (furniture legs the map shows a cell farther apart than they are). Give the goal
+            // up as unobservable and keep the marks; with nothing else left this is
+            // `no_frontier`. A robot blocked in open space, where the map shows nothing that
+            // could be a cell off, is wedged by what the map misses: that goes on to `Stuck`.
+            if let Some(goal) = &self.goal {
+                let flat = goal.flat;
+                self.mark_unobservable_around(flat);
+            }
+        } else if behind_bump_marks {
             // The robot's own bump marks may box it in (also after a goal was reached since
             // they were set): forget them before concluding that nothing is left (if it is
             // still wedged, the stuck series goes on to `Stuck`).

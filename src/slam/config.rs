@@ -38,11 +38,18 @@ pub const DEGENERATE_INFORMATION_DEFAULT: f64 = 0.02;
 /// against the same stored points (each scan is not independent evidence), hence three times the
 /// 1.5 cm inlier RMS that registrations reach on the shipped worlds.
 pub const SCAN_SIGMA_DEFAULT_M: f64 = 0.03;
-/// Floor of the pose uncertainty relative to the map (σ): however many walls a scan matched, the
-/// map itself is only this good (half a 5 cm cell in translation, and the normals' angular
-/// spread), so the prior never becomes rigid.
-pub const POSE_SIGMA_FLOOR_DEFAULT_M: f64 = 0.01;
-pub const POSE_SIGMA_FLOOR_DEFAULT_DEG: f64 = 0.5;
+/// Floor of the pose uncertainty relative to the map (σ), so that the prior never becomes
+/// rigid: a tenth of a 5 cm cell in translation and 0.3° in heading, about the scatter of
+/// successive registrations of one place (consecutive scans in the IPA offices jump by 0.1–0.3°
+/// and a few millimetres). A looser floor makes the prior too weak to smooth that scatter, which
+/// then goes into the map at each insertion and drifts the map by it: over 10 maps × 2 seeds
+/// (the IPA offices, Freiburg101, willow_full, avz, hospital, four generated plans; `closest-rr`)
+/// the former 1 cm / 0.5° gave a median ATE RMSE of 0.13 m, 0.5 cm / 0.3° 0.056 m (0.5 cm /
+/// 0.2°: 0.074; 0.5 cm / 0.5°: 0.076; 1 cm / 0.2°: 0.14: the translation floor matters most).
+/// The odometry-disagreement test works against the tighter covariance too: in those 20 trials
+/// it refused 867 registrations (none with the former floor), which then kept the prediction.
+pub const POSE_SIGMA_FLOOR_DEFAULT_M: f64 = 0.005;
+pub const POSE_SIGMA_FLOOR_DEFAULT_DEG: f64 = 0.3;
 /// A registered pose whose correction of the odometry prediction has a squared Mahalanobis
 /// distance above this under the prediction's covariance disagrees with odometry beyond its noise
 /// model: a wrong minimum (aliased structure, a shifted map). 25 is a 5σ excursion in one

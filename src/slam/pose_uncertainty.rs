@@ -96,10 +96,14 @@ mod tests {
             u = u.predict(pose, Pose2::new(0.05, 0.0, 0.0), &config.odometry_model);
         }
         let p = u.covariance();
-        // 100 increments of 5 cm at 2.24 % σ: σ² grows by 100 · (1.12 mm)² = 1.25e-4 m².
-        assert!((p[(0, 0)] - 1e-4 - 1.25e-4).abs() < 1e-6, "{p}");
-        // Heading noise per metre grows the heading variance, and through it the lateral one.
-        assert!(p[(2, 2)] > 1.5 * (0.5f64.to_radians()).powi(2), "{p}");
+        // 100 increments of 5 cm at 2.24 % σ: σ² grows by 100 · (1.12 mm)² = 1.25e-4 m² from
+        // the floor's.
+        let floor_m2 = config.pose_sigma_floor_m.powi(2);
+        assert!((p[(0, 0)] - floor_m2 - 1.25e-4).abs() < 1e-6, "{p}");
+        // Heading noise per metre grows the heading variance, and through it the lateral one:
+        // 100 · (5 cm · 1.8 % per m)² = 8.1e-5 rad² from the floor's.
+        let floor_rad2 = config.pose_sigma_floor_rad.powi(2);
+        assert!((p[(2, 2)] - floor_rad2 - 8.09e-5).abs() < 1e-6, "{p}");
         assert!(p[(1, 1)] > 1e-3, "heading uncertainty becomes lateral uncertainty: {p}");
         let standing = u.predict(pose, Pose2::new(0.0, 0.0, 0.0), &config.odometry_model);
         assert_eq!(standing.covariance(), p, "standing still adds nothing");
