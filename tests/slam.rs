@@ -1,5 +1,6 @@
 //! SLAM (issue 4): ICP registration accuracy, the corridor case, the bounded point cloud, bad
-//! scans, and end-to-end exploration of `hospital` on noisy odometry.
+//! scans, end-to-end exploration of `hospital` on noisy odometry; and (issue 10) a slip of the
+//! odometry relocalized, unseen ground after a blind stretch.
 
 use explore::bench::{offsets_up_to_20cm_5deg, register_scan_pairs};
 use explore::config::{TrialConfig, TrialFile};
@@ -196,6 +197,42 @@ fn bad_scans_are_skipped_and_counted_and_never_reach_the_map() {
     assert!(slam.invalid_readings >= 181 + 4, "{}", slam.invalid_readings);
 }
 
+/// The wheels slip at tick 5 (the odometry jumps 5 cm and 3° and is right again from there):
+/// every registration now disagrees with the prediction beyond the odometry's noise and is
+/// refused as a wrong minimum, until `RELOCALIZE_STREAK` of them in a row have found the same
+/// correction; that one is accepted and the estimate is back on the truth. Without the rule the
+/// estimate stayed 5 cm and 3° off for as long as the scans kept disagreeing.
+#[test]
+fn a_slip_of_the_odometry_is_refused_first_then_relocalized_when_the_scans_keep_agreeing() {
+    use explore::slam::RELOCALIZE_STREAK;
+    let (world, start) = builtin("hospital");
+    let g = world.geometry();
+    let mut sensor = SensorNode::new(LaserConfig::default(), world.clone(), 3);
+    let mut slam =
+        Slam::new(SlamConfig::default(), 181, MapConfig::default().geometry_for(g.origin, g.max_corner()));
+    let slipped = start.compose(Pose2::new(0.05, -0.03, 3f64.to_radians()));
+    let slip_tick = 5u64;
+    let relocalized_tick = slip_tick + u64::from(RELOCALIZE_STREAK) - 1;
+    for tick in 0..=relocalized_tick + 3 {
+        let scan = sensor.step(&TruePose { tick, true_pose_in_world: start });
+        let odometry = if tick < slip_tick { start } else { slipped };
+        let r = slam.step(&scan, &odom(tick, odometry));
+        let error_m = estimate(r).position().distance_m(start.position());
+        let error_deg = (estimate(r).theta_rad - start.theta_rad).to_degrees().abs();
+        if (slip_tick..relocalized_tick).contains(&tick) {
+            assert!(matches!(r, Registration::Rejected(_)), "tick {tick}: {r:?}");
+            assert!(error_m > 0.04, "tick {tick}: the prediction stands, {error_m:.3} m off");
+        } else {
+            assert!(matches!(r, Registration::Accepted(_)), "tick {tick}: {r:?}");
+            assert!(error_m < 0.01 && error_deg < 0.2, "tick {tick}: {error_m:.3} m, {error_deg:.2}° off");
+        }
+    }
+    let stats = slam.stats();
+    assert_eq!(stats.relocalizations, 1);
+    assert_eq!(stats.failures.odometry_disagreement, u64::from(RELOCALIZE_STREAK) - 1);
+    assert_eq!(stats.registration_failures, u64::from(RELOCALIZE_STREAK) - 1);
+}
+
 #[test]
 fn nonsensical_slam_configurations_are_refused_naming_the_key() {
     for (text, key) in [
@@ -224,4 +261,76 @@ fn hospital_with_slam_is_covered_with_a_small_trajectory_error() {
     assert!(s.coverage >= 0.95, "coverage {}", s.coverage);
     assert!(s.ate_rmse_m <= 0.10, "ATE RMSE {} m", s.ate_rmse_m);
     assert!(s.registration_failures * 100 <= s.ticks, "{} failed registrations", s.registration_failures);
+}
+
+/// Two empty rooms 20 m apart in solid rock, of different shapes (so neither scan fits the other
+/// room): room A is 8 m × 8 m, room B 6 m × 10 m.
+fn two_rooms() -> Arc<World> {
+    let res = 0.05;
+    let (w, h) = (1000u32, 240u32);
+    let free = (0..(w * h) as usize)
+        .map(|i| {
+            let (x, y) = ((i % w as usize) as f64 * res, (i / w as usize) as f64 * res);
+            let a = (1.0..9.0).contains(&x) && (1.0..9.0).contains(&y);
+            let b = (31.0..37.0).contains(&x) && (1.0..11.0).contains(&y);
+            a || b
+        })
+        .collect();
+    let g = GridGeometry::new(WorldPoint::new(0.0, 0.0), res, w, h);
+    Arc::new(World::from_free_mask("two-rooms", g, free).expect("two-room world"))
+}
+
+/// Out of a stretch where the laser saw nothing (a hall wider than its range) the robot reaches
+/// ground the map has never seen: after `NOVEL_SCAN_STREAK` such scans that ground is mapped at
+/// the odometry prediction and registration resumes there, where before it dead-reckoned until
+/// it came back to mapped ground. One scan that fits nothing is still refused.
+#[test]
+fn unseen_ground_after_a_blind_stretch_is_mapped_but_one_odd_scan_is_not() {
+    use explore::slam::NOVEL_SCAN_STREAK;
+    let world = two_rooms();
+    let g = world.geometry();
+    let mut sensor = SensorNode::new(LaserConfig::default(), world.clone(), 3);
+    let mut slam =
+        Slam::new(SlamConfig::default(), 181, MapConfig::default().geometry_for(g.origin, g.max_corner()));
+    let (a, b) = (Pose2::new(5.0, 5.0, 0.3), Pose2::new(34.0, 6.0, 0.3));
+    let mut tick = 0u64;
+    let mut step = |truth: Pose2, odometry: Pose2, slam: &mut Slam| {
+        let scan = sensor.step(&TruePose { tick, true_pose_in_world: truth });
+        let r = slam.step(&scan, &odom(tick, odometry));
+        tick += 1;
+        r
+    };
+    for _ in 0..3 {
+        assert!(matches!(step(a, a, &mut slam), Registration::Accepted(_)));
+    }
+    let points_in_a = slam.map().len();
+    assert!(points_in_a > 100, "room A mapped: {points_in_a} points");
+    // One scan of room B while odometry says room A: refused, the map unchanged, and the next
+    // scan of room A registers as before.
+    assert!(matches!(step(b, a, &mut slam), Registration::Rejected(_)));
+    assert_eq!(slam.map().len(), points_in_a);
+    assert!(matches!(step(a, a, &mut slam), Registration::Accepted(_)));
+    // Odometry (and the truth) now in room B: the first scans are refused, the streak's last is
+    // mapped at the prediction, and the next registers against it.
+    for k in 1..NOVEL_SCAN_STREAK {
+        let r = step(b, b, &mut slam);
+        assert!(matches!(r, Registration::Rejected(_)), "scan {k} of room B: {r:?}");
+    }
+    assert_eq!(slam.map().len(), points_in_a, "no scan of room B reached the map yet");
+    let r = step(b, b, &mut slam);
+    assert!(
+        matches!(r, Registration::Accepted(p) if p.position().distance_m(b.position()) < 0.02),
+        "scan {NOVEL_SCAN_STREAK} of room B, mapped at the prediction: {r:?}"
+    );
+    assert!(slam.map().len() > points_in_a + 100, "room B mapped: {} points", slam.map().len());
+    let nudged = Pose2::new(b.x_m + 0.1, b.y_m, b.theta_rad);
+    match step(nudged, nudged, &mut slam) {
+        Registration::Accepted(p) => {
+            assert!(p.position().distance_m(nudged.position()) < 0.01, "{p:?} for {nudged:?}")
+        }
+        other => panic!("the scan after room B was mapped: {other:?}"),
+    }
+    let stats = slam.stats();
+    assert_eq!(stats.novel_scans, 1);
+    assert_eq!(stats.registration_failures, u64::from(NOVEL_SCAN_STREAK));
 }

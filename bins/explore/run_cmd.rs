@@ -187,6 +187,7 @@ pub fn run(args: RunArgs) -> Result<()> {
             s.registration_time_ms.p99_ms,
             s.map_points
         );
+        println!("dead reckoning   {:.2} m at most without a registered scan", s.longest_dead_reckoning_m);
     }
     for r in &s.rpe {
         println!(

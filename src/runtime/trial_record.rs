@@ -196,6 +196,8 @@ impl<'a> TrialRecord<'a> {
             invalid_readings: counters.localization.invalid_readings + slam.invalid_readings,
             map_points: slam.map_points,
             degenerate_registrations: slam.degenerate_registrations,
+            relocalizations: slam.relocalizations,
+            longest_dead_reckoning_m: slam.longest_dead_reckoning_m,
             odometry_correction: slam.odometry_correction,
             loop_closure: slam.loop_closure.clone(),
             optimized_ate_rmse_m: optimized.map(|e| e.rmse_m),

@@ -63,6 +63,14 @@ pub struct TrialSummary {
     pub map_points: u64,
     /// Accepted registrations whose scan left a translation direction to the odometry prior.
     pub degenerate_registrations: u64,
+    /// Registrations accepted although they disagreed with the odometry prediction, because
+    /// consecutive scans kept finding the same correction of it ([`crate::slam::RELOCALIZE_STREAK`]).
+    #[serde(default)]
+    pub relocalizations: u64,
+    /// The longest travel without a registered scan, where the estimate dead-reckoned on the
+    /// odometry alone (a hall wider than the laser's range); 0 without SLAM.
+    #[serde(default)]
+    pub longest_dead_reckoning_m: f64,
     /// The odometry's systematic error the SLAM learnt (translation scale, heading drift per
     /// metre, turn scale error); no error without SLAM.
     #[serde(default)]

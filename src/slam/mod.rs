@@ -68,6 +68,22 @@ pub const NOVEL_MAP_MAX_CORRESPONDENCES: usize = 2;
 /// returns to mapped ground; one bad scan is still refused).
 pub const NOVEL_SCAN_STREAK: u32 = 5;
 
+/// A registration that disagrees with the odometry prediction is accepted after all (a
+/// relocalization) when this many consecutive ticks' registrations found the same correction of
+/// the prediction (half a second at 10 Hz; see `Slam::disagreement_persists`) ...
+pub const RELOCALIZE_STREAK: u32 = 5;
+/// ... the same within this much from one tick to the next (ten times the 1.5 cm inlier RMS's
+/// share of one tick's motion would be finer than a registration's scatter, 0.1–0.3°) ...
+pub const RELOCALIZE_AGREEMENT_M: f64 = 0.03;
+/// ... and this much in heading.
+pub const RELOCALIZE_AGREEMENT_DEG: f64 = 0.5;
+
+/// Whether two successive corrections of the prediction (map frame, position and heading) agree.
+fn corrections_agree(a: Pose2, b: Pose2) -> bool {
+    (a.x_m - b.x_m).hypot(a.y_m - b.y_m) <= RELOCALIZE_AGREEMENT_M
+        && normalize_angle_rad(a.theta_rad - b.theta_rad).abs() <= RELOCALIZE_AGREEMENT_DEG.to_radians()
+}
+
 /// The outcome of one tick's registration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Registration {
@@ -146,6 +162,15 @@ pub struct SlamStats {
     /// odometry prediction (see [`NOVEL_SCAN_MAX_OVERLAP`]).
     #[serde(default)]
     pub novel_scans: u64,
+    /// Registrations accepted although they disagreed with the odometry prediction, because the
+    /// scans kept finding the same correction of it (see [`RELOCALIZE_STREAK`]).
+    #[serde(default)]
+    pub relocalizations: u64,
+    /// The longest stretch of travel (by odometry) without a registration that passed the quality
+    /// test: the estimate dead-reckoned there (a hall wider than the laser's range, a view of
+    /// unmapped ground, refused scans), so the trajectory error grows as the odometry's.
+    #[serde(default)]
+    pub longest_dead_reckoning_m: f64,
     pub map_points: u64,
     /// Accepted registrations whose scan left a translation direction unconstrained (information
     /// per inlier below `degenerate_information`, as along a corridor): that direction followed
@@ -184,6 +209,11 @@ pub struct Slam {
     calibration: OdometryCalibration,
     /// Consecutive scans that saw mostly unmapped ground and matched too little of the map.
     novel_streak: u32,
+    /// Consecutive registrations refused for disagreeing with the odometry that found the same
+    /// correction of the prediction, and the last of those corrections.
+    disagreement: Option<(u32, Pose2)>,
+    /// Travel since the last registered scan.
+    dead_reckoned_m: f64,
 }
 
 impl Slam {
@@ -202,6 +232,8 @@ impl Slam {
             rebase: Vec::new(),
             calibration: OdometryCalibration::new(),
             novel_streak: 0,
+            disagreement: None,
+            dead_reckoned_m: 0.0,
         }
     }
 
@@ -238,7 +270,19 @@ impl Slam {
     /// The estimate for `scan`'s tick. The first tick's odometry pose defines the map frame.
     pub fn step(&mut self, scan: &Scan, odometry: &Odometry) -> Registration {
         let fed = self.calibration.window_ticks();
+        let travelled_m = self.last.map_or(0.0, |(_, last_odom)| {
+            let u = last_odom.between(odometry.pose_in_odom);
+            if u.is_finite() { u.x_m.hypot(u.y_m) } else { 0.0 }
+        });
+        let registered_before = self.registered_scans();
         let r = self.estimate(scan, odometry);
+        if self.registered_scans() > registered_before {
+            self.dead_reckoned_m = 0.0;
+        } else {
+            self.dead_reckoned_m += travelled_m;
+            self.stats.longest_dead_reckoning_m =
+                self.stats.longest_dead_reckoning_m.max(self.dead_reckoned_m);
+        }
         // Only an accepted registration continues the calibration's window (see
         // `OdometryCalibration::on_registered`); anything else breaks it.
         if self.calibration.window_ticks() == fed {
@@ -247,7 +291,14 @@ impl Slam {
         r
     }
 
+    /// Scans whose pose came from a registration that passed the quality test.
+    fn registered_scans(&self) -> u64 {
+        self.stats.registrations - self.stats.registration_failures - self.stats.novel_scans
+    }
+
     fn estimate(&mut self, scan: &Scan, odometry: &Odometry) -> Registration {
+        // A streak of disagreements counts consecutive registrations only.
+        let disagreement = self.disagreement.take();
         let odom = odometry.pose_in_odom;
         let Some(prediction) = self.predict(odom) else {
             self.stats.skipped_scans += 1;
@@ -281,7 +332,7 @@ impl Slam {
         }
         let prior = self.prior(prediction, &predicted);
         let t0 = Instant::now();
-        let outcome = register_with_prior(&points, &self.map, prediction, prior.as_ref(), &self.config);
+        let mut outcome = register_with_prior(&points, &self.map, prediction, prior.as_ref(), &self.config);
         self.registration_ms.push(t0.elapsed().as_secs_f64() * 1e3);
         self.stats.registrations += 1;
         self.stats.icp_iterations += u64::from(outcome.iterations);
@@ -294,6 +345,21 @@ impl Slam {
                 Ok(())
             }
         });
+        let verdict = match verdict {
+            Err(RegistrationFailure::OdometryDisagreement)
+                if self.disagreement_persists(disagreement, &outcome, prediction) =>
+            {
+                // The prior pulled the registration towards the wrong prediction: register again
+                // from where it ended, without the prior.
+                let again = register_with_prior(&points, &self.map, outcome.pose_in_map, None, &self.config);
+                if self.check(&again, outcome.pose_in_map).is_ok() {
+                    outcome = again;
+                }
+                self.stats.relocalizations += 1;
+                Ok(())
+            }
+            other => other,
+        };
         match verdict {
             Ok(()) => {
                 let pose = outcome.pose_in_map;
@@ -340,6 +406,37 @@ impl Slam {
                 Registration::Rejected(prediction)
             }
         }
+    }
+
+    /// Whether a registration that disagrees with the odometry prediction (and passed every other
+    /// test) is the latest of [`RELOCALIZE_STREAK`] in a row that all found the same correction
+    /// of the prediction: then the prediction is what is wrong (an earlier weak registration or
+    /// a slip of the wheels put the estimate off, and every tick since has been refused against
+    /// it), not the scans, and the registration is accepted (a relocalization). A wrong minimum
+    /// (aliased structure) moves with the robot and breaks the streak. Counts the streak.
+    fn disagreement_persists(
+        &mut self,
+        before: Option<(u32, Pose2)>,
+        outcome: &IcpOutcome,
+        prediction: Pose2,
+    ) -> bool {
+        let correction = Pose2::new(
+            outcome.pose_in_map.x_m - prediction.x_m,
+            outcome.pose_in_map.y_m - prediction.y_m,
+            normalize_angle_rad(outcome.pose_in_map.theta_rad - prediction.theta_rad),
+        );
+        let constrained =
+            information_per_inlier_min(outcome).is_some_and(|i| i >= self.config.degenerate_information);
+        let streak = match before {
+            Some((n, last)) if constrained && corrections_agree(last, correction) => n + 1,
+            _ if constrained => 1,
+            _ => 0,
+        };
+        if streak >= RELOCALIZE_STREAK {
+            return true;
+        }
+        self.disagreement = (streak > 0).then_some((streak, correction));
+        false
     }
 
     /// Whether a scan that matched too few stored points is new ground to map at `prediction`
