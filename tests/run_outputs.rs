@@ -141,3 +141,26 @@ fn truth_localization_reproduces_the_pass_through_trajectory() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `explore run … | head`: the reader closes stdout and stderr before the trial ends. The run
+/// carries on, exits 0 and writes every file (`println!` panicked at the first line after the
+/// close, before the files were written).
+#[test]
+fn a_closed_stdout_neither_stops_the_run_nor_loses_its_files() {
+    let dir = std::env::temp_dir().join(format!("explore-run-closed-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_explore"))
+        .args(["run", "--sim-time-cap-s", "20", "--out", dir.to_str().unwrap()])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("binary runs");
+    drop(child.stdout.take());
+    drop(child.stderr.take());
+    let status = child.wait().expect("the run ends");
+    assert!(status.success(), "exit status {status}");
+    for file in ["summary.json", "trajectory.csv", "trajectory_tum.txt", "goals.csv", "map.png", "map.yaml"] {
+        assert!(dir.join(file).is_file(), "{file} not written");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

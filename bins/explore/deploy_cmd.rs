@@ -226,7 +226,7 @@ mod imp {
         let mut options = LaunchOptions::new(&trial, &args.robot);
         options.stall_timeout = Duration::from_secs_f64(args.stall_timeout_s);
         let runtime = explore::transport::zenoh_runtime().context("starting the tokio runtime")?;
-        eprintln!(
+        tell!(
             "zenoh: trial keys explore/{trial}/{}/…, nodes connect to {node_endpoint} (watch with: explore watch --connect {node_endpoint} {trial})",
             args.robot
         );
@@ -258,7 +258,7 @@ mod imp {
             .and_then(|()| std::fs::rename(&tmp, &path))
             .with_context(|| format!("writing {}", path.display()))?;
         let r = &outcome.report;
-        eprintln!(
+        tell!(
             "deploy: {:.0} ticks/s, {:.0} payload bytes/tick, scan→cmd latency median {:.3} ms, p99 {:.3} ms; wrote {}",
             r.ticks_per_s,
             r.payload_bytes_per_tick,
@@ -267,7 +267,7 @@ mod imp {
             path.display()
         );
         for (name, n) in &r.nodes {
-            eprintln!(
+            tell!(
                 "deploy: {name:<8} VmRSS {:>7} KiB  VmHWM {:>7} KiB  input latency median {:.3} ms  rejected {}",
                 n.vm_rss_kib,
                 n.vm_hwm_kib,

@@ -268,7 +268,7 @@ impl Ui {
 
     fn finish(&mut self) {
         if self.bar_shown {
-            eprintln!();
+            tell!();
         }
     }
 }
@@ -372,10 +372,10 @@ fn print_missing(experiment: &Experiment, out: &Path) -> Result<()> {
     for m in &missing {
         writeln!(stdout, "{}", m.index)?;
         if m.reason != MissingReason::NoResult {
-            eprintln!("trial {} ({}): {}", m.index, m.key, m.reason);
+            tell!("trial {} ({}): {}", m.index, m.key, m.reason);
         }
     }
-    eprintln!(
+    tell!(
         "{} of {} trials of {} have no valid result in {}",
         missing.len(),
         experiment.trials.len(),
@@ -389,7 +389,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<()> {
     let experiment = Experiment::load(&args.file)?;
     if args.list {
         for t in &experiment.trials {
-            println!("{}\t{}", t.index, t.key);
+            say!("{}\t{}", t.index, t.key);
         }
         return Ok(());
     }
@@ -417,7 +417,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<()> {
     let out = args.out.clone().unwrap_or_else(|| Path::new("runs").join(&experiment.name));
     let (mut store, opened) = ResultsStore::open(&out, Some(&experiment.sha256), args.resume)?;
     if let Some(torn) = &opened.torn_tail {
-        eprintln!(
+        tell!(
             "warning: {} ended in a torn line (line {}, {} bytes, from an interrupted write); cut it off (kept in {}) and its trial runs again",
             store.path().display(),
             torn.line,
@@ -426,7 +426,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<()> {
         );
     }
     if !opened.duplicates.is_empty() {
-        eprintln!(
+        tell!(
             "warning: {} holds trials {:?} more than once; the first result of each is used",
             store.path().display(),
             opened.duplicates
@@ -441,7 +441,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<()> {
     }
     let pending = experiment.trials.len() - store.results().len();
     let interactive = !args.quiet && std::io::stderr().is_terminal();
-    eprintln!(
+    tell!(
         "experiment {}: {} trials ({} to run), {workers} workers, results in {}",
         experiment.name,
         experiment.trials.len(),
@@ -481,7 +481,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<()> {
     )?;
     let failed_total = store.results().values().filter(|l| l.status == ResultStatus::Failed).count();
     let complete = store.results().len() == experiment.trials.len();
-    eprintln!(
+    tell!(
         "{} trials ok, {} failed, {} retries in {:.1} s this session; {} of {} trials have a result ({} failed).",
         totals.completed,
         totals.failed,
@@ -495,7 +495,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<()> {
     if complete && !args.no_report {
         crate::report_cmd::report(crate::report_cmd::ReportArgs { dir: out.clone() })?;
     } else if !complete {
-        eprintln!("Resume with: explore experiment {} --out {} --resume", args.file.display(), out.display());
+        tell!("Resume with: explore experiment {} --out {} --resume", args.file.display(), out.display());
     }
     Ok(())
 }

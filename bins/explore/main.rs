@@ -8,6 +8,23 @@ use explore::world::{FreeRule, START_AUTO, StartPose, World, resolve_world};
 use std::process::ExitCode;
 use std::sync::Arc;
 
+/// `println!` that carries on when stdout is closed (`explore run … | head`): the trial still
+/// runs to its end and writes every file, where `println!` would panic half-way.
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
+/// `eprintln!` that carries on when stderr is closed, as [`say!`].
+macro_rules! tell {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($arg)*);
+    }};
+}
+
 mod deploy_cmd;
 mod experiment_cmd;
 mod report_cmd;
@@ -115,25 +132,32 @@ fn bench(args: BenchArgs) -> Result<()> {
     let (world, start) = load_world(&args.world, None)?;
     let r = run_kernels(&world, start, args.repeats)?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&r)?);
+        say!("{}", serde_json::to_string_pretty(&r)?);
     } else {
-        println!(
+        say!(
             "world {} ({} x {} cells at {} m, {} cells)",
-            r.world, r.width, r.height, r.resolution_m, r.cells
+            r.world,
+            r.width,
+            r.height,
+            r.resolution_m,
+            r.cells
         );
-        println!("distance transform       {:>10.2} ns/cell", r.edt_ns_per_cell);
-        println!(
+        say!("distance transform       {:>10.2} ns/cell", r.edt_ns_per_cell);
+        say!(
             "reachability (Dijkstra)  {:>10.2} ns/cell ({:.2} ns per reached cell, {} reached)",
-            r.reachability_ns_per_cell, r.reachability_ns_per_reached_cell, r.reachable_cells
+            r.reachability_ns_per_cell,
+            r.reachability_ns_per_reached_cell,
+            r.reachable_cells
         );
-        println!(
+        say!(
             "frontier extraction      {:>10.2} ns/cell ({} frontier cells)",
-            r.frontiers_ns_per_cell, r.frontier_cells
+            r.frontiers_ns_per_cell,
+            r.frontier_cells
         );
-        println!("re-check (goal still a frontier?) {:>6.2} ns per check", r.recheck_ns_per_check);
-        println!("ray casting (grid)       {:>10.3} M rays/s", r.raycast_rays_per_s / 1e6);
-        println!("ray casting (parry2d)    {:>10.3} M rays/s", r.raycast_parry_rays_per_s / 1e6);
-        println!("scan integration         {:>10.2} us per 181-beam scan", r.scan_integration_us);
+        say!("re-check (goal still a frontier?) {:>6.2} ns per check", r.recheck_ns_per_check);
+        say!("ray casting (grid)       {:>10.3} M rays/s", r.raycast_rays_per_s / 1e6);
+        say!("ray casting (parry2d)    {:>10.3} M rays/s", r.raycast_parry_rays_per_s / 1e6);
+        say!("scan integration         {:>10.2} us per 181-beam scan", r.scan_integration_us);
     }
     Ok(())
 }
@@ -163,7 +187,7 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            tell!("error: {e:#}");
             ExitCode::FAILURE
         }
     }

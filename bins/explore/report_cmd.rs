@@ -14,7 +14,7 @@ pub struct ReportArgs {
 pub fn report(args: ReportArgs) -> Result<()> {
     let out = write_report(&args.dir).with_context(|| format!("report of {}", args.dir.display()))?;
     if let Some(torn) = &out.open.torn_tail {
-        eprintln!(
+        tell!(
             "warning: results.jsonl ended in a torn line (line {}, {} bytes); cut it off (kept in {})",
             torn.line,
             torn.bytes,
@@ -22,11 +22,11 @@ pub fn report(args: ReportArgs) -> Result<()> {
         );
     }
     if out.merged > 0 {
-        println!("merged           {} results from {}/trials/*/result.json", out.merged, args.dir.display());
+        say!("merged           {} results from {}/trials/*/result.json", out.merged, args.dir.display());
     }
-    println!("wrote            {}", out.report.display());
+    say!("wrote            {}", out.report.display());
     for f in &out.figures {
-        println!("wrote            {}", f.display());
+        say!("wrote            {}", f.display());
     }
     Ok(())
 }

@@ -121,7 +121,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     let (config, setup, out) = resolve_run(&args)?;
     let interactive = std::io::stderr().is_terminal();
     if !args.quiet {
-        eprintln!(
+        tell!(
             "exploring {} with {} and {} localization (seed {}) from ({:.2}, {:.2}, {:.0}°); {} reachable free cells to cover",
             config.world,
             config.strategy,
@@ -151,10 +151,10 @@ pub fn run(args: RunArgs) -> Result<()> {
                 last_print = Instant::now();
             }
             if done {
-                eprintln!();
+                tell!();
             }
         } else if done || s.sim_time_s - last_sim_print >= 60.0 {
-            eprintln!("{line}");
+            tell!("{line}");
             last_sim_print = s.sim_time_s;
         }
     };
@@ -166,20 +166,22 @@ pub fn run(args: RunArgs) -> Result<()> {
     };
     let files = write_trial_outputs(&out, &result).context("writing results")?;
     let s = &result.summary;
-    println!("world            {}", s.world);
-    println!("strategy         {}", s.strategy);
-    println!("localization     {}", s.localization);
-    println!("seed             {}", s.seed);
-    println!("termination      {}", s.termination.as_str());
-    println!("path length      {:.2} m", s.path_length_m);
-    println!("coverage         {:.4}", s.coverage);
-    println!("goals            {}", s.goals);
+    say!("world            {}", s.world);
+    say!("strategy         {}", s.strategy);
+    say!("localization     {}", s.localization);
+    say!("seed             {}", s.seed);
+    say!("termination      {}", s.termination.as_str());
+    say!("path length      {:.2} m", s.path_length_m);
+    say!("coverage         {:.4}", s.coverage);
+    say!("goals            {}", s.goals);
     if s.localization == "slam" {
-        println!(
+        say!(
             "trajectory error RMSE {:.3} m (max {:.3} m), {:.2}°",
-            s.ate_rmse_m, s.ate_max_m, s.ate_rmse_deg
+            s.ate_rmse_m,
+            s.ate_max_m,
+            s.ate_rmse_deg
         );
-        println!(
+        say!(
             "registrations    {} failed of {}; {:.3} ms median, {:.3} ms p99 per registration; {} map points",
             s.registration_failures,
             s.ticks,
@@ -187,30 +189,35 @@ pub fn run(args: RunArgs) -> Result<()> {
             s.registration_time_ms.p99_ms,
             s.map_points
         );
-        println!("dead reckoning   {:.2} m at most without a registered scan", s.longest_dead_reckoning_m);
+        say!("dead reckoning   {:.2} m at most without a registered scan", s.longest_dead_reckoning_m);
     }
     for r in &s.rpe {
-        println!(
+        say!(
             "relative error   {:.3} m ({:.2} %), {:.2}° RMSE over {} m windows ({} pairs)",
-            r.translation_rmse_m, r.translation_rmse_pct, r.rotation_rmse_deg, r.window_m, r.pairs
+            r.translation_rmse_m,
+            r.translation_rmse_pct,
+            r.rotation_rmse_deg,
+            r.window_m,
+            r.pairs
         );
     }
     match s.map_inconsistent_fraction {
-        Some(f) => println!(
+        Some(f) => say!(
             "map consistency  {:.4} of {} obstacle cells off the true obstacles",
-            f, s.map_occupied_cells
+            f,
+            s.map_occupied_cells
         ),
-        None => println!("map consistency  no obstacle cells"),
+        None => say!("map consistency  no obstacle cells"),
     }
-    println!("sim time         {:.1} s", s.sim_time_s);
-    println!(
+    say!("sim time         {:.1} s", s.sim_time_s);
+    say!(
         "wall time        {:.3} s ({:.0}x real time)",
         s.wall_time_s,
         s.sim_time_s / s.wall_time_s.max(1e-9)
     );
-    println!("trajectory sha   {}", s.trajectory_sha256);
+    say!("trajectory sha   {}", s.trajectory_sha256);
     for f in files {
-        println!("wrote            {}", f.display());
+        say!("wrote            {}", f.display());
     }
     Ok(())
 }

@@ -83,7 +83,7 @@ fn inject_fault(index: usize, attempt: u32) {
             "abort" if attempt == 1 => std::process::abort(),
             "hang" if attempt == 1 => std::thread::sleep(std::time::Duration::from_secs(3600)),
             "fail" => {
-                eprintln!("error: injected failure ({FAULT_VAR})");
+                tell!("error: injected failure ({FAULT_VAR})");
                 std::process::exit(3);
             }
             _ => {}
@@ -150,7 +150,7 @@ pub fn trial(args: TrialArgs) -> Result<()> {
         .with_context(|| format!("writing the result of trial {}", trial.key))?;
     if !args.quiet {
         let s = &result.summary;
-        println!(
+        say!(
             "trial {index} {}: {} after {:.2} m, coverage {:.3}, {:.2} s; trajectory sha256 {}",
             trial.key,
             s.termination.as_str(),

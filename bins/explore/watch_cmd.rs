@@ -124,7 +124,7 @@ async fn follow(session: &zenoh::Session, args: &WatchArgs) -> Result<()> {
     let (mut grid, mut applied_through): (Option<ReflectionGrid>, Option<Tick>) = match &snapshot {
         Some(s) => {
             let grid = s.to_grid().context("the map snapshot's counts do not fill its grid")?;
-            println!(
+            say!(
                 "trial {trial} robot {robot}: map snapshot: tick {}, {} updates, {} observed cells ({} x {} at {} m)",
                 s.tick,
                 s.updates_applied,
@@ -136,7 +136,7 @@ async fn follow(session: &zenoh::Session, args: &WatchArgs) -> Result<()> {
             (Some(grid), (s.updates_applied > 0).then_some(s.tick))
         }
         None => {
-            println!(
+            say!(
                 "trial {trial} robot {robot}: no map snapshot (is explore-slam up?); following live updates only"
             );
             (None, None)
@@ -164,7 +164,7 @@ async fn follow(session: &zenoh::Session, args: &WatchArgs) -> Result<()> {
                     last_print = Some(Instant::now());
                 }
                 if let TrialState::Finished(t) = status.state {
-                    println!(
+                    say!(
                         "trial {trial} finished: {} at tick {}; {live_updates} live map updates applied; {rejected} payloads rejected",
                         t.as_str(),
                         status.tick
@@ -196,7 +196,7 @@ async fn follow(session: &zenoh::Session, args: &WatchArgs) -> Result<()> {
                             // from a snapshot) does not hold: take a fresh snapshot instead.
                             if let Some(s) = fetch_snapshot(session, &keys).await? {
                                 if let Some(g) = s.to_grid() {
-                                    println!("map rebased by a loop closure at tick {}: new snapshot of tick {}", u.tick, s.tick);
+                                    say!("map rebased by a loop closure at tick {}: new snapshot of tick {}", u.tick, s.tick);
                                     grid = Some(g);
                                     applied_through = Some(s.tick);
                                 }
@@ -233,8 +233,12 @@ fn print_line(
         .map_or("-".into(), |p| format!("({:.2}, {:.2}, {:.0}°)", p.x_m, p.y_m, p.theta_rad.to_degrees()));
     let goal = goal.map_or("-".into(), |g| format!("({:.2}, {:.2})", g.x_m, g.y_m));
     let cells = grid.map_or("-".into(), |g| g.observed_cells().to_string());
-    println!(
+    say!(
         "tick {:>6}  sim {:>7.1} s  pose {pose}  goal {goal}  path {:.2} m  goals {}  coverage {:.3}  map cells {cells}  live updates {live_updates}",
-        s.tick, s.sim_time_s, s.path_length_m, s.goals, s.coverage
+        s.tick,
+        s.sim_time_s,
+        s.path_length_m,
+        s.goals,
+        s.coverage
     );
 }

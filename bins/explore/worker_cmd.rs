@@ -161,7 +161,7 @@ async fn run_worker(args: &WorkerArgs, options: SessionOptions, id: String, slot
         .declare_token(token_key.clone())
         .await
         .map_err(|e| anyhow::anyhow!("declaring the liveliness token {token_key}: {e}"))?;
-    eprintln!(
+    tell!(
         "worker {id}: experiment {} ({} trials, sha256 {}), {slots} slots, files in {}",
         experiment.name,
         experiment.trials.len(),
@@ -216,7 +216,7 @@ async fn run_worker(args: &WorkerArgs, options: SessionOptions, id: String, slot
         Some(e) => Err(e),
         None if interrupted => bail!("interrupted after {ran} attempts"),
         None => {
-            eprintln!("worker {id}: the experiment is done; ran {ran} attempts");
+            tell!("worker {id}: the experiment is done; ran {ran} attempts");
             Ok(())
         }
     }
@@ -298,9 +298,12 @@ fn trial_files(dir: &Path) -> Vec<TrialFile> {
 
 async fn run_lease(w: &Arc<Worker>, slot: usize, grant: LeaseGrant) {
     let index = grant.index as usize;
-    eprintln!(
+    tell!(
         "worker {}: slot {slot}: lease {} trial {index} ({}) attempt {}",
-        w.id, grant.lease_id, grant.key, grant.attempt
+        w.id,
+        grant.lease_id,
+        grant.key,
+        grant.attempt
     );
     let trial: Option<PlannedTrial> = w.experiment.trials.get(index).filter(|t| t.key == grant.key).cloned();
     let outcome = match trial {
@@ -348,11 +351,11 @@ async fn run_lease(w: &Arc<Worker>, slot: usize, grant: LeaseGrant) {
     for attempt in 1..=RESULT_TRIES {
         match send_result(&w.session, &w.keys, &report, RESULT_TIMEOUT).await {
             Ok(Some(ResultReply::Accepted)) => {
-                eprintln!("worker {}: slot {slot}: trial {index} {what}; result accepted", w.id);
+                tell!("worker {}: slot {slot}: trial {index} {what}; result accepted", w.id);
                 return;
             }
             Ok(Some(ResultReply::Rejected { reason })) => {
-                eprintln!("worker {}: slot {slot}: trial {index} {what}; result rejected: {reason}", w.id);
+                tell!("worker {}: slot {slot}: trial {index} {what}; result rejected: {reason}", w.id);
                 return;
             }
             Ok(None) => tracing::warn!(trial = index, attempt, "no acknowledgement of the result"),
@@ -362,7 +365,7 @@ async fn run_lease(w: &Arc<Worker>, slot: usize, grant: LeaseGrant) {
             return;
         }
     }
-    eprintln!("worker {}: slot {slot}: trial {index}: the supervisor did not take the result", w.id);
+    tell!("worker {}: slot {slot}: trial {index}: the supervisor did not take the result", w.id);
 }
 
 /// What the supervisor's `--listen` needs from `explore experiment`'s arguments.
@@ -403,13 +406,13 @@ pub fn serve_remote(
     let options = RemoteOptions { session, file_bytes, out: args.out.to_path_buf() };
     let remote = RemoteWorkers::start(experiment, options, local)
         .with_context(|| format!("serving remote workers ({described})"))?;
-    eprintln!(
+    tell!(
         "serving remote workers on {described} (explore worker --connect ...); experiment key {}",
         remote.keys().root()
     );
     let totals = supervise(experiment, store, &remote, local_slots + REMOTE_SLOTS, observer);
     let stats = remote.shutdown(DONE_LINGER);
-    eprintln!(
+    tell!(
         "remote workers: {} joined, {} lost; {} leases granted, {} given up; {} results rejected",
         stats.workers_seen,
         stats.workers_lost,

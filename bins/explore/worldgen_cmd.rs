@@ -25,8 +25,8 @@ pub fn worldgen(args: WorldgenArgs) -> Result<()> {
     let (yaml, pgm) = write_map_server(&plan.world, &args.out, &plan.name)
         .with_context(|| format!("--out {}", args.out.display()))?;
     let g = plan.world.geometry();
-    println!("world            {}", plan.name);
-    println!(
+    say!("world            {}", plan.name);
+    say!(
         "size             {} x {} cells at {} m ({:.1} x {:.1} m), {:.0} m² free, {} rooms",
         g.width,
         g.height,
@@ -36,14 +36,14 @@ pub fn worldgen(args: WorldgenArgs) -> Result<()> {
         plan.world.free_area_m2(),
         plan.room_count
     );
-    println!(
+    say!(
         "start            {:.2},{:.2},{:.0} (what `--world gen:{kind}:{}` starts from)",
         plan.start.x_m,
         plan.start.y_m,
         plan.start.theta_rad.to_degrees(),
         args.seed
     );
-    println!("wrote            {}", yaml.display());
-    println!("wrote            {}", pgm.display());
+    say!("wrote            {}", yaml.display());
+    say!("wrote            {}", pgm.display());
     Ok(())
 }
