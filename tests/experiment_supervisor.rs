@@ -203,7 +203,9 @@ fn supervisor_killed_then_resumed_gives_the_same_results_as_an_uninterrupted_run
 #[test]
 fn crashed_hung_and_failing_workers_are_retried_then_recorded() {
     let dir = temp_dir("faults");
-    let body = "worlds = [\"cave\"]\nstrategies = [\"closest\"]\nruns = 4\ntime_limit_s = 5.0\nmax_attempts = 2\n[config.trial]\nsim_time_cap_s = 20.0\n";
+    // The limit must pass the hung trial only: a healthy 20 s cave trial takes about a second, but
+    // up to several on a loaded 2-core machine (tests in parallel), so 20 s leaves it room.
+    let body = "worlds = [\"cave\"]\nstrategies = [\"closest\"]\nruns = 4\ntime_limit_s = 20.0\nmax_attempts = 2\n[config.trial]\nsim_time_cap_s = 20.0\n";
     let file = write_experiment(&dir, "faults", body);
     let out = dir.join("out");
     let o = run_ok(

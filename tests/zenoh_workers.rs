@@ -286,7 +286,8 @@ fn a_killed_worker_s_trial_is_run_again_elsewhere_and_recorded_once() {
 #[test]
 fn a_remote_trial_past_its_time_limit_is_killed_and_run_again() {
     let dir = temp_dir("limit");
-    let body = TINY.replace("time_limit_s = 120.0", "time_limit_s = 4.0");
+    // Past the hung trial's limit only: the healthy ones take a second or two, several when loaded.
+    let body = TINY.replace("time_limit_s = 120.0", "time_limit_s = 20.0");
     let file = write_experiment_text(&dir, "limit", &body);
     let port = free_port();
     let out = dir.join("out");
