@@ -110,8 +110,9 @@ pub struct ExplorerNode {
     /// Where and when the robot last made progress along its path.
     progress_anchor: (Tick, WorldPoint),
     /// `bumped_until[i] > tick`: cell `i` is impassable (the path ran through it when the robot
-    /// got stuck).
-    bumped_until: Vec<Tick>,
+    /// got stuck). Ticks as `u32` (13 years at 10 Hz; later ones saturate): one per map cell, so
+    /// half the memory of a [`Tick`] (20 MB fewer on a 100 m × 115 m map at 5 cm).
+    bumped_until: Vec<u32>,
     stuck_events: u64,
     /// The current series of stuck events: how many, and where the first was.
     stuck_series: (u32, WorldPoint),
@@ -317,7 +318,7 @@ impl ExplorerNode {
             self.reach_frontiers(robot_flat);
         }
         let behind_bump_marks =
-            self.frontiers.is_empty() && self.bumped_until.iter().any(|&until| until > tick);
+            self.frontiers.is_empty() && self.bumped_until.iter().any(|&until| u64::from(until) > tick);
         let squeezing = !self.traversability.is_traversable(robot_flat);
         if behind_bump_marks && squeezing && self.stuck_series.0 >= self.config.max_stuck_attempts.div_ceil(2)
         {
@@ -436,7 +437,7 @@ impl ExplorerNode {
             (None, None) => return true,
         };
         let robot_cell = geometry.cell_of(position);
-        let until = tick + (BUMPED_EXPIRY_S / self.dt_s).ceil() as Tick;
+        let until = u32::try_from(tick + (BUMPED_EXPIRY_S / self.dt_s).ceil() as Tick).unwrap_or(u32::MAX);
         let r = (BUMPED_RADIUS_M / geometry.resolution_m).ceil() as i32;
         let c = geometry.cell_of(ahead);
         for dy in -r..=r {
@@ -460,7 +461,7 @@ impl ExplorerNode {
     fn fill_passable(&mut self, robot_flat: usize, tick: Tick) {
         self.passable.copy_from_slice(self.traversability.traversable());
         for (p, &until) in self.passable.iter_mut().zip(&self.bumped_until) {
-            *p &= until <= tick;
+            *p &= u64::from(until) <= tick;
         }
         if self.passable[robot_flat] {
             return;
@@ -529,7 +530,7 @@ impl ExplorerNode {
                 let Some(n) = geometry.flat_index(c.offset(dx, dy)) else { continue };
                 let counts = self.replica.grid().get(n);
                 if !visited[n]
-                    && self.bumped_until[n] <= tick
+                    && u64::from(self.bumped_until[n]) <= tick
                     && !counts.is_unknown()
                     && counts.probability() <= p_free
                     && self.traversability.clearance_m(n) >= min_clearance_m

@@ -129,6 +129,11 @@ impl LocalizationNode {
         self.grid.grid()
     }
 
+    /// The reflection grid, the node consumed (the SLAM state freed with it).
+    pub fn into_grid(self) -> ReflectionGrid {
+        self.grid.into_grid()
+    }
+
     pub fn mode(&self) -> LocalizationMode {
         self.mode
     }

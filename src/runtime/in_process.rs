@@ -118,6 +118,9 @@ pub fn run_trial(
         localization: localization.stats(),
         timing_ms,
     };
-    let final_map = localization.grid().clone();
+    // Moved, not copied, and the explorer's replica and per-cell state freed first: on a
+    // 4.7-million-cell map each grid is 39 MB, and the evaluation below needs only this one.
+    drop(explorer);
+    let final_map = localization.into_grid();
     record.finish(termination, final_map, counters, wall.elapsed().as_secs_f64())
 }
