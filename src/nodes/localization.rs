@@ -111,7 +111,8 @@ pub struct LocalizationStats {
 pub struct LocalizationNode {
     grid: MapReplica,
     mode: LocalizationMode,
-    slam: Slam,
+    /// Only with [`LocalizationMode::Slam`] (its point map's bucket index is 4 bytes per map cell).
+    slam: Option<Slam>,
     invalid_readings: u64,
 }
 
@@ -120,7 +121,8 @@ impl LocalizationNode {
         Self {
             grid: MapReplica::new(ReflectionGrid::new(geometry), config.keeps_scan_history()),
             mode: config.mode,
-            slam: Slam::new(config.slam, config.beam_count, geometry),
+            slam: (config.mode == LocalizationMode::Slam)
+                .then(|| Slam::new(config.slam, config.beam_count, geometry)),
             invalid_readings: 0,
         }
     }
@@ -141,15 +143,15 @@ impl LocalizationNode {
     pub fn stats(&self) -> LocalizationStats {
         LocalizationStats {
             invalid_readings: self.invalid_readings,
-            slam: (self.mode == LocalizationMode::Slam).then(|| self.slam.stats()),
+            slam: self.slam.as_ref().map(Slam::stats),
         }
     }
 
     /// `truth` is read only in [`LocalizationMode::Truth`].
     pub fn step(&mut self, scan: &Scan, odometry: &Odometry, truth: &TruePose) -> LocalizationOutput {
-        let (pose_in_map, insert): (Pose2, bool) = match self.mode {
-            LocalizationMode::Truth => (truth.true_pose_in_world, true),
-            LocalizationMode::Slam => match self.slam.step(scan, odometry) {
+        let (pose_in_map, insert): (Pose2, bool) = match self.slam.as_mut() {
+            None => (truth.true_pose_in_world, true),
+            Some(slam) => match slam.step(scan, odometry) {
                 Registration::Accepted(p) => (p, true),
                 Registration::Rejected(p) => (p, false),
                 Registration::NoReturns(p) => (p, true),
@@ -162,13 +164,15 @@ impl LocalizationNode {
         };
         let rebase = self
             .slam
-            .take_rebase()
+            .as_mut()
+            .map(Slam::take_rebase)
+            .unwrap_or_default()
             .into_iter()
             .map(|(tick, sensor_pose_in_map)| RebasedInsertion { tick, sensor_pose_in_map })
             .collect();
         let map_update = MapUpdate { tick: scan.tick, rebase, insertions, cells: Vec::new() };
         self.invalid_readings += self.grid.apply(&map_update, |_| {}).invalid_readings;
-        let registration_failures = self.slam.registration_failures();
+        let registration_failures = self.slam.as_ref().map_or(0, Slam::registration_failures);
         let estimate = PoseEstimate { tick: scan.tick, pose_in_map, registration_failures };
         LocalizationOutput { estimate, map_update }
     }
