@@ -72,10 +72,11 @@ pub const NOVEL_SCAN_STREAK: u32 = 5;
 /// relocalization) when this many consecutive ticks' registrations found the same correction of
 /// the prediction (half a second at 10 Hz; see `Slam::disagreement_persists`) ...
 pub const RELOCALIZE_STREAK: u32 = 5;
-/// ... the same within this much from one tick to the next (ten times the 1.5 cm inlier RMS's
-/// share of one tick's motion would be finer than a registration's scatter, 0.1–0.3°) ...
+/// ... the same within this much from one tick to the next (twice the 1.5 cm inlier RMS; a
+/// 2° heading error moves the correction by under 2 mm per tick at 0.5 m/s) ...
 pub const RELOCALIZE_AGREEMENT_M: f64 = 0.03;
-/// ... and this much in heading.
+/// ... and this much in heading (above the 0.1–0.3° scatter of successive registrations of one
+/// place).
 pub const RELOCALIZE_AGREEMENT_DEG: f64 = 0.5;
 
 /// Whether two successive corrections of the prediction (map frame, position and heading) agree.
