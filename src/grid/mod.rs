@@ -20,6 +20,7 @@
 //!   types; the geometry converts between them.
 
 mod cell;
+mod cell_marks;
 mod digital_line;
 mod distance_transform;
 mod frontier;
@@ -30,6 +31,7 @@ mod reflection;
 mod traversability;
 
 pub use cell::{CellIndex, NEIGHBOURS_8};
+pub use cell_marks::CellMarks;
 pub use digital_line::for_each_cell_on_line;
 pub use distance_transform::{DistanceTransform, brute_force_squared_distance};
 pub use frontier::{extract_frontiers, is_frontier};

@@ -1,8 +1,8 @@
 use super::rng_stream;
 use crate::geometry::{Pose2, WorldPoint};
 use crate::grid::{
-    CellIndex, GridGeometry, ReachabilityMap, ReflectionGrid, TraversabilityMap, TraversabilityParams,
-    extract_frontiers,
+    CellIndex, CellMarks, GridGeometry, ReachabilityMap, ReflectionGrid, TraversabilityMap,
+    TraversabilityParams, extract_frontiers,
 };
 use crate::mapping::MapReplica;
 use crate::message::{ExplorerState, ExplorerStatus, Goal, GoalReason, MapUpdate, Path, PoseEstimate, Tick};
@@ -103,8 +103,8 @@ pub struct ExplorerNode {
     passable: Vec<bool>,
     frontiers: Vec<u32>,
     unobservable: Vec<bool>,
-    /// `corridor[i] == goal_revision` marks cells near the current path.
-    corridor: Vec<u32>,
+    /// Cells near the current path: those marked for `goal_revision`.
+    corridor: CellMarks,
     /// The current path's cells, from the robot's cell to the goal.
     path_cells: Vec<usize>,
     /// Where and when the robot last made progress along its path.
@@ -138,7 +138,7 @@ impl ExplorerNode {
             passable: vec![false; n],
             frontiers: Vec::new(),
             unobservable: vec![false; n],
-            corridor: vec![0; n],
+            corridor: CellMarks::new(n),
             path_cells: Vec::new(),
             progress_anchor: (0, WorldPoint::new(f64::NAN, f64::NAN)),
             bumped_until: vec![0; n],
@@ -243,7 +243,7 @@ impl ExplorerNode {
         let corridor = &self.corridor;
         let mut hits_in_corridor: Vec<usize> = Vec::new();
         let stats = self.replica.apply(update, |flat| {
-            if active && corridor[flat] == revision {
+            if active && corridor.is_marked(flat, revision) {
                 hits_in_corridor.push(flat);
             }
         });
@@ -261,8 +261,7 @@ impl ExplorerNode {
         for cell in &update.cells {
             let flat = cell.flat_index as usize;
             if active
-                && flat < corridor.len()
-                && corridor[flat] == revision
+                && corridor.is_marked(flat, revision)
                 && !cell.counts.is_unknown()
                 && cell.counts.probability() > p_free
             {
@@ -566,7 +565,7 @@ impl ExplorerNode {
                             // (the escape region may pass near them); only new ones block.
                             let known = self.replica.grid().get(i);
                             if known.is_unknown() || known.probability() <= p_free {
-                                self.corridor[i] = revision;
+                                self.corridor.mark(i, revision);
                             }
                         }
                     }
