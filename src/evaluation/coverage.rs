@@ -59,6 +59,13 @@ impl CoverageReference {
 
     /// The fraction of reference cells whose centre lies in an observed cell of `map`.
     pub fn coverage(&self, map: &ReflectionGrid) -> f64 {
+        self.coverage_in(map, |p| p)
+    }
+
+    /// [`Self::coverage`] of a map whose frame is not the world's: each reference centre is
+    /// taken into the map frame by `world_to_map` first (for example by the inverse of the
+    /// trajectory's best alignment, [`super::TrajectoryAlignment::world_to_map`]).
+    pub fn coverage_in(&self, map: &ReflectionGrid, world_to_map: impl Fn(WorldPoint) -> WorldPoint) -> f64 {
         if self.cells.is_empty() {
             return 0.0;
         }
@@ -66,7 +73,8 @@ impl CoverageReference {
         let observed = self
             .centers
             .iter()
-            .filter(|&&p| g.flat_index(g.cell_of(p)).is_some_and(|i| !map.is_unknown(i)))
+            .map(|&p| world_to_map(p))
+            .filter(|&p| g.flat_index(g.cell_of(p)).is_some_and(|i| !map.is_unknown(i)))
             .count();
         observed as f64 / self.cells.len() as f64
     }

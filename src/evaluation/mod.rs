@@ -1,11 +1,12 @@
 //! Measuring a trial against the ground truth: coverage of the reachable free space, the
-//! fingerprint of the true trajectory, the relative pose error of the estimate and the
-//! consistency of the map with the world.
+//! fingerprint of the true trajectory, the relative pose error of the estimate, its error after
+//! the best rigid alignment and the consistency of the map with the world.
 
 mod coverage;
 mod map_consistency;
 mod relative_pose_error;
 mod trajectory;
+mod trajectory_alignment;
 
 pub use crate::world::widest_free_pose;
 pub use coverage::CoverageReference;
@@ -14,3 +15,4 @@ pub use relative_pose_error::{
     RPE_START_SPACING_M, RPE_WINDOWS_M, RelativePoseError, relative_pose_error, relative_pose_errors,
 };
 pub use trajectory::{TrajectoryRecorder, TrajectoryRow};
+pub use trajectory_alignment::{TrajectoryAlignment, align_trajectory};

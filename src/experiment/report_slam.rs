@@ -22,11 +22,15 @@ pub struct LocalizationRow {
     pub n: usize,
     pub ate_rmse_median_m: Option<f64>,
     pub ate_rmse_max_m: Option<f64>,
+    /// Median over runs of the ATE after the best rigid alignment.
+    pub ate_aligned_median_m: Option<f64>,
     /// Median over runs of the translation RMSE of the 1 m RPE.
     pub rpe_1m_translation_median_m: Option<f64>,
     pub rpe_1m_rotation_median_deg: Option<f64>,
     pub map_inconsistent_median: Option<f64>,
     pub coverage_mean: Option<f64>,
+    /// Mean over runs of the coverage after the best rigid alignment (runs that have it).
+    pub coverage_aligned_mean: Option<f64>,
     /// Runs per termination, by its string (`no_frontier`, `time_cap`, ...).
     pub terminations: BTreeMap<String, usize>,
     /// Of the pairs (same world, seed and configuration but for the localization) this row's
@@ -91,10 +95,12 @@ fn row_of(localization: &str, runs: &[Run<'_>]) -> LocalizationRow {
             .filter_map(|(_, m)| m.ate_rmse_m)
             .filter(|x| x.is_finite())
             .reduce(f64::max),
+        ate_aligned_median_m: median(runs.iter().map(|(_, m)| m.ate_aligned_rmse_m)),
         rpe_1m_translation_median_m: median(runs.iter().map(|(_, m)| m.rpe_1m_translation_rmse_m)),
         rpe_1m_rotation_median_deg: median(runs.iter().map(|(_, m)| m.rpe_1m_rotation_rmse_deg)),
         map_inconsistent_median: median(runs.iter().map(|(_, m)| m.map_inconsistent_fraction)),
         coverage_mean: mean(&coverages),
+        coverage_aligned_mean: mean(&runs.iter().filter_map(|(_, m)| m.coverage_aligned).collect::<Vec<_>>()),
         terminations,
         worst_coverage_vs_truth: None,
     }
@@ -168,9 +174,9 @@ pub fn localization_table(w: &WorldLocalization) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "| localization | n | ATE RMSE median (m) | ATE RMSE max (m) | RPE 1 m median (m / deg) | map inconsistent median | coverage mean | terminations | coverage slam − truth, worst seed |"
+        "| localization | n | ATE RMSE median (m) | ATE RMSE max (m) | ATE aligned median (m) | RPE 1 m median (m / deg) | map inconsistent median | coverage mean | coverage aligned mean | terminations | coverage slam − truth, worst seed |"
     );
-    let _ = writeln!(out, "|---|---:|---:|---:|---:|---:|---:|---|---:|");
+    let _ = writeln!(out, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|");
     for r in &w.rows {
         let rpe = match (r.rpe_1m_translation_median_m, r.rpe_1m_rotation_median_deg) {
             (Some(t), Some(d)) => format!("{t:.3} / {d:.2}"),
@@ -183,13 +189,15 @@ pub fn localization_table(w: &WorldLocalization) -> String {
             .map_or("–".into(), |(d, seed, pairs)| format!("{d:+.3} (seed {seed}, {pairs} pairs)"));
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {} | {rpe} | {} | {} | {terminations} | {diff} |",
+            "| {} | {} | {} | {} | {} | {rpe} | {} | {} | {} | {terminations} | {diff} |",
             r.localization,
             r.n,
             fmt_opt(r.ate_rmse_median_m, 3),
             fmt_opt(r.ate_rmse_max_m, 3),
+            fmt_opt(r.ate_aligned_median_m, 3),
             fmt_opt(r.map_inconsistent_median, 3),
             fmt_opt(r.coverage_mean, 3),
+            fmt_opt(r.coverage_aligned_mean, 3),
         );
     }
     out
@@ -200,7 +208,7 @@ pub fn localization_section(w: &WorldRows) -> String {
     let runs = w.rows.iter().flat_map(|r| r.runs.iter());
     let Some(world) = summarize_localization(runs).into_iter().next() else { return String::new() };
     let mut out = String::from(
-        "Localization (ATE without alignment; RPE over 1 m of true path, translation RMSE / rotation RMSE; map inconsistent: fraction of the map's obstacle cells off the true obstacles):\n\n",
+        "Localization (ATE without alignment, and after the best rigid alignment as the TUM tools give it; RPE over 1 m of true path, translation RMSE / rotation RMSE; map inconsistent: fraction of the map's obstacle cells off the true obstacles):\n\n",
     );
     out.push_str(&localization_table(&world));
     out
@@ -210,6 +218,10 @@ pub fn localization_section(w: &WorldRows) -> String {
 mod tests {
     use super::*;
     use crate::experiment::result_line::{PROGRAM_VERSION, TrialMetrics};
+
+    fn ate_rmse_m_of(mode: &str, seed: u64) -> Option<f64> {
+        Some(if mode == "slam" { 0.02 * seed as f64 } else { 0.0 })
+    }
 
     fn line(index: usize, seed: u64, mode: &str, coverage: f64, termination: &str) -> TrialResultLine {
         TrialResultLine {
@@ -230,6 +242,7 @@ mod tests {
             summary: Some(TrialMetrics {
                 path_length_m: 70.0,
                 coverage,
+                coverage_aligned: Some(coverage + 0.001),
                 sim_time_s: 100.0,
                 wall_time_s: 1.0,
                 ticks: 1001,
@@ -238,8 +251,9 @@ mod tests {
                 termination: termination.into(),
                 trajectory_sha256: String::new(),
                 blocked_moves: 0,
-                ate_rmse_m: Some(if mode == "slam" { 0.02 * seed as f64 } else { 0.0 }),
+                ate_rmse_m: ate_rmse_m_of(mode, seed),
                 ate_max_m: None,
+                ate_aligned_rmse_m: ate_rmse_m_of(mode, seed).map(|a| a / 2.0),
                 rpe_1m_translation_rmse_m: Some(0.01),
                 rpe_1m_rotation_rmse_deg: Some(0.5),
                 map_inconsistent_fraction: Some(0.01),
@@ -273,7 +287,10 @@ mod tests {
         let (d, seed, pairs) = slam.worst_coverage_vs_truth.unwrap();
         assert!((d + 0.08).abs() < 1e-12 && seed == 2 && pairs == 3, "{d} {seed} {pairs}");
         let table = localization_table(&w[0]);
-        assert!(table.contains("| slam | 3 | 0.040 | 0.060 | 0.010 / 0.50 | 0.010 | 0.953 |"), "{table}");
+        assert!(
+            table.contains("| slam | 3 | 0.040 | 0.060 | 0.020 | 0.010 / 0.50 | 0.010 | 0.953 | 0.954 |"),
+            "{table}"
+        );
         assert!(table.contains("no_frontier: 1, stuck: 1, time_cap: 1"), "{table}");
         assert!(table.contains("-0.080 (seed 2, 3 pairs)"), "{table}");
         assert!(table.contains("| truth | 3 | 0.000 |"), "{table}");
@@ -288,7 +305,7 @@ mod tests {
         assert_eq!(w[0].rows.len(), 2, "{w:?}");
         assert_eq!(w[0].rows[0].localization, UNKNOWN_LOCALIZATION);
         let table = localization_table(&w[0]);
-        assert!(table.contains("| unknown | 1 | 0.020 | 0.020 | – |"), "{table}");
+        assert!(table.contains("| unknown | 1 | 0.020 | 0.020 | 0.010 | – |"), "{table}");
         let w = summarize_localization(&[line(0, 1, "truth", 0.9, "no_frontier")]);
         assert_eq!(w[0].rows.len(), 1);
         assert_eq!(median([Some(1.0), None, Some(f64::NAN), Some(3.0)].into_iter()), Some(2.0));

@@ -37,6 +37,10 @@ pub struct CurvePoint {
 pub struct TrialMetrics {
     pub path_length_m: f64,
     pub coverage: f64,
+    /// `coverage` after the trajectory's best rigid alignment (see `summary.json`); `None` in
+    /// results written before it was kept.
+    #[serde(default)]
+    pub coverage_aligned: Option<f64>,
     pub sim_time_s: f64,
     /// Wall time of the trial itself (in-process), without process start-up.
     pub wall_time_s: f64,
@@ -52,6 +56,10 @@ pub struct TrialMetrics {
     /// `None` when not finite (and in results written before it was kept).
     #[serde(default)]
     pub ate_max_m: Option<f64>,
+    /// The ATE after the best rigid alignment (see `summary.json`); `None` when not finite (and
+    /// in results written before it was kept).
+    #[serde(default)]
+    pub ate_aligned_rmse_m: Option<f64>,
     /// The relative pose error over [`REPORTED_RPE_WINDOW_M`] of true path; `None` for a path
     /// shorter than the window.
     #[serde(default)]
@@ -71,6 +79,7 @@ impl TrialMetrics {
         Self {
             path_length_m: s.path_length_m,
             coverage: s.coverage,
+            coverage_aligned: Some(s.coverage_aligned).filter(|v| v.is_finite()),
             sim_time_s: s.sim_time_s,
             wall_time_s: s.wall_time_s,
             ticks: s.ticks,
@@ -81,6 +90,7 @@ impl TrialMetrics {
             blocked_moves: s.blocked_moves,
             ate_rmse_m: Some(s.ate_rmse_m).filter(|v| v.is_finite()),
             ate_max_m: Some(s.ate_max_m).filter(|v| v.is_finite()),
+            ate_aligned_rmse_m: Some(s.ate_aligned_rmse_m).filter(|v| v.is_finite()),
             rpe_1m_translation_rmse_m: rpe_1m.map(|r| r.translation_rmse_m).filter(|v| v.is_finite()),
             rpe_1m_rotation_rmse_deg: rpe_1m.map(|r| r.rotation_rmse_deg).filter(|v| v.is_finite()),
             map_inconsistent_fraction: s.map_inconsistent_fraction.filter(|v| v.is_finite()),

@@ -311,6 +311,7 @@ mod tests {
             line.summary = Some(crate::experiment::result_line::TrialMetrics {
                 path_length_m: trial.index as f64,
                 coverage: 1.0,
+                coverage_aligned: None,
                 sim_time_s: 1.0,
                 wall_time_s: 0.0,
                 ticks: 1,
@@ -321,6 +322,7 @@ mod tests {
                 blocked_moves: 0,
                 ate_rmse_m: None,
                 ate_max_m: None,
+                ate_aligned_rmse_m: None,
                 rpe_1m_translation_rmse_m: None,
                 rpe_1m_rotation_rmse_deg: None,
                 map_inconsistent_fraction: None,

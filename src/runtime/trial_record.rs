@@ -2,8 +2,8 @@ use super::in_process::TrialSetup;
 use super::trial_result::{CoverageSample, NodeTiming, TrajectoryError, TrialResult, TrialSummary};
 use crate::config::TrialConfig;
 use crate::evaluation::{
-    MAP_CONSISTENCY_TOLERANCE_M, RPE_WINDOWS_M, TrajectoryRecorder, TrajectoryRow, map_consistency,
-    relative_pose_errors,
+    MAP_CONSISTENCY_TOLERANCE_M, RPE_WINDOWS_M, TrajectoryRecorder, TrajectoryRow, align_trajectory,
+    map_consistency, relative_pose_errors,
 };
 use crate::geometry::Pose2;
 use crate::grid::ReflectionGrid;
@@ -150,6 +150,7 @@ impl<'a> TrialRecord<'a> {
     ) -> TrialResult {
         let config = self.config;
         let ate = TrajectoryError::of(self.recorder.rows());
+        let alignment = align_trajectory(self.recorder.rows()).unwrap_or_default();
         let slam = counters.localization.slam.clone().unwrap_or_default();
         let rpe = relative_pose_errors(self.recorder.rows(), &RPE_WINDOWS_M);
         let p_free = config.explorer.traversability.p_free;
@@ -172,6 +173,10 @@ impl<'a> TrialRecord<'a> {
             start: self.setup.start,
             path_length_m: self.recorder.path_length_m(),
             coverage: self.setup.coverage_reference.coverage(&final_map),
+            coverage_aligned: self
+                .setup
+                .coverage_reference
+                .coverage_in(&final_map, |p| alignment.world_to_map(p)),
             sim_time_s: self.last_tick as f64 * config.dt_s,
             wall_time_s,
             ticks: self.last_tick + 1,
@@ -185,6 +190,8 @@ impl<'a> TrialRecord<'a> {
             ate_rmse_m: ate.rmse_m,
             ate_max_m: ate.max_m,
             ate_rmse_deg: ate.rmse_deg,
+            ate_aligned_rmse_m: alignment.aligned_rmse_m,
+            ate_alignment_deg: alignment.rotation_rad.to_degrees(),
             rpe,
             map_occupied_cells: consistency.occupied_cells,
             map_inconsistent_fraction: consistency.inconsistent_fraction,

@@ -26,6 +26,12 @@ pub struct TrialSummary {
     pub start: Pose2,
     pub path_length_m: f64,
     pub coverage: f64,
+    /// `coverage` of the final map taken into the world frame by the trajectory's best rigid
+    /// alignment (see `ate_aligned_rmse_m`): a map that is complete but turned as a whole by
+    /// `ate_alignment_deg` loses coverage against the world's cells near its far walls, and
+    /// not here.
+    #[serde(default)]
+    pub coverage_aligned: f64,
     pub sim_time_s: f64,
     pub wall_time_s: f64,
     pub ticks: u64,
@@ -44,6 +50,16 @@ pub struct TrialSummary {
     pub ate_rmse_m: f64,
     pub ate_max_m: f64,
     pub ate_rmse_deg: f64,
+    /// The ATE after the least-squares rigid alignment of the estimate onto the truth (the TUM
+    /// tools' ATE; [`crate::evaluation::align_trajectory`]): what is left once a heading error the
+    /// whole map shares (typically from turns at a start with nothing in the laser's range) is
+    /// taken out.
+    #[serde(default)]
+    pub ate_aligned_rmse_m: f64,
+    /// The rotation of that alignment (degrees): how far the whole estimate is turned from the
+    /// world.
+    #[serde(default)]
+    pub ate_alignment_deg: f64,
     /// Relative pose error over travelled-distance windows of the true path
     /// ([`crate::evaluation::RPE_WINDOWS_M`]); a window longer than the path is left out.
     pub rpe: Vec<RelativePoseError>,
