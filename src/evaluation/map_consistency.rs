@@ -2,6 +2,7 @@
 //! A map built on a drifting pose estimate puts walls beside the true walls; a map built on the
 //! true pose puts them on the true walls up to the cell quantisation.
 
+use crate::geometry::WorldPoint;
 use crate::grid::{CellIndex, ReflectionGrid};
 use crate::world::World;
 
@@ -56,6 +57,19 @@ fn obstacle_distance_within_m(world: &World, x_m: f64, y_m: f64, limit_m: f64) -
 /// observed cells with `p > p_free` (the explorer's obstacles) whose centre lies farther than
 /// `tolerance_m` from any true obstacle.
 pub fn map_consistency(map: &ReflectionGrid, world: &World, p_free: f32, tolerance_m: f64) -> MapConsistency {
+    map_consistency_in(map, world, p_free, tolerance_m, |p| p)
+}
+
+/// [`map_consistency`] of a map whose frame is not the world's: each cell centre is taken into
+/// the world frame by `map_to_world` first (for example by the trajectory's best alignment,
+/// [`super::TrajectoryAlignment::map_to_world`]).
+pub fn map_consistency_in(
+    map: &ReflectionGrid,
+    world: &World,
+    p_free: f32,
+    tolerance_m: f64,
+    map_to_world: impl Fn(WorldPoint) -> WorldPoint,
+) -> MapConsistency {
     let g = map.geometry();
     let (mut occupied, mut inconsistent) = (0u64, 0u64);
     for (flat, counts) in map.counts().iter().enumerate() {
@@ -63,7 +77,7 @@ pub fn map_consistency(map: &ReflectionGrid, world: &World, p_free: f32, toleran
             continue;
         }
         occupied += 1;
-        let centre = g.center_of(g.cell_at(flat));
+        let centre = map_to_world(g.center_of(g.cell_at(flat)));
         if obstacle_distance_within_m(world, centre.x_m, centre.y_m, tolerance_m).is_none() {
             inconsistent += 1;
         }
@@ -165,6 +179,20 @@ mod tests {
         let c =
             map_consistency(&map_of(&world, (0.05, 0.0), RES_M), &world, 0.25, MAP_CONSISTENCY_TOLERANCE_M);
         assert_eq!(c.inconsistent_fraction, Some(0.0), "{c:?}");
+    }
+
+    #[test]
+    fn a_shifted_map_taken_back_into_the_world_frame_is_consistent() {
+        let world = room();
+        let d = 0.3 / std::f64::consts::SQRT_2;
+        let map = map_of(&world, (d, d), RES_M);
+        let back = |p: WorldPoint| WorldPoint::new(p.x_m - d, p.y_m - d);
+        let c = map_consistency_in(&map, &world, 0.25, MAP_CONSISTENCY_TOLERANCE_M, back);
+        assert_eq!(c.inconsistent_fraction, Some(0.0), "{c:?}");
+        assert_eq!(
+            c.occupied_cells,
+            map_consistency(&map, &world, 0.25, MAP_CONSISTENCY_TOLERANCE_M).occupied_cells
+        );
     }
 
     #[test]

@@ -10,7 +10,7 @@ mod trajectory_alignment;
 
 pub use crate::world::widest_free_pose;
 pub use coverage::CoverageReference;
-pub use map_consistency::{MAP_CONSISTENCY_TOLERANCE_M, MapConsistency, map_consistency};
+pub use map_consistency::{MAP_CONSISTENCY_TOLERANCE_M, MapConsistency, map_consistency, map_consistency_in};
 pub use relative_pose_error::{
     RPE_START_SPACING_M, RPE_WINDOWS_M, RelativePoseError, relative_pose_error, relative_pose_errors,
 };

@@ -25,6 +25,15 @@ pub struct TrajectoryAlignment {
 }
 
 impl TrajectoryAlignment {
+    /// A point of the estimate's (map) frame in the world frame: `R p + t`.
+    pub fn map_to_world(&self, p: WorldPoint) -> WorldPoint {
+        let (s, c) = self.rotation_rad.sin_cos();
+        WorldPoint::new(
+            c * p.x_m - s * p.y_m + self.translation_m[0],
+            s * p.x_m + c * p.y_m + self.translation_m[1],
+        )
+    }
+
     /// A world point in the estimate's (map) frame: the inverse of the alignment,
     /// `Rᵀ (p − t)`.
     pub fn world_to_map(&self, p: WorldPoint) -> WorldPoint {
@@ -117,6 +126,8 @@ mod tests {
             assert!(
                 (x - r.true_pose_in_world.x_m).abs() < 1e-9 && (y - r.true_pose_in_world.y_m).abs() < 1e-9
             );
+            let there = a.map_to_world(p);
+            assert!((there.x_m - x).abs() < 1e-12 && (there.y_m - y).abs() < 1e-12);
             let back = a.world_to_map(r.true_pose_in_world.position());
             assert!((back.x_m - p.x_m).abs() < 1e-9 && (back.y_m - p.y_m).abs() < 1e-9);
         }

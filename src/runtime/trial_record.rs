@@ -3,7 +3,7 @@ use super::trial_result::{CoverageSample, NodeTiming, TrajectoryError, TrialResu
 use crate::config::TrialConfig;
 use crate::evaluation::{
     MAP_CONSISTENCY_TOLERANCE_M, RPE_WINDOWS_M, TrajectoryRecorder, TrajectoryRow, align_trajectory,
-    map_consistency, relative_pose_errors,
+    map_consistency, map_consistency_in, relative_pose_errors,
 };
 use crate::geometry::Pose2;
 use crate::grid::ReflectionGrid;
@@ -155,6 +155,10 @@ impl<'a> TrialRecord<'a> {
         let rpe = relative_pose_errors(self.recorder.rows(), &RPE_WINDOWS_M);
         let p_free = config.explorer.traversability.p_free;
         let consistency = map_consistency(&final_map, &self.setup.world, p_free, MAP_CONSISTENCY_TOLERANCE_M);
+        let consistency_aligned =
+            map_consistency_in(&final_map, &self.setup.world, p_free, MAP_CONSISTENCY_TOLERANCE_M, |p| {
+                alignment.map_to_world(p)
+            });
         let rows = self.recorder.rows();
         let optimized_rows: Vec<TrajectoryRow> = slam
             .optimized_trajectory
@@ -195,6 +199,7 @@ impl<'a> TrialRecord<'a> {
             rpe,
             map_occupied_cells: consistency.occupied_cells,
             map_inconsistent_fraction: consistency.inconsistent_fraction,
+            map_inconsistent_fraction_aligned: consistency_aligned.inconsistent_fraction,
             registration_failures: slam.registration_failures,
             registration_failure_reasons: slam.failures,
             registrations: slam.registrations,

@@ -70,6 +70,10 @@ pub struct TrialSummary {
     /// [`crate::evaluation::MAP_CONSISTENCY_TOLERANCE_M`] from every true obstacle of the world;
     /// `null` without occupied cells.
     pub map_inconsistent_fraction: Option<f64>,
+    /// `map_inconsistent_fraction` of the final map taken into the world frame by the
+    /// trajectory's best rigid alignment (see `ate_aligned_rmse_m`).
+    #[serde(default)]
+    pub map_inconsistent_fraction_aligned: Option<f64>,
     pub registration_failures: u64,
     pub registration_failure_reasons: FailureCounts,
     pub registrations: u64,
