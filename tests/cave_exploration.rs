@@ -26,6 +26,13 @@ fn cave_is_explored_to_full_coverage_and_deterministically() {
     // The paper's closest-frontier path on the cave is 73.71 ± 1.00 m (Table 1); ours must be of
     // that order, not a degenerate run.
     assert!((40.0..120.0).contains(&s.path_length_m), "path length {}", s.path_length_m);
+    // The path length is the true trajectory's length, summed here independently.
+    let summed: f64 = a
+        .trajectory
+        .windows(2)
+        .map(|w| w[0].true_pose_in_world.position().distance_m(w[1].true_pose_in_world.position()))
+        .sum();
+    assert!((summed - s.path_length_m).abs() < 1e-6, "summed {summed} m, reported {} m", s.path_length_m);
     assert!(s.goals > 3);
     assert_eq!(s.trajectory_sha256.len(), 64);
 

@@ -64,6 +64,34 @@ fn bad_experiment_files_are_clear_errors() {
     rejects("key", &GOOD.replace("runs = 1", "runs = 1\nworker = 3"), &["worker"]);
     rejects("config key", &GOOD.replace("sim_time_cap_s", "sim_time_capp_s"), &["sim_time_capp_s"]);
     rejects("value", &GOOD.replace("5.0", "-5.0"), &["trial.sim_time_cap_s", "-5"]);
+    for (name, limit, shown) in [
+        ("zero limit", "0.0", "got 0"),
+        ("negative limit", "-1.0", "got -1"),
+        ("NaN limit", "nan", "got NaN"),
+    ] {
+        rejects(
+            name,
+            &GOOD.replace("runs = 1", &format!("runs = 1\ntime_limit_s = {limit}")),
+            &["time_limit_s", shown],
+        );
+    }
+    rejects(
+        "attempts",
+        &GOOD.replace("runs = 1", "runs = 1\nmax_attempts = 0"),
+        &["max_attempts", "at least 1"],
+    );
+    rejects("twice", &GOOD.replace("runs = 1", "seeds = [3, 4, 3]"), &["seeds:", "seed 3 is listed twice"]);
+    rejects(
+        "first_seed",
+        &GOOD.replace("runs = 1", "seeds = [3]\nfirst_seed = 2"),
+        &["`first_seed` goes with `runs`"],
+    );
+    rejects("both", &GOOD.replace("runs = 1", "runs = 1\nseeds = [3]"), &["either `seeds` or `runs`"]);
+    rejects(
+        "sweep twice",
+        &format!("{GOOD}[[sweeps]]\nkey = \"explorer.d_max_m\"\nvalues = [0.3, 0.4, 0.3]\n"),
+        &["sweep key 'explorer.d_max_m'", "value 0.3 is listed twice"],
+    );
     let (ok, stderr) = explore(&["experiment", "/nonexistent/e.toml"]);
     assert!(!ok && stderr.contains("/nonexistent/e.toml"), "{stderr}");
 }

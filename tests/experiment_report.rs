@@ -1,7 +1,8 @@
 //! `explore report` of a fixed, checked-in results file (tests/data/experiment_report/) gives the
 //! checked-in report: the tables, statistics and paper numbers, the merge of a trial run outside
 //! the supervisor, the run's wall time and throughput. Regenerate the expectation after an
-//! intended change with `EXPLORE_BLESS=1 cargo test --test experiment_report`.
+//! intended change with `EXPLORE_BLESS=1 cargo test --test experiment_report`: that run rewrites
+//! the file and fails (it compared nothing); the next run without the variable checks it.
 
 use std::path::Path;
 use std::process::Command;
@@ -30,10 +31,13 @@ fn report_of_a_fixed_results_file_matches_the_expected_one() {
     assert!(String::from_utf8_lossy(&out.stdout).contains("merged           1 results"));
     let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
     let expected_path = Path::new(DATA).join("expected_report.md");
-    if std::env::var_os("EXPLORE_BLESS").is_some() {
-        std::fs::write(&expected_path, &report).unwrap();
-    }
     let expected = std::fs::read_to_string(&expected_path).unwrap();
+    if std::env::var_os("EXPLORE_BLESS").is_some() && report != expected {
+        // Rewritten, and then failed: a blessed run proves nothing, so it cannot pass. Review the
+        // diff and run the test again without EXPLORE_BLESS.
+        std::fs::write(&expected_path, &report).unwrap();
+        panic!("EXPLORE_BLESS: rewrote {}; review the diff, then rerun without it", expected_path.display());
+    }
     assert_eq!(report, expected, "report.md differs from {}", expected_path.display());
     // The merged trial is now in results.jsonl, once; a second report merges nothing.
     let lines = std::fs::read_to_string(dir.join("results.jsonl")).unwrap();

@@ -46,9 +46,19 @@ fn run_ok(args: &[&str], env: &[(&str, &str)], limit: Duration) -> Output {
     out
 }
 
+/// The result lines of a finished run (every line complete JSON).
 fn results(dir: &Path) -> Vec<serde_json::Value> {
     let text = std::fs::read_to_string(dir.join("results.jsonl")).unwrap_or_default();
     text.lines().map(|l| serde_json::from_str(l).expect("complete JSON lines")).collect()
+}
+
+/// The result lines a running (or killed) supervisor has finished writing: those ended by a
+/// newline (the writer appends a line and its newline at once; a line still being written, or cut
+/// by a kill, has none).
+fn finished_results(dir: &Path) -> Vec<serde_json::Value> {
+    let text = std::fs::read_to_string(dir.join("results.jsonl")).unwrap_or_default();
+    let complete = text.split_inclusive('\n').filter(|l| l.ends_with('\n'));
+    complete.map(|l| serde_json::from_str(l).expect("a finished line is complete JSON")).collect()
 }
 
 /// index -> (status, trajectory sha256), checking that each trial appears once.
@@ -115,7 +125,9 @@ fn quick_toml_end_to_end_with_two_workers_then_report() {
         assert_eq!(l["experiment"], "quick");
         assert_eq!(l["experiment_sha256"].as_str().unwrap().len(), 64);
         assert!(l["program_version"].as_str().unwrap().starts_with("explore "));
-        assert!(l["parameters"]["explorer"]["strategy"]["kind"].is_string());
+        // quick.toml's labels are the kinds, but for the table entry labelled dt-100.
+        let kind = if l["strategy"] == "dt-100" { "dt" } else { l["strategy"].as_str().unwrap() };
+        assert_eq!(l["parameters"]["explorer"]["strategy"]["kind"], kind, "{}", l["strategy"]);
         assert!(l["summary"]["coverage_curve"].as_array().unwrap().len() > 2);
         assert!(l["reproduce"].as_str().unwrap().starts_with("explore run --world cave"));
         assert_eq!(l["attempts"], 1);
@@ -163,7 +175,7 @@ fn supervisor_killed_then_resumed_gives_the_same_results_as_an_uninterrupted_run
     let mut child =
         spawn(&["experiment", f, "--workers", "2", "--quiet", "--out", cut.to_str().unwrap()], &[]);
     let start = Instant::now();
-    while results(&cut).len() < 2 {
+    while finished_results(&cut).len() < 2 {
         assert!(start.elapsed() < Duration::from_secs(300), "no results appeared");
         assert!(child.try_wait().unwrap().is_none(), "finished before it could be killed");
         std::thread::sleep(Duration::from_millis(10));
@@ -178,7 +190,7 @@ fn supervisor_killed_then_resumed_gives_the_same_results_as_an_uninterrupted_run
     let _ = child.wait();
     // Its workers' trial processes die with it.
     assert_no_processes_left(cut.to_str().unwrap());
-    let done_before = by_index(&results(&cut));
+    let done_before = by_index(&finished_results(&cut));
     assert!(done_before.len() < 12, "killed too late to test anything");
 
     // Without --resume the existing results are protected.
@@ -285,5 +297,27 @@ fn torn_last_line_is_a_warning_and_its_trial_reruns() {
     assert!(stderr.contains("(1 to run)"), "{stderr}");
     assert_eq!(by_index(&results(&out)), expected);
     assert!(out.join("results.jsonl.torn").is_file());
+
+    // A corrupt line in the middle is no torn tail: resuming and reporting refuse it, naming the
+    // file and the line, and leave the file as it was.
+    let text = std::fs::read_to_string(out.join("results.jsonl")).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    lines[1] = lines[1].replacen("\"index\"", "\"ind\u{1}ex\"", 1);
+    let corrupt = lines.join("\n") + "\n";
+    std::fs::write(out.join("results.jsonl"), &corrupt).unwrap();
+    for args in [
+        vec!["experiment", f, "--quiet", "--resume", "--out", out.to_str().unwrap()],
+        vec!["report", out.to_str().unwrap()],
+    ] {
+        let o = wait_bounded(spawn(&args, &[]), Duration::from_secs(120));
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{args:?} accepted a corrupt middle line");
+        assert!(stderr.contains("results.jsonl line 2 is not a result line"), "{args:?}: {stderr}");
+        assert_eq!(
+            std::fs::read_to_string(out.join("results.jsonl")).unwrap(),
+            corrupt,
+            "{args:?} changed the file"
+        );
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

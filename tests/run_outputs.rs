@@ -44,7 +44,7 @@ fn run_writes_summary_trajectory_goals_and_map() {
     assert_eq!(s["strategy"], "closest-rr");
     assert_eq!(s["termination"], "no_frontier");
     for node in ["sensor", "localization", "explorer", "drive"] {
-        assert!(s["timing_ms"][node]["total_ms"].is_number(), "timing of {node}");
+        assert!(s["timing_ms"][node]["total_ms"].as_f64().unwrap() > 0.0, "timing of {node}");
     }
     let goals = std::fs::read_to_string(dir.join("goals.csv")).unwrap();
     assert!(goals.starts_with("tick,revision,cell_x,cell_y,x_m,y_m,path_cost_m,reason\n"));

@@ -114,6 +114,32 @@ fn three_rooms_in_a_row_give_three_segments_split_in_the_doors() {
     assert_eq!(seg.critical_points.len(), 2);
 }
 
+/// A room is one segment whether it is empty or has a pillar in it: no door, so no critical
+/// point; the skeleton's loop around the pillar has no narrowing to cut (each passage beside the
+/// pillar is 1.8 m wide against the room's 4 m by 3 m).
+#[test]
+fn a_walled_single_room_and_a_room_with_a_pillar_are_one_segment_each() {
+    let (w, h, wall) = (88, 68, 4);
+    for pillar in [false, true] {
+        let mut p = Plan::new(w, h);
+        p.room((wall, wall, w - wall - 1, h - wall - 1));
+        if pillar {
+            // A 0.4 m square pillar in the middle.
+            for y in h / 2 - 4..h / 2 + 4 {
+                for x in w / 2 - 4..w / 2 + 4 {
+                    p.free[y * w + x] = false;
+                }
+            }
+        }
+        let seg = p.segment();
+        assert_eq!(seg.segment_count, 1, "pillar {pillar}: {} segments", seg.segment_count);
+        assert!(seg.critical_points.is_empty(), "pillar {pillar}: critical points {:?}", seg.critical_points);
+        for (i, (&l, &f)) in seg.labels.iter().zip(&p.free).enumerate() {
+            assert_eq!(l, u32::from(f), "pillar {pillar}: cell {i} has label {l}");
+        }
+    }
+}
+
 #[test]
 fn two_by_two_rooms_with_a_loop_of_doors() {
     let (room, wall, door) = (70, 4, 16);
@@ -441,7 +467,7 @@ fn cli_segment_writes_pictures_and_json() {
     let cps = json["critical_points"].as_array().unwrap();
     assert!(!cps.is_empty());
     assert!(cps[0]["x_m"].is_f64() && cps[0]["clearance_m"].is_f64());
-    assert!(json["timing_ms"]["segment"].as_f64().unwrap() >= 0.0);
+    assert!(json["timing_ms"]["segment"].as_f64().unwrap() > 0.0);
     let _ = std::fs::remove_dir_all(&out);
 }
 

@@ -153,15 +153,22 @@ fn localization(world: &World) -> LocalizationNode {
     LocalizationNode::new(&config, MapConfig::default().geometry_for(g.origin, g.max_corner()))
 }
 
-#[test]
-fn bad_scans_are_skipped_and_counted_and_never_reach_the_map() {
+/// The cave's sensor and a SLAM localization that has taken the first scan at the start (the
+/// start, that scan, and the true pose of a tick).
+fn cave_after_first_scan() -> (SensorNode, LocalizationNode, Pose2, Scan) {
     let (world, start) = builtin("cave");
     let mut sensor = SensorNode::new(LaserConfig::default(), world.clone(), 2);
     let mut node = localization(&world);
-    let truth = |tick| TruePose { tick, true_pose_in_world: start };
-    let good = sensor.step(&truth(0));
-    let out = node.step(&good, &odom(0, start), &truth(0));
+    let good = sensor.step(&TruePose { tick: 0, true_pose_in_world: start });
+    let out = node.step(&good, &odom(0, start), &TruePose { tick: 0, true_pose_in_world: start });
     assert_eq!(out.map_update.insertions.len(), 1);
+    (sensor, node, start, good)
+}
+
+#[test]
+fn bad_scans_are_skipped_and_counted_and_never_reach_the_map() {
+    let (mut sensor, mut node, start, good) = cave_after_first_scan();
+    let truth = |tick| TruePose { tick, true_pose_in_world: start };
     let map_before = node.grid().clone();
 
     let with = |tick: u64, ranges_m: Vec<f32>| Scan { tick, ranges_m, ..good.clone() };
@@ -195,6 +202,38 @@ fn bad_scans_are_skipped_and_counted_and_never_reach_the_map() {
     assert_eq!(slam.skipped_scans, 3);
     assert_eq!(slam.registration_failures, 1);
     assert!(slam.invalid_readings >= 181 + 4, "{}", slam.invalid_readings);
+}
+
+/// NaN or infinite fields of a scan's header (angles, range maximum) and a NaN odometry pose are
+/// refused like any bad scan: skipped and counted, the map untouched, the estimate finite and
+/// still the last good one; and the next good scan registers as before.
+#[test]
+fn nan_scan_fields_and_nan_odometry_never_reach_the_map_or_the_estimate() {
+    let (mut sensor, mut node, start, good) = cave_after_first_scan();
+    let truth = |tick| TruePose { tick, true_pose_in_world: start };
+    let map_before = node.grid().clone();
+    let bad_scans = [
+        Scan { tick: 1, angle_min_rad: f64::NAN, ..good.clone() },
+        Scan { tick: 2, angle_increment_rad: f64::NAN, ..good.clone() },
+        Scan { tick: 3, angle_increment_rad: f64::INFINITY, ..good.clone() },
+        Scan { tick: 4, range_max_m: f32::NAN, ..good.clone() },
+    ];
+    for scan in &bad_scans {
+        let out = node.step(scan, &odom(scan.tick, start), &truth(scan.tick));
+        assert!(out.map_update.insertions.is_empty(), "tick {} reached the map", scan.tick);
+        assert_eq!(out.estimate.pose_in_map, start, "tick {}: the estimate moved", scan.tick);
+    }
+    let nan_odometry = Pose2::new(f64::NAN, start.y_m, start.theta_rad);
+    let out = node.step(&Scan { tick: 5, ..good.clone() }, &odom(5, nan_odometry), &truth(5));
+    assert!(out.map_update.insertions.is_empty(), "a scan at a NaN odometry pose reached the map");
+    assert_eq!(out.estimate.pose_in_map, start, "NaN odometry moved the estimate");
+    assert!(node.grid().counts() == map_before.counts(), "the map changed");
+    let slam = node.stats().slam.expect("slam stats");
+    assert_eq!(slam.skipped_scans, 5, "{slam:?}");
+    assert_eq!(slam.registration_failures, 0);
+    let out = node.step(&Scan { tick: 6, ..sensor.step(&truth(6)) }, &odom(6, start), &truth(6));
+    assert_eq!(out.map_update.insertions.len(), 1, "the next good scan registers");
+    assert!(out.estimate.pose_in_map.position().distance_m(start.position()) < 0.01);
 }
 
 /// The wheels slip at tick 5 (the odometry jumps 5 cm and 3° and is right again from there):

@@ -75,10 +75,11 @@ fn summary(out: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
 }
 
-fn run_in_process(world: &str, strategy: &str, localization: &str, name: &str) -> Value {
+fn run_in_process(world: &str, strategy: &str, localization: &str, name: &str, extra: &[&str]) -> Value {
     let out = out_dir(name);
     let child = Command::new(EXPLORE)
         .args(run_args(world, strategy, localization, &out))
+        .args(extra)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -113,11 +114,12 @@ fn assert_same_result(a: &Value, b: &Value, what: &str) {
     }
 }
 
-fn deployed_matches_in_process(world: &str, strategy: &str, localization: &str) {
+/// The trial run in-process and as processes, with `extra` flags for both, gives the same result.
+fn deployed_matches_in_process(world: &str, strategy: &str, localization: &str, extra: &[&str]) {
     let name = format!("{world}-{strategy}-{localization}");
-    let reference = run_in_process(world, strategy, localization, &format!("{name}-inproc"));
+    let reference = run_in_process(world, strategy, localization, &format!("{name}-inproc"), extra);
     let out = out_dir(&format!("{name}-proc"));
-    let (child, _) = spawn_deployed(world, strategy, localization, &out, &[]);
+    let (child, _) = spawn_deployed(world, strategy, localization, &out, extra);
     let o = wait_bounded(child, Duration::from_secs(600));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_same_result(&reference, &summary(&out), &name);
@@ -135,12 +137,12 @@ fn deployed_matches_in_process(world: &str, strategy: &str, localization: &str) 
 
 #[test]
 fn processes_match_in_process_on_cave_closest_rr_truth() {
-    deployed_matches_in_process("cave", "closest-rr", "truth");
+    deployed_matches_in_process("cave", "closest-rr", "truth", &[]);
 }
 
 #[test]
 fn processes_match_in_process_on_cave_closest_rr_slam() {
-    deployed_matches_in_process("cave", "closest-rr", "slam");
+    deployed_matches_in_process("cave", "closest-rr", "slam", &[]);
 }
 
 /// A world where the SLAM back end closes a loop and rebases past insertions: every replica (the
@@ -150,7 +152,7 @@ fn processes_match_in_process_on_cave_closest_rr_slam() {
 #[test]
 fn processes_match_in_process_on_a_world_with_loop_closures() {
     let world = "gen:loop:2";
-    deployed_matches_in_process(world, "closest-rr", "slam");
+    deployed_matches_in_process(world, "closest-rr", "slam", &[]);
     let name = format!("{world}-closest-rr-slam");
     let reference = summary(&out_dir_path(&format!("{name}-inproc")));
     assert!(
@@ -167,11 +169,13 @@ fn processes_match_in_process_on_a_world_with_loop_closures() {
     assert!(pgm(format!("{name}-inproc")) == pgm(format!("{name}-proc")), "the final maps differ");
 }
 
+/// The other four strategies, each for its first 40 s of sim time (closest-rr runs whole above):
+/// their decisions (the random draw, the decision-theoretic samples, the segmentation) and the
+/// SLAM under them give the same trajectory in both runtimes.
 #[test]
-#[ignore = "five cave trials each way (about 30 s on 2 cores); run with --ignored"]
 fn processes_match_in_process_for_all_five_strategies() {
-    for strategy in ["random", "closest", "closest-rr", "closest-rr-seg", "dt"] {
-        deployed_matches_in_process("cave", strategy, "slam");
+    for strategy in ["random", "closest", "closest-rr-seg", "dt"] {
+        deployed_matches_in_process("cave", strategy, "slam", &["--sim-time-cap-s", "40"]);
     }
 }
 
@@ -228,29 +232,34 @@ fn wait_gone(pids: &[u32], limit: Duration) {
 #[test]
 fn killing_a_node_ends_the_trial_with_its_name_and_leaves_no_process() {
     let out = out_dir("kill-node");
-    let (child, _) = spawn_deployed("hospital", "closest", "truth", &out, &[]);
+    let (child, endpoint) =
+        spawn_deployed("hospital", "closest", "truth", &out, &["--trial", "kill-node", "--robot", "r1"]);
     let launcher = child.id();
     let nodes = node_pids(launcher);
-    std::thread::sleep(Duration::from_millis(1500));
+    wait_until_stepping(&endpoint, "kill-node", "r1");
     let (slam, _) = nodes.iter().find(|(_, c)| c.contains("explore-slam")).expect("slam node").clone();
-    let t_kill = Instant::now();
     // SAFETY: SIGKILL to the test's own grandchild.
     unsafe { libc_kill(slam as i32, 9) };
-    let o = wait_bounded(child, Duration::from_secs(10));
-    let took = t_kill.elapsed();
+    let o = wait_bounded(child, Duration::from_secs(60));
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success(), "the trial should fail");
-    assert!(stderr.contains("error:") && stderr.contains("slam"), "error must name the node: {stderr}");
-    assert!(took < Duration::from_secs(5), "took {took:?}");
+    // Noticed by the event (the node's exit or its liveliness token), not by the stall timeout.
+    assert!(
+        stderr.contains("error:")
+            && (stderr.contains("node slam is gone") || stderr.contains("node slam exited")),
+        "error must name the node and how it left: {stderr}"
+    );
+    assert!(!stderr.contains("stalled"), "noticed only by the stall timeout: {stderr}");
     wait_gone(&nodes.iter().map(|(p, _)| *p).collect::<Vec<_>>(), Duration::from_secs(5));
 }
 
 #[test]
 fn killing_the_launcher_leaves_no_orphans() {
     let out = out_dir("kill-launcher");
-    let (mut child, _) = spawn_deployed("hospital", "closest", "truth", &out, &[]);
+    let (mut child, endpoint) =
+        spawn_deployed("hospital", "closest", "truth", &out, &["--trial", "kill-launcher", "--robot", "r1"]);
     let nodes = node_pids(child.id());
-    std::thread::sleep(Duration::from_millis(1000));
+    wait_until_stepping(&endpoint, "kill-launcher", "r1");
     child.kill().unwrap();
     child.wait().unwrap();
     wait_gone(&nodes.iter().map(|(p, _)| *p).collect::<Vec<_>>(), Duration::from_secs(5));
@@ -289,27 +298,42 @@ async fn fetch_spec(session: &zenoh::Session, keys: &TrialKeys) -> TrialSpec {
     .expect("spec")
 }
 
-/// Waits until the trial has recorded `tick` (from its `status`).
+/// Blocks until the deployed trial `trial`/`robot` behind `endpoint` has recorded tick 5: its
+/// nodes are all up and stepping (an event, not a guess at how long starting takes).
+fn wait_until_stepping(endpoint: &str, trial: &str, robot: &str) {
+    let keys = TrialKeys::new(trial, robot).unwrap();
+    runtime().block_on(async {
+        let session = client(endpoint).await;
+        let spec = fetch_spec(&session, &keys).await;
+        wait_for_tick(&session, &keys, spec.run_id, 5).await;
+        let _ = session.close().await;
+    });
+}
+
+/// Waits until the trial has recorded `tick` (from its `status`). Payloads on the key that are not
+/// this run's status (a test's own injections) are skipped.
 async fn wait_for_tick(session: &zenoh::Session, keys: &TrialKeys, run_id: u64, tick: u64) {
     let sub = session.declare_subscriber(keys.channel(Channel::Status)).await.unwrap();
     tokio::time::timeout(Duration::from_secs(60), async {
         loop {
             let s = sub.recv_async().await.unwrap();
-            let (_, status) =
-                codec::decode::<explore::message::TrialStatus>(&s.payload().to_bytes(), Some(run_id))
-                    .unwrap();
-            if status.tick >= tick {
-                return;
+            let decoded =
+                codec::decode::<explore::message::TrialStatus>(&s.payload().to_bytes(), Some(run_id));
+            if let Ok((_, status)) = decoded {
+                assert_eq!(status.state, explore::message::TrialState::Running, "ended before tick {tick}");
+                if status.tick >= tick {
+                    return;
+                }
             }
         }
     })
     .await
-    .expect("the trial should progress");
+    .expect("the trial should progress")
 }
 
 #[test]
 fn garbage_and_wrong_version_payloads_are_rejected_and_counted() {
-    let reference = run_in_process("cave", "closest-rr", "truth", "garbage-inproc");
+    let reference = run_in_process("cave", "closest-rr", "truth", "garbage-inproc", &[]);
     let out = out_dir("garbage-proc");
     let (child, endpoint) =
         spawn_deployed("cave", "closest-rr", "truth", &out, &["--trial", "garbage", "--robot", "r1"]);
@@ -372,7 +396,7 @@ fn garbage_and_wrong_version_payloads_are_rejected_and_counted() {
     });
     let o = wait_bounded(child, Duration::from_secs(120));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(sent > 0);
+    assert_eq!(sent, 3 * 8 * 5, "three rounds of five payloads on eight keys");
     assert_same_result(&reference, &summary(&out), "with garbage");
     let deploy: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("deploy.json")).unwrap()).unwrap();
@@ -381,10 +405,15 @@ fn garbage_and_wrong_version_payloads_are_rejected_and_counted() {
         assert!(rejected(node, "undecodable") >= 3, "{node}: {}", deploy["nodes"][node]["rejected"]);
         assert!(rejected(node, "wrong_version") >= 3, "{node}: {}", deploy["nodes"][node]["rejected"]);
         assert!(rejected(node, "other_run") >= 3, "{node}: {}", deploy["nodes"][node]["rejected"]);
+        // The other run's TruePose on the status key, which every node decodes whole as a
+        // TrialStatus (kind first): a wrong kind, not a malformed payload.
+        assert!(rejected(node, "wrong_kind") >= 3, "{node}: {}", deploy["nodes"][node]["rejected"]);
     }
     let dup_or_stale = rejected("sensor", "duplicate") + rejected("sensor", "stale");
     assert!(dup_or_stale >= 1, "the republished truth must be rejected");
     assert!(deploy["launcher_rejected"]["undecodable"].as_u64().unwrap() >= 3);
+    assert!(deploy["launcher_rejected"]["wrong_version"].as_u64().unwrap() >= 3);
+    assert!(deploy["launcher_rejected"]["other_run"].as_u64().unwrap() >= 3);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(
         stderr.contains("rejected payload") && stderr.contains("explore/garbage/r1/"),

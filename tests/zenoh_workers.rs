@@ -259,9 +259,16 @@ fn a_killed_worker_s_trial_is_run_again_elsewhere_and_recorded_once() {
         assert!(start.elapsed() < LIMIT, "nobody got trial 1:\n{}", sup.log());
         std::thread::sleep(Duration::from_millis(50));
     };
-    std::thread::sleep(Duration::from_millis(300)); // the trial process is hanging now
-    workers[victim].kill(); // SIGKILL: its liveliness token goes with its connection
+    // The trial process is up (and hanging) under the victim's directory, beside the worker
+    // itself (whose --out names it too): kill only then.
     let victim_dir = if victim == 0 { &d1 } else { &d2 };
+    let needle = victim_dir.to_str().unwrap().to_string();
+    let start = Instant::now();
+    while processes_mentioning(&needle).len() < 2 {
+        assert!(start.elapsed() < LIMIT, "the victim's trial process never started");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    workers[victim].kill(); // SIGKILL: its liveliness token goes with its connection
     let survivor = &mut workers[1 - victim];
     assert!(sup.wait(LIMIT), "supervisor failed:\n{}", sup.log());
     assert!(survivor.wait(Duration::from_secs(30)), "{}", survivor.log());
@@ -274,7 +281,6 @@ fn a_killed_worker_s_trial_is_run_again_elsewhere_and_recorded_once() {
     let one = lines.iter().find(|l| l["index"] == 1).unwrap();
     assert_eq!(one["attempts"], 2, "run again after the worker was lost");
     // The killed worker's hanging trial process died with it.
-    let needle = victim_dir.to_str().unwrap().to_string();
     let start = Instant::now();
     while !processes_mentioning(&needle).is_empty() {
         assert!(start.elapsed() < Duration::from_secs(10), "trial processes outlived their worker");

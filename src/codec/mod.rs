@@ -3,8 +3,9 @@
 //! message body in bincode 2's standard configuration with little-endian, fixed-size integers
 //! ([`bincode_config`]). `PROTOCOL.md` documents the byte layout of every message.
 //!
-//! Pure: no zenoh, no tokio, no I/O. Decoding never panics and never allocates more than
-//! [`BODY_LIMIT_BYTES`] on garbage input.
+//! Pure: no zenoh, no tokio, no I/O. Decoding never panics, and a body's decode is bounded by the
+//! body's own size ([`decode_body`]): a length prefix that claims more than the body holds fails
+//! before anything is allocated for it.
 
 mod payloads;
 
@@ -21,20 +22,41 @@ use serde::de::DeserializeOwned;
 /// The first four bytes of every payload.
 pub const MAGIC: [u8; 4] = *b"EXPL";
 /// Bumped whenever the layout of the header or of any body changes.
-pub const SCHEMA_VERSION: u16 = 3;
+pub const SCHEMA_VERSION: u16 = 4;
 /// Size of [`Header`] on the wire.
 pub const HEADER_LEN: usize = 32;
-/// Upper bound on a body's decoded allocations (a map snapshot of a 5000 × 5000 grid is 200 MB;
-/// every built-in world is far smaller).
+/// The largest body decoded at all (a map snapshot of a 5000 × 5000 grid is 200 MB; every
+/// built-in world is far smaller).
 pub const BODY_LIMIT_BYTES: usize = 256 << 20;
 
 /// The bincode configuration of every body: little-endian, fixed-size integers (u32 is 4 bytes,
 /// u64 and lengths 8), so that the layout is easy to decode by hand.
-pub fn bincode_config() -> impl bincode::config::Config {
-    bincode::config::standard()
-        .with_little_endian()
-        .with_fixed_int_encoding()
-        .with_limit::<BODY_LIMIT_BYTES>()
+pub fn bincode_config() -> bincode::config::Configuration<
+    bincode::config::LittleEndian,
+    bincode::config::Fixint,
+    bincode::config::NoLimit,
+> {
+    bincode::config::standard().with_little_endian().with_fixed_int_encoding()
+}
+
+/// Decodes a body in [`bincode_config`] and returns the message and the bytes it used, never
+/// reading or allocating for more than the body holds. bincode counts every byte a decode reads
+/// against a limit, including the whole length of a string or byte buffer before it allocates
+/// one, and with fixed-size integers a valid body reads exactly its own bytes; so the limit is
+/// the body's length rounded up to a power of two (bincode's limit is a constant of the type),
+/// and a length prefix that claims more fails without allocating. Sequences of other elements
+/// are preallocated by serde for at most 1 MiB and grow only as elements are actually read.
+pub fn decode_body<T: DeserializeOwned>(body: &[u8]) -> Result<(T, usize), bincode::error::DecodeError> {
+    macro_rules! with_limit {
+        ($($bits:literal),*) => {
+            $(if body.len() <= 1usize << $bits {
+                let config = bincode_config().with_limit::<{ 1usize << $bits }>();
+                return bincode::serde::decode_from_slice(body, config);
+            })*
+        };
+    }
+    with_limit!(6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28);
+    Err(bincode::error::DecodeError::LimitExceeded)
 }
 
 /// What a payload holds; the `u16` in the header.
@@ -255,8 +277,8 @@ pub fn decode<M: WireMessage>(bytes: &[u8], run_id: Option<u64>) -> Result<(Head
     }
     let body = &bytes[HEADER_LEN..];
     let kind = M::KIND.as_str();
-    let (message, used): (M, usize) = bincode::serde::decode_from_slice(body, bincode_config())
-        .map_err(|e| CodecError::Body { kind, message: e.to_string() })?;
+    let (message, used): (M, usize) =
+        decode_body(body).map_err(|e| CodecError::Body { kind, message: e.to_string() })?;
     if used != body.len() {
         return Err(CodecError::TrailingBytes { kind, extra: body.len() - used });
     }
@@ -269,3 +291,5 @@ pub fn decode<M: WireMessage>(bytes: &[u8], run_id: Option<u64>) -> Result<(Head
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_properties;

@@ -61,9 +61,12 @@ pub struct StartSignal {
 /// Payloads a node rejected, by reason.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct RejectCounts {
-    /// Truncated, garbage, wrong kind, malformed body, trailing bytes, header/body tick mismatch.
+    /// Truncated, garbage, malformed body, trailing bytes, header/body tick mismatch.
     pub undecodable: u64,
     pub wrong_version: u64,
+    /// A well-formed payload of another kind than its key carries.
+    #[serde(default)]
+    pub wrong_kind: u64,
     /// Another run (another trial, or an earlier run under the same key).
     pub other_run: u64,
     /// A second payload for a tick whose slot was already filled.
@@ -76,18 +79,20 @@ impl RejectCounts {
     pub fn count(&mut self, error: &CodecError) {
         match error {
             CodecError::WrongVersion { .. } => self.wrong_version += 1,
+            CodecError::WrongKind { .. } | CodecError::UnknownKind { .. } => self.wrong_kind += 1,
             CodecError::OtherRun { .. } => self.other_run += 1,
             _ => self.undecodable += 1,
         }
     }
 
     pub fn total(&self) -> u64 {
-        self.undecodable + self.wrong_version + self.other_run + self.duplicate + self.stale
+        self.undecodable + self.wrong_version + self.wrong_kind + self.other_run + self.duplicate + self.stale
     }
 
     pub fn add(&mut self, other: &RejectCounts) {
         self.undecodable += other.undecodable;
         self.wrong_version += other.wrong_version;
+        self.wrong_kind += other.wrong_kind;
         self.other_run += other.other_run;
         self.duplicate += other.duplicate;
         self.stale += other.stale;

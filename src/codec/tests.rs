@@ -166,3 +166,28 @@ fn body_sizes_are_the_documented_ones() {
     let tick = ExplorerTick { status, goal: None, path: None };
     assert_eq!(body(encode(&tick, 0).unwrap()), 22);
 }
+
+#[test]
+fn rejections_are_counted_under_their_own_reason() {
+    let good = encode(&truth(3), 11).unwrap();
+    let mut version = good.clone();
+    version[4] = 99;
+    let mut unknown = good.clone();
+    unknown[6] = 200;
+    let mut counts = RejectCounts::default();
+    for bytes in [&good[..10], &version[..], &unknown[..]] {
+        counts.count(&decode::<TruePose>(bytes, None).unwrap_err());
+    }
+    counts.count(&decode::<Odometry>(&good, None).unwrap_err());
+    counts.count(&decode::<TruePose>(&good, Some(12)).unwrap_err());
+    let expected = RejectCounts {
+        undecodable: 1,
+        wrong_version: 1,
+        wrong_kind: 2,
+        other_run: 1,
+        duplicate: 0,
+        stale: 0,
+    };
+    assert_eq!(counts, expected);
+    assert_eq!(counts.total(), 5);
+}

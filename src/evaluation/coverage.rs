@@ -79,3 +79,49 @@ impl CoverageReference {
         observed as f64 / self.cells.len() as f64
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::CellCounts;
+    use crate::world::FreeRule;
+
+    /// A 10 × 10-cell room of 0.1 m cells, walled on its border (P2 PGM: 0 wall, 254 free).
+    fn room() -> World {
+        let mut pgm = String::from("P2\n10 10\n255\n");
+        for y in 0..10 {
+            for x in 0..10 {
+                let wall = x == 0 || y == 0 || x == 9 || y == 9;
+                pgm.push_str(if wall { "0 " } else { "254 " });
+            }
+            pgm.push('\n');
+        }
+        let yaml = "image: room.pgm\nresolution: 0.1\norigin: [0.0, 0.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n";
+        World::from_bytes("room", yaml, pgm.as_bytes(), FreeRule::MapServer).unwrap()
+    }
+
+    /// By hand: a 0.15 m footprint (1.5 cells) fits where the nearest wall cell is 2 cells away,
+    /// the centres 2..=7 in x and y; every one of the 8 × 8 free cells lies within 1.5 cells of
+    /// such a centre, so the reference is all 64. A map that has observed the columns x ≤ 4 (5
+    /// of them, 4 free) covers 4 × 8 = 32 of them: 0.5. Shifted 0.2 m to the right by its
+    /// frame, the map's columns x ≤ 4 are the world's x ≤ 2 (2 free columns): 0.25.
+    #[test]
+    fn coverage_of_a_walled_room_is_the_hand_counted_fraction() {
+        let world = room();
+        let reference = CoverageReference::new(&world, WorldPoint::new(0.55, 0.55), 0.15);
+        assert_eq!(reference.cell_count(), 64);
+        let mut map = ReflectionGrid::new(*world.geometry());
+        assert_eq!(reference.coverage(&map), 0.0);
+        for y in 0..10 {
+            for x in 0..5 {
+                map.set(y * 10 + x, CellCounts { hits: 0, misses: 1 });
+            }
+        }
+        assert_eq!(reference.coverage(&map), 0.5);
+        let shifted = reference.coverage_in(&map, |p| WorldPoint::new(p.x_m + 0.2, p.y_m));
+        assert_eq!(shifted, 0.25);
+        // A start in the wall reaches nothing: no reference, coverage 0 rather than NaN.
+        let walled = CoverageReference::new(&world, WorldPoint::new(0.05, 0.05), 0.15);
+        assert_eq!((walled.cell_count(), walled.coverage(&map)), (0, 0.0));
+    }
+}

@@ -9,15 +9,6 @@ pub const WIRE_MAGIC: [u8; 4] = *b"EXPW";
 /// Bumped whenever a message's layout changes.
 pub const WIRE_VERSION: u16 = 1;
 const HEADER_LEN: usize = 8;
-/// Upper bound on a body's decoded allocations.
-const BODY_LIMIT_BYTES: usize = 256 << 20;
-
-fn config() -> impl bincode::config::Config {
-    bincode::config::standard()
-        .with_little_endian()
-        .with_fixed_int_encoding()
-        .with_limit::<BODY_LIMIT_BYTES>()
-}
 
 /// A message with its kind (the `u16` after the version).
 pub trait WireMessage: Serialize + DeserializeOwned {
@@ -131,7 +122,7 @@ pub fn encode<T: WireMessage>(message: &T) -> Vec<u8> {
     out.extend_from_slice(&WIRE_VERSION.to_le_bytes());
     out.extend_from_slice(&T::KIND.to_le_bytes());
     // Serializing these plain structs into a Vec cannot fail.
-    let body = bincode::serde::encode_to_vec(message, config()).unwrap_or_default();
+    let body = bincode::serde::encode_to_vec(message, crate::codec::bincode_config()).unwrap_or_default();
     out.extend_from_slice(&body);
     out
 }
@@ -149,8 +140,8 @@ pub fn decode<T: WireMessage>(bytes: &[u8]) -> Result<T, String> {
     if kind != T::KIND {
         return Err(format!("message kind {kind}, expected {} ({})", T::KIND, T::NAME));
     }
-    let (message, used) = bincode::serde::decode_from_slice::<T, _>(&bytes[HEADER_LEN..], config())
-        .map_err(|e| format!("bad {}: {e}", T::NAME))?;
+    let (message, used) =
+        crate::codec::decode_body::<T>(&bytes[HEADER_LEN..]).map_err(|e| format!("bad {}: {e}", T::NAME))?;
     if HEADER_LEN + used != bytes.len() {
         return Err(format!("{} with {} trailing bytes", T::NAME, bytes.len() - HEADER_LEN - used));
     }

@@ -23,6 +23,15 @@ pub struct Scan {
 }
 
 impl Scan {
+    /// Whether the scan's header can place its beams: finite angles and a finite, positive range
+    /// maximum. A scan without it is skipped whole; its readings mean nothing.
+    pub fn has_usable_header(&self) -> bool {
+        self.angle_min_rad.is_finite()
+            && self.angle_increment_rad.is_finite()
+            && self.range_max_m.is_finite()
+            && self.range_max_m > 0.0
+    }
+
     pub fn beam_angle_rad(&self, beam: usize) -> f64 {
         self.angle_min_rad + beam as f64 * self.angle_increment_rad
     }

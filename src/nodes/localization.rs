@@ -150,7 +150,7 @@ impl LocalizationNode {
     /// `truth` is read only in [`LocalizationMode::Truth`].
     pub fn step(&mut self, scan: &Scan, odometry: &Odometry, truth: &TruePose) -> LocalizationOutput {
         let (pose_in_map, insert): (Pose2, bool) = match self.slam.as_mut() {
-            None => (truth.true_pose_in_world, true),
+            None => (truth.true_pose_in_world, scan.has_usable_header()),
             Some(slam) => match slam.step(scan, odometry) {
                 Registration::Accepted(p) => (p, true),
                 Registration::Rejected(p) => (p, false),

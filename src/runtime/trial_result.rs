@@ -153,3 +153,31 @@ impl TrajectoryError {
         Self { rmse_m: (sq / n).sqrt(), max_m: max, rmse_deg: (sq_rad / n).sqrt().to_degrees() }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// By hand: errors of 3-4-5 m, 0 m and a heading across ±π. RMSE over three rows:
+    /// √((25 + 0 + 0) / 3) m; max 5 m; heading errors 0°, 0° and 2° (179° against −179°, not
+    /// 358°): √(4 / 3)°.
+    #[test]
+    fn the_trajectory_error_is_the_hand_computed_rmse() {
+        let row = |tick, truth: Pose2, estimate: Pose2| TrajectoryRow {
+            tick,
+            true_pose_in_world: truth,
+            pose_in_map: estimate,
+        };
+        let deg = f64::to_radians;
+        let rows = [
+            row(0, Pose2::new(1.0, 1.0, 0.0), Pose2::new(4.0, 5.0, 0.0)),
+            row(1, Pose2::new(2.0, 0.0, 0.5), Pose2::new(2.0, 0.0, 0.5)),
+            row(2, Pose2::new(0.0, 0.0, deg(179.0)), Pose2::new(0.0, 0.0, deg(-179.0))),
+        ];
+        let e = TrajectoryError::of(&rows);
+        assert!((e.rmse_m - (25.0f64 / 3.0).sqrt()).abs() < 1e-12, "{e:?}");
+        assert_eq!(e.max_m, 5.0);
+        assert!((e.rmse_deg - (4.0f64 / 3.0).sqrt()).abs() < 1e-9, "{e:?}");
+        assert_eq!(TrajectoryError::of(&[]), TrajectoryError::default());
+    }
+}

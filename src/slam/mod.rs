@@ -150,8 +150,8 @@ pub struct SlamStats {
     /// Registrations that failed the quality test; their ticks fell back to odometry.
     pub registration_failures: u64,
     pub failures: FailureCounts,
-    /// Scans skipped whole: a beam count other than the configured one, no valid return, or a
-    /// non-finite odometry pose.
+    /// Scans skipped whole: a beam count other than the configured one, a header with a
+    /// non-finite angle or range maximum, no valid return, or a non-finite odometry pose.
     pub skipped_scans: u64,
     /// Readings skipped: NaN, `-inf`, negative, or finite beyond the range maximum.
     pub invalid_readings: u64,
@@ -313,7 +313,7 @@ impl Slam {
         };
         self.uncertainty = predicted;
         self.last = Some((prediction, odom));
-        if scan.ranges_m.len() != self.beam_count {
+        if scan.ranges_m.len() != self.beam_count || !scan.has_usable_header() {
             self.stats.skipped_scans += 1;
             return Registration::Rejected(prediction);
         }
