@@ -28,6 +28,8 @@ pub const HEADER_LEN: usize = 32;
 /// The largest body decoded at all (a map snapshot of a 5000 × 5000 grid is 200 MB; every
 /// built-in world is far smaller).
 pub const BODY_LIMIT_BYTES: usize = 256 << 20;
+// `decode_body`'s largest limit bucket is this limit.
+const _: () = assert!(BODY_LIMIT_BYTES == 1 << 28);
 
 /// The bincode configuration of every body: little-endian, fixed-size integers (u32 is 4 bytes,
 /// u64 and lengths 8), so that the layout is easy to decode by hand.
@@ -47,6 +49,9 @@ pub fn bincode_config() -> bincode::config::Configuration<
 /// and a length prefix that claims more fails without allocating. Sequences of other elements
 /// are preallocated by serde for at most 1 MiB and grow only as elements are actually read.
 pub fn decode_body<T: DeserializeOwned>(body: &[u8]) -> Result<(T, usize), bincode::error::DecodeError> {
+    if body.len() > BODY_LIMIT_BYTES {
+        return Err(bincode::error::DecodeError::LimitExceeded);
+    }
     macro_rules! with_limit {
         ($($bits:literal),*) => {
             $(if body.len() <= 1usize << $bits {
@@ -55,6 +60,7 @@ pub fn decode_body<T: DeserializeOwned>(body: &[u8]) -> Result<(T, usize), binco
             })*
         };
     }
+    // The last bucket is BODY_LIMIT_BYTES itself (2^28).
     with_limit!(6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28);
     Err(bincode::error::DecodeError::LimitExceeded)
 }

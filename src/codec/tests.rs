@@ -73,6 +73,12 @@ fn bad_payloads_are_rejected_with_their_reason() {
     let good = encode(&truth(3), 11).unwrap();
     assert!(matches!(decode::<TruePose>(&good[..10], None), Err(CodecError::Truncated { len: 10 })));
     assert!(matches!(decode::<TruePose>(&good[..40], None), Err(CodecError::Body { .. })));
+    // A header and no body: the header is whole, the body is what is short.
+    assert!(matches!(decode::<TruePose>(&good[..HEADER_LEN], None), Err(CodecError::Body { .. })));
+    assert!(matches!(
+        decode::<TruePose>(&good[..HEADER_LEN - 1], None),
+        Err(CodecError::Truncated { len: 31 })
+    ));
     let mut garbage = good.clone();
     garbage[0] = b'X';
     assert_eq!(decode::<TruePose>(&garbage, None).unwrap_err(), CodecError::BadMagic);
@@ -80,10 +86,11 @@ fn bad_payloads_are_rejected_with_their_reason() {
     version[4] = 99;
     assert!(matches!(decode::<TruePose>(&version, None), Err(CodecError::WrongVersion { found: 99, .. })));
     assert!(decode::<TruePose>(&good, Some(12)).unwrap_err().is_other_run());
+    assert!(!decode::<TruePose>(&good[..10], Some(12)).unwrap_err().is_other_run());
     assert!(matches!(decode::<Odometry>(&good, None), Err(CodecError::WrongKind { .. })));
     let mut trailing = good.clone();
-    trailing.push(0);
-    assert!(matches!(decode::<TruePose>(&trailing, None), Err(CodecError::TrailingBytes { extra: 1, .. })));
+    trailing.extend_from_slice(&[0, 0, 0]);
+    assert!(matches!(decode::<TruePose>(&trailing, None), Err(CodecError::TrailingBytes { extra: 3, .. })));
     let mut tick = good;
     tick[16] = 4;
     assert!(matches!(decode::<TruePose>(&tick, None), Err(CodecError::TickMismatch { header: 4, body: 3 })));
@@ -190,4 +197,61 @@ fn rejections_are_counted_under_their_own_reason() {
     };
     assert_eq!(counts, expected);
     assert_eq!(counts.total(), 5);
+    counts.duplicate = 2;
+    counts.stale = 3;
+    assert_eq!(counts.total(), 10);
+    let mut sum = RejectCounts { undecodable: 10, ..RejectCounts::default() };
+    sum.add(&counts);
+    let total = RejectCounts {
+        undecodable: 11,
+        wrong_version: 1,
+        wrong_kind: 2,
+        other_run: 1,
+        duplicate: 2,
+        stale: 3,
+    };
+    assert_eq!(sum, total);
+}
+
+/// Every kind's number and name are the ones PROTOCOL.md's table gives (the names also appear
+/// in rejection messages).
+#[test]
+fn kind_numbers_and_names_are_the_documented_ones() {
+    let protocol = include_str!("../../PROTOCOL.md");
+    for kind in MessageKind::ALL {
+        let row = format!("| {} | `{}` |", kind as u16, kind.as_str());
+        assert!(protocol.contains(&row), "PROTOCOL.md lacks {row}");
+        assert_eq!(MessageKind::from_u16(kind as u16), Some(kind));
+    }
+    assert_eq!(MessageKind::from_u16(0), None);
+    assert_eq!(MessageKind::from_u16(14), None);
+    let good = encode(&truth(3), 11).unwrap();
+    let e = decode::<Odometry>(&good, None).unwrap_err();
+    assert_eq!(e.to_string(), "expected a Odometry payload, got TruePose");
+}
+
+/// The send time is the wall clock in nanoseconds since the epoch (after 2020-09-13, when it
+/// passed 1.6·10¹⁸), and `encode` stamps it into the header.
+#[test]
+fn the_send_time_is_the_wall_clock_in_nanoseconds() {
+    let before = unix_time_ns();
+    assert!(before > 1_600_000_000_000_000_000, "{before}");
+    let bytes = encode(&truth(1), 0).unwrap();
+    let sent = Header::parse(&bytes).unwrap().sent_unix_ns;
+    assert!(sent >= before && sent <= unix_time_ns(), "{before} {sent}");
+}
+
+/// `encode_with_header` writes the message's own kind whatever the header it is given says.
+#[test]
+fn the_header_carries_the_message_s_own_kind() {
+    let header = Header {
+        schema_version: SCHEMA_VERSION,
+        kind: MessageKind::Scan,
+        run_id: 2,
+        tick: 4,
+        sent_unix_ns: 0,
+    };
+    let bytes = encode_with_header(&truth(4), header).unwrap();
+    assert_eq!(Header::parse(&bytes).unwrap(), Header { kind: MessageKind::TruePose, ..header });
+    assert_eq!(decode::<TruePose>(&bytes, Some(2)).unwrap().1, truth(4));
 }
