@@ -4,8 +4,8 @@
 //! ([`bincode_config`]). `PROTOCOL.md` documents the byte layout of every message.
 //!
 //! Pure: no zenoh, no tokio, no I/O. Decoding never panics, and a body's decode is bounded by the
-//! body's own size ([`decode_body`]): a length prefix that claims more than the body holds fails
-//! before anything is allocated for it.
+//! body's own size ([`decode_body`]): a string whose length prefix claims more than the body holds
+//! fails before it is allocated, and other sequences are preallocated for at most 1 MiB.
 
 mod payloads;
 
