@@ -64,7 +64,8 @@ pub struct RejectCounts {
     /// Truncated, garbage, malformed body, trailing bytes, header/body tick mismatch.
     pub undecodable: u64,
     pub wrong_version: u64,
-    /// A well-formed payload of another kind than its key carries.
+    /// A well-formed payload of another kind than its key carries, or of a kind number this build
+    /// does not know.
     #[serde(default)]
     pub wrong_kind: u64,
     /// Another run (another trial, or an earlier run under the same key).
