@@ -97,9 +97,12 @@ fn spawn_deployed(
     extra: &[&str],
 ) -> (Child, String) {
     let endpoint = free_endpoint();
+    let stall_timeout: &[&str] =
+        if extra.contains(&"--stall-timeout-s") { &[] } else { &["--stall-timeout-s", "20"] };
     let child = Command::new(EXPLORE)
         .args(run_args(world, strategy, localization, out))
-        .args(["--deploy", "processes", "--listen", &endpoint, "--stall-timeout-s", "20"])
+        .args(["--deploy", "processes", "--listen", &endpoint])
+        .args(stall_timeout)
         .args(extra)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -253,6 +256,45 @@ fn killing_a_node_ends_the_trial_with_its_name_and_leaves_no_process() {
     wait_gone(&nodes.iter().map(|(p, _)| *p).collect::<Vec<_>>(), Duration::from_secs(5));
 }
 
+/// SIGKILLs a process when dropped, so that a failing test leaves no stopped process behind.
+struct KillOnDrop(u32);
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        // SAFETY: SIGKILL to the test's own grandchild (or to nothing, once it is gone).
+        unsafe { libc_kill(self.0 as i32, 9) };
+    }
+}
+
+#[test]
+fn a_hung_node_ends_the_trial_by_the_stall_timeout_naming_it_and_leaves_no_process() {
+    // A stopped process keeps its sockets and its Zenoh session (until the 10 s lease runs out)
+    // but answers nothing: only the stall timeout, shorter than the lease, can notice it.
+    let out = out_dir("hang-node");
+    let (child, endpoint) = spawn_deployed(
+        "hospital",
+        "closest",
+        "truth",
+        &out,
+        &["--trial", "hang-node", "--robot", "r1", "--stall-timeout-s", "4"],
+    );
+    let nodes = node_pids(child.id());
+    wait_until_stepping(&endpoint, "hang-node", "r1");
+    let (slam, _) = nodes.iter().find(|(_, c)| c.contains("explore-slam")).expect("slam node").clone();
+    let _cleanup = KillOnDrop(slam);
+    // SAFETY: SIGSTOP to the test's own grandchild.
+    unsafe { libc_kill(slam as i32, 19) };
+    let o = wait_bounded(child, Duration::from_secs(60));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "the trial should fail");
+    assert!(
+        stderr.contains("the chain stalled at tick") && stderr.contains("no output of node slam"),
+        "error must name the stalled node: {stderr}"
+    );
+    // The launcher's SIGTERM cannot reach a stopped process; its SIGKILL must.
+    wait_gone(&nodes.iter().map(|(p, _)| *p).collect::<Vec<_>>(), Duration::from_secs(10));
+}
+
 #[test]
 fn killing_the_launcher_leaves_no_orphans() {
     let out = out_dir("kill-launcher");
@@ -332,7 +374,7 @@ async fn wait_for_tick(session: &zenoh::Session, keys: &TrialKeys, run_id: u64, 
 }
 
 #[test]
-fn garbage_and_wrong_version_payloads_are_rejected_and_counted() {
+fn garbage_wrong_versions_kinds_runs_and_bodies_are_rejected_and_counted_exactly() {
     let reference = run_in_process("cave", "closest-rr", "truth", "garbage-inproc", &[]);
     let out = out_dir("garbage-proc");
     let (child, endpoint) =
@@ -357,7 +399,12 @@ fn garbage_and_wrong_version_payloads_are_rejected_and_counted() {
         let mut sent = 0u64;
         for round in 0..3u64 {
             for ch in channels {
-                let p = session.declare_publisher(keys.channel(ch)).await.unwrap();
+                // Block: none of the payloads may be dropped, the counts below are exact.
+                let p = session
+                    .declare_publisher(keys.channel(ch))
+                    .congestion_control(zenoh::qos::CongestionControl::Block)
+                    .await
+                    .unwrap();
                 let garbage: Vec<u8> = (0..100u64).map(|i| (i * 37 + round) as u8).collect();
                 let mut wrong_version = Header {
                     schema_version: SCHEMA_VERSION,
@@ -374,8 +421,28 @@ fn garbage_and_wrong_version_payloads_are_rejected_and_counted() {
                     spec.run_id ^ 1,
                 )
                 .unwrap();
-                for payload in [garbage.clone(), garbage[..5].to_vec(), wrong_version, other_run, Vec::new()]
-                {
+                let mut payloads =
+                    vec![garbage.clone(), garbage[..5].to_vec(), wrong_version, other_run, Vec::new()];
+                // This run's valid header of the key's own kind over a malformed body, on the keys
+                // decoded whole (a chain key files a payload by its tick before its body is read).
+                let whole_kind = match ch {
+                    Channel::Status => Some(MessageKind::TrialStatus),
+                    Channel::Start => Some(MessageKind::StartSignal),
+                    _ => None,
+                };
+                if let Some(kind) = whole_kind {
+                    let header = Header {
+                        schema_version: SCHEMA_VERSION,
+                        kind,
+                        run_id: spec.run_id,
+                        tick: 0,
+                        sent_unix_ns: 0,
+                    };
+                    let mut malformed = header.to_bytes().to_vec();
+                    malformed.extend_from_slice(&[0xff; 7]);
+                    payloads.push(malformed);
+                }
+                for payload in payloads {
                     p.put(payload).await.unwrap();
                     sent += 1;
                 }
@@ -396,24 +463,59 @@ fn garbage_and_wrong_version_payloads_are_rejected_and_counted() {
     });
     let o = wait_bounded(child, Duration::from_secs(120));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(sent, 3 * 8 * 5, "three rounds of five payloads on eight keys");
+    assert_eq!(
+        sent,
+        3 * (8 * 5 + 2),
+        "three rounds of five payloads on eight keys, and two malformed bodies"
+    );
     assert_same_result(&reference, &summary(&out), "with garbage");
     let deploy: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("deploy.json")).unwrap()).unwrap();
-    let rejected = |node: &str, field: &str| deploy["nodes"][node]["rejected"][field].as_u64().unwrap();
-    for node in ["sensor", "drive", "slam", "explorer"] {
-        assert!(rejected(node, "undecodable") >= 3, "{node}: {}", deploy["nodes"][node]["rejected"]);
-        assert!(rejected(node, "wrong_version") >= 3, "{node}: {}", deploy["nodes"][node]["rejected"]);
-        assert!(rejected(node, "other_run") >= 3, "{node}: {}", deploy["nodes"][node]["rejected"]);
-        // The other run's TruePose on the status key, which every node decodes whole as a
-        // TrialStatus (kind first): a wrong kind, not a malformed payload.
-        assert!(rejected(node, "wrong_kind") >= 3, "{node}: {}", deploy["nodes"][node]["rejected"]);
+    // What each listens on, of the eight keys the test sent to (README, "Message flow"): its
+    // chain inputs, which it files by header (run first); and the status key (every node) and
+    // the start key (the drive, which starts the chain), which it decodes whole (kind first).
+    let listens: [(&str, &[Channel], &[Channel]); 5] = [
+        ("sensor", &[Channel::Truth], &[Channel::Status]),
+        ("slam", &[Channel::Scan, Channel::Odometry, Channel::Truth], &[Channel::Status]),
+        ("explorer", &[Channel::Pose, Channel::MapUpdate], &[Channel::Status]),
+        ("drive", &[Channel::Pose, Channel::Explorer], &[Channel::Status, Channel::Start]),
+        (
+            "launcher",
+            &[
+                Channel::Truth,
+                Channel::Odometry,
+                Channel::Scan,
+                Channel::Pose,
+                Channel::MapUpdate,
+                Channel::Explorer,
+            ],
+            &[],
+        ),
+    ];
+    for (node, by_header, whole) in listens {
+        let counts = if node == "launcher" {
+            &deploy["launcher_rejected"]
+        } else {
+            &deploy["nodes"][node]["rejected"]
+        };
+        let keys = (by_header.len() + whole.len()) as u64;
+        // Per key and round: the garbage (no magic), its first five bytes and the empty payload
+        // are undecodable (and the malformed body on a key decoded whole), the header is of
+        // another version, and the other run's TruePose is another run where the header is
+        // checked first and a wrong kind where the kind is.
+        let expected = [
+            ("undecodable", 3 * (3 * keys + whole.len() as u64)),
+            ("wrong_version", 3 * keys),
+            ("other_run", 3 * by_header.len() as u64),
+            ("wrong_kind", 3 * whole.len() as u64),
+        ];
+        for (reason, n) in expected {
+            assert_eq!(counts[reason].as_u64(), Some(n), "{node} {reason}: {counts}");
+        }
     }
+    let rejected = |node: &str, field: &str| deploy["nodes"][node]["rejected"][field].as_u64().unwrap();
     let dup_or_stale = rejected("sensor", "duplicate") + rejected("sensor", "stale");
     assert!(dup_or_stale >= 1, "the republished truth must be rejected");
-    assert!(deploy["launcher_rejected"]["undecodable"].as_u64().unwrap() >= 3);
-    assert!(deploy["launcher_rejected"]["wrong_version"].as_u64().unwrap() >= 3);
-    assert!(deploy["launcher_rejected"]["other_run"].as_u64().unwrap() >= 3);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(
         stderr.contains("rejected payload") && stderr.contains("explore/garbage/r1/"),

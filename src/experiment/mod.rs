@@ -29,8 +29,8 @@ pub use experiment_file::{ExperimentFile, StrategyEntry, SweepEntry};
 pub use missing::{MissingError, MissingReason, MissingTrial, missing_trials};
 pub use paper::{PAPER_RESULTS, PAPER_RUNS, PaperResult, paper_result};
 pub use plan::{
-    Experiment, ExperimentError, FIRST_SEED_DEFAULT, MAX_ATTEMPTS_DEFAULT, PlannedTrial, StrategySpec, Sweep,
-    TRIAL_TIME_LIMIT_DEFAULT_S, sha256_hex,
+    Experiment, ExperimentError, FIRST_SEED_DEFAULT, MAX_ATTEMPTS_DEFAULT, MAX_TRIALS, PlannedTrial,
+    StrategySpec, Sweep, TRIAL_TIME_LIMIT_DEFAULT_S, sha256_hex,
 };
 pub use raster::{encode_png, rasterize};
 pub use report::{

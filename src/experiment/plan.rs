@@ -15,6 +15,10 @@ pub const TRIAL_TIME_LIMIT_DEFAULT_S: f64 = 1800.0;
 pub const MAX_ATTEMPTS_DEFAULT: u32 = 3;
 /// The first seed of `runs = N` (seeds `1..=N`, as `explore run` defaults to seed 1).
 pub const FIRST_SEED_DEFAULT: u64 = 1;
+/// Most trials one experiment may expand to: every trial is planned (and its configuration
+/// resolved) up front, so a mistyped `runs = 1e9` is refused instead of exhausting memory. The
+/// paper's evaluation is 180 trials; a million at a minute each is two years of one core.
+pub const MAX_TRIALS: u64 = 1_000_000;
 
 /// Keys that the experiment sets itself and overrides may not set.
 const RESERVED_KEYS: [&str; 3] = ["trial.world", "trial.strategy", "trial.seed"];
@@ -60,6 +64,11 @@ pub enum ExperimentError {
     Trial { key: String, source: ConfigError },
     #[error("{key} must be {what}, got {value}")]
     Invalid { key: &'static str, what: &'static str, value: String },
+    #[error(
+        "the experiment expands to {count} trials ({worlds} worlds x {strategies} strategies x {seeds} \
+         seeds x {sweep_combinations} sweep combinations), more than the {MAX_TRIALS} allowed"
+    )]
+    TooManyTrials { count: u128, worlds: usize, strategies: usize, seeds: usize, sweep_combinations: u128 },
     #[error("trial index {index} is out of range: the experiment has {count} trials (0..{count})")]
     IndexOutOfRange { index: usize, count: usize },
 }
@@ -160,6 +169,19 @@ impl Experiment {
             });
         }
 
+        let combination_count = sweeps.iter().fold(1u128, |n, s| n.saturating_mul(s.values.len() as u128));
+        let count = [worlds.len(), strategies.len(), seeds.len()]
+            .iter()
+            .fold(combination_count, |n, &k| n.saturating_mul(k as u128));
+        if count > u128::from(MAX_TRIALS) {
+            return Err(ExperimentError::TooManyTrials {
+                count,
+                worlds: worlds.len(),
+                strategies: strategies.len(),
+                seeds: seeds.len(),
+                sweep_combinations: combination_count,
+            });
+        }
         let mut trials = Vec::new();
         let combos = sweep_combinations(&sweeps);
         for (world_name, world_arg) in &worlds {
@@ -300,6 +322,11 @@ fn resolve_seeds(file: &ExperimentFile) -> Result<Vec<u64>, ExperimentError> {
             }
             list.clone()
         }
+        (None, Some(runs)) if runs > MAX_TRIALS => {
+            return Err(ExperimentError::Seeds(format!(
+                "runs = {runs} is more than the {MAX_TRIALS} trials an experiment may have"
+            )));
+        }
         (None, Some(runs)) => {
             let first = file.first_seed.unwrap_or(FIRST_SEED_DEFAULT);
             let last = first.checked_add(runs.saturating_sub(1)).ok_or_else(|| {
@@ -314,10 +341,9 @@ fn resolve_seeds(file: &ExperimentFile) -> Result<Vec<u64>, ExperimentError> {
     if seeds.iter().any(|s| *s > i64::MAX as u64) {
         return Err(ExperimentError::Seeds(format!("seeds must be at most {}", i64::MAX)));
     }
-    for (i, s) in seeds.iter().enumerate() {
-        if seeds[..i].contains(s) {
-            return Err(ExperimentError::Seeds(format!("seed {s} is listed twice")));
-        }
+    let mut seen = std::collections::HashSet::with_capacity(seeds.len());
+    if let Some(s) = seeds.iter().find(|s| !seen.insert(**s)) {
+        return Err(ExperimentError::Seeds(format!("seed {s} is listed twice")));
     }
     Ok(seeds)
 }

@@ -6,6 +6,10 @@ use std::io::Cursor;
 /// biggest map in use has 5.25 M pixels).
 pub const MAX_IMAGE_PIXELS: u64 = 1 << 28;
 
+/// The most a deflate stream expands, rounded up: 1032:1 (zlib's technical details, on the
+/// maximum compression factor).
+const DEFLATE_MAX_EXPANSION: usize = 1040;
+
 /// An 8-bit grey image, row-major with the **top** row first (image order, not grid order).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct GreyImage {
@@ -76,6 +80,18 @@ fn decode_png(bytes: &[u8]) -> Result<GreyImage, ImageError> {
     let n = check_size(width, height)?;
     let size =
         reader.output_buffer_size().ok_or_else(|| ImageError::Png("output buffer size overflows".into()))?;
+    // The raw rows (a filter byte and the packed samples each) are one deflate stream inside the
+    // file, so a header that claims more than the file could inflate to is refused before the
+    // buffer is allocated. The buffer then holds at most 32 bytes per raw byte (1-bit palette
+    // samples expanded to RGBA).
+    let raw = reader.info().raw_bytes();
+    if raw > bytes.len().saturating_mul(DEFLATE_MAX_EXPANSION) {
+        return Err(ImageError::Png(format!(
+            "{width} x {height} pixels need {raw} bytes of image data, more than the file's {} \
+             bytes can inflate to (deflate expands at most {DEFLATE_MAX_EXPANSION}:1)",
+            bytes.len()
+        )));
+    }
     let mut buf = vec![0u8; size];
     let frame = reader.next_frame(&mut buf).map_err(png_err)?;
     if frame.bit_depth != png::BitDepth::Eight {
@@ -165,11 +181,14 @@ fn decode_pgm(bytes: &[u8]) -> Result<GreyImage, ImageError> {
         }
         Ok(((v * 255 + maxval / 2) / maxval) as u8)
     };
-    let mut pixels = Vec::with_capacity(n);
     if ascii {
+        // Every sample but the last needs a digit and a separator, so the rest of the file
+        // bounds what to reserve, whatever the header claims.
+        let mut pixels = Vec::with_capacity(n.min((bytes.len() - t.pos).div_ceil(2)));
         for _ in 0..n {
             pixels.push(scale(t.number("pixel data")?)?);
         }
+        Ok(GreyImage { width, height, pixels })
     } else {
         // Exactly one whitespace byte separates maxval from the raster.
         if !t.bytes.get(t.pos).is_some_and(u8::is_ascii_whitespace) {
@@ -184,6 +203,7 @@ fn decode_pgm(bytes: &[u8]) -> Result<GreyImage, ImageError> {
                 n * sample_bytes
             )));
         }
+        let mut pixels = Vec::with_capacity(n);
         if sample_bytes == 1 {
             for &b in &data[..n] {
                 pixels.push(scale(u32::from(b))?);
@@ -193,8 +213,8 @@ fn decode_pgm(bytes: &[u8]) -> Result<GreyImage, ImageError> {
                 pixels.push(scale(u32::from(u16::from_be_bytes([s[0], s[1]])))?);
             }
         }
+        Ok(GreyImage { width, height, pixels })
     }
-    Ok(GreyImage { width, height, pixels })
 }
 
 #[cfg(test)]
