@@ -373,6 +373,10 @@ async fn wait_for_tick(session: &zenoh::Session, keys: &TrialKeys, run_id: u64, 
     .expect("the trial should progress")
 }
 
+/// The chain keys some node takes as input (goal and command are outputs only).
+const CHAIN_INPUTS: [Channel; 6] =
+    [Channel::Truth, Channel::Odometry, Channel::Scan, Channel::Pose, Channel::MapUpdate, Channel::Explorer];
+
 #[test]
 fn garbage_wrong_versions_kinds_runs_and_bodies_are_rejected_and_counted_exactly() {
     let reference = run_in_process("cave", "closest-rr", "truth", "garbage-inproc", &[]);
@@ -386,19 +390,11 @@ fn garbage_wrong_versions_kinds_runs_and_bodies_are_rejected_and_counted_exactly
         let spec = fetch_spec(&session, &keys).await;
         wait_for_tick(&session, &keys, spec.run_id, 5).await;
         // One publisher per chain key a node listens on, plus the status and start keys.
-        let channels = [
-            Channel::Truth,
-            Channel::Odometry,
-            Channel::Scan,
-            Channel::Pose,
-            Channel::MapUpdate,
-            Channel::Explorer,
-            Channel::Status,
-            Channel::Start,
-        ];
+        let channels: Vec<Channel> =
+            CHAIN_INPUTS.into_iter().chain([Channel::Status, Channel::Start]).collect();
         let mut sent = 0u64;
         for round in 0..3u64 {
-            for ch in channels {
+            for &ch in &channels {
                 // Block: none of the payloads may be dropped, the counts below are exact.
                 let p = session
                     .declare_publisher(keys.channel(ch))
@@ -479,18 +475,7 @@ fn garbage_wrong_versions_kinds_runs_and_bodies_are_rejected_and_counted_exactly
         ("slam", &[Channel::Scan, Channel::Odometry, Channel::Truth], &[Channel::Status]),
         ("explorer", &[Channel::Pose, Channel::MapUpdate], &[Channel::Status]),
         ("drive", &[Channel::Pose, Channel::Explorer], &[Channel::Status, Channel::Start]),
-        (
-            "launcher",
-            &[
-                Channel::Truth,
-                Channel::Odometry,
-                Channel::Scan,
-                Channel::Pose,
-                Channel::MapUpdate,
-                Channel::Explorer,
-            ],
-            &[],
-        ),
+        ("launcher", &CHAIN_INPUTS, &[]),
     ];
     for (node, by_header, whole) in listens {
         let counts = if node == "launcher" {
