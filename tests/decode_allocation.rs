@@ -14,6 +14,7 @@ use explore::message::{MapUpdate, Scan, ScanInsertion};
 use explore::world::decode_image;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Mutex, MutexGuard};
 
 struct Peak;
 
@@ -43,12 +44,20 @@ static ALLOCATOR: Peak = Peak;
 /// Serde preallocates at most 1 MiB per sequence; these messages nest two.
 const SEQUENCE_PREALLOCATION_BYTES: usize = 2 << 20;
 
+/// The counters are the process's: the tests of this file take turns, so that one test's
+/// allocations are not counted in another's peak.
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+fn one_at_a_time() -> MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
 /// The peak of bytes held while `decode` runs, above what was held before.
 fn peak_during<T>(decode: impl FnOnce() -> T) -> usize {
     let before = HELD.load(Ordering::SeqCst);
     PEAK.store(before, Ordering::SeqCst);
     let result = decode();
-    let peak = PEAK.load(Ordering::SeqCst) - before;
+    let peak = PEAK.load(Ordering::SeqCst).saturating_sub(before);
     drop(result);
     peak
 }
@@ -83,6 +92,7 @@ fn check_wire<M: wire::WireMessage>(message: &M) {
 
 #[test]
 fn length_prefixes_that_claim_more_than_the_payload_holds_allocate_nothing_for_it() {
+    let _turn = one_at_a_time();
     let scan = Scan {
         tick: 3,
         angle_min_rad: -1.5,
@@ -111,6 +121,7 @@ fn length_prefixes_that_claim_more_than_the_payload_holds_allocate_nothing_for_i
 #[cfg(feature = "zenoh")]
 #[test]
 fn experiment_messages_with_lying_length_prefixes_allocate_nothing_for_them() {
+    let _turn = one_at_a_time();
     check_wire(&wire::ExperimentOffer {
         name: "quick".into(),
         sha256: "ab".repeat(32),
@@ -161,6 +172,7 @@ fn png_claiming(width: u32, height: u32) -> Vec<u8> {
 
 #[test]
 fn image_headers_that_claim_more_pixels_than_the_file_holds_allocate_nothing_for_them() {
+    let _turn = one_at_a_time();
     // The decoders' own buffers (a PNG's inflate window and row buffers) stay below this.
     const DECODER_STATE_BYTES: usize = 256 << 10;
     assert_eq!(decode_image(&png_claiming(2, 2)).unwrap().pixels, vec![0, 255, 255, 0]);
