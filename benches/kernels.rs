@@ -1,9 +1,10 @@
 //! `cargo bench`: the kernels on the cave and hospital grids (the same code as `explore bench`,
-//! which checks each kernel's answer before timing it), ICP registrations of scan pairs (checked
+//! which checks each kernel's answer before timing it), the SLAM back end's pose-graph
+//! optimisation and correlative match on synthetic inputs, ICP registrations of scan pairs (checked
 //! for accuracy), SLAM trials (checked for coverage and trajectory error), then whole
 //! closest-frontier trials on the cave, checked for full coverage. Prints one JSON object per line.
 
-use explore::bench::{offsets_up_to_20cm_5deg, register_scan_pairs, run_kernels};
+use explore::bench::{offsets_up_to_20cm_5deg, register_scan_pairs, run_back_end, run_kernels};
 use explore::config::{TrialConfig, TrialFile};
 use explore::message::Termination;
 use explore::nodes::LaserConfig;
@@ -26,6 +27,11 @@ fn main() {
         let spec = resolve_world(world, FreeRule::MapServer).expect("built-in world");
         let report = run_kernels(&spec.world, spec.start.expect("start"), 21).expect("kernel answers check");
         println!("{}", serde_json::json!({ "bench": format!("kernels/{world}"), "report": report }));
+    }
+
+    if wanted("slam_back_end") {
+        let report = run_back_end(11).expect("back-end answers check");
+        println!("{}", serde_json::json!({ "bench": "slam_back_end", "report": report }));
     }
 
     if wanted("segmentation") {
