@@ -293,6 +293,53 @@ pub fn world_table(w: &WorldRows) -> String {
     out
 }
 
+/// The world's T90/T99 table (Explore-Bench; [`crate::evaluation::coverage_milestones`]): per
+/// strategy, the mean over its runs of the sim time and the distance travelled until the coverage
+/// first reached 90 % and 99 % of the run's final coverage. Empty without a curve.
+pub fn milestone_table(w: &WorldRows) -> String {
+    let fractions = crate::evaluation::COVERAGE_MILESTONE_FRACTIONS;
+    let per_row: Vec<(&str, Vec<[Option<f64>; 2]>)> = w
+        .rows
+        .iter()
+        .map(|r| {
+            let means = fractions
+                .iter()
+                .map(|&f| {
+                    let reached: Vec<(f64, f64)> = r
+                        .runs
+                        .iter()
+                        .filter_map(|l| l.summary.as_ref())
+                        .filter_map(|s| {
+                            let curve =
+                                s.coverage_curve.iter().map(|c| (c.sim_time_s, c.path_length_m, c.coverage));
+                            crate::evaluation::coverage_milestone(curve, s.coverage, f)
+                        })
+                        .map(|m| (m.sim_time_s, m.path_length_m))
+                        .collect();
+                    let times: Vec<f64> = reached.iter().map(|m| m.0).collect();
+                    let paths: Vec<f64> = reached.iter().map(|m| m.1).collect();
+                    [mean(&times), mean(&paths)]
+                })
+                .collect();
+            (r.label.as_str(), means)
+        })
+        .collect();
+    if per_row.iter().all(|(_, m)| m.iter().all(|[t, _]| t.is_none())) {
+        return String::new();
+    }
+    let mut out = String::from(
+        "Time to coverage (Explore-Bench's T90 and T99: sim time and distance travelled until the coverage first reached 90 % and 99 % of the run's final coverage; means over the runs):\n\n",
+    );
+    let _ = writeln!(out, "| strategy | T90 (s) | T90 path (m) | T99 (s) | T99 path (m) |");
+    let _ = writeln!(out, "|---|---:|---:|---:|---:|");
+    let fmt = |v: Option<f64>| v.map_or("–".into(), |v| format!("{v:.1}"));
+    for (label, means) in per_row {
+        let cells: Vec<String> = means.iter().flat_map(|[t, d]| [fmt(*t), fmt(*d)]).collect();
+        let _ = writeln!(out, "| {label} | {} |", cells.join(" | "));
+    }
+    out
+}
+
 /// The whole report (Markdown). `figures` holds each world's figure files (relative to
 /// `figures/`), in the order of `worlds`.
 pub fn render_report(
@@ -343,6 +390,11 @@ pub fn render_report(
         let _ = writeln!(out, "## {}\n", w.world);
         out.push_str(&world_table(w));
         out.push('\n');
+        let milestones = milestone_table(w);
+        if !milestones.is_empty() {
+            out.push_str(&milestones);
+            out.push('\n');
+        }
         let localization = localization_section(w);
         if !localization.is_empty() {
             out.push_str(&localization);

@@ -3,7 +3,7 @@ use super::trial_result::{CoverageSample, NodeTiming, TrajectoryError, TrialResu
 use crate::config::TrialConfig;
 use crate::evaluation::{
     MAP_CONSISTENCY_TOLERANCE_M, RPE_WINDOWS_M, TrajectoryRecorder, TrajectoryRow, align_trajectory,
-    map_consistency, map_consistency_in, relative_pose_errors,
+    coverage_milestones, map_consistency, map_consistency_in, relative_pose_errors,
 };
 use crate::geometry::Pose2;
 use crate::grid::ReflectionGrid;
@@ -140,6 +140,25 @@ impl<'a> TrialRecord<'a> {
         }
     }
 
+    /// Whether a tick was recorded at all.
+    pub fn has_ticks(&self) -> bool {
+        !self.recorder.rows().is_empty()
+    }
+
+    /// The result of a trial that could not run to its end: the ticks recorded so far, the
+    /// termination `error` and `detail` (what failed) as its detail.
+    pub fn finish_failed(
+        self,
+        final_map: ReflectionGrid,
+        counters: NodeCounters,
+        wall_time_s: f64,
+        detail: String,
+    ) -> TrialResult {
+        let mut result = self.finish(Termination::Error, final_map, counters, wall_time_s);
+        result.summary.termination_detail = detail;
+        result
+    }
+
     /// The trial's result, once [`Self::record_tick`] returned a finished status.
     pub fn finish(
         self,
@@ -159,6 +178,7 @@ impl<'a> TrialRecord<'a> {
             map_consistency_in(&final_map, &self.setup.world, p_free, MAP_CONSISTENCY_TOLERANCE_M, |p| {
                 alignment.map_to_world(p)
             });
+        let final_coverage = self.setup.coverage_reference.coverage(&final_map);
         let rows = self.recorder.rows();
         let optimized_rows: Vec<TrajectoryRow> = slam
             .optimized_trajectory
@@ -176,7 +196,7 @@ impl<'a> TrialRecord<'a> {
             seed: config.seed,
             start: self.setup.start,
             path_length_m: self.recorder.path_length_m(),
-            coverage: self.setup.coverage_reference.coverage(&final_map),
+            coverage: final_coverage,
             coverage_aligned: self
                 .setup
                 .coverage_reference
@@ -215,6 +235,14 @@ impl<'a> TrialRecord<'a> {
             optimized_ate_rmse_m: optimized.map(|e| e.rmse_m),
             optimized_ate_max_m: optimized.map(|e| e.max_m),
             registration_time_ms: slam.registration_time_ms,
+            coverage_milestones: coverage_milestones(
+                &self
+                    .coverage_curve
+                    .iter()
+                    .map(|c| (c.sim_time_s, c.path_length_m, c.coverage))
+                    .collect::<Vec<_>>(),
+                final_coverage,
+            ),
             coverage_curve: self.coverage_curve,
             timing_ms: counters.timing_ms,
             config: config.clone(),

@@ -106,6 +106,10 @@ pub struct TrialSummary {
     /// Coverage against sim time and distance travelled, sampled every
     /// [`super::COVERAGE_SAMPLE_PERIOD_S`] and at the end.
     pub coverage_curve: Vec<CoverageSample>,
+    /// T90 and T99: when the coverage first reached 90 % and 99 % of `coverage` (sim time and
+    /// distance travelled, interpolated on `coverage_curve`; Explore-Bench's metrics, see
+    /// [`crate::evaluation::coverage_milestones`]).
+    pub coverage_milestones: Vec<crate::evaluation::CoverageMilestone>,
     pub timing_ms: std::collections::BTreeMap<String, NodeTiming>,
     pub config: TrialConfig,
 }
