@@ -13,6 +13,10 @@ use std::time::{Duration, Instant};
 
 const EXPLORE: &str = env!("CARGO_BIN_EXE_explore");
 
+/// What monitors may do to a running trial: `explore watch`, queries on the node stats.
+#[path = "zenoh_deploy/monitors.rs"]
+mod monitors;
+
 fn free_endpoint() -> String {
     let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     format!("tcp/127.0.0.1:{}", l.local_addr().unwrap().port())
@@ -254,6 +258,23 @@ fn killing_a_node_ends_the_trial_with_its_name_and_leaves_no_process() {
     );
     assert!(!stderr.contains("stalled"), "noticed only by the stall timeout: {stderr}");
     wait_gone(&nodes.iter().map(|(p, _)| *p).collect::<Vec<_>>(), Duration::from_secs(5));
+    assert_partial_outputs(&out, "slam");
+}
+
+/// A failed trial leaves what it had (issue 12): `summary.json` with termination `error` and the
+/// error, naming `node`, as its detail, and the trajectory, TUM and map files of the ticks so far.
+fn assert_partial_outputs(out: &Path, node: &str) {
+    let s = summary(out);
+    assert_eq!(s["termination"], "error", "{s}");
+    let detail = s["termination_detail"].as_str().unwrap();
+    assert!(detail.contains(node), "the detail names {node}: {detail}");
+    let ticks = s["ticks"].as_u64().unwrap();
+    assert!(ticks >= 5, "the ticks recorded before the failure: {ticks}");
+    let rows = std::fs::read_to_string(out.join("trajectory_tum.txt")).unwrap();
+    assert_eq!(rows.lines().filter(|l| !l.starts_with('#')).count() as u64, ticks, "one TUM row per tick");
+    for f in ["trajectory.csv", "goals.csv", "map.png", "groundtruth_tum.txt"] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
 }
 
 /// SIGKILLs a process when dropped, so that a failing test leaves no stopped process behind.
@@ -293,6 +314,7 @@ fn a_hung_node_ends_the_trial_by_the_stall_timeout_naming_it_and_leaves_no_proce
     );
     // The launcher's SIGTERM cannot reach a stopped process; its SIGKILL must.
     wait_gone(&nodes.iter().map(|(p, _)| *p).collect::<Vec<_>>(), Duration::from_secs(10));
+    assert_partial_outputs(&out, "slam");
 }
 
 #[test]
@@ -506,48 +528,4 @@ fn garbage_wrong_versions_kinds_runs_and_bodies_are_rejected_and_counted_exactly
         stderr.contains("rejected payload") && stderr.contains("explore/garbage/r1/"),
         "logged with the key"
     );
-}
-
-#[test]
-fn watch_started_mid_trial_gets_the_map_snapshot_and_live_updates() {
-    let out = out_dir("watch");
-    let (child, endpoint) = spawn_deployed("cave", "closest-rr", "slam", &out, &["--trial", "watched"]);
-    let keys = TrialKeys::new("watched", "robot1").unwrap();
-    let rt = runtime();
-    rt.block_on(async {
-        let session = client(&endpoint).await;
-        let spec = fetch_spec(&session, &keys).await;
-        wait_for_tick(&session, &keys, spec.run_id, 100).await;
-        let _ = session.close().await;
-    });
-    let watch = Command::new(EXPLORE)
-        .args(["watch", "--connect", &endpoint, "--timeout-s", "120", "--every-s", "0.2", "watched"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let w = wait_bounded(watch, Duration::from_secs(150));
-    let o = wait_bounded(child, Duration::from_secs(300));
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let stdout = String::from_utf8_lossy(&w.stdout);
-    assert!(w.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&w.stderr));
-    let snapshot_line = stdout.lines().find(|l| l.contains("map snapshot: tick")).expect(&stdout);
-    let tick: u64 = snapshot_line
-        .split("map snapshot: tick ")
-        .nth(1)
-        .unwrap()
-        .split(',')
-        .next()
-        .unwrap()
-        .parse()
-        .unwrap();
-    assert!(tick >= 100, "{snapshot_line}");
-    let cells: u64 =
-        snapshot_line.split(" updates, ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
-    assert!(cells > 1000, "the snapshot has the map seen so far: {snapshot_line}");
-    let last = stdout.lines().last().unwrap();
-    assert!(last.contains("finished"), "{stdout}");
-    let live: u64 = last.split("; ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
-    assert!(live > 10, "{last}");
-    assert!(stdout.lines().any(|l| l.starts_with("tick ") && l.contains("coverage")), "{stdout}");
 }

@@ -65,97 +65,11 @@ mod imp {
     use super::*;
     use anyhow::Context;
     use explore::transport::{
-        LaunchOptions, NODE_NAMES, NodeSupervisor, SessionOptions, close_bounded, open_session, run_launcher,
-        spawn_signal_handler, validate_key_segment,
+        DeployFailure, LaunchOptions, NodeProcesses, SessionOptions, close_bounded, open_session,
+        run_launcher, spawn_signal_handler, validate_key_segment,
     };
-    use std::os::unix::process::CommandExt;
-    use std::process::{Child, Command, Stdio};
-    use std::time::{Duration, Instant};
+    use std::time::Duration;
     use tokio_util::sync::CancellationToken;
-
-    /// The node processes this launcher started.
-    struct Children {
-        running: Vec<(String, Child)>,
-    }
-
-    impl NodeSupervisor for Children {
-        fn exited(&mut self) -> Option<(String, String)> {
-            for (name, child) in &mut self.running {
-                if let Ok(Some(status)) = child.try_wait() {
-                    return Some((name.clone(), status.to_string()));
-                }
-            }
-            None
-        }
-    }
-
-    impl Children {
-        fn spawn(node_dir: &Path, trial: &str, robot: &str, endpoint: &str) -> Result<Self> {
-            let parent = std::process::id() as libc::pid_t;
-            let mut running = Vec::new();
-            for name in NODE_NAMES {
-                let exe = node_dir.join(format!("explore-{name}"));
-                if !exe.is_file() {
-                    bail!(
-                        "--deploy processes: {} not found (build every binary: cargo build --release --bins)",
-                        exe.display()
-                    );
-                }
-                let mut cmd = Command::new(&exe);
-                cmd.args(["--trial", trial, "--robot", robot, "--connect", endpoint]).stdin(Stdio::null());
-                // SAFETY: only async-signal-safe calls between fork and exec.
-                unsafe {
-                    cmd.pre_exec(move || {
-                        // The node gets SIGTERM when this (main) thread dies, however it dies.
-                        if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
-                            return Err(std::io::Error::last_os_error());
-                        }
-                        if libc::getppid() != parent {
-                            libc::_exit(1);
-                        }
-                        Ok(())
-                    });
-                }
-                let child = cmd.spawn().with_context(|| format!("starting {}", exe.display()))?;
-                running.push((name.to_string(), child));
-            }
-            Ok(Self { running })
-        }
-
-        /// Waits up to `grace` for every node to exit, then sends SIGTERM, then SIGKILL.
-        fn reap(&mut self, grace: Duration) {
-            let wait_all = |running: &mut Vec<(String, Child)>, d: Duration| {
-                let t0 = Instant::now();
-                while t0.elapsed() < d {
-                    running.retain_mut(|(_, c)| !matches!(c.try_wait(), Ok(Some(_))));
-                    if running.is_empty() {
-                        return;
-                    }
-                    std::thread::sleep(Duration::from_millis(20));
-                }
-            };
-            wait_all(&mut self.running, grace);
-            for (_, c) in &self.running {
-                // SAFETY: plain kill(2) on our own child's pid.
-                unsafe { libc::kill(c.id() as libc::pid_t, libc::SIGTERM) };
-            }
-            wait_all(&mut self.running, Duration::from_secs(3));
-            for (name, c) in &mut self.running {
-                tracing::warn!(node = %name, "node ignored SIGTERM; killing it");
-                let _ = c.kill();
-                let _ = c.wait();
-            }
-            self.running.clear();
-        }
-    }
-
-    impl Drop for Children {
-        fn drop(&mut self) {
-            if !self.running.is_empty() {
-                self.reap(Duration::ZERO);
-            }
-        }
-    }
 
     fn free_loopback_port() -> Result<u16> {
         let l = std::net::TcpListener::bind("127.0.0.1:0").context("finding a free loopback port")?;
@@ -237,19 +151,35 @@ mod imp {
             // Spawned from this (the main) thread, which lives until the process ends: the
             // children's parent-death signal is tied to it.
             let mut children = if args.external_nodes {
-                Children { running: Vec::new() }
+                NodeProcesses::default()
             } else {
-                Children::spawn(&node_dir, &trial, &args.robot, &node_endpoint)?
+                NodeProcesses::spawn(&node_dir, &trial, &args.robot, &node_endpoint)
+                    .context("--deploy processes")?
             };
             let outcome =
                 run_launcher(&session, config, setup, &options, &mut children, cancel, on_status).await;
             let grace = if outcome.is_ok() { Duration::from_secs(10) } else { Duration::ZERO };
             children.reap(grace);
             close_bounded(&session).await;
-            anyhow::Ok(outcome?)
+            anyhow::Ok(outcome)
         });
         runtime.shutdown_timeout(Duration::from_secs(1));
-        let outcome = outcome?;
+        let outcome = match outcome? {
+            Ok(o) => o,
+            Err(DeployFailure { error, partial: Some(partial) }) => {
+                // What the trial had done is kept: summary.json (termination `error`, the error
+                // as its detail), the trajectory and TUM files, the map so far.
+                let files = explore::output::write_trial_outputs(out, &partial)
+                    .with_context(|| format!("{error}; and writing the partial results failed"))?;
+                bail!(
+                    "{error}\n(the {} ticks recorded until then are in {}: {} files, termination `error`)",
+                    partial.summary.ticks,
+                    out.display(),
+                    files.len()
+                );
+            }
+            Err(DeployFailure { error, partial: None }) => return Err(error.into()),
+        };
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
         let path = out.join("deploy.json");
         let tmp = out.join(".deploy.json.tmp");

@@ -1,5 +1,8 @@
 /// The four node processes, by the name in their keys and liveliness tokens.
 pub const NODE_NAMES: [&str; 4] = ["sensor", "drive", "slam", "explorer"];
+/// The selector parameter that marks the launcher's query for the final node reports (see
+/// [`TrialKeys::final_stats_selector`]).
+pub const FINAL_REPORT_PARAMETER: &str = "final";
 
 /// The keys of one trial, all under `explore/<trial>/<robot>/`.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -102,12 +105,21 @@ impl TrialKeys {
     }
 
     /// Queryable of each node: its [`crate::codec::NodeReport`].
+    /// (The selector parameter of [`Self::final_stats_selector`] is [`FINAL_REPORT_PARAMETER`].)
     pub fn stats(&self, node: &str) -> String {
         format!("{}/stats/{node}", self.prefix)
     }
 
     pub fn all_stats(&self) -> String {
         format!("{}/stats/*", self.prefix)
+    }
+
+    /// The launcher's query for the final reports: [`Self::all_stats`] with the parameter
+    /// [`FINAL_REPORT_PARAMETER`]. A node exits after the trial's end only once it has answered
+    /// a query with that parameter, so a monitor's plain query on `stats/*` (mid-trial or after
+    /// the end) never makes a node leave before the launcher has its report.
+    pub fn final_stats_selector(&self) -> String {
+        format!("{}/stats/*?{FINAL_REPORT_PARAMETER}", self.prefix)
     }
 
     /// Liveliness token of a node (`launcher` for the launcher).

@@ -15,7 +15,7 @@ use crate::codec::{
 use crate::config::TrialConfig;
 use crate::grid::ReflectionGrid;
 use crate::mapping::MapReplica;
-use crate::message::{MapUpdate, PoseEstimate, Tick, TrialState, TrialStatus, TruePose};
+use crate::message::{MapUpdate, PoseEstimate, Termination, Tick, TrialState, TrialStatus, TruePose};
 use crate::runtime::{NodeCounters, NodeTiming, TrialRecord, TrialResult, TrialSetup};
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet, HashMap};
@@ -82,6 +82,31 @@ pub struct DeployReport {
 pub struct DeployOutcome {
     pub result: TrialResult,
     pub report: DeployReport,
+}
+
+/// A deployed trial that could not run to its end (a node lost or stalled, no final report, the
+/// session gone, an interrupt): the error, and the result of the ticks recorded until then
+/// (termination `error`, the error as its detail; `None` if not one tick was recorded, as when
+/// the nodes never came up).
+#[derive(thiserror::Error)]
+#[error("{error}")]
+pub struct DeployFailure {
+    #[source]
+    pub error: TransportError,
+    pub partial: Option<Box<TrialResult>>,
+}
+
+impl std::fmt::Debug for DeployFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let ticks = self.partial.as_ref().map(|r| r.summary.ticks);
+        f.debug_struct("DeployFailure").field("error", &self.error).field("partial_ticks", &ticks).finish()
+    }
+}
+
+impl From<TransportError> for DeployFailure {
+    fn from(error: TransportError) -> Self {
+        Self { error, partial: None }
+    }
 }
 
 /// A fresh random run id.
@@ -214,7 +239,7 @@ pub async fn run_launcher(
     supervisor: &mut dyn NodeSupervisor,
     cancel: CancellationToken,
     mut on_status: impl FnMut(&TrialStatus),
-) -> Result<DeployOutcome, TransportError> {
+) -> Result<DeployOutcome, DeployFailure> {
     let keys = TrialKeys::new(&options.trial, &options.robot).map_err(TransportError::Config)?;
     let run_id = new_run_id();
     let spec = TrialSpec::new(run_id, &options.trial, &options.robot, setup.start, config);
@@ -292,7 +317,7 @@ async fn drive_trial(
     rx: &mut mpsc::Receiver<Incoming>,
     [status_pub, json_pub, start_pub]: [&zenoh::pubsub::Publisher<'static>; 3],
     on_status: &mut impl FnMut(&TrialStatus),
-) -> Result<DeployOutcome, TransportError> {
+) -> Result<DeployOutcome, DeployFailure> {
     let t_open = Instant::now();
     let mut alive = BTreeSet::new();
     let mut books = Books {
@@ -313,106 +338,125 @@ async fn drive_trial(
     let mut started: Option<Instant> = None;
     let mut last_progress = Instant::now();
     let mut poll = tokio::time::interval(Duration::from_millis(50));
-    let termination = 'run: loop {
-        let incoming = tokio::select! {
-            _ = cancel.cancelled() => return Err(TransportError::Interrupted),
-            _ = poll.tick() => None,
-            m = rx.recv() => match m {
-                Some(m) => Some(m),
-                None => return Err(TransportError::PeerLost { node: "zenoh session".into(), tick: books.pending.next_tick() }),
-            },
-        };
-        if let Some((node, status)) = supervisor.exited() {
-            return Err(TransportError::NodeExited { node, status, tick: books.pending.next_tick() });
-        }
-        match incoming {
-            None => {}
-            Some(Incoming::Token { key, alive: up }) => {
-                let Some(name) = keys.token_node(&key).map(str::to_string) else { continue };
-                if up {
-                    alive.insert(name);
-                } else if NODE_NAMES.contains(&name.as_str()) {
-                    return Err(TransportError::PeerLost { node: name, tick: books.pending.next_tick() });
-                }
+    // Every way out of the loop but the trial's end is an error; the ticks recorded until then
+    // still make a (partial) result.
+    let ended: Result<Termination, TransportError> = async {
+        Ok('run: loop {
+            let incoming = tokio::select! {
+                _ = cancel.cancelled() => return Err(TransportError::Interrupted),
+                _ = poll.tick() => None,
+                m = rx.recv() => match m {
+                    Some(m) => Some(m),
+                    None => return Err(TransportError::PeerLost { node: "zenoh session".into(), tick: books.pending.next_tick() }),
+                },
+            };
+            if let Some((node, status)) = supervisor.exited() {
+                return Err(TransportError::NodeExited { node, status, tick: books.pending.next_tick() });
             }
-            Some(Incoming::Sample { channel, bytes }) => {
-                books.accept(keys, channel, &bytes);
-                while books.pending.peek_next().is_some_and(Pending::complete) {
-                    let (_, p) = books.pending.take_next();
-                    let (Some(truth), Some(estimate), Some(update), Some(explorer)) =
-                        (p.truth, p.estimate, p.map_update, p.explorer)
-                    else {
-                        unreachable!("complete() checked every slot");
-                    };
-                    replica.apply(&update, |_| {});
-                    if let Some(g) = &explorer.goal {
-                        goal_in_map = Some(g.goal_in_map);
+            match incoming {
+                None => {}
+                Some(Incoming::Token { key, alive: up }) => {
+                    let Some(name) = keys.token_node(&key).map(str::to_string) else { continue };
+                    if up {
+                        alive.insert(name);
+                    } else if NODE_NAMES.contains(&name.as_str()) {
+                        return Err(TransportError::PeerLost { node: name, tick: books.pending.next_tick() });
                     }
-                    let status = record.record_tick(
-                        &truth,
-                        &estimate,
-                        explorer.goal.as_ref(),
-                        &explorer.status,
-                        replica.grid(),
-                    );
-                    last_progress = Instant::now();
-                    let json = StatusJson {
-                        trial: keys.trial.clone(),
-                        robot: keys.robot.clone(),
-                        run_id,
-                        pose_in_map: estimate.pose_in_map,
-                        goal_in_map,
-                        status,
-                    };
-                    let bytes = codec::encode(&status, run_id).map_err(|source| TransportError::Payload {
-                        key: keys.channel(Channel::Status),
+                }
+                Some(Incoming::Sample { channel, bytes }) => {
+                    books.accept(keys, channel, &bytes);
+                    while books.pending.peek_next().is_some_and(Pending::complete) {
+                        let (_, p) = books.pending.take_next();
+                        let (Some(truth), Some(estimate), Some(update), Some(explorer)) =
+                            (p.truth, p.estimate, p.map_update, p.explorer)
+                        else {
+                            unreachable!("complete() checked every slot");
+                        };
+                        replica.apply(&update, |_| {});
+                        if let Some(g) = &explorer.goal {
+                            goal_in_map = Some(g.goal_in_map);
+                        }
+                        let status = record.record_tick(
+                            &truth,
+                            &estimate,
+                            explorer.goal.as_ref(),
+                            &explorer.status,
+                            replica.grid(),
+                        );
+                        last_progress = Instant::now();
+                        let json = StatusJson {
+                            trial: keys.trial.clone(),
+                            robot: keys.robot.clone(),
+                            run_id,
+                            pose_in_map: estimate.pose_in_map,
+                            goal_in_map,
+                            status,
+                        };
+                        let bytes = codec::encode(&status, run_id).map_err(|source| TransportError::Payload {
+                            key: keys.channel(Channel::Status),
+                            source,
+                        })?;
+                        *books.bytes.entry("status".into()).or_default() += bytes.len() as u64;
+                        put(status_pub, bytes).await?;
+                        put(json_pub, serde_json::to_vec(&json).unwrap_or_default()).await?;
+                        on_status(&status);
+                        if let TrialState::Finished(t) = status.state {
+                            break 'run t;
+                        }
+                    }
+                }
+                Some(Incoming::Query { .. }) => {}
+            }
+            match started {
+                None if NODE_NAMES.iter().all(|n| alive.contains(*n)) => {
+                    let signal = StartSignal { nodes: NODE_NAMES.len() as u32 };
+                    let bytes = codec::encode(&signal, run_id).map_err(|source| TransportError::Payload {
+                        key: keys.channel(Channel::Start),
                         source,
                     })?;
-                    *books.bytes.entry("status".into()).or_default() += bytes.len() as u64;
-                    put(status_pub, bytes).await?;
-                    put(json_pub, serde_json::to_vec(&json).unwrap_or_default()).await?;
-                    on_status(&status);
-                    if let TrialState::Finished(t) = status.state {
-                        break 'run t;
-                    }
+                    put(start_pub, bytes).await?;
+                    tracing::info!(prefix = keys.prefix(), "all nodes up; chain started");
+                    started = Some(Instant::now());
+                    last_progress = Instant::now();
                 }
+                None if t_open.elapsed() > options.start_timeout => {
+                    let missing =
+                        NODE_NAMES.iter().filter(|n| !alive.contains(**n)).map(|n| n.to_string()).collect();
+                    return Err(TransportError::StartTimeout {
+                        missing,
+                        waited_s: t_open.elapsed().as_secs_f64(),
+                    });
+                }
+                Some(_) if last_progress.elapsed() > options.stall_timeout => {
+                    let (node, missing) = books.missing();
+                    return Err(TransportError::Stall {
+                        node,
+                        missing,
+                        tick: books.pending.next_tick(),
+                        waited_s: last_progress.elapsed().as_secs_f64(),
+                    });
+                }
+                _ => {}
             }
-            Some(Incoming::Query { .. }) => {}
-        }
-        match started {
-            None if NODE_NAMES.iter().all(|n| alive.contains(*n)) => {
-                let signal = StartSignal { nodes: NODE_NAMES.len() as u32 };
-                let bytes = codec::encode(&signal, run_id).map_err(|source| TransportError::Payload {
-                    key: keys.channel(Channel::Start),
-                    source,
-                })?;
-                put(start_pub, bytes).await?;
-                tracing::info!(prefix = keys.prefix(), "all nodes up; chain started");
-                started = Some(Instant::now());
-                last_progress = Instant::now();
-            }
-            None if t_open.elapsed() > options.start_timeout => {
-                let missing =
-                    NODE_NAMES.iter().filter(|n| !alive.contains(**n)).map(|n| n.to_string()).collect();
-                return Err(TransportError::StartTimeout {
-                    missing,
-                    waited_s: t_open.elapsed().as_secs_f64(),
-                });
-            }
-            Some(_) if last_progress.elapsed() > options.stall_timeout => {
-                let (node, missing) = books.missing();
-                return Err(TransportError::Stall {
-                    node,
-                    missing,
-                    tick: books.pending.next_tick(),
-                    waited_s: last_progress.elapsed().as_secs_f64(),
-                });
-            }
-            _ => {}
-        }
-    };
+        })
+    }
+    .await;
     let wall_time_s = started.map_or(0.0, |t| t.elapsed().as_secs_f64());
-    let reports = collect_reports(session, keys, run_id, options.report_timeout).await?;
+    let failed = |error: TransportError, record: TrialRecord, replica: MapReplica| {
+        let partial = record.has_ticks().then(|| {
+            let detail = error.to_string();
+            Box::new(record.finish_failed(replica.into_grid(), NodeCounters::default(), wall_time_s, detail))
+        });
+        DeployFailure { error, partial }
+    };
+    let termination = match ended {
+        Ok(t) => t,
+        Err(e) => return Err(failed(e, record, replica)),
+    };
+    let reports = match collect_reports(session, keys, run_id, options.report_timeout).await {
+        Ok(r) => r,
+        Err(e) => return Err(failed(e, record, replica)),
+    };
     let ticks = books.pending.next_tick();
     let timing = |name: &str| {
         reports.get(name).map(|r| NodeTiming {
@@ -459,7 +503,7 @@ async fn collect_reports(
     timeout: Duration,
 ) -> Result<BTreeMap<String, NodeReport>, TransportError> {
     let t0 = Instant::now();
-    let key = keys.all_stats();
+    let key = keys.final_stats_selector();
     let mut reports = BTreeMap::new();
     while reports.len() < NODE_NAMES.len() {
         if t0.elapsed() > timeout {

@@ -13,15 +13,19 @@ mod launcher;
 mod lockstep;
 mod node_loop;
 mod node_main;
+mod node_processes;
 mod session;
 
 pub use chain_nodes::{
     ChainNode, DriveChain, ExplorerChain, SensorChain, SlamChain, StepOutputs, TickInputs,
 };
 pub use error::TransportError;
-pub use keys::{Channel, NODE_NAMES, TrialKeys, validate_key_segment};
-pub use launcher::{DeployOutcome, DeployReport, LaunchOptions, NodeSupervisor, new_run_id, run_launcher};
+pub use keys::{Channel, FINAL_REPORT_PARAMETER, NODE_NAMES, TrialKeys, validate_key_segment};
+pub use launcher::{
+    DeployFailure, DeployOutcome, DeployReport, LaunchOptions, NodeSupervisor, new_run_id, run_launcher,
+};
 pub use lockstep::TickBuffer;
 pub use node_loop::{NodeLoopOptions, fetch_spec, run_node};
 pub use node_main::{NodeCli, close_bounded, node_main, spawn_signal_handler};
+pub use node_processes::{NODE_TERM_GRACE, NodeProcessError, NodeProcesses};
 pub use session::{SessionOptions, open_session, read_vm_kib, zenoh_runtime};

@@ -2,6 +2,7 @@
 //! queries, exit when the trial is over or a peer is gone.
 
 use super::chain_nodes::{ChainNode, StepOutputs, TickInputs};
+use super::keys::FINAL_REPORT_PARAMETER;
 use super::lockstep::{SlotRefusal, TickBuffer};
 use super::session::read_vm_kib;
 use super::{Channel, TransportError, TrialKeys};
@@ -390,9 +391,12 @@ pub async fn run_node<N: ChainNode>(
             }
             Incoming::Query { map: false, query } => {
                 reply(&query, stats_key.clone(), codec::encode(&report(&node, &mut st), run_id)).await;
-                report_served = true;
-                if finished_at.is_some() {
-                    break Ok(());
+                // Only the launcher's final query lets the node go; a monitor's does not.
+                if query.parameters().contains_key(FINAL_REPORT_PARAMETER) {
+                    report_served = true;
+                    if finished_at.is_some() {
+                        break Ok(());
+                    }
                 }
             }
         }

@@ -1,0 +1,113 @@
+//! The node processes a launcher starts on its own host (`explore run --deploy processes`): one
+//! `explore-<node>` binary per node, found in one folder, each tied to the launcher's life. The
+//! launcher watches them through [`NodeSupervisor`] and reaps them when the trial ends.
+
+use super::{NODE_NAMES, NodeSupervisor};
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// How long a node may take to exit after SIGTERM before it is killed.
+pub const NODE_TERM_GRACE: Duration = Duration::from_secs(3);
+
+/// Why the node processes could not be started.
+#[derive(Debug, thiserror::Error)]
+pub enum NodeProcessError {
+    #[error("{} not found (build every binary: cargo build --release --bins)", .0.display())]
+    Missing(PathBuf),
+    #[error("cannot start {}: {source}", .exe.display())]
+    Spawn { exe: PathBuf, source: std::io::Error },
+}
+
+/// The node processes this launcher started (none when the nodes run elsewhere).
+#[derive(Default)]
+pub struct NodeProcesses {
+    running: Vec<(String, Child)>,
+}
+
+impl NodeSupervisor for NodeProcesses {
+    fn exited(&mut self) -> Option<(String, String)> {
+        for (name, child) in &mut self.running {
+            if let Ok(Some(status)) = child.try_wait() {
+                return Some((name.clone(), status.to_string()));
+            }
+        }
+        None
+    }
+}
+
+impl NodeProcesses {
+    /// Starts `node_dir/explore-<node>` for each of [`NODE_NAMES`], connected to `endpoint`, for
+    /// `trial`/`robot`. Each gets SIGTERM when the calling thread dies, however it dies
+    /// (`PR_SET_PDEATHSIG`): call this from a thread that lives as long as the launcher (the main
+    /// thread). Nodes already started are reaped if a later one cannot start.
+    pub fn spawn(
+        node_dir: &Path,
+        trial: &str,
+        robot: &str,
+        endpoint: &str,
+    ) -> Result<Self, NodeProcessError> {
+        let parent = std::process::id() as libc::pid_t;
+        let mut started = Self::default();
+        for name in NODE_NAMES {
+            let exe = node_dir.join(format!("explore-{name}"));
+            if !exe.is_file() {
+                return Err(NodeProcessError::Missing(exe));
+            }
+            let mut cmd = Command::new(&exe);
+            cmd.args(["--trial", trial, "--robot", robot, "--connect", endpoint]).stdin(Stdio::null());
+            // SAFETY: only async-signal-safe calls between fork and exec.
+            unsafe {
+                cmd.pre_exec(move || {
+                    if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                        return Err(std::io::Error::last_os_error());
+                    }
+                    // The parent died before the signal was armed.
+                    if libc::getppid() != parent {
+                        libc::_exit(1);
+                    }
+                    Ok(())
+                });
+            }
+            let child = cmd.spawn().map_err(|source| NodeProcessError::Spawn { exe: exe.clone(), source })?;
+            started.running.push((name.to_string(), child));
+        }
+        Ok(started)
+    }
+
+    /// Waits up to `grace` for every node to exit, then sends SIGTERM, waits up to
+    /// [`NODE_TERM_GRACE`], then SIGKILLs what is left.
+    pub fn reap(&mut self, grace: Duration) {
+        let wait_all = |running: &mut Vec<(String, Child)>, d: Duration| {
+            let t0 = Instant::now();
+            while t0.elapsed() < d {
+                running.retain_mut(|(_, c)| !matches!(c.try_wait(), Ok(Some(_))));
+                if running.is_empty() {
+                    return;
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            }
+        };
+        wait_all(&mut self.running, grace);
+        for (_, c) in &self.running {
+            // SAFETY: plain kill(2) on our own child's pid.
+            unsafe { libc::kill(c.id() as libc::pid_t, libc::SIGTERM) };
+        }
+        wait_all(&mut self.running, NODE_TERM_GRACE);
+        for (name, c) in &mut self.running {
+            tracing::warn!(node = %name, "node ignored SIGTERM; killing it");
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+        self.running.clear();
+    }
+}
+
+impl Drop for NodeProcesses {
+    fn drop(&mut self) {
+        if !self.running.is_empty() {
+            self.reap(Duration::ZERO);
+        }
+    }
+}
