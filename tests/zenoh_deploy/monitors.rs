@@ -106,3 +106,37 @@ fn a_monitor_querying_node_stats_during_and_after_the_trial_changes_nothing() {
     }
     assert!(answered["slam"] > answered["sensor"], "stats/slam was answered too: {answered:?}");
 }
+
+/// A monitor that subscribes to the chain's keys (`explore watch` follows `status`, `pose`,
+/// `goal` and `map/update`) and then stops reading (SIGSTOP) must not hold the trial back or
+/// change it: the hospital's 5,000 ticks send it about 10 MB it never reads. Zenoh holds the chain
+/// for at most its `wait_before_close` (5 s) and then closes the stopped session; the trial ends
+/// with the in-process result.
+#[test]
+fn a_stopped_watch_neither_stalls_nor_changes_the_trial() {
+    let reference = run_in_process("hospital", "closest", "truth", "stopped-watch-inproc", &[]);
+    let out = out_dir("stopped-watch-proc");
+    let (child, endpoint) =
+        spawn_deployed("hospital", "closest", "truth", &out, &["--trial", "stopped-watch"]);
+    wait_until_stepping(&endpoint, "stopped-watch", "robot1");
+    let watch = Command::new(EXPLORE)
+        .args(["watch", "--connect", &endpoint, "--timeout-s", "600", "--every-s", "0.2", "stopped-watch"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let _cleanup = super::KillOnDrop(watch.id());
+    // 200 ticks after the watch started, it has subscribed and taken its snapshot; then stop it.
+    let keys = TrialKeys::new("stopped-watch", "robot1").unwrap();
+    runtime().block_on(async {
+        let session = client(&endpoint).await;
+        let spec = fetch_spec(&session, &keys).await;
+        wait_for_tick(&session, &keys, spec.run_id, 200).await;
+        let _ = session.close().await;
+    });
+    // SAFETY: SIGSTOP to the test's own child.
+    unsafe { super::libc_kill(watch.id() as i32, 19) };
+    let o = wait_bounded(child, Duration::from_secs(300));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_same_result(&reference, &summary(&out), "with a stopped watch");
+}
