@@ -365,11 +365,16 @@ async fn fetch_spec(session: &zenoh::Session, keys: &TrialKeys) -> TrialSpec {
 /// Blocks until the deployed trial `trial`/`robot` behind `endpoint` has recorded tick 5: its
 /// nodes are all up and stepping (an event, not a guess at how long starting takes).
 fn wait_until_stepping(endpoint: &str, trial: &str, robot: &str) {
+    wait_until_tick(endpoint, trial, robot, 5);
+}
+
+/// Blocks until the deployed trial `trial`/`robot` behind `endpoint` has recorded `tick`.
+fn wait_until_tick(endpoint: &str, trial: &str, robot: &str, tick: u64) {
     let keys = TrialKeys::new(trial, robot).unwrap();
     runtime().block_on(async {
         let session = client(endpoint).await;
         let spec = fetch_spec(&session, &keys).await;
-        wait_for_tick(&session, &keys, spec.run_id, 5).await;
+        wait_for_tick(&session, &keys, spec.run_id, tick).await;
         let _ = session.close().await;
     });
 }

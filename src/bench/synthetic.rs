@@ -48,14 +48,15 @@ pub(crate) fn large_graph() -> PoseGraph {
                 information: odometry_information(),
                 kind,
             })
-            .unwrap();
+            .expect("a synthetic odometry edge is valid");
     }
     for m in 0..50 {
         let to = per_lap + m * 24 + 5;
         let from = to - per_lap * (1 + m % 4).min(to / per_lap);
         let measurement = truth[from].between(truth[to]);
         let kind = EdgeKind::LoopClosure;
-        graph.add_edge(PoseEdge { from, to, measurement, information: loop_information(), kind }).unwrap();
+        let edge = PoseEdge { from, to, measurement, information: loop_information(), kind };
+        graph.add_edge(edge).expect("a synthetic loop edge is valid");
     }
     graph
 }

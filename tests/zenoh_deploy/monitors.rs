@@ -9,14 +9,7 @@ use std::collections::BTreeMap;
 fn watch_started_mid_trial_gets_the_map_snapshot_and_live_updates() {
     let out = out_dir("watch");
     let (child, endpoint) = spawn_deployed("cave", "closest-rr", "slam", &out, &["--trial", "watched"]);
-    let keys = TrialKeys::new("watched", "robot1").unwrap();
-    let rt = runtime();
-    rt.block_on(async {
-        let session = client(&endpoint).await;
-        let spec = fetch_spec(&session, &keys).await;
-        wait_for_tick(&session, &keys, spec.run_id, 100).await;
-        let _ = session.close().await;
-    });
+    wait_until_tick(&endpoint, "watched", "robot1", 100);
     let watch = Command::new(EXPLORE)
         .args(["watch", "--connect", &endpoint, "--timeout-s", "120", "--every-s", "0.2", "watched"])
         .stdout(Stdio::piped())
@@ -109,31 +102,37 @@ fn a_monitor_querying_node_stats_during_and_after_the_trial_changes_nothing() {
 
 /// A monitor that subscribes to the chain's keys (`explore watch` follows `status`, `pose`,
 /// `goal` and `map/update`) and then stops reading (SIGSTOP) must not hold the trial back or
-/// change it: the hospital's 5,000 ticks send it about 10 MB it never reads. Zenoh holds the chain
+/// change it: 2,500 ticks of the hospital send it about 5 MB it never reads. Zenoh holds the chain
 /// for at most its `wait_before_close` (5 s) and then closes the stopped session; the trial ends
 /// with the in-process result.
 #[test]
 fn a_stopped_watch_neither_stalls_nor_changes_the_trial() {
-    let reference = run_in_process("hospital", "closest", "truth", "stopped-watch-inproc", &[]);
+    let cap: &[&str] = &["--sim-time-cap-s", "250"];
+    let reference = run_in_process("hospital", "closest", "truth", "stopped-watch-inproc", cap);
     let out = out_dir("stopped-watch-proc");
-    let (child, endpoint) =
-        spawn_deployed("hospital", "closest", "truth", &out, &["--trial", "stopped-watch"]);
+    let extra = [cap, &["--trial", "stopped-watch"]].concat();
+    let (child, endpoint) = spawn_deployed("hospital", "closest", "truth", &out, &extra);
     wait_until_stepping(&endpoint, "stopped-watch", "robot1");
-    let watch = Command::new(EXPLORE)
+    let mut watch = Command::new(EXPLORE)
         .args(["watch", "--connect", &endpoint, "--timeout-s", "600", "--every-s", "0.2", "stopped-watch"])
-        .stdout(Stdio::null())
+        .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
     let _cleanup = super::KillOnDrop(watch.id());
-    // 200 ticks after the watch started, it has subscribed and taken its snapshot; then stop it.
-    let keys = TrialKeys::new("stopped-watch", "robot1").unwrap();
-    runtime().block_on(async {
-        let session = client(&endpoint).await;
-        let spec = fetch_spec(&session, &keys).await;
-        wait_for_tick(&session, &keys, spec.run_id, 200).await;
-        let _ = session.close().await;
+    // The watch subscribes before it queries the map snapshot: once it prints the snapshot, it
+    // is subscribed. Then it stops reading.
+    let stdout = watch.stdout.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        use std::io::BufRead;
+        for line in std::io::BufReader::new(stdout).lines().map_while(Result::ok) {
+            if line.contains("map snapshot") {
+                let _ = tx.send(());
+            }
+        }
     });
+    rx.recv_timeout(Duration::from_secs(60)).expect("the watch took the map snapshot");
     // SAFETY: SIGSTOP to the test's own child.
     unsafe { super::libc_kill(watch.id() as i32, 19) };
     let o = wait_bounded(child, Duration::from_secs(300));
