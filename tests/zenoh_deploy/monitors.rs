@@ -138,4 +138,6 @@ fn a_stopped_watch_neither_stalls_nor_changes_the_trial() {
     let o = wait_bounded(child, Duration::from_secs(300));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_same_result(&reference, &summary(&out), "with a stopped watch");
+    let _ = watch.kill();
+    let _ = watch.wait();
 }
