@@ -73,7 +73,7 @@ mod tests {
 
     #[test]
     fn a_first_sample_already_past_the_target_is_the_milestone() {
-        let m = coverage_milestone([(0.0, 0.0, 0.95), (5.0, 1.0, 1.0)], 1.0, 0.9).unwrap();
+        let m = coverage_milestone([(0.0, 0.0, 0.95), (5.0, 1.0, 1.0)], 1.0, 0.9).expect("reached at once");
         assert_eq!((m.sim_time_s, m.path_length_m), (0.0, 0.0));
     }
 
