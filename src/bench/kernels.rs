@@ -1,11 +1,10 @@
-use crate::geometry::Pose2;
+use crate::geometry::{LaserConfig, Pose2};
 use crate::grid::{
     CellCounts, DistanceTransform, GridGeometry, ReachabilityMap, ReflectionGrid, TraversabilityMap,
     TraversabilityParams, brute_force_squared_distance, extract_frontiers,
 };
 use crate::mapping::integrate_scan;
 use crate::message::Scan;
-use crate::nodes::LaserConfig;
 use crate::world::{ParryRaycaster, World};
 use serde::Serialize;
 use std::hint::black_box;

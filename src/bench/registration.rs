@@ -1,6 +1,6 @@
-use crate::geometry::{Pose2, normalize_angle_rad};
+use crate::geometry::{LaserConfig, Pose2, normalize_angle_rad};
 use crate::message::TruePose;
-use crate::nodes::{LaserConfig, SensorNode};
+use crate::nodes::SensorNode;
 use crate::slam::{PointMap, ScanPoints, SlamConfig, register};
 use crate::world::World;
 use serde::Serialize;

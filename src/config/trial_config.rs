@@ -1,8 +1,8 @@
 use super::TrialFile;
 use super::trial_file::StartValue;
-use crate::geometry::Pose2;
+use crate::geometry::{LaserConfig, Pose2};
 use crate::grid::TraversabilityParams;
-use crate::nodes::{DriveConfig, ExplorerConfig, LaserConfig, LocalizationConfig, MapConfig};
+use crate::nodes::{DriveConfig, ExplorerConfig, LocalizationConfig, MapConfig};
 use crate::strategy::{DecisionTheoreticParams, StrategyConfig, StrategyKind, UnknownStrategy};
 use crate::world::{START_AUTO, StartPose};
 use serde::{Deserialize, Serialize};

@@ -8,6 +8,7 @@ mod localization;
 mod path_follower;
 mod sensor;
 
+pub use crate::geometry::LaserConfig;
 pub use drive::{DriveConfig, DriveNode, DriveOutput, OdometryNoise};
 pub use explorer::{
     BUMPED_AHEAD_M, BUMPED_EXPIRY_S, BUMPED_RADIUS_M, ExplorerConfig, ExplorerNode, ExplorerOutput,
@@ -17,7 +18,7 @@ pub use localization::{
     LocalizationConfig, LocalizationMode, LocalizationNode, LocalizationOutput, LocalizationStats, MapConfig,
 };
 pub use path_follower::{PathFollower, PathFollowerConfig};
-pub use sensor::{LaserConfig, SensorNode};
+pub use sensor::SensorNode;
 
 /// Random-stream ids: one ChaCha8 stream per trial seed and component (`set_stream`), so that adding
 /// a draw in one component never shifts another's.

@@ -29,10 +29,9 @@
 
 use super::information_gain::{GainScratch, ScanSimulator};
 use super::{ExplorationView, GoalChoice, Strategy, StrategyKind, closest_of};
-use crate::geometry::{Pose2, WorldPoint};
+use crate::geometry::{LaserConfig, Pose2, WorldPoint};
 use crate::grid::{GridGeometry, NEIGHBOURS_8, ReflectionGrid};
 use crate::message::GoalReason;
-use crate::nodes::LaserConfig;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
