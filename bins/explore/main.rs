@@ -27,6 +27,7 @@ macro_rules! tell {
 
 mod deploy_cmd;
 mod experiment_cmd;
+mod progress_ui;
 mod report_cmd;
 mod run_cmd;
 mod segment_cmd;

@@ -5,7 +5,7 @@
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use explore::experiment::{
-    Experiment, TRIAL_CONFIG_FILE, TrialResultLine, reproduce_command, write_trial_result,
+    Experiment, TRIAL_CONFIG_FILE, TrialDeploy, TrialResultLine, reproduce_command, write_trial_result,
 };
 use explore::output::write_trial_outputs;
 use explore::runtime::{TrialSetup, run_trial};
@@ -22,11 +22,13 @@ const ARRAY_INDEX_VARS: [&str; 2] = ["SLURM_ARRAY_TASK_ID", "JOB_COMPLETION_INDE
 /// crash workers deterministically; it does nothing unless set.
 const FAULT_VAR: &str = "EXPLORE_TRIAL_FAULT";
 
-/// The `--deploy` value that selects `mode` (what the supervisor forwards).
-pub fn deploy_flag(mode: DeployMode) -> &'static str {
-    match mode {
-        DeployMode::InProcess => "in-process",
-        DeployMode::Processes => "processes",
+/// How the supervisor's child trials run for `--deploy mode` (it forwards the mode to them).
+impl From<DeployMode> for TrialDeploy {
+    fn from(mode: DeployMode) -> Self {
+        match mode {
+            DeployMode::InProcess => TrialDeploy::InProcess,
+            DeployMode::Processes => TrialDeploy::Processes,
+        }
     }
 }
 

@@ -9,6 +9,7 @@
 
 mod bitmap_font;
 mod chart;
+mod child_trials;
 mod experiment_file;
 mod missing;
 mod paper;
@@ -19,12 +20,14 @@ mod report_figures;
 mod report_slam;
 mod result_line;
 mod results_store;
+mod run_setup;
 mod session_log;
 pub mod stats;
 mod supervisor;
 mod work_queue;
 
 pub use chart::{Anchor, Raster, Rgb, Scene, Shape};
+pub use child_trials::{ChildTrials, TRIAL_LOG_FILE, TrialDeploy};
 pub use experiment_file::{ExperimentFile, StrategyEntry, SweepEntry};
 pub use missing::{MissingError, MissingReason, MissingTrial, missing_trials};
 pub use paper::{PAPER_RESULTS, PAPER_RUNS, PaperResult, paper_result};
@@ -44,6 +47,9 @@ pub use result_line::{
 };
 pub use results_store::{
     OpenReport, RESULTS_FILE, ResultsError, ResultsStore, TORN_FILE, TornTail, read_results,
+};
+pub use run_setup::{
+    EXPERIMENT_COPY_FILE, SessionBooks, WorldCheckError, check_worlds, keep_experiment_copy,
 };
 pub use session_log::{
     SESSIONS_FILE, SessionEvent, SessionRecord, append_session, read_sessions, unix_now_s,

@@ -25,19 +25,28 @@
 
 mod error;
 mod keys;
+mod lease_book;
+mod serve;
+mod serving_tasks;
+mod trial_files;
 pub mod wire;
+mod worker;
 mod worker_client;
+mod worker_events;
 mod worker_pool;
 
 pub use error::RemoteError;
 pub use keys::{RemoteKeys, experiment_id, validate_worker_id};
+pub use serve::{DONE_LINGER, REMOTE_SLOTS, RemoteSession, RemoteSupervisor, listen_options};
 pub use wire::{
     ExperimentOffer, LeaseGrant, LeaseReply, LeaseRequest, ReportedOutcome, ResultReply, ResultReport,
     TrialFile,
 };
+pub use worker::{WorkerOptions, WorkerSummary, run_worker};
 pub use worker_client::{
     DISCOVERY_KEY, LEASE_QUERY_TIMEOUT, discover, request_lease, send_result, supervisor_alive,
 };
+pub use worker_events::{WorkerError, WorkerEvent};
 pub use worker_pool::{RemoteOptions, RemoteStats, RemoteWorkers};
 
 use std::time::Duration;

@@ -2,35 +2,24 @@
 //! [`TrialExecutor`] (optionally together with local slots), and turns a worker's loss or a
 //! lease past its time limit into a failed attempt.
 
-use super::error::zenoh_err;
-use super::wire::{
-    self, ExperimentOffer, LeaseGrant, LeaseReply, LeaseRequest, ReportedOutcome, ResultReply, ResultReport,
-    TrialFile,
-};
-use super::{LEASE_GRACE, LEASE_HOLD, RemoteError, RemoteKeys};
+use super::lease_book::{ActiveLease, Delivered, Shared};
+use super::serving_tasks::serve;
+use super::trial_files::store_files;
+use super::wire::{ExperimentOffer, LeaseGrant, ReportedOutcome, ResultReport};
+use super::{LEASE_GRACE, RemoteError, RemoteKeys};
 use crate::experiment::{
     AttemptOutcome, Experiment, PlannedTrial, TRIAL_CONFIG_FILE, TRIAL_RESULT_FILE, TrialExecutor,
     TrialResultLine, reproduce_command,
 };
-use crate::transport::{SessionOptions, open_session};
-use std::collections::{HashMap, HashSet, VecDeque};
-use std::path::{Path, PathBuf};
+use crate::transport::SessionOptions;
+use std::path::PathBuf;
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
-use tokio::sync::oneshot;
-use tokio::task::{JoinHandle, JoinSet};
+use tokio::task::JoinHandle;
 use tokio_util::sync::CancellationToken;
 use zenoh::Session;
-use zenoh::handlers::FifoChannelHandler;
-use zenoh::pubsub::Subscriber;
-use zenoh::query::{Query, Queryable};
-use zenoh::sample::{Sample, SampleKind};
 
-/// How often a waiting slot looks at cancellation and deadlines.
-const SLOT_POLL: Duration = Duration::from_millis(100);
-/// Lease requests held at once; past it, requests are answered "wait" at once.
-const MAX_HELD_REQUESTS: usize = 1024;
 /// How long shutting down waits for the serving tasks and the session.
 const STOP_TIMEOUT: Duration = Duration::from_secs(3);
 
@@ -57,157 +46,6 @@ pub struct RemoteStats {
     pub leases_lost: u64,
     /// Result reports for a lease that was not under way on the sending worker.
     pub results_rejected: u64,
-}
-
-struct Want {
-    id: u64,
-    worker: String,
-    tx: oneshot::Sender<LeaseGrant>,
-}
-
-enum Delivered {
-    Report(ResultReport),
-    Lost(String),
-}
-
-struct ActiveLease {
-    worker: String,
-    index: usize,
-    attempt: u32,
-    delivered: Option<Delivered>,
-}
-
-#[derive(Default)]
-struct State {
-    wants: VecDeque<Want>,
-    next_want: u64,
-    /// Slots that passed `wait_ready` and have not yet started their attempt.
-    reserved: usize,
-    local_free: usize,
-    alive: HashSet<String>,
-    seen: HashSet<String>,
-    leases: HashMap<u64, ActiveLease>,
-    next_lease: u64,
-    done: bool,
-    stats: RemoteStats,
-}
-
-#[derive(Default)]
-struct Shared {
-    state: Mutex<State>,
-    changed: Condvar,
-}
-
-impl Shared {
-    fn lock(&self) -> MutexGuard<'_, State> {
-        self.state.lock().unwrap_or_else(|p| p.into_inner())
-    }
-
-    fn wait<'a>(&self, guard: MutexGuard<'a, State>) -> MutexGuard<'a, State> {
-        self.changed.wait_timeout(guard, SLOT_POLL).unwrap_or_else(|p| p.into_inner()).0
-    }
-
-    /// A worker's request for a trial: held until a slot grants it a lease or [`LEASE_HOLD`].
-    async fn want(&self, worker: String) -> LeaseReply {
-        let (tx, mut rx) = oneshot::channel();
-        let id = {
-            let mut s = self.lock();
-            if s.done {
-                return LeaseReply::Done;
-            }
-            if !s.alive.contains(&worker) {
-                // Its liveliness token has not arrived yet: only workers whose loss we would see
-                // get leases.
-                return LeaseReply::Wait { retry_after_ms: 100 };
-            }
-            let id = s.next_want;
-            s.next_want += 1;
-            s.wants.push_back(Want { id, worker, tx });
-            self.changed.notify_all();
-            id
-        };
-        let done_or_wait =
-            |s: &State| if s.done { LeaseReply::Done } else { LeaseReply::Wait { retry_after_ms: 0 } };
-        match tokio::time::timeout(LEASE_HOLD, &mut rx).await {
-            Ok(Ok(grant)) => LeaseReply::Granted(grant),
-            Ok(Err(_)) => done_or_wait(&self.lock()),
-            Err(_) => {
-                let withdrawn = {
-                    let mut s = self.lock();
-                    let pos = s.wants.iter().position(|w| w.id == id);
-                    pos.map(|p| {
-                        s.wants.remove(p);
-                        done_or_wait(&s)
-                    })
-                };
-                if let Some(answer) = withdrawn {
-                    return answer;
-                }
-                // A slot took the request just now: its grant is already in the channel.
-                match rx.await {
-                    Ok(grant) => LeaseReply::Granted(grant),
-                    Err(_) => done_or_wait(&self.lock()),
-                }
-            }
-        }
-    }
-
-    /// A worker's report: accepted only for a lease under way on that worker.
-    fn deliver(&self, report: ResultReport) -> ResultReply {
-        let mut s = self.lock();
-        let reason = match s.leases.get(&report.lease_id) {
-            None => Some(format!("lease {} is not under way", report.lease_id)),
-            Some(l) if l.worker != report.worker => Some(format!(
-                "lease {} was given to worker {}, not {}",
-                report.lease_id, l.worker, report.worker
-            )),
-            Some(l) if l.index as u64 != report.index || l.attempt != report.attempt => Some(format!(
-                "lease {} is trial {} attempt {}, not trial {} attempt {}",
-                report.lease_id, l.index, l.attempt, report.index, report.attempt
-            )),
-            Some(l) if l.delivered.is_some() => Some(format!("lease {} has already ended", report.lease_id)),
-            Some(_) => None,
-        };
-        match reason {
-            None => {
-                if let Some(l) = s.leases.get_mut(&report.lease_id) {
-                    l.delivered = Some(Delivered::Report(report));
-                }
-                self.changed.notify_all();
-                ResultReply::Accepted
-            }
-            Some(reason) => {
-                s.stats.results_rejected += 1;
-                tracing::warn!(
-                    worker = %report.worker,
-                    lease = report.lease_id,
-                    trial = report.index,
-                    attempt = report.attempt,
-                    %reason,
-                    "rejected a result for a trial the worker was not given"
-                );
-                ResultReply::Rejected { reason }
-            }
-        }
-    }
-
-    fn token(&self, worker: String, alive: bool) {
-        let mut s = self.lock();
-        if alive {
-            if s.seen.insert(worker.clone()) {
-                s.stats.workers_seen += 1;
-            }
-            s.alive.insert(worker);
-        } else if s.alive.remove(&worker) {
-            s.stats.workers_lost += 1;
-            s.wants.retain(|w| w.worker != worker);
-            let reason = format!("worker {worker} was lost (its liveliness token went away)");
-            for l in s.leases.values_mut().filter(|l| l.worker == worker && l.delivered.is_none()) {
-                l.delivered = Some(Delivered::Lost(reason.clone()));
-            }
-        }
-        self.changed.notify_all();
-    }
 }
 
 /// The supervisor's remote workers: a Zenoh session serving the experiment, and a
@@ -444,24 +282,6 @@ fn failed(reason: impl Into<String>) -> AttemptOutcome {
     AttemptOutcome::Failed { reason: reason.into() }
 }
 
-/// Writes a remote trial's files into `dir` (plain names only; `result.json` is written by the
-/// caller); whether `trial.toml` was among them.
-fn store_files(dir: &Path, files: &[TrialFile]) -> Result<bool, String> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    let mut has_config = false;
-    for f in files {
-        let plain = !f.name.is_empty()
-            && !f.name.starts_with('.')
-            && f.name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
-        if !plain || f.name == TRIAL_RESULT_FILE {
-            continue;
-        }
-        crate::output::write_atomically(dir, &f.name, &f.bytes).map_err(|e| e.to_string())?;
-        has_config |= f.name == TRIAL_CONFIG_FILE;
-    }
-    Ok(has_config)
-}
-
 impl TrialExecutor for RemoteWorkers {
     fn wait_ready(&self, cancel: &AtomicBool) -> bool {
         let mut s = self.shared.lock();
@@ -505,145 +325,4 @@ impl Drop for RemoteWorkers {
     fn drop(&mut self) {
         self.stop_serving(Duration::ZERO);
     }
-}
-
-/// Opens the session, declares the queryables, the workers' liveliness subscriber and the
-/// supervisor's token, and spawns one task per input, each ending when `stop` fires.
-async fn serve(
-    options: &SessionOptions,
-    keys: &RemoteKeys,
-    offer: ExperimentOffer,
-    shared: &Arc<Shared>,
-    stop: &CancellationToken,
-) -> Result<(Session, Vec<JoinHandle<()>>), RemoteError> {
-    let session = open_session(options).await?;
-    let queryable = |key: String| {
-        let session = &session;
-        async move { session.declare_queryable(key.clone()).await.map_err(zenoh_err("declare a queryable", &key)) }
-    };
-    let info = queryable(keys.info()).await?;
-    let lease = queryable(keys.lease()).await?;
-    let result = queryable(keys.result()).await?;
-    let tokens_key = keys.all_worker_tokens();
-    let tokens = session
-        .liveliness()
-        .declare_subscriber(tokens_key.clone())
-        .history(true)
-        .await
-        .map_err(zenoh_err("declare a liveliness subscriber", &tokens_key))?;
-    let token_key = keys.supervisor_token();
-    let token = session
-        .liveliness()
-        .declare_token(token_key.clone())
-        .await
-        .map_err(zenoh_err("declare a liveliness token", &token_key))?;
-    let offer_bytes = wire::encode(&offer);
-    let tasks = vec![
-        tokio::spawn(serve_info(info, offer_bytes, stop.clone())),
-        tokio::spawn(serve_leases(lease, shared.clone(), stop.clone())),
-        tokio::spawn(serve_results(result, shared.clone(), stop.clone())),
-        tokio::spawn(watch_workers(tokens, keys.clone(), shared.clone(), stop.clone(), token)),
-    ];
-    Ok((session, tasks))
-}
-
-async fn reply(query: &Query, bytes: Vec<u8>) {
-    if let Err(e) = query.reply(query.key_expr().clone(), bytes).await {
-        tracing::warn!(key = %query.key_expr(), error = %e, "reply failed");
-    }
-}
-
-fn decode_query<T: wire::WireMessage>(query: &Query) -> Result<T, String> {
-    let bytes = query.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default();
-    wire::decode::<T>(&bytes)
-}
-
-async fn serve_info(q: Queryable<FifoChannelHandler<Query>>, offer: Vec<u8>, stop: CancellationToken) {
-    loop {
-        tokio::select! {
-            _ = stop.cancelled() => break,
-            r = q.recv_async() => {
-                let Ok(query) = r else { break };
-                reply(&query, offer.clone()).await;
-            }
-        }
-    }
-}
-
-async fn serve_leases(q: Queryable<FifoChannelHandler<Query>>, shared: Arc<Shared>, stop: CancellationToken) {
-    let mut held = JoinSet::new();
-    loop {
-        tokio::select! {
-            _ = stop.cancelled() => break,
-            Some(_) = held.join_next(), if !held.is_empty() => {}
-            r = q.recv_async() => {
-                let Ok(query) = r else { break };
-                let request = match decode_query::<LeaseRequest>(&query) {
-                    Ok(r) => r,
-                    Err(e) => {
-                        tracing::warn!(error = %e, "bad lease request");
-                        let _ = query.reply_err(e.into_bytes()).await;
-                        continue;
-                    }
-                };
-                if held.len() >= MAX_HELD_REQUESTS {
-                    reply(&query, wire::encode(&LeaseReply::Wait { retry_after_ms: 500 })).await;
-                    continue;
-                }
-                let shared = shared.clone();
-                held.spawn(async move {
-                    let answer = shared.want(request.worker).await;
-                    reply(&query, wire::encode(&answer)).await;
-                });
-            }
-        }
-    }
-    held.shutdown().await;
-}
-
-async fn serve_results(
-    q: Queryable<FifoChannelHandler<Query>>,
-    shared: Arc<Shared>,
-    stop: CancellationToken,
-) {
-    loop {
-        tokio::select! {
-            _ = stop.cancelled() => break,
-            r = q.recv_async() => {
-                let Ok(query) = r else { break };
-                let answer = match decode_query::<ResultReport>(&query) {
-                    Ok(report) => shared.deliver(report),
-                    Err(e) => {
-                        shared.lock().stats.results_rejected += 1;
-                        tracing::warn!(error = %e, "rejected a result report that does not decode");
-                        ResultReply::Rejected { reason: e }
-                    }
-                };
-                reply(&query, wire::encode(&answer)).await;
-            }
-        }
-    }
-}
-
-/// Follows the workers' liveliness tokens; holds the supervisor's own token until `stop`.
-async fn watch_workers(
-    sub: Subscriber<FifoChannelHandler<Sample>>,
-    keys: RemoteKeys,
-    shared: Arc<Shared>,
-    stop: CancellationToken,
-    token: zenoh::liveliness::LivelinessToken,
-) {
-    loop {
-        tokio::select! {
-            _ = stop.cancelled() => break,
-            r = sub.recv_async() => {
-                let Ok(sample) = r else { break };
-                let Some(worker) = keys.worker_of(sample.key_expr().as_str()) else { continue };
-                let alive = sample.kind() == SampleKind::Put;
-                tracing::info!(%worker, alive, "remote worker");
-                shared.token(worker, alive);
-            }
-        }
-    }
-    drop(token);
 }

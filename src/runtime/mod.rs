@@ -1,10 +1,12 @@
 //! Runtimes move messages between nodes. The in-process runtime runs a whole trial in one thread
 //! as fast as the CPU allows; every runtime keeps its books with [`TrialRecord`].
 
+mod child_process;
 mod in_process;
 mod trial_record;
 mod trial_result;
 
+pub use child_process::die_with_parent;
 pub use in_process::{TrialError, TrialSetup, run_trial};
 pub use trial_record::{COVERAGE_SAMPLE_PERIOD_S, NodeCounters, TrialRecord, cap_ticks, termination_at};
 pub use trial_result::{CoverageSample, NodeTiming, TrajectoryError, TrialResult, TrialSummary};

@@ -3,7 +3,7 @@
 //! launcher watches them through [`NodeSupervisor`] and reaps them when the trial ends.
 
 use super::{NODE_NAMES, NodeSupervisor};
-use std::os::unix::process::CommandExt;
+use crate::runtime::die_with_parent;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -48,7 +48,6 @@ impl NodeProcesses {
         robot: &str,
         endpoint: &str,
     ) -> Result<Self, NodeProcessError> {
-        let parent = std::process::id() as libc::pid_t;
         let mut started = Self::default();
         for name in NODE_NAMES {
             let exe = node_dir.join(format!("explore-{name}"));
@@ -57,19 +56,7 @@ impl NodeProcesses {
             }
             let mut cmd = Command::new(&exe);
             cmd.args(["--trial", trial, "--robot", robot, "--connect", endpoint]).stdin(Stdio::null());
-            // SAFETY: only async-signal-safe calls between fork and exec.
-            unsafe {
-                cmd.pre_exec(move || {
-                    if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
-                        return Err(std::io::Error::last_os_error());
-                    }
-                    // The parent died before the signal was armed.
-                    if libc::getppid() != parent {
-                        libc::_exit(1);
-                    }
-                    Ok(())
-                });
-            }
+            die_with_parent(&mut cmd, libc::SIGTERM);
             let child = cmd.spawn().map_err(|source| NodeProcessError::Spawn { exe: exe.clone(), source })?;
             started.running.push((name.to_string(), child));
         }

@@ -1,0 +1,199 @@
+//! The supervisor's local executor: each attempt a child process `explore trial ...`, its output
+//! in the trial's directory, killed at the time limit or on cancellation, and with its parent.
+
+use super::plan::{Experiment, PlannedTrial};
+use super::report::TRIAL_RESULT_FILE;
+use super::result_line::TrialResultLine;
+use super::supervisor::{AttemptOutcome, TrialExecutor};
+use crate::runtime::die_with_parent;
+use std::fs::{self, OpenOptions};
+use std::io::{Read, Seek, SeekFrom, Write};
+use std::os::unix::process::ExitStatusExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// How often an attempt's child is checked for exit, time limit and cancellation.
+const CHILD_POLL: Duration = Duration::from_millis(20);
+/// The log of a trial's attempts (the child's stdout and stderr), in its directory.
+pub const TRIAL_LOG_FILE: &str = "trial.log";
+
+/// Where a child trial's nodes run: its `explore trial --deploy`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum TrialDeploy {
+    /// All nodes in the trial process.
+    #[default]
+    InProcess,
+    /// One process per node, talking over Zenoh.
+    Processes,
+}
+
+impl TrialDeploy {
+    /// The `--deploy` value that selects it.
+    pub fn flag(self) -> &'static str {
+        match self {
+            Self::InProcess => "in-process",
+            Self::Processes => "processes",
+        }
+    }
+}
+
+/// Runs attempts as child processes of the `explore` binary `exe`: `explore trial --experiment
+/// FILE --index I --out OUT/trials/I ...`, each appending its stdout and stderr to the trial's
+/// [`TRIAL_LOG_FILE`].
+#[derive(Debug, Clone)]
+pub struct ChildTrials {
+    /// The `explore` executable.
+    pub exe: PathBuf,
+    /// The experiment file the children read (an absolute path: they may run elsewhere).
+    pub experiment: PathBuf,
+    /// The file's SHA-256, which the children check (an edit during a run is noticed).
+    pub sha256: String,
+    /// The output directory; trial `I` writes to `out/trials/I`.
+    pub out: PathBuf,
+    /// An attempt is killed once it has run this long.
+    pub time_limit: Duration,
+    pub deploy: TrialDeploy,
+}
+
+/// Kills and reaps its child when dropped, so no attempt outlives its worker.
+struct ChildGuard(Child);
+
+impl Drop for ChildGuard {
+    fn drop(&mut self) {
+        if let Ok(None) = self.0.try_wait() {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+}
+
+fn failed(reason: impl Into<String>) -> AttemptOutcome {
+    AttemptOutcome::Failed { reason: reason.into() }
+}
+
+/// The last non-empty line the child wrote after byte `from` of its log.
+fn last_log_line(path: &Path, from: u64) -> Option<String> {
+    let mut f = fs::File::open(path).ok()?;
+    f.seek(SeekFrom::Start(from)).ok()?;
+    let mut text = String::new();
+    f.take(1 << 20).read_to_string(&mut text).ok()?;
+    text.lines().rev().find(|l| !l.trim().is_empty()).map(|l| l.trim().to_string())
+}
+
+impl ChildTrials {
+    /// The trials of `experiment` (read from `file`) run by `exe`, writing under `out`, with the
+    /// experiment's time limit.
+    pub fn new(
+        exe: PathBuf,
+        file: PathBuf,
+        experiment: &Experiment,
+        out: PathBuf,
+        deploy: TrialDeploy,
+    ) -> Self {
+        Self {
+            exe,
+            experiment: file,
+            sha256: experiment.sha256.clone(),
+            out,
+            time_limit: Duration::from_secs_f64(experiment.time_limit_s),
+            deploy,
+        }
+    }
+
+    /// The directory trial `index` writes to.
+    pub fn trial_dir(&self, index: usize) -> PathBuf {
+        self.out.join("trials").join(index.to_string())
+    }
+
+    fn command(&self, trial: &PlannedTrial, attempt: u32, dir: &Path) -> Command {
+        let mut cmd = Command::new(&self.exe);
+        cmd.arg("trial")
+            .arg("--experiment")
+            .arg(&self.experiment)
+            .arg("--index")
+            .arg(trial.index.to_string())
+            .arg("--attempt")
+            .arg(attempt.to_string())
+            .arg("--expect-sha256")
+            .arg(&self.sha256)
+            .arg("--out")
+            .arg(dir)
+            .arg("--deploy")
+            .arg(self.deploy.flag())
+            .arg("--quiet")
+            .stdin(Stdio::null());
+        // The child dies with its worker thread (and so with the supervisor, even on SIGKILL).
+        die_with_parent(&mut cmd, libc::SIGKILL);
+        cmd
+    }
+}
+
+impl TrialExecutor for ChildTrials {
+    fn run_attempt(&self, trial: &PlannedTrial, attempt: u32, cancel: &AtomicBool) -> AttemptOutcome {
+        let dir = self.trial_dir(trial.index);
+        if let Err(e) = fs::create_dir_all(&dir) {
+            return failed(format!("cannot create {}: {e}", dir.display()));
+        }
+        let result_path = dir.join(TRIAL_RESULT_FILE);
+        let _ = fs::remove_file(&result_path);
+        let log_path = dir.join(TRIAL_LOG_FILE);
+        let log = match OpenOptions::new().create(true).append(true).open(&log_path) {
+            Ok(mut f) => {
+                let _ = writeln!(f, "--- attempt {attempt} of trial {} ({})", trial.index, trial.key);
+                f
+            }
+            Err(e) => return failed(format!("cannot open {}: {e}", log_path.display())),
+        };
+        let log_start = log.metadata().map_or(0, |m| m.len());
+        let (Ok(out), Ok(err)) = (log.try_clone(), log.try_clone()) else {
+            return failed("cannot share the trial log with the child");
+        };
+        let mut cmd = self.command(trial, attempt, &dir);
+        cmd.stdout(out).stderr(err);
+        let started = Instant::now();
+        let mut child = match cmd.spawn() {
+            Ok(c) => ChildGuard(c),
+            Err(e) => return failed(format!("cannot start {}: {e}", self.exe.display())),
+        };
+        let status = loop {
+            match child.0.try_wait() {
+                Ok(Some(status)) => break status,
+                Ok(None) => {}
+                Err(e) => return failed(format!("cannot wait for the trial process: {e}")),
+            }
+            if cancel.load(Ordering::SeqCst) {
+                return failed("cancelled");
+            }
+            if started.elapsed() >= self.time_limit {
+                drop(child);
+                return failed(format!(
+                    "exceeded the time limit of {} s and was killed",
+                    self.time_limit.as_secs_f64()
+                ));
+            }
+            std::thread::sleep(CHILD_POLL);
+        };
+        if !status.success() {
+            let how = match (status.code(), status.signal()) {
+                (Some(code), _) => format!("exited with status {code}"),
+                (None, Some(sig)) => format!("was killed by signal {sig}"),
+                _ => "ended abnormally".to_string(),
+            };
+            let last = last_log_line(&log_path, log_start).map_or(String::new(), |l| format!(": {l}"));
+            return failed(format!("the trial process {how}{last}"));
+        }
+        let text = match fs::read_to_string(&result_path) {
+            Ok(t) => t,
+            Err(e) => return failed(format!("the trial process wrote no {}: {e}", result_path.display())),
+        };
+        match serde_json::from_str::<TrialResultLine>(&text) {
+            Ok(mut line) => {
+                line.trial_dir = Some(format!("trials/{}", trial.index));
+                AttemptOutcome::Finished(Box::new(line))
+            }
+            Err(e) => failed(format!("{} is not a trial result: {e}", result_path.display())),
+        }
+    }
+}

@@ -1,0 +1,81 @@
+//! The supervisor's `--listen`: [`supervise`] with remote workers (and local slots) as its
+//! executor, and the serving stopped once every trial has a result.
+
+use super::{RemoteError, RemoteKeys, RemoteOptions, RemoteStats, RemoteWorkers};
+use crate::experiment::{
+    Experiment, ProgressObserver, ResultsError, ResultsStore, SessionTotals, TrialExecutor, supervise,
+};
+use crate::transport::SessionOptions;
+use std::fmt;
+use std::path::Path;
+use std::time::Duration;
+
+/// Slots the supervisor keeps for remote workers (threads waiting for a worker's request).
+pub const REMOTE_SLOTS: usize = 256;
+/// How long the supervisor keeps answering "done" after the last result.
+pub const DONE_LINGER: Duration = Duration::from_millis(2500);
+
+/// The supervisor's Zenoh options: listening on `listen`, configured by `zenoh_config`.
+pub fn listen_options(listen: Option<&str>, zenoh_config: Option<&Path>) -> SessionOptions {
+    SessionOptions {
+        listen: listen.iter().map(|s| s.to_string()).collect(),
+        config_file: zenoh_config.map(Path::to_path_buf),
+        ..SessionOptions::default()
+    }
+}
+
+/// A supervisor serving an experiment to remote workers, not yet running its trials.
+pub struct RemoteSupervisor<'a> {
+    experiment: &'a Experiment,
+    workers: RemoteWorkers,
+    local_slots: usize,
+}
+
+/// How a remote session ended: the supervisor's totals (or its results file's error) and the
+/// remote workers' counts.
+#[derive(Debug)]
+pub struct RemoteSession {
+    pub totals: Result<SessionTotals, ResultsError>,
+    pub stats: RemoteStats,
+}
+
+impl<'a> RemoteSupervisor<'a> {
+    /// Starts serving `experiment` (see [`RemoteWorkers::start`]); attempts also run on `local`,
+    /// at most `local.1` at a time.
+    pub fn start(
+        experiment: &'a Experiment,
+        options: RemoteOptions,
+        local: Option<(Box<dyn TrialExecutor + Send>, usize)>,
+    ) -> Result<Self, RemoteError> {
+        let local_slots = local.as_ref().map_or(0, |l| l.1);
+        let workers = RemoteWorkers::start(experiment, options, local)?;
+        Ok(Self { experiment, workers, local_slots })
+    }
+
+    pub fn keys(&self) -> &RemoteKeys {
+        self.workers.keys()
+    }
+
+    /// Runs every trial without a result in `store` (on the local slots and [`REMOTE_SLOTS`]
+    /// remote ones), then tells the workers for [`DONE_LINGER`] that the experiment is done.
+    pub fn run(self, store: &mut ResultsStore, observer: &mut dyn ProgressObserver) -> RemoteSession {
+        let slots = self.local_slots + REMOTE_SLOTS;
+        let totals = supervise(self.experiment, store, &self.workers, slots, observer);
+        RemoteSession { totals, stats: self.workers.shutdown(DONE_LINGER) }
+    }
+}
+
+/// The counts as the supervisor logs them when it stops serving.
+impl fmt::Display for RemoteStats {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{} joined, {} lost; {} leases granted, {} given up; {} results rejected",
+            self.workers_seen,
+            self.workers_lost,
+            self.leases_granted,
+            self.leases_lost,
+            self.results_rejected
+        )
+    }
+}

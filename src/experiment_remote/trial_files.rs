@@ -1,0 +1,23 @@
+//! A remote trial's output files as the supervisor stores them in the run's output directory.
+
+use super::wire::TrialFile;
+use crate::experiment::{TRIAL_CONFIG_FILE, TRIAL_RESULT_FILE};
+use std::path::Path;
+
+/// Writes a remote trial's files into `dir` (plain names only; `result.json` is written by the
+/// caller); whether `trial.toml` was among them.
+pub(super) fn store_files(dir: &Path, files: &[TrialFile]) -> Result<bool, String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let mut has_config = false;
+    for f in files {
+        let plain = !f.name.is_empty()
+            && !f.name.starts_with('.')
+            && f.name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
+        if !plain || f.name == TRIAL_RESULT_FILE {
+            continue;
+        }
+        crate::output::write_atomically(dir, &f.name, &f.bytes).map_err(|e| e.to_string())?;
+        has_config |= f.name == TRIAL_CONFIG_FILE;
+    }
+    Ok(has_config)
+}

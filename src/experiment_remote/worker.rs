@@ -1,0 +1,320 @@
+//! The remote worker (`explore worker`): joins a supervisor, keeps a local copy of its experiment,
+//! runs the trials it is leased as child processes ([`ChildTrials`], as the supervisor's local
+//! workers do), and sends back each result with the trial's files, until the experiment is done.
+
+use super::wire::{ExperimentOffer, LeaseGrant, LeaseReply, ReportedOutcome, ResultReport, TrialFile};
+use super::worker_events::{WorkerError, WorkerEvent};
+use super::{
+    RemoteKeys, TRIAL_FILES_LIMIT_BYTES, discover, experiment_id, request_lease, send_result,
+    validate_worker_id,
+};
+use crate::experiment::{
+    AttemptOutcome, ChildTrials, EXPERIMENT_COPY_FILE, Experiment, TrialDeploy, TrialExecutor,
+};
+use crate::output::write_atomically;
+use crate::transport::{SessionOptions, open_session};
+use std::future::Future;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+use tokio_util::sync::CancellationToken;
+use zenoh::Session;
+
+/// How long a worker waits for the supervisor to acknowledge one result, and how often it tries.
+const RESULT_TIMEOUT: Duration = Duration::from_secs(10);
+const RESULT_TRIES: u32 = 5;
+
+/// How a worker joins and works.
+#[derive(Debug, Clone)]
+pub struct WorkerOptions {
+    /// Its Zenoh session (typically `connect: ["tcp/SUPERVISOR:7447"]`).
+    pub session: SessionOptions,
+    /// Its name in the supervisor's books and log (see [`validate_worker_id`]).
+    pub id: String,
+    /// Trials run in parallel.
+    pub slots: usize,
+    /// Working directory: `out/<experiment>-<id>/experiment.toml` and `trials/<index>/`.
+    pub out: PathBuf,
+    /// The `explore` executable the trials run with.
+    pub exe: PathBuf,
+    /// Serve only the experiment whose file's SHA-256 starts with this.
+    pub experiment_sha256: Option<String>,
+    /// How long to wait for a supervisor, at start and when it stops answering, before giving up.
+    pub patience: Duration,
+}
+
+/// What a worker did.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct WorkerSummary {
+    /// Attempts it ran.
+    pub attempts: usize,
+}
+
+type Observer = dyn for<'a> Fn(&WorkerEvent<'a>) + Send + Sync;
+
+struct Worker {
+    session: Session,
+    keys: RemoteKeys,
+    id: String,
+    experiment: Experiment,
+    trials: Arc<ChildTrials>,
+    patience: Duration,
+    stop: CancellationToken,
+    observer: Arc<Observer>,
+}
+
+/// Runs a worker until the supervisor says the experiment is done (its summary), it fails, or
+/// `shutdown` completes (then [`WorkerError::Interrupted`]; `shutdown` is first polled once the
+/// worker has joined, e.g. `tokio::signal::ctrl_c`). What it does goes to `observer`. Call it
+/// within a tokio runtime that has time and I/O enabled.
+pub async fn run_worker(
+    options: WorkerOptions,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+    observer: impl for<'a> Fn(&WorkerEvent<'a>) + Send + Sync + 'static,
+) -> Result<WorkerSummary, WorkerError> {
+    validate_worker_id(&options.id)?;
+    let session = open_patiently(&options.session, options.patience).await?;
+    let offer = discover(&session, options.experiment_sha256.as_deref(), options.patience).await?;
+    let (file, experiment) = local_copy(&options.out, &offer)?;
+    let keys = RemoteKeys::new(&experiment.sha256);
+    let token_key = keys.worker_token(&options.id);
+    let token = session
+        .liveliness()
+        .declare_token(token_key.clone())
+        .await
+        .map_err(|e| WorkerError::Token { key: token_key, message: e.to_string() })?;
+    let dir = file.parent().map(Path::to_path_buf).unwrap_or_default();
+    let id = options.id;
+    let slots = options.slots;
+    observer(&WorkerEvent::Joined { worker: &id, experiment: &experiment, slots, dir: &dir });
+    let trials = Arc::new(ChildTrials::new(options.exe, file, &experiment, dir, TrialDeploy::InProcess));
+    let stop = CancellationToken::new();
+    let observer: Arc<Observer> = Arc::new(observer);
+    let w = Arc::new(Worker {
+        session,
+        keys,
+        id: id.clone(),
+        experiment,
+        trials,
+        patience: options.patience,
+        stop: stop.clone(),
+        observer: observer.clone(),
+    });
+    let signal = {
+        let stop = stop.clone();
+        tokio::spawn(async move {
+            tokio::select! {
+                _ = stop.cancelled() => false,
+                _ = shutdown => { stop.cancel(); true }
+            }
+        })
+    };
+    let mut tasks = tokio::task::JoinSet::new();
+    for slot in 0..slots {
+        tasks.spawn(run_slot(w.clone(), slot));
+    }
+    let mut first_error = None;
+    let mut ran = 0;
+    while let Some(r) = tasks.join_next().await {
+        match r {
+            Ok(Ok(n)) => ran += n,
+            Ok(Err(e)) => {
+                stop.cancel();
+                first_error.get_or_insert(e);
+            }
+            Err(e) => {
+                stop.cancel();
+                first_error.get_or_insert(WorkerError::SlotTask(e.to_string()));
+            }
+        }
+    }
+    stop.cancel();
+    let interrupted = signal.await.unwrap_or(false);
+    drop(token);
+    let session = w.session.clone();
+    let _ = tokio::time::timeout(Duration::from_secs(2), session.close()).await;
+    match first_error {
+        Some(e) => Err(e),
+        None if interrupted => Err(WorkerError::Interrupted { attempts: ran }),
+        None => {
+            observer(&WorkerEvent::Done { worker: &id, attempts: ran });
+            Ok(WorkerSummary { attempts: ran })
+        }
+    }
+}
+
+/// Opens the session, retrying until `patience` (a worker may start before its supervisor).
+async fn open_patiently(options: &SessionOptions, patience: Duration) -> Result<Session, WorkerError> {
+    let started = Instant::now();
+    loop {
+        match open_session(options).await {
+            Ok(s) => return Ok(s),
+            Err(source) if started.elapsed() >= patience => {
+                return Err(WorkerError::Unreachable { waited_s: patience.as_secs_f64(), source });
+            }
+            Err(e) => {
+                tracing::info!(error = %e, "cannot reach the supervisor yet");
+                tokio::time::sleep(Duration::from_millis(500)).await;
+            }
+        }
+    }
+}
+
+/// The experiment as the supervisor serves it, written to a directory of `out` and resolved here.
+fn local_copy(out: &Path, offer: &ExperimentOffer) -> Result<(PathBuf, Experiment), WorkerError> {
+    let dir = out.join(format!("{}-{}", offer.name, experiment_id(&offer.sha256)));
+    std::fs::create_dir_all(&dir).map_err(|source| WorkerError::Io { path: dir.clone(), source })?;
+    let path = write_atomically(&dir, EXPERIMENT_COPY_FILE, &offer.file_bytes)?;
+    let path = std::fs::canonicalize(&path).unwrap_or(path);
+    let experiment = Experiment::load(&path)
+        .map_err(|e| WorkerError::Unresolved { name: offer.name.clone(), source: Box::new(e) })?;
+    if experiment.sha256 != offer.sha256 || experiment.trials.len() as u64 != offer.trials {
+        return Err(WorkerError::Mismatch {
+            name: offer.name.clone(),
+            sha256: offer.sha256.clone(),
+            trials: offer.trials,
+            local_sha256: experiment.sha256,
+            local_trials: experiment.trials.len(),
+        });
+    }
+    Ok((path, experiment))
+}
+
+/// One slot: asks for a trial, runs it, reports, until the supervisor says done. Returns the
+/// number of attempts it ran.
+async fn run_slot(w: Arc<Worker>, slot: usize) -> Result<usize, WorkerError> {
+    let mut ran = 0;
+    let mut unanswered_since: Option<Instant> = None;
+    while !w.stop.is_cancelled() {
+        let reply = tokio::select! {
+            _ = w.stop.cancelled() => break,
+            r = request_lease(&w.session, &w.keys, &w.id) => r,
+        };
+        let pause = match reply {
+            Ok(Some(LeaseReply::Granted(grant))) => {
+                unanswered_since = None;
+                ran += 1;
+                run_lease(&w, slot, grant).await;
+                continue;
+            }
+            Ok(Some(LeaseReply::Wait { retry_after_ms })) => {
+                unanswered_since = None;
+                Duration::from_millis(retry_after_ms.min(5000))
+            }
+            Ok(Some(LeaseReply::Done)) => {
+                w.stop.cancel();
+                break;
+            }
+            Ok(Some(LeaseReply::Refused { reason })) => return Err(WorkerError::Refused { reason }),
+            Ok(None) | Err(_) => {
+                if let Err(e) = &reply {
+                    tracing::warn!(error = %e, "lease request failed");
+                }
+                let since = *unanswered_since.get_or_insert_with(Instant::now);
+                if since.elapsed() >= w.patience {
+                    return Err(WorkerError::Silent { waited_s: since.elapsed().as_secs_f64() });
+                }
+                Duration::from_millis(500)
+            }
+        };
+        tokio::select! {
+            _ = w.stop.cancelled() => break,
+            _ = tokio::time::sleep(pause) => {}
+        }
+    }
+    Ok(ran)
+}
+
+/// The trial's files to send back (plain files of its directory, up to the size limit).
+fn collect_trial_files(dir: &Path) -> Vec<TrialFile> {
+    let mut files = Vec::new();
+    let mut total = 0;
+    let Ok(entries) = std::fs::read_dir(dir) else { return files };
+    let mut paths: Vec<PathBuf> = entries.flatten().map(|e| e.path()).filter(|p| p.is_file()).collect();
+    paths.sort();
+    for p in paths {
+        let Some(name) = p.file_name().and_then(|n| n.to_str()).map(str::to_string) else { continue };
+        if name.starts_with('.') {
+            continue;
+        }
+        match std::fs::read(&p) {
+            Ok(bytes) if total + bytes.len() <= TRIAL_FILES_LIMIT_BYTES => {
+                total += bytes.len();
+                files.push(TrialFile { name, bytes });
+            }
+            Ok(bytes) => {
+                tracing::warn!(file = %p.display(), bytes = bytes.len(), "not sent: over the size limit")
+            }
+            Err(e) => tracing::warn!(file = %p.display(), error = %e, "cannot read a trial file"),
+        }
+    }
+    files
+}
+
+/// Runs the attempt of `grant` and sends its outcome, trying [`RESULT_TRIES`] times.
+async fn run_lease(w: &Arc<Worker>, slot: usize, grant: LeaseGrant) {
+    let index = grant.index as usize;
+    (w.observer)(&WorkerEvent::Leased { worker: &w.id, slot, grant: &grant });
+    let trial = w.experiment.trials.get(index).filter(|t| t.key == grant.key).cloned();
+    let outcome = match trial {
+        None => AttemptOutcome::Failed {
+            reason: format!("trial {index} ({}) is not trial {index} of the worker's copy", grant.key),
+        },
+        Some(trial) => {
+            let cancel = Arc::new(AtomicBool::new(false));
+            let (trials, flag, attempt) = (w.trials.clone(), cancel.clone(), grant.attempt);
+            let mut job = tokio::task::spawn_blocking(move || trials.run_attempt(&trial, attempt, &flag));
+            let joined = tokio::select! {
+                r = &mut job => r,
+                _ = w.stop.cancelled() => {
+                    cancel.store(true, Ordering::SeqCst);
+                    job.await
+                }
+            };
+            joined
+                .unwrap_or_else(|e| AttemptOutcome::Failed { reason: format!("the trial task failed: {e}") })
+        }
+    };
+    if w.stop.is_cancelled() {
+        return;
+    }
+    let (outcome, files) = match outcome {
+        AttemptOutcome::Finished(line) => match serde_json::to_string(&line) {
+            Ok(result_json) => {
+                (ReportedOutcome::Finished { result_json }, collect_trial_files(&w.trials.trial_dir(index)))
+            }
+            Err(e) => (ReportedOutcome::Failed { reason: format!("cannot encode the result: {e}") }, vec![]),
+        },
+        AttemptOutcome::Failed { reason } => (ReportedOutcome::Failed { reason }, vec![]),
+    };
+    let report = ResultReport {
+        lease_id: grant.lease_id,
+        worker: w.id.clone(),
+        index: grant.index,
+        attempt: grant.attempt,
+        outcome,
+        files,
+    };
+    for attempt in 1..=RESULT_TRIES {
+        match send_result(&w.session, &w.keys, &report, RESULT_TIMEOUT).await {
+            Ok(Some(reply)) => {
+                let event = WorkerEvent::Reported {
+                    worker: &w.id,
+                    slot,
+                    index,
+                    outcome: &report.outcome,
+                    reply: &reply,
+                };
+                (w.observer)(&event);
+                return;
+            }
+            Ok(None) => tracing::warn!(trial = index, attempt, "no acknowledgement of the result"),
+            Err(e) => tracing::warn!(trial = index, attempt, error = %e, "sending the result failed"),
+        }
+        if w.stop.is_cancelled() {
+            return;
+        }
+    }
+    (w.observer)(&WorkerEvent::NotTaken { worker: &w.id, slot, index });
+}

@@ -1,0 +1,111 @@
+//! What a remote worker tells its observer, and why it stops.
+
+use super::RemoteError;
+use super::wire::{LeaseGrant, ReportedOutcome, ResultReply};
+use crate::experiment::{Experiment, ExperimentError};
+use crate::output::OutputError;
+use crate::transport::TransportError;
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// A step of a worker's work; its `Display` is the worker's log line.
+#[derive(Debug)]
+pub enum WorkerEvent<'a> {
+    /// The worker found the supervisor's experiment and joined it; its files go to `dir`.
+    Joined { worker: &'a str, experiment: &'a Experiment, slots: usize, dir: &'a Path },
+    /// A slot was leased an attempt.
+    Leased { worker: &'a str, slot: usize, grant: &'a LeaseGrant },
+    /// The supervisor answered an attempt's report.
+    Reported {
+        worker: &'a str,
+        slot: usize,
+        index: usize,
+        outcome: &'a ReportedOutcome,
+        reply: &'a ResultReply,
+    },
+    /// No supervisor acknowledged an attempt's report.
+    NotTaken { worker: &'a str, slot: usize, index: usize },
+    /// The supervisor said the experiment is done.
+    Done { worker: &'a str, attempts: usize },
+}
+
+impl fmt::Display for WorkerEvent<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Joined { worker, experiment, slots, dir } => write!(
+                f,
+                "worker {worker}: experiment {} ({} trials, sha256 {}), {slots} slots, files in {}",
+                experiment.name,
+                experiment.trials.len(),
+                &experiment.sha256[..16],
+                dir.display()
+            ),
+            Self::Leased { worker, slot, grant } => write!(
+                f,
+                "worker {worker}: slot {slot}: lease {} trial {} ({}) attempt {}",
+                grant.lease_id, grant.index, grant.key, grant.attempt
+            ),
+            Self::Reported { worker, slot, index, outcome, reply } => {
+                write!(f, "worker {worker}: slot {slot}: trial {index} ")?;
+                match outcome {
+                    ReportedOutcome::Finished { .. } => write!(f, "ok")?,
+                    ReportedOutcome::Failed { reason } => write!(f, "failed: {reason}")?,
+                }
+                match reply {
+                    ResultReply::Accepted => write!(f, "; result accepted"),
+                    ResultReply::Rejected { reason } => write!(f, "; result rejected: {reason}"),
+                }
+            }
+            Self::NotTaken { worker, slot, index } => {
+                write!(
+                    f,
+                    "worker {worker}: slot {slot}: trial {index}: the supervisor did not take the result"
+                )
+            }
+            Self::Done { worker, attempts } => {
+                write!(f, "worker {worker}: the experiment is done; ran {attempts} attempts")
+            }
+        }
+    }
+}
+
+/// Why a worker stopped before the experiment was done.
+#[derive(Debug, thiserror::Error)]
+pub enum WorkerError {
+    #[error(transparent)]
+    Remote(#[from] RemoteError),
+    #[error("no supervisor within {waited_s:.0} s")]
+    Unreachable {
+        waited_s: f64,
+        #[source]
+        source: TransportError,
+    },
+    #[error("{}", .path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    #[error("the supervisor's experiment {name} does not resolve on this worker")]
+    Unresolved {
+        name: String,
+        #[source]
+        source: Box<ExperimentError>,
+    },
+    #[error(
+        "the supervisor's experiment {name} (sha256 {sha256}, {trials} trials) resolves here as sha256 {local_sha256} with {local_trials} trials"
+    )]
+    Mismatch { name: String, sha256: String, trials: u64, local_sha256: String, local_trials: usize },
+    #[error("declaring the liveliness token {key}: {message}")]
+    Token { key: String, message: String },
+    #[error("the supervisor refused this worker: {reason}")]
+    Refused { reason: String },
+    #[error("the supervisor has not answered for {waited_s:.0} s (it stopped, or the network is down)")]
+    Silent { waited_s: f64 },
+    #[error("a slot task failed: {0}")]
+    SlotTask(String),
+    #[error("interrupted after {attempts} attempts")]
+    Interrupted { attempts: usize },
+}
