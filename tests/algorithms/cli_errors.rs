@@ -1,23 +1,6 @@
 //! Bad input on the command line: one clear line naming what is wrong, a non-zero exit, no panic.
 
-use std::path::PathBuf;
-use std::process::Command;
-
-fn explore(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_explore")).args(args).output().expect("binary runs");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("explore-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
+use crate::common::{explore, scratch_dir};
 
 fn assert_fails_with(args: &[&str], needles: &[&str]) {
     let (ok, _, err) = explore(args);
@@ -45,7 +28,7 @@ fn unknown_world_and_strategy() {
 
 #[test]
 fn bad_start_poses() {
-    let out = scratch("start");
+    let out = scratch_dir("cli", "start");
     let o = out.to_str().unwrap();
     assert_fails_with(&["run", "--start", "100,100,0", "--out", o], &["--start", "outside the map"]);
     // The cave's outer wall is at the image border; (0.05, 0.05) is within the footprint of it.
@@ -58,7 +41,7 @@ fn bad_start_poses() {
 fn negative_and_nan_parameters() {
     assert_fails_with(&["run", "--sim-time-cap-s", "-5"], &["--sim-time-cap-s", "-5"]);
     assert_fails_with(&["run", "--sim-time-cap-s", "NaN"], &["--sim-time-cap-s"]);
-    let dir = scratch("config");
+    let dir = scratch_dir("cli", "config");
     let cfg = dir.join("bad.toml");
     std::fs::write(&cfg, "[trial]\nsim_time_cap_s = -5.0\n").unwrap();
     assert_fails_with(&["run", "--config", cfg.to_str().unwrap()], &["trial.sim_time_cap_s", "-5"]);
@@ -75,7 +58,7 @@ fn negative_and_nan_parameters() {
 
 #[test]
 fn missing_and_malformed_maps() {
-    let dir = scratch("maps");
+    let dir = scratch_dir("cli", "maps");
     let missing = dir.join("nope.yaml");
     assert_fails_with(&["run", "--world", missing.to_str().unwrap()], &["nope.yaml"]);
 

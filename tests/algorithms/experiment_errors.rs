@@ -1,16 +1,9 @@
 //! Bad input to `explore experiment`, `explore trial` and `explore report`: a one-line error that
 //! names what is wrong, exit status 1, nothing written over.
 
-use std::path::PathBuf;
+use crate::common::scratch_dir;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-fn temp_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("explore-exp-err-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 /// Runs explore with `args` (bounded to two minutes); returns (success, stderr).
 fn explore(args: &[&str]) -> (bool, String) {
@@ -36,7 +29,7 @@ fn explore(args: &[&str]) -> (bool, String) {
 const GOOD: &str = "name = \"e\"\nworlds = [\"cave\"]\nstrategies = [\"closest\"]\nruns = 1\n[config.trial]\nsim_time_cap_s = 5.0\n";
 
 fn rejects(name: &str, text: &str, expected: &[&str]) {
-    let dir = temp_dir(name);
+    let dir = scratch_dir("exp-err", name);
     let file = dir.join("e.toml");
     std::fs::write(&file, text).unwrap();
     let out = dir.join("out");
@@ -98,7 +91,7 @@ fn bad_experiment_files_are_clear_errors() {
 
 #[test]
 fn resume_with_another_experiments_results_is_an_error() {
-    let dir = temp_dir("other");
+    let dir = scratch_dir("exp-err", "other");
     let a = dir.join("a.toml");
     let b = dir.join("b.toml");
     std::fs::write(&a, GOOD).unwrap();
@@ -117,7 +110,7 @@ fn resume_with_another_experiments_results_is_an_error() {
 
 #[test]
 fn trial_and_report_refuse_bad_arguments() {
-    let dir = temp_dir("trial");
+    let dir = scratch_dir("exp-err", "trial");
     let file = dir.join("e.toml");
     std::fs::write(&file, GOOD).unwrap();
     let f = file.to_str().unwrap();

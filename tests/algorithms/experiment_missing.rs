@@ -2,9 +2,10 @@
 //! `trials/<index>/result.json` (what a batch scheduler resubmits): absent, torn, of another
 //! trial, of another experiment file, or recording a failure; valid results are left out.
 
+use crate::common::scratch_dir;
 use explore::experiment::Experiment;
 use serde_json::Value;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
 const TEMPLATE: &str =
@@ -15,13 +16,6 @@ worlds = ["cave"]
 strategies = ["closest", "closest-rr"]
 runs = 4
 "#;
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("explore-missing-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 fn missing(file: &Path, out: &Path) -> Output {
     Command::new(env!("CARGO_BIN_EXE_explore"))
@@ -50,7 +44,7 @@ fn write_result(out: &Path, experiment: &Experiment, index: usize, edit: impl Fn
 
 #[test]
 fn missing_lists_the_trials_without_a_valid_result() {
-    let dir = scratch("list");
+    let dir = scratch_dir("missing", "list");
     let file = dir.join("experiment.toml");
     std::fs::write(&file, EXPERIMENT).unwrap();
     let experiment = Experiment::load(&file).unwrap();
@@ -95,7 +89,7 @@ fn missing_lists_the_trials_without_a_valid_result() {
 
 #[test]
 fn missing_refuses_a_directory_that_does_not_exist() {
-    let dir = scratch("nodir");
+    let dir = scratch_dir("missing", "nodir");
     let file = dir.join("experiment.toml");
     std::fs::write(&file, EXPERIMENT).unwrap();
     let out = dir.join("no-such-run");

@@ -1,35 +1,12 @@
 //! The supervisor as a user runs it: `explore experiment` with child-process workers, killed and
 //! resumed, with crashing and hanging workers. Real binaries, bounded waits.
 
-use std::collections::BTreeMap;
+use crate::common::{by_index, processes_mentioning, results, scratch_dir, wait_bounded};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 const EXE: &str = env!("CARGO_BIN_EXE_explore");
-
-fn temp_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("explore-exp-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-/// Waits for `child` at most `limit`, killing it (and failing the test) past that.
-fn wait_bounded(mut child: Child, limit: Duration) -> Output {
-    let start = Instant::now();
-    loop {
-        if child.try_wait().unwrap().is_some() {
-            return child.wait_with_output().unwrap();
-        }
-        if start.elapsed() > limit {
-            let _ = child.kill();
-            let out = child.wait_with_output().unwrap();
-            panic!("timed out after {limit:?}; stderr: {}", String::from_utf8_lossy(&out.stderr));
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
 
 fn spawn(args: &[&str], env: &[(&str, &str)]) -> Child {
     let mut cmd = Command::new(EXE);
@@ -46,12 +23,6 @@ fn run_ok(args: &[&str], env: &[(&str, &str)], limit: Duration) -> Output {
     out
 }
 
-/// The result lines of a finished run (every line complete JSON).
-fn results(dir: &Path) -> Vec<serde_json::Value> {
-    let text = std::fs::read_to_string(dir.join("results.jsonl")).unwrap_or_default();
-    text.lines().map(|l| serde_json::from_str(l).expect("complete JSON lines")).collect()
-}
-
 /// The result lines a running (or killed) supervisor has finished writing: those ended by a
 /// newline (the writer appends a line and its newline at once; a line still being written, or cut
 /// by a kill, has none).
@@ -59,33 +30,6 @@ fn finished_results(dir: &Path) -> Vec<serde_json::Value> {
     let text = std::fs::read_to_string(dir.join("results.jsonl")).unwrap_or_default();
     let complete = text.split_inclusive('\n').filter(|l| l.ends_with('\n'));
     complete.map(|l| serde_json::from_str(l).expect("a finished line is complete JSON")).collect()
-}
-
-/// index -> (status, trajectory sha256), checking that each trial appears once.
-fn by_index(lines: &[serde_json::Value]) -> BTreeMap<u64, (String, String)> {
-    let mut m = BTreeMap::new();
-    for l in lines {
-        let i = l["index"].as_u64().unwrap();
-        let sha = l["summary"]["trajectory_sha256"].as_str().unwrap_or("").to_string();
-        assert!(m.insert(i, (l["status"].as_str().unwrap().to_string(), sha)).is_none(), "trial {i} twice");
-    }
-    m
-}
-
-/// Processes still running (not zombies) whose command line mentions `needle`.
-fn processes_mentioning(needle: &str) -> Vec<u32> {
-    let mut found = Vec::new();
-    for e in std::fs::read_dir("/proc").unwrap().flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else { continue };
-        let Ok(cmdline) = std::fs::read(e.path().join("cmdline")) else { continue };
-        if !cmdline.is_empty()
-            && String::from_utf8_lossy(&cmdline).contains(needle)
-            && pid != std::process::id()
-        {
-            found.push(pid);
-        }
-    }
-    found
 }
 
 fn assert_no_processes_left(needle: &str) {
@@ -108,7 +52,7 @@ fn write_experiment(dir: &Path, name: &str, body: &str) -> PathBuf {
 
 #[test]
 fn quick_toml_end_to_end_with_two_workers_then_report() {
-    let dir = temp_dir("quick");
+    let dir = scratch_dir("exp", "quick");
     let out = dir.join("out");
     let file = concat!(env!("CARGO_MANIFEST_DIR"), "/config/experiments/quick.toml");
     let o = run_ok(
@@ -159,7 +103,7 @@ const SMALL: &str = "worlds = [\"cave\"]\nstrategies = [\"closest\", \"random\"]
 
 #[test]
 fn supervisor_killed_then_resumed_gives_the_same_results_as_an_uninterrupted_run() {
-    let dir = temp_dir("kill");
+    let dir = scratch_dir("exp", "kill");
     let file = write_experiment(&dir, "kill", SMALL);
     let f = file.to_str().unwrap();
     let whole = dir.join("whole");
@@ -214,7 +158,7 @@ fn supervisor_killed_then_resumed_gives_the_same_results_as_an_uninterrupted_run
 
 #[test]
 fn crashed_hung_and_failing_workers_are_retried_then_recorded() {
-    let dir = temp_dir("faults");
+    let dir = scratch_dir("exp", "faults");
     // The limit must pass the hung trial only: a healthy 20 s cave trial takes about a second, but
     // up to several on a loaded 2-core machine (tests in parallel), so 20 s leaves it room.
     let body = "worlds = [\"cave\"]\nstrategies = [\"closest\"]\nruns = 4\ntime_limit_s = 20.0\nmax_attempts = 2\n[config.trial]\nsim_time_cap_s = 20.0\n";
@@ -271,7 +215,7 @@ fn crashed_hung_and_failing_workers_are_retried_then_recorded() {
 
 #[test]
 fn torn_last_line_is_a_warning_and_its_trial_reruns() {
-    let dir = temp_dir("torn");
+    let dir = scratch_dir("exp", "torn");
     let body =
         "worlds = [\"cave\"]\nstrategies = [\"closest\"]\nruns = 3\n[config.trial]\nsim_time_cap_s = 15.0\n";
     let file = write_experiment(&dir, "torn", body);

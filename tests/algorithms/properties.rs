@@ -6,15 +6,11 @@
 //!
 //! A fixed seed and a bounded number of cases: CI runs the same cases every time.
 
-#[path = "properties/config.rs"]
 mod config;
-#[path = "properties/experiment.rs"]
 mod experiment;
-#[path = "properties/map_loading.rs"]
 mod map_loading;
 /// The experiment wire format is part of the Zenoh-only remote workers.
 #[cfg(feature = "zenoh")]
-#[path = "properties/wire.rs"]
 mod wire;
 
 use proptest::test_runner::{Config, RngAlgorithm, RngSeed};

@@ -1,13 +1,13 @@
 //! Map segmentation (Holz et al. 2010, sec. 2.4, Fig. 7): synthetic floor plans with known rooms
 //! and doors, the ipa scoring rules on hand-made labels, one real benchmark map, and the CLI.
 
+use crate::common::{explore, scratch_dir};
 use explore::segmentation::{
     Segmentation, SegmentationParams, render_segments_png, render_voronoi_png, score_against_ground_truth,
     score_labels, segment,
 };
 use explore::world::{FreeRule, GreyImage, World, decode_image};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 const RES: f64 = 0.05;
 
@@ -419,25 +419,9 @@ fn benchmark_map_freiburg52_scores_well() {
     assert!((7..=14).contains(&s.segments), "{s:?}");
 }
 
-fn explore(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_explore")).args(args).output().expect("binary runs");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("explore-seg-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
 #[test]
 fn cli_segment_writes_pictures_and_json() {
-    let out = scratch("segment");
+    let out = scratch_dir("seg", "segment");
     let map = data("ipa_Freiburg52_scan.yaml");
     let (ok, stdout, stderr) = explore(&[
         "segment",
@@ -512,7 +496,7 @@ fn cli_segment_eval_json_and_errors() {
         !ok && !err.contains("panicked") && err.lines().next().unwrap().contains("--free-threshold"),
         "{err}"
     );
-    let out = scratch("bad-out");
+    let out = scratch_dir("seg", "bad-out");
     let file = out.join("file");
     std::fs::write(&file, "x").unwrap();
     fail(&["segment", "--map", m, "--out", file.to_str().unwrap()], &["--out"]);

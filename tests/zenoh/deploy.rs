@@ -3,18 +3,18 @@
 //! scouting is off in every session), and every wait is bounded.
 #![cfg(feature = "zenoh")]
 
+use crate::common::wait_bounded;
 use explore::codec::{self, Header, MessageKind, SCHEMA_VERSION, TrialSpec};
 use explore::message::TruePose;
 use explore::transport::{Channel, SessionOptions, TrialKeys, open_session};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 const EXPLORE: &str = env!("CARGO_BIN_EXE_explore");
 
 /// What monitors may do to a running trial: `explore watch`, queries on the node stats.
-#[path = "zenoh_deploy/monitors.rs"]
 mod monitors;
 
 fn free_endpoint() -> String {
@@ -38,41 +38,6 @@ fn run_args(world: &str, strategy: &str, localization: &str, out: &Path) -> Vec<
         .map(|s| s.to_string())
         .chain([out.display().to_string()])
         .collect()
-}
-
-/// Waits for `child` at most `limit`, draining its pipes meanwhile (a full pipe would block the
-/// launcher and its nodes, which share its stderr); kills it and fails the test if it is still
-/// running.
-fn wait_bounded(mut child: Child, limit: Duration) -> Output {
-    use std::io::Read;
-    let drain = |pipe: Option<Box<dyn Read + Send>>| {
-        std::thread::spawn(move || {
-            let mut buf = Vec::new();
-            if let Some(mut p) = pipe {
-                let _ = p.read_to_end(&mut buf);
-            }
-            buf
-        })
-    };
-    let out = drain(child.stdout.take().map(|p| Box::new(p) as Box<dyn Read + Send>));
-    let err = drain(child.stderr.take().map(|p| Box::new(p) as Box<dyn Read + Send>));
-    let t0 = Instant::now();
-    let mut status = None;
-    while t0.elapsed() < limit {
-        if let Some(s) = child.try_wait().unwrap() {
-            status = Some(s);
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    let timed_out = status.is_none();
-    if timed_out {
-        let _ = child.kill();
-        status = Some(child.wait().unwrap());
-    }
-    let o = Output { status: status.unwrap(), stdout: out.join().unwrap(), stderr: err.join().unwrap() };
-    assert!(!timed_out, "still running after {limit:?}; stderr:\n{}", String::from_utf8_lossy(&o.stderr));
-    o
 }
 
 fn summary(out: &Path) -> Value {

@@ -3,7 +3,7 @@
 //! every child is killed when a test fails.
 #![cfg(feature = "zenoh")]
 
-use std::collections::BTreeMap;
+use crate::common::{by_index, processes_mentioning, results, scratch_dir};
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -15,13 +15,6 @@ const LIMIT: Duration = Duration::from_secs(300);
 
 /// Four short trials.
 const TINY: &str = "worlds = [\"cave\"]\nstrategies = [\"closest\", \"random\"]\nruns = 2\ntime_limit_s = 120.0\nmax_attempts = 3\n[config.trial]\nsim_time_cap_s = 20.0\n";
-
-fn temp_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("explore-remote-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 fn write_experiment(dir: &Path, name: &str) -> PathBuf {
     write_experiment_text(dir, name, TINY)
@@ -131,22 +124,6 @@ impl Drop for Proc {
     }
 }
 
-fn results(dir: &Path) -> Vec<serde_json::Value> {
-    let text = std::fs::read_to_string(dir.join("results.jsonl")).unwrap_or_default();
-    text.lines().map(|l| serde_json::from_str(l).expect("complete JSON lines")).collect()
-}
-
-/// index -> (status, trajectory sha256), checking that each trial appears once.
-fn by_index(lines: &[serde_json::Value]) -> BTreeMap<u64, (String, String)> {
-    let mut m = BTreeMap::new();
-    for l in lines {
-        let i = l["index"].as_u64().unwrap();
-        let sha = l["summary"]["trajectory_sha256"].as_str().unwrap_or("").to_string();
-        assert!(m.insert(i, (l["status"].as_str().unwrap().to_string(), sha)).is_none(), "trial {i} twice");
-    }
-    m
-}
-
 fn supervisor(file: &Path, out: &Path, port: u16, workers: &str) -> Proc {
     let listen = format!("tcp/127.0.0.1:{port}");
     let args =
@@ -178,7 +155,7 @@ fn worker(name: &str, port: u16, out: &Path, env: &[(&str, &str)]) -> Proc {
 
 #[test]
 fn two_workers_over_loopback_give_the_results_of_a_local_run() {
-    let dir = temp_dir("two");
+    let dir = scratch_dir("remote", "two");
     let file = write_experiment(&dir, "two");
     let local = dir.join("local");
     let mut p = Proc::spawn(
@@ -224,22 +201,9 @@ fn two_workers_over_loopback_give_the_results_of_a_local_run() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// Processes still running (not zombies) whose command line mentions `needle`.
-fn processes_mentioning(needle: &str) -> Vec<u32> {
-    let mut found = Vec::new();
-    for e in std::fs::read_dir("/proc").unwrap().flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else { continue };
-        let Ok(cmdline) = std::fs::read(e.path().join("cmdline")) else { continue };
-        if !cmdline.is_empty() && String::from_utf8_lossy(&cmdline).contains(needle) {
-            found.push(pid);
-        }
-    }
-    found
-}
-
 #[test]
 fn a_killed_worker_s_trial_is_run_again_elsewhere_and_recorded_once() {
-    let dir = temp_dir("kill");
+    let dir = scratch_dir("remote", "kill");
     let file = write_experiment(&dir, "kill");
     let port = free_port();
     let out = dir.join("out");
@@ -291,7 +255,7 @@ fn a_killed_worker_s_trial_is_run_again_elsewhere_and_recorded_once() {
 
 #[test]
 fn a_remote_trial_past_its_time_limit_is_killed_and_run_again() {
-    let dir = temp_dir("limit");
+    let dir = scratch_dir("remote", "limit");
     // Past the hung trial's limit only: the healthy ones take a second or two, several when loaded.
     let body = TINY.replace("time_limit_s = 120.0", "time_limit_s = 20.0");
     let file = write_experiment_text(&dir, "limit", &body);
@@ -316,7 +280,7 @@ fn a_result_for_a_trial_the_worker_was_not_given_is_rejected() {
         RemoteKeys, ReportedOutcome, ResultReply, ResultReport, discover, send_result,
     };
     use explore::transport::{SessionOptions, open_session};
-    let dir = temp_dir("foreign");
+    let dir = scratch_dir("remote", "foreign");
     let file = write_experiment(&dir, "foreign");
     let port = free_port();
     let out = dir.join("out");
@@ -367,7 +331,7 @@ fn a_result_for_a_trial_the_worker_was_not_given_is_rejected() {
 
 #[test]
 fn bad_endpoints_are_clear_errors_at_start_up() {
-    let dir = temp_dir("bad");
+    let dir = scratch_dir("remote", "bad");
     let file = write_experiment(&dir, "bad");
     let f = file.to_str().unwrap();
     let o = dir.join("o");

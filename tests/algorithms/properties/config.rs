@@ -170,7 +170,7 @@ proptest! {
 fn every_numeric_key_of_the_trial_file_is_covered() {
     // `correspondence_start_m`/`_end_m` are checked against each other and `trial.seed` takes
     // any integer; the rest are strings and booleans.
-    let documented = include_str!("../../config/trial.toml");
+    let documented = include_str!("../../../config/trial.toml");
     let mut section = "";
     let mut checked = 0;
     for line in documented.lines().map(|l| l.split('#').next().unwrap_or_default().trim()) {

@@ -1,0 +1,25 @@
+//! The integration tests that need no Zenoh session, in one test binary: one link instead of one
+//! per file, and their tests run side by side. Each module is one area; `cargo test --test
+//! algorithms <module>::` runs one of them.
+
+#[path = "../common/mod.rs"]
+mod common;
+
+mod cave_exploration;
+mod cli_errors;
+mod decision_theoretic;
+mod drive_footprint;
+mod experiment_errors;
+mod experiment_missing;
+mod experiment_report;
+mod experiment_supervisor;
+mod floorplan;
+mod properties;
+mod repetitive_rechecking;
+mod run_outputs;
+mod segmentation;
+mod slam;
+mod slam_robustness;
+mod strategies_cave;
+mod strategy_rules;
+mod stuck_recovery;

@@ -1,0 +1,10 @@
+//! The integration tests over Zenoh (loopback, multicast scouting off, each test on its own
+//! port), in one test binary: the node processes of a deployed trial (`deploy`) and the
+//! experiment's remote workers (`workers`).
+#![cfg(feature = "zenoh")]
+
+#[path = "../common/mod.rs"]
+mod common;
+
+mod deploy;
+mod workers;
