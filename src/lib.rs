@@ -8,12 +8,14 @@
 pub mod bench;
 pub mod codec;
 pub mod config;
+pub mod error_text;
 pub mod evaluation;
 pub mod experiment;
 #[cfg(feature = "zenoh")]
 pub mod experiment_remote;
 pub mod geometry;
 pub mod grid;
+pub mod key_segment;
 pub mod mapping;
 pub mod message;
 pub mod nodes;

@@ -124,11 +124,9 @@ pub fn experiment(args: ExperimentArgs) -> Result<()> {
             explore::experiment_remote::listen_options(args.listen.as_deref(), args.zenoh_config.as_deref());
         listen.zenoh_config()?;
     }
+    #[cfg(not(feature = "zenoh"))]
     if args.deploy == DeployMode::Processes {
-        // Forwarded to `explore trial`, which does not have the process deployment yet.
-        bail!(
-            "--deploy processes: the Zenoh process deployment is not available in this build yet; use --deploy in-process"
-        );
+        bail!("--deploy processes: this build has no Zenoh support (build with the default `zenoh` feature)");
     }
     check_worlds(&experiment)?;
     let (mut store, opened) = ResultsStore::open(&out, Some(&experiment.sha256), args.resume)?;

@@ -188,7 +188,7 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            tell!("error: {e:#}");
+            tell!("error: {}", explore::error_text::causes_once(e.as_ref()));
             ExitCode::FAILURE
         }
     }

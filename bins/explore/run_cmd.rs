@@ -3,13 +3,12 @@
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use explore::config::{TrialConfig, TrialFile};
-use explore::message::{TrialState, TrialStatus};
+use explore::message::TrialStatus;
 use explore::nodes::LocalizationMode;
-use explore::output::write_trial_outputs;
-use explore::runtime::{TrialSetup, run_trial};
+use explore::output::{default_run_dir, write_trial_outputs};
+use explore::runtime::{ProgressPace, ShowProgress, TrialSetup, run_trial};
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
-use std::time::Instant;
 
 use crate::{load_world, parse_start};
 
@@ -64,27 +63,17 @@ pub struct RunArgs {
 /// setup and its output directory.
 pub fn resolve_run(args: &RunArgs) -> Result<(TrialConfig, TrialSetup, PathBuf)> {
     let mut file = match &args.config {
-        Some(path) => {
-            let text =
-                std::fs::read_to_string(path).with_context(|| format!("--config {}", path.display()))?;
-            TrialFile::from_toml(&text).with_context(|| format!("--config {}", path.display()))?
-        }
+        Some(path) => TrialFile::read(path).with_context(|| format!("--config {}", path.display()))?,
         None => TrialFile::default(),
     };
     let t = &mut file.trial;
-    if args.world.is_some() {
-        t.world = args.world.clone();
-    }
-    if let Some(s) = &args.strategy {
-        t.strategy = Some(s.clone());
-    }
+    t.world = args.world.clone().or(t.world.take());
+    t.strategy = args.strategy.clone().or(t.strategy.take());
     if let Some(l) = &args.localization {
         l.parse::<LocalizationMode>().map_err(|e| anyhow::anyhow!("--localization: {e}"))?;
         file.localization.mode = Some(l.clone());
     }
-    if args.seed.is_some() {
-        t.seed = args.seed;
-    }
+    t.seed = args.seed.or(t.seed);
     if let Some(cap) = args.sim_time_cap_s {
         if !(cap.is_finite() && cap > 0.0) {
             bail!("--sim-time-cap-s must be a positive number of seconds, got {cap}");
@@ -107,12 +96,7 @@ pub fn resolve_run(args: &RunArgs) -> Result<(TrialConfig, TrialSetup, PathBuf)>
     let config = TrialConfig::resolve(&file).context("invalid configuration")?;
     let (world, start) = load_world(&config.world, cli_start.or(config.start))?;
     let setup = TrialSetup::new(world, start, &config).context("--start")?;
-    let out = args.out.clone().unwrap_or_else(|| {
-        let stem = std::path::Path::new(&config.world)
-            .file_stem()
-            .map_or("world".into(), |s| s.to_string_lossy().replace(':', "-"));
-        PathBuf::from("runs").join(format!("{stem}-{}-seed{}", config.strategy, config.seed))
-    });
+    let out = args.out.clone().unwrap_or_else(|| default_run_dir(&config));
 
     Ok((config, setup, out))
 }
@@ -133,29 +117,22 @@ pub fn run(args: RunArgs) -> Result<()> {
             setup.coverage_reference.cell_count()
         );
     }
-    let mut last_print = Instant::now();
-    let mut last_sim_print = 0.0;
+    let mut pace = ProgressPace::new(interactive);
     let progress = |s: &TrialStatus| {
-        if args.quiet {
-            return;
-        }
-        let done = s.state != TrialState::Running;
+        let Some(show) = pace.show(s).filter(|_| !args.quiet) else { return };
         let line = format!(
             "tick {:>6}  sim {:>7.1} s  path {:>7.2} m  goals {:>4}  coverage {:>5.3}  failed registrations {}",
             s.tick, s.sim_time_s, s.path_length_m, s.goals, s.coverage, s.registration_failures
         );
-        if interactive {
-            if done || last_print.elapsed().as_millis() >= 100 {
+        match show {
+            ShowProgress::Redraw { last } => {
                 eprint!("\r{line}");
                 let _ = std::io::stderr().flush();
-                last_print = Instant::now();
+                if last {
+                    tell!();
+                }
             }
-            if done {
-                tell!();
-            }
-        } else if done || s.sim_time_s - last_sim_print >= 60.0 {
-            tell!("{line}");
-            last_sim_print = s.sim_time_s;
+            ShowProgress::Log => tell!("{line}"),
         }
     };
     let result = match args.deploy.deploy {

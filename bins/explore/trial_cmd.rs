@@ -130,11 +130,8 @@ pub fn trial(args: TrialArgs) -> Result<()> {
         DeployMode::Processes => {
             let mut deploy = args.deploy.clone();
             if deploy.trial.is_none() {
-                let id: String = format!("{}-{index}", experiment.name)
-                    .chars()
-                    .map(|c| if c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.') { c } else { '_' })
-                    .collect();
-                deploy.trial = Some(id);
+                deploy.trial =
+                    Some(explore::key_segment::key_segment_from(&format!("{}-{index}", experiment.name)));
             }
             std::fs::create_dir_all(&out).with_context(|| out.display().to_string())?;
             run_processes(&deploy, config, &setup, &out, |_| {})?

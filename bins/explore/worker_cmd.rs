@@ -37,8 +37,7 @@ pub struct WorkerArgs {
 
 fn host_name() -> String {
     let raw = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap_or_else(|_| "worker".into());
-    let name: String =
-        raw.trim().chars().filter(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.')).collect();
+    let name: String = raw.trim().chars().filter(|&c| explore::key_segment::is_segment_char(c)).collect();
     if name.is_empty() { "worker".into() } else { name }
 }
 

@@ -5,9 +5,11 @@
 mod localization_section;
 mod trial_config;
 mod trial_file;
+mod trial_file_read;
 
 pub use trial_config::{ConfigError, SIM_TIME_CAP_DEFAULT_S, TICK_DT_DEFAULT_S, TrialConfig};
 pub use trial_file::{
     DriveSection, ExplorerSection, LaserSection, MapSection, OdometrySection, StartValue, TrialFile,
     TrialSection,
 };
+pub use trial_file_read::TrialFileError;

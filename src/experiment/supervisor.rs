@@ -23,6 +23,11 @@ pub trait TrialExecutor: Sync {
     fn wait_ready(&self, cancel: &AtomicBool) -> bool {
         !cancel.load(Ordering::SeqCst)
     }
+
+    /// Called by the supervisor right after it sets `cancel`: an executor whose calls block on
+    /// something other than `cancel` (a condition variable, a channel) wakes them here, so that
+    /// they see it at once instead of polling for it. The default: nothing blocks.
+    fn wake(&self) {}
 }
 
 /// How one attempt ended.
@@ -250,6 +255,7 @@ pub fn supervise(
         // On an error this cancels the running attempts; after the last result none runs, and it
         // releases the slots waiting in `wait_ready`.
         cancel.store(true, Ordering::SeqCst);
+        executor.wake();
         queue.close();
         result
     });

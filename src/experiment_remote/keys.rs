@@ -7,9 +7,7 @@ pub fn experiment_id(sha256: &str) -> String {
 
 /// A worker id is one key segment: ASCII letters, digits, '-', '_' and '.'.
 pub fn validate_worker_id(id: &str) -> Result<(), RemoteError> {
-    let ok = !id.is_empty()
-        && id.len() <= 128
-        && id.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
+    let ok = id.len() <= 128 && crate::key_segment::is_key_segment(id);
     if ok { Ok(()) } else { Err(RemoteError::WorkerId(id.to_string())) }
 }
 

@@ -5,11 +5,8 @@ use super::wire::{LeaseGrant, LeaseReply, ResultReply, ResultReport};
 use super::{LEASE_HOLD, RemoteStats};
 use std::collections::{HashMap, HashSet, VecDeque};
 use std::sync::{Condvar, Mutex, MutexGuard};
-use std::time::Duration;
+use std::time::Instant;
 use tokio::sync::oneshot;
-
-/// How often a waiting slot looks at cancellation and deadlines.
-const SLOT_POLL: Duration = Duration::from_millis(100);
 
 pub(super) struct Want {
     id: u64,
@@ -55,8 +52,21 @@ impl Shared {
         self.state.lock().unwrap_or_else(|p| p.into_inner())
     }
 
+    /// Waits for the next change of the state: every change that can let a waiting slot go on
+    /// (a request, a result, a worker's loss, a slot freed, the end, the supervisor's cancel
+    /// through [`crate::experiment::TrialExecutor::wake`]) notifies under the lock.
     pub(super) fn wait<'a>(&self, guard: MutexGuard<'a, State>) -> MutexGuard<'a, State> {
-        self.changed.wait_timeout(guard, SLOT_POLL).unwrap_or_else(|p| p.into_inner()).0
+        self.changed.wait(guard).unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// [`Self::wait`], or until `deadline`.
+    pub(super) fn wait_until<'a>(
+        &self,
+        guard: MutexGuard<'a, State>,
+        deadline: Instant,
+    ) -> MutexGuard<'a, State> {
+        let left = deadline.saturating_duration_since(Instant::now());
+        self.changed.wait_timeout(guard, left).unwrap_or_else(|p| p.into_inner()).0
     }
 
     /// A worker's request for a trial: held until a slot grants it a lease or [`LEASE_HOLD`].

@@ -10,9 +10,7 @@ pub(super) fn store_files(dir: &Path, files: &[TrialFile]) -> Result<bool, Strin
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let mut has_config = false;
     for f in files {
-        let plain = !f.name.is_empty()
-            && !f.name.starts_with('.')
-            && f.name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
+        let plain = !f.name.starts_with('.') && crate::key_segment::is_key_segment(&f.name);
         if !plain || f.name == TRIAL_RESULT_FILE {
             continue;
         }

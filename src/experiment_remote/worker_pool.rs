@@ -236,7 +236,7 @@ impl RemoteWorkers {
                 }
                 return ended;
             }
-            s = self.shared.wait(s);
+            s = self.shared.wait_until(s, deadline);
         }
     }
 
@@ -283,6 +283,13 @@ fn failed(reason: impl Into<String>) -> AttemptOutcome {
 }
 
 impl TrialExecutor for RemoteWorkers {
+    fn wake(&self) {
+        // Under the lock: a slot that has just seen `cancel` unset is already waiting, or will
+        // see it set.
+        let _s = self.shared.lock();
+        self.shared.changed.notify_all();
+    }
+
     fn wait_ready(&self, cancel: &AtomicBool) -> bool {
         let mut s = self.shared.lock();
         loop {
@@ -303,6 +310,8 @@ impl TrialExecutor for RemoteWorkers {
         {
             let mut s = self.shared.lock();
             s.reserved = s.reserved.saturating_sub(1);
+            // A smaller reservation can make another slot ready.
+            self.shared.changed.notify_all();
         }
         match self.grant(trial, attempt, cancel) {
             Err(outcome) => outcome,

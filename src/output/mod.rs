@@ -5,6 +5,7 @@
 
 mod map_file;
 mod map_image;
+mod run_dir;
 mod trial_files;
 
 pub use map_file::{
@@ -12,5 +13,6 @@ pub use map_file::{
     map_pgm, map_yaml,
 };
 pub use map_image::{MapImage, render_map};
+pub use run_dir::{RUNS_DIR, default_run_dir};
 pub(crate) use trial_files::write_atomically;
 pub use trial_files::{MAP_PGM_FILE, MAP_YAML_FILE, OutputError, tum_trajectory, write_trial_outputs};

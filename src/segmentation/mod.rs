@@ -37,11 +37,17 @@
 
 mod critical;
 mod feature_transform;
+mod map_files;
 mod regions;
 mod render;
 mod score;
 mod skeleton;
 
+pub use map_files::{
+    FileProblem, MapSegmentation, RunFile, SEGMENTS_JSON_FILE, SEGMENTS_PNG_FILE, SegmentRunError,
+    SegmentationEval, VORONOI_PNG_FILE, WrittenSegmentation, evaluate_map_segmentation, segment_map_file,
+    write_map_segmentation,
+};
 pub use render::{render_segments_png, render_voronoi_png, segment_colour};
 pub use score::{
     GT_FREE_ABOVE_GREY, MIN_REGION_PIXELS, SegmentationScore, ground_truth_rooms, score_against_ground_truth,

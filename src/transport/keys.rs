@@ -71,7 +71,7 @@ impl Channel {
 /// Checks that `s` can be one segment of a key expression: non-empty, ASCII letters, digits,
 /// `-`, `_` and `.` only.
 pub fn validate_key_segment(what: &str, s: &str) -> Result<(), String> {
-    if s.is_empty() || !s.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.')) {
+    if !crate::key_segment::is_key_segment(s) {
         return Err(format!(
             "{what} \"{s}\" must be non-empty and use only letters, digits, '-', '_' and '.'"
         ));

@@ -7,6 +7,7 @@
 //! [`crate::codec`]'s. `PROTOCOL.md` documents the key space and the byte layouts.
 
 mod chain_nodes;
+mod deployment;
 mod error;
 mod keys;
 mod launcher;
@@ -15,9 +16,14 @@ mod node_loop;
 mod node_main;
 mod node_processes;
 mod session;
+mod trial_monitor;
 
 pub use chain_nodes::{
     ChainNode, DriveChain, ExplorerChain, SensorChain, SlamChain, StepOutputs, TickInputs,
+};
+pub use deployment::{
+    DEFAULT_ROUTER_PORT, DEPLOY_REPORT_FILE, DeployError, DeployOptions, RouterEndpoint, default_trial_id,
+    run_deployed,
 };
 pub use error::TransportError;
 pub use keys::{Channel, FINAL_REPORT_PARAMETER, NODE_NAMES, TrialKeys, validate_key_segment};
@@ -29,3 +35,4 @@ pub use node_loop::{NodeLoopOptions, fetch_spec, run_node};
 pub use node_main::{NodeCli, close_bounded, node_main, spawn_signal_handler};
 pub use node_processes::{NODE_TERM_GRACE, NodeProcessError, NodeProcesses};
 pub use session::{SessionOptions, open_session, read_vm_kib, zenoh_runtime};
+pub use trial_monitor::{DEFAULT_WATCH_ROBOT, WatchEnd, WatchError, WatchEvent, WatchOptions, watch_trial};

@@ -74,6 +74,28 @@ fn missing_and_malformed_maps() {
     assert_fails_with(&["run", "--world", yaml.to_str().unwrap()], &["garbage.png"]);
 }
 
+/// Every cause of an error is said once: a library error that names its cause, printed with its
+/// chain of sources, once printed the cause twice (`image too large (…): image too large (…)`).
+#[test]
+fn each_cause_of_an_error_is_said_once() {
+    let dir = scratch_dir("cli", "causes");
+    let yaml = dir.join("huge.yaml");
+    std::fs::write(&yaml, "image: huge.pgm\nresolution: 0.05\norigin: [0, 0, 0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n").unwrap();
+    std::fs::write(dir.join("huge.pgm"), b"P5\n70000 70000\n255\n").unwrap();
+    let missing = dir.join("missing.yaml");
+    std::fs::write(&missing, "image: absent.pgm\nresolution: 0.05\norigin: [0, 0, 0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n").unwrap();
+    let no_file = dir.join("no-such-experiment.toml");
+    for (args, cause) in [
+        (vec!["run", "--world", yaml.to_str().unwrap()], "image too large"),
+        (vec!["run", "--world", missing.to_str().unwrap()], "No such file or directory"),
+        (vec!["experiment", no_file.to_str().unwrap()], "No such file or directory"),
+    ] {
+        let (ok, _, err) = explore(&args);
+        assert!(!ok, "{args:?} should fail");
+        assert_eq!(err.matches(cause).count(), 1, "{args:?}: {cause:?} once, got: {err}");
+    }
+}
+
 #[test]
 fn help_lists_every_flag_with_its_default() {
     let (ok, out, _) = explore(&["run", "--help"]);

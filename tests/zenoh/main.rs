@@ -7,4 +7,5 @@
 mod common;
 
 mod deploy;
+mod experiment_processes;
 mod workers;

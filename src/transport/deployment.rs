@@ -1,0 +1,214 @@
+//! One trial deployed as processes (`explore run --deploy processes`, and each trial of `explore
+//! experiment --deploy processes`): the launcher in this process, the four nodes as child
+//! processes that talk over Zenoh, through a router embedded here or one joined with `--connect`.
+
+use super::{
+    DeployFailure, DeployOutcome, LaunchOptions, NodeProcessError, NodeProcesses, SessionOptions,
+    TransportError, close_bounded, open_session, run_launcher, spawn_signal_handler, validate_key_segment,
+    zenoh_runtime,
+};
+use crate::config::TrialConfig;
+use crate::key_segment::key_segment_from;
+use crate::message::TrialStatus;
+use crate::output::{OutputError, write_trial_outputs};
+use crate::runtime::TrialSetup;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+use tokio_util::sync::CancellationToken;
+
+/// The embedded router's port when nothing else is asked for and it is free: Zenoh's own
+/// default (zenohd listens on 7447).
+pub const DEFAULT_ROUTER_PORT: u16 = 7447;
+/// How many ports the embedded router tries when it picks its own: a port found free can be taken
+/// by another process (another trial starting at the same moment) before the router binds it.
+const EMBEDDED_PORT_TRIES: u32 = 8;
+/// How long node processes may take to exit after a trial that ended well (they send their final
+/// reports first); after a failure they are stopped at once.
+const NODE_EXIT_GRACE: Duration = Duration::from_secs(10);
+/// The launcher's report of a deployed trial, in its output directory.
+pub const DEPLOY_REPORT_FILE: &str = "deploy.json";
+
+/// Where the trial's Zenoh router is.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum RouterEndpoint {
+    /// Join this router (e.g. a zenohd on `tcp/HOST:7447`); the nodes connect to it too.
+    Connect(String),
+    /// Embed a router listening on this endpoint.
+    Listen(String),
+    /// Embed a router on loopback: [`DEFAULT_ROUTER_PORT`] if free, else a port the system
+    /// reports free, tried again on another port if it was taken meanwhile.
+    EmbeddedLoopback,
+}
+
+/// How a trial is deployed.
+#[derive(Debug, Clone)]
+pub struct DeployOptions {
+    pub router: RouterEndpoint,
+    /// A Zenoh configuration file (JSON5) for the launcher's session.
+    pub zenoh_config: Option<PathBuf>,
+    /// The trial id and robot name: the second and third segments of every key.
+    pub trial: String,
+    pub robot: String,
+    /// Time without a recorded tick after which the chain counts as stalled.
+    pub stall_timeout: Duration,
+    /// Start no node process: wait for nodes started by hand or on other machines.
+    pub external_nodes: bool,
+    /// The directory holding the node binaries (`explore-sensor`, …).
+    pub node_dir: PathBuf,
+}
+
+/// Why a deployed trial did not finish.
+#[derive(Debug, thiserror::Error)]
+pub enum DeployError {
+    #[error("{0}")]
+    Invalid(String),
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    #[error("starting the tokio runtime: {0}")]
+    Runtime(std::io::Error),
+    #[error(transparent)]
+    Nodes(#[from] NodeProcessError),
+    /// The trial failed after ticks were recorded; what it had done is in `dir`.
+    #[error(
+        "{error}\n(the {ticks} ticks recorded until then are in {}: {files} files, termination `error`)",
+        dir.display()
+    )]
+    FailedWithPartial { error: TransportError, ticks: u64, dir: PathBuf, files: usize },
+    #[error("{error}; and writing the partial results failed: {write}")]
+    PartialNotWritten { error: TransportError, write: OutputError },
+    #[error(transparent)]
+    Output(#[from] OutputError),
+}
+
+/// The default trial id of a configuration: `<world file stem>-<strategy>-seed<seed>`.
+pub fn default_trial_id(config: &TrialConfig) -> String {
+    let stem =
+        Path::new(&config.world).file_stem().map_or("world".into(), |s| s.to_string_lossy().into_owned());
+    key_segment_from(&format!("{stem}-{}-seed{}", config.strategy, config.seed))
+}
+
+fn loopback_endpoint(port: u16) -> String {
+    format!("tcp/127.0.0.1:{port}")
+}
+
+/// A loopback port the system reports free now.
+fn free_loopback_port() -> Result<u16, DeployError> {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .map_err(|e| DeployError::Invalid(format!("finding a free loopback port: {e}")))
+}
+
+fn router_options(options: &DeployOptions, listen: String) -> SessionOptions {
+    SessionOptions {
+        listen: vec![listen],
+        config_file: options.zenoh_config.clone(),
+        mode: Some("router".into()),
+        ..SessionOptions::default()
+    }
+}
+
+/// Opens the launcher's session as `options.router` says; returns it with the endpoint the nodes
+/// connect to.
+async fn open_launcher_session(options: &DeployOptions) -> Result<(zenoh::Session, String), DeployError> {
+    match &options.router {
+        RouterEndpoint::Connect(c) => {
+            let session_options = SessionOptions {
+                connect: vec![c.clone()],
+                config_file: options.zenoh_config.clone(),
+                ..SessionOptions::default()
+            };
+            Ok((open_session(&session_options).await?, c.clone()))
+        }
+        RouterEndpoint::Listen(l) => {
+            Ok((open_session(&router_options(options, l.clone())).await?, l.clone()))
+        }
+        RouterEndpoint::EmbeddedLoopback => {
+            let mut port = if std::net::TcpListener::bind(("127.0.0.1", DEFAULT_ROUTER_PORT)).is_ok() {
+                DEFAULT_ROUTER_PORT
+            } else {
+                free_loopback_port()?
+            };
+            let mut tries = 1;
+            loop {
+                let endpoint = loopback_endpoint(port);
+                match open_session(&router_options(options, endpoint.clone())).await {
+                    Ok(session) => return Ok((session, endpoint)),
+                    // The port was taken between the check and the bind: another one. A
+                    // configuration error fails every port alike and is reported after the tries.
+                    Err(e) if tries >= EMBEDDED_PORT_TRIES => return Err(e.into()),
+                    Err(_) => {
+                        tries += 1;
+                        port = free_loopback_port()?;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Runs the trial of `config` on `setup` deployed as processes and writes its launcher report
+/// ([`DEPLOY_REPORT_FILE`]) into `out`; `on_ready` is told the endpoint the nodes connect to
+/// once the router is up (before any node starts). A trial that fails after recording ticks
+/// writes what it had (summary with termination `error`, trajectories, map) into `out` first.
+/// Stops on SIGINT or SIGTERM like a node does. Spawn from a thread that lives as long as the
+/// trial: the node processes' parent-death signal is tied to it.
+pub fn run_deployed(
+    options: &DeployOptions,
+    config: &TrialConfig,
+    setup: &TrialSetup,
+    out: &Path,
+    on_ready: impl FnOnce(&str),
+    on_status: impl FnMut(&TrialStatus),
+) -> Result<DeployOutcome, DeployError> {
+    if options.stall_timeout.is_zero() {
+        return Err(DeployError::Invalid("the stall timeout must be positive".into()));
+    }
+    validate_key_segment("--trial", &options.trial).map_err(DeployError::Invalid)?;
+    validate_key_segment("--robot", &options.robot).map_err(DeployError::Invalid)?;
+    let mut launch = LaunchOptions::new(&options.trial, &options.robot);
+    launch.stall_timeout = options.stall_timeout;
+    let runtime = zenoh_runtime().map_err(DeployError::Runtime)?;
+    let outcome = runtime.block_on(async {
+        let cancel = CancellationToken::new();
+        spawn_signal_handler(cancel.clone());
+        let (session, node_endpoint) = open_launcher_session(options).await?;
+        on_ready(&node_endpoint);
+        let mut children = if options.external_nodes {
+            NodeProcesses::default()
+        } else {
+            match NodeProcesses::spawn(&options.node_dir, &options.trial, &options.robot, &node_endpoint) {
+                Ok(c) => c,
+                Err(e) => {
+                    close_bounded(&session).await;
+                    return Err(e.into());
+                }
+            }
+        };
+        let outcome = run_launcher(&session, config, setup, &launch, &mut children, cancel, on_status).await;
+        children.reap(if outcome.is_ok() { NODE_EXIT_GRACE } else { Duration::ZERO });
+        close_bounded(&session).await;
+        Ok::<_, DeployError>(outcome)
+    });
+    runtime.shutdown_timeout(Duration::from_secs(1));
+    let outcome = match outcome? {
+        Ok(o) => o,
+        Err(DeployFailure { error, partial: Some(partial) }) => {
+            return Err(match write_trial_outputs(out, &partial) {
+                Ok(files) => DeployError::FailedWithPartial {
+                    error,
+                    ticks: partial.summary.ticks,
+                    dir: out.to_path_buf(),
+                    files: files.len(),
+                },
+                Err(write) => DeployError::PartialNotWritten { error, write },
+            });
+        }
+        Err(DeployFailure { error, partial: None }) => return Err(error.into()),
+    };
+    let json =
+        serde_json::to_string_pretty(&outcome.report).map_err(|e| DeployError::Invalid(e.to_string()))?;
+    std::fs::create_dir_all(out).map_err(|source| OutputError::Io { path: out.to_path_buf(), source })?;
+    crate::output::write_atomically(out, DEPLOY_REPORT_FILE, format!("{json}\n").as_bytes())?;
+    Ok(outcome)
+}
