@@ -67,7 +67,6 @@ pub fn run_processes(
 ) -> Result<TrialResult> {
     use anyhow::Context;
     use explore::transport::{DeployOptions, RouterEndpoint, default_trial_id, run_deployed};
-    use std::time::Duration;
 
     if !(args.stall_timeout_s.is_finite() && args.stall_timeout_s > 0.0) {
         bail!("--stall-timeout-s must be a positive number of seconds, got {}", args.stall_timeout_s);
@@ -87,7 +86,7 @@ pub fn run_processes(
         zenoh_config: args.zenoh_config.clone(),
         trial: args.trial.clone().unwrap_or_else(|| default_trial_id(config)),
         robot: args.robot.clone(),
-        stall_timeout: Duration::from_secs_f64(args.stall_timeout_s),
+        stall_timeout: crate::seconds_flag("--stall-timeout-s", args.stall_timeout_s)?,
         external_nodes: args.external_nodes,
         node_dir,
     };

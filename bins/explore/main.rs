@@ -120,6 +120,15 @@ pub(crate) fn parse_start(s: &str) -> Result<StartPose> {
 
 /// The world and its start pose: `start` if given (`auto`: the widest free cell), else the
 /// world's own, else the widest free cell.
+/// A `--*-s` flag's seconds as a duration: an error naming the flag for a value no duration holds
+/// (negative, NaN, infinite or beyond about 584 billion years), never a panic.
+#[cfg(feature = "zenoh")]
+pub(crate) fn seconds_flag(flag: &str, seconds: f64) -> Result<std::time::Duration> {
+    std::time::Duration::try_from_secs_f64(seconds).map_err(|_| {
+        anyhow::anyhow!("{flag} must be a finite, non-negative number of seconds, got {seconds}")
+    })
+}
+
 pub(crate) fn load_world(arg: &str, start: Option<StartPose>) -> Result<(Arc<World>, Pose2)> {
     let spec = resolve_world(arg, FreeRule::MapServer).with_context(|| format!("--world {arg}"))?;
     let start = spec.start_pose(start).with_context(|| format!("--world {arg}: the map has no free cell"))?;

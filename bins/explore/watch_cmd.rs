@@ -4,7 +4,6 @@ use anyhow::{Result, bail};
 use clap::Args;
 use explore::transport::{SessionOptions, WatchEnd, WatchEvent, WatchOptions, watch_trial};
 use std::path::PathBuf;
-use std::time::Duration;
 use tokio_util::sync::CancellationToken;
 
 #[derive(Debug, Args)]
@@ -42,8 +41,8 @@ pub fn watch(args: WatchArgs) -> Result<()> {
         },
         trial: args.trial.clone(),
         robot: args.robot.clone(),
-        timeout: Duration::from_secs_f64(args.timeout_s),
-        every: Duration::from_secs_f64(args.every_s),
+        timeout: crate::seconds_flag("--timeout-s", args.timeout_s)?,
+        every: crate::seconds_flag("--every-s", args.every_s)?,
     };
     match watch_trial(&options, &CancellationToken::new(), print_event)? {
         WatchEnd::Finished { trial, termination, tick, live_updates, rejected } => say!(

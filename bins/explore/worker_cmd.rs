@@ -68,7 +68,7 @@ pub fn worker(args: WorkerArgs) -> Result<()> {
         out: args.out.unwrap_or_else(|| PathBuf::from("runs/worker")),
         exe: std::env::current_exe().context("locating the explore binary")?,
         experiment_sha256: args.experiment_sha256,
-        patience: Duration::from_secs_f64(args.patience_s),
+        patience: crate::seconds_flag("--patience-s", args.patience_s)?,
     };
     // Polled once the worker has joined: until then, Ctrl-C ends the process as usual.
     let interrupt = async {

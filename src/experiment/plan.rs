@@ -11,6 +11,9 @@ use std::path::{Path, PathBuf};
 /// takes about 5 s in a release build, so this leaves a wide margin for slow machines, SLAM and
 /// debug builds while still bounding a hung trial.
 pub const TRIAL_TIME_LIMIT_DEFAULT_S: f64 = 1800.0;
+/// The longest `time_limit_s` accepted: a year. A longer one is a typo, and one beyond what a
+/// `Duration` holds (about 5.8e11 years) would not survive the conversion.
+pub const TRIAL_TIME_LIMIT_MAX_S: f64 = 365.0 * 24.0 * 3600.0;
 /// Default number of attempts of a trial before it is recorded as failed.
 pub const MAX_ATTEMPTS_DEFAULT: u32 = 3;
 /// The first seed of `runs = N` (seeds `1..=N`, as `explore run` defaults to seed 1).
@@ -153,10 +156,10 @@ impl Experiment {
         let sweeps = resolve_sweeps(&file.sweeps)?;
         check_overrides("[config]", &file.config)?;
         let time_limit_s = file.time_limit_s.unwrap_or(TRIAL_TIME_LIMIT_DEFAULT_S);
-        if !(time_limit_s.is_finite() && time_limit_s > 0.0) {
+        if !(time_limit_s.is_finite() && time_limit_s > 0.0 && time_limit_s <= TRIAL_TIME_LIMIT_MAX_S) {
             return Err(ExperimentError::Invalid {
                 key: "time_limit_s",
-                what: "a positive number of seconds",
+                what: "a positive number of seconds, at most a year (31536000)",
                 value: time_limit_s.to_string(),
             });
         }

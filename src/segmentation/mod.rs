@@ -30,7 +30,7 @@
 //!
 //! The work is done on the bounding box of the free cells plus a one-cell obstacle border (the
 //! outside of the grid is an obstacle). Every free cell gets a segment; a free component without a
-//! critical point is one segment (tiny free specks inside walls too). No I/O, deterministic.
+//! critical point is one segment (tiny free specks inside walls too). Deterministic; only `map_files` (the `explore segment` and `segment-eval` pipelines) reads and writes files.
 //!
 //! [`score_against_ground_truth`] scores labels like the ipa room-segmentation benchmark;
 //! [`render_segments_png`] and [`render_voronoi_png`] draw Fig. 6-style pictures.

@@ -58,12 +58,15 @@ fn run<N: ChainNode>(
     cli: NodeCli,
     build: fn(&TrialSpec) -> Result<N, TransportError>,
 ) -> Result<(), TransportError> {
-    if !(cli.spec_timeout_s.is_finite() && cli.spec_timeout_s > 0.0) {
-        return Err(TransportError::Config(format!(
-            "--spec-timeout-s must be a positive number, got {}",
-            cli.spec_timeout_s
-        )));
-    }
+    let spec_timeout = match Duration::try_from_secs_f64(cli.spec_timeout_s) {
+        Ok(d) if !d.is_zero() => d,
+        _ => {
+            return Err(TransportError::Config(format!(
+                "--spec-timeout-s must be a positive number, got {}",
+                cli.spec_timeout_s
+            )));
+        }
+    };
     let keys = TrialKeys::new(&cli.trial, &cli.robot)
         .map_err(|message| TransportError::Setup { node: N::NAME, message })?;
     let options = SessionOptions {
@@ -83,7 +86,7 @@ fn run<N: ChainNode>(
         let loop_options = NodeLoopOptions::default();
         let result = async {
             let spec = tokio::select! {
-                s = fetch_spec(&session, &keys, Duration::from_secs_f64(cli.spec_timeout_s)) => s?,
+                s = fetch_spec(&session, &keys, spec_timeout) => s?,
                 _ = cancel.cancelled() => return Err(TransportError::Interrupted),
             };
             let node = build(&spec)?;

@@ -56,6 +56,25 @@ fn negative_and_nan_parameters() {
     assert_fails_with(&["run", "--config", dir.join("missing.toml").to_str().unwrap()], &["missing.toml"]);
 }
 
+/// A seconds flag beyond what a duration holds is refused naming the flag (the conversion used to
+/// panic).
+#[cfg(feature = "zenoh")]
+#[test]
+fn seconds_flags_beyond_any_duration() {
+    assert_fails_with(
+        &["watch", "--connect", "tcp/127.0.0.1:9", "--timeout-s", "1e20"],
+        &["--timeout-s", "seconds"],
+    );
+    assert_fails_with(
+        &["run", "--deploy", "processes", "--stall-timeout-s", "1e20"],
+        &["--stall-timeout-s", "seconds"],
+    );
+    assert_fails_with(
+        &["worker", "--connect", "tcp/127.0.0.1:9", "--patience-s", "1e20"],
+        &["--patience-s", "seconds"],
+    );
+}
+
 #[test]
 fn missing_and_malformed_maps() {
     let dir = scratch_dir("cli", "maps");

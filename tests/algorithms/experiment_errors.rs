@@ -61,6 +61,8 @@ fn bad_experiment_files_are_clear_errors() {
         ("zero limit", "0.0", "got 0"),
         ("negative limit", "-1.0", "got -1"),
         ("NaN limit", "nan", "got NaN"),
+        // Beyond what a Duration holds: the conversion used to panic.
+        ("huge limit", "1e20", "at most a year"),
     ] {
         rejects(
             name,
