@@ -1,8 +1,7 @@
 //! `explore`: run frontier-exploration trials and benchmark the kernels.
 
 use anyhow::{Context, Result, bail};
-use clap::{Args, Parser, Subcommand};
-use explore::bench::run_kernels;
+use clap::{Parser, Subcommand};
 use explore::geometry::Pose2;
 use explore::world::{FreeRule, START_AUTO, StartPose, World, resolve_world};
 use std::process::ExitCode;
@@ -25,6 +24,7 @@ macro_rules! tell {
     }};
 }
 
+mod bench_cmd;
 mod deploy_cmd;
 mod experiment_cmd;
 mod progress_ui;
@@ -56,7 +56,7 @@ enum Command {
     Run(run_cmd::RunArgs),
     /// Time the kernels (distance transform, reachability, frontiers, ray casting, scan
     /// integration) on a world's own grid at its native resolution.
-    Bench(BenchArgs),
+    Bench(bench_cmd::BenchArgs),
     /// Segment a map into rooms at the critical points of its Voronoi diagram (Holz et al. 2010,
     /// sec. 2.4); write segments.png, voronoi.png and segments.json.
     Segment(segment_cmd::SegmentArgs),
@@ -85,19 +85,6 @@ enum Command {
     Worldgen(worldgen_cmd::WorldgenArgs),
 }
 
-#[derive(Args)]
-struct BenchArgs {
-    /// World whose grid the kernels run on [default: cave]
-    #[arg(long, default_value = "cave")]
-    world: String,
-    /// Print one JSON object instead of a table
-    #[arg(long)]
-    json: bool,
-    /// Runs per kernel; the median is reported
-    #[arg(long, default_value_t = 15)]
-    repeats: usize,
-}
-
 /// `--start`: `auto` or `x_m,y_m,theta_deg`.
 pub(crate) fn parse_start(s: &str) -> Result<StartPose> {
     if s.trim() == START_AUTO {
@@ -118,8 +105,6 @@ pub(crate) fn parse_start(s: &str) -> Result<StartPose> {
     Ok(StartPose::At(Pose2::new(v[0], v[1], v[2].to_radians())))
 }
 
-/// The world and its start pose: `start` if given (`auto`: the widest free cell), else the
-/// world's own, else the widest free cell.
 /// A `--*-s` flag's seconds as a duration: an error naming the flag for a value no duration holds
 /// (negative, NaN, infinite or beyond about 584 billion years), never a panic.
 #[cfg(feature = "zenoh")]
@@ -129,47 +114,12 @@ pub(crate) fn seconds_flag(flag: &str, seconds: f64) -> Result<std::time::Durati
     })
 }
 
+/// The world and its start pose: `start` if given (`auto`: the widest free cell), else the
+/// world's own, else the widest free cell.
 pub(crate) fn load_world(arg: &str, start: Option<StartPose>) -> Result<(Arc<World>, Pose2)> {
     let spec = resolve_world(arg, FreeRule::MapServer).with_context(|| format!("--world {arg}"))?;
     let start = spec.start_pose(start).with_context(|| format!("--world {arg}: the map has no free cell"))?;
     Ok((Arc::new(spec.world), start))
-}
-
-fn bench(args: BenchArgs) -> Result<()> {
-    if args.repeats == 0 {
-        bail!("--repeats must be at least 1");
-    }
-    let (world, start) = load_world(&args.world, None)?;
-    let r = run_kernels(&world, start, args.repeats)?;
-    if args.json {
-        say!("{}", serde_json::to_string_pretty(&r)?);
-    } else {
-        say!(
-            "world {} ({} x {} cells at {} m, {} cells)",
-            r.world,
-            r.width,
-            r.height,
-            r.resolution_m,
-            r.cells
-        );
-        say!("distance transform       {:>10.2} ns/cell", r.edt_ns_per_cell);
-        say!(
-            "reachability (Dijkstra)  {:>10.2} ns/cell ({:.2} ns per reached cell, {} reached)",
-            r.reachability_ns_per_cell,
-            r.reachability_ns_per_reached_cell,
-            r.reachable_cells
-        );
-        say!(
-            "frontier extraction      {:>10.2} ns/cell ({} frontier cells)",
-            r.frontiers_ns_per_cell,
-            r.frontier_cells
-        );
-        say!("re-check (goal still a frontier?) {:>6.2} ns per check", r.recheck_ns_per_check);
-        say!("ray casting (grid)       {:>10.3} M rays/s", r.raycast_rays_per_s / 1e6);
-        say!("ray casting (parry2d)    {:>10.3} M rays/s", r.raycast_parry_rays_per_s / 1e6);
-        say!("scan integration         {:>10.2} us per 181-beam scan", r.scan_integration_us);
-    }
-    Ok(())
 }
 
 fn main() -> ExitCode {
@@ -182,7 +132,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run(a) => run_cmd::run(a),
-        Command::Bench(a) => bench(a),
+        Command::Bench(a) => bench_cmd::bench(a),
         Command::Segment(a) => segment_cmd::segment_map(a),
         Command::SegmentEval(a) => segment_cmd::segment_eval(a),
         #[cfg(feature = "zenoh")]
