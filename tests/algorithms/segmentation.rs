@@ -4,9 +4,9 @@
 use crate::common::{explore, scratch_dir};
 use explore::segmentation::{
     Segmentation, SegmentationParams, render_segments_png, render_voronoi_png, score_against_ground_truth,
-    score_labels, segment,
+    score_labels, segment, segment_map_file,
 };
-use explore::world::{FreeRule, GreyImage, World, decode_image};
+use explore::world::{FreeRule, GreyImage, decode_image};
 use std::path::{Path, PathBuf};
 
 const RES: f64 = 0.05;
@@ -402,15 +402,10 @@ fn data(name: &str) -> PathBuf {
 
 #[test]
 fn benchmark_map_freiburg52_scores_well() {
-    let world = World::load(&data("ipa_Freiburg52_scan.yaml"), FreeRule::GreyAtLeast(250)).unwrap();
-    let g = world.geometry();
-    let seg = segment(
-        world.free_mask(),
-        g.width as usize,
-        g.height as usize,
-        g.resolution_m,
-        &SegmentationParams::default(),
-    );
+    // Through the pipeline `explore segment` runs: the map loaded, segmented with the defaults.
+    let seg = segment_map_file(&data("ipa_Freiburg52_scan.yaml"), FreeRule::GreyAtLeast(250))
+        .expect("the benchmark map segments")
+        .segmentation;
     let gt = decode_image(&std::fs::read(data("ipa_Freiburg52_scan_gt_segmentation.png")).unwrap()).unwrap();
     let s = score_against_ground_truth(&seg.labels, seg.width, seg.height, &gt).unwrap();
     assert_eq!(s.rooms, 10);
