@@ -68,7 +68,8 @@ pub fn run_processes(
     use anyhow::Context;
     use explore::transport::{DeployOptions, RouterEndpoint, default_trial_id, run_deployed};
 
-    if !(args.stall_timeout_s.is_finite() && args.stall_timeout_s > 0.0) {
+    let stall_timeout = crate::seconds_flag("--stall-timeout-s", args.stall_timeout_s)?;
+    if stall_timeout.is_zero() {
         bail!("--stall-timeout-s must be a positive number of seconds, got {}", args.stall_timeout_s);
     }
     let router = match (&args.connect, &args.listen) {
@@ -86,7 +87,7 @@ pub fn run_processes(
         zenoh_config: args.zenoh_config.clone(),
         trial: args.trial.clone().unwrap_or_else(|| default_trial_id(config)),
         robot: args.robot.clone(),
-        stall_timeout: crate::seconds_flag("--stall-timeout-s", args.stall_timeout_s)?,
+        stall_timeout,
         external_nodes: args.external_nodes,
         node_dir,
     };
