@@ -67,6 +67,15 @@ pub const NOVEL_MAP_MAX_CORRESPONDENCES: usize = 2;
 /// than its range, into ground the map has never seen, and would otherwise dead-reckon until it
 /// returns to mapped ground; one bad scan is still refused).
 pub const NOVEL_SCAN_STREAK: u32 = 5;
+/// A new-ground scan is mapped at its own registration, not at the prediction, when that
+/// registration converged with at least this many inliers and passed every other quality test
+/// (residual, correction, agreement with odometry). At a start in a room wider than the laser's
+/// range the map is a few far returns while the robot turns in place; the scan that first maps
+/// the walls matched 6–9 of them, and its registration was 0.2° nearer the true heading than the
+/// odometry, which a heading error that every later scan inherits makes 0.9 m of ATE. Over 13
+/// maps × 2 seeds (closest-rr) it changed one trial, `ipa_office_g` seed 1: ATE 0.879 → 0.075 m,
+/// coverage 0.926 → 0.998; the 25 others kept their trajectory bit for bit.
+pub const NOVEL_REGISTERED_MIN_INLIERS: u32 = 6;
 
 /// A registration that disagrees with the odometry prediction is accepted after all (a
 /// relocalization) when this many consecutive ticks' registrations found the same correction of
@@ -388,8 +397,21 @@ impl Slam {
                 // scans like it keep coming (see [`NOVEL_SCAN_STREAK`]).
                 self.novel_streak = 0;
                 self.stats.novel_scans += 1;
-                self.insert(&points, prediction);
-                Registration::Accepted(self.after_insertion(scan.tick, prediction, odom, &points))
+                // Mapped where its own registration put it if that registration is good in
+                // every respect but the number of inliers: what it matched is the only evidence
+                // of the heading besides odometry (see [`NOVEL_REGISTERED_MIN_INLIERS`]).
+                let registered = outcome.converged
+                    && outcome.inliers >= NOVEL_REGISTERED_MIN_INLIERS
+                    && outcome.rmse_m <= self.config.max_rmse_m
+                    && self.within_correction_limits(&outcome, prediction)
+                    && predicted.mahalanobis_sq(outcome.pose_in_map, prediction)
+                        <= self.config.max_odometry_disagreement_chi2;
+                let at = if registered { outcome.pose_in_map } else { prediction };
+                if registered {
+                    self.last = Some((at, odom));
+                }
+                self.insert(&points, at);
+                Registration::Accepted(self.after_insertion(scan.tick, at, odom, &points))
             }
             Err(reason) => {
                 if reason != RegistrationFailure::TooFewCorrespondences {
@@ -538,6 +560,13 @@ impl Slam {
         } else {
             Ok(())
         }
+    }
+
+    /// Whether a registration corrects the prediction by no more than the quality test allows.
+    fn within_correction_limits(&self, o: &IcpOutcome, prediction: Pose2) -> bool {
+        let moved_m = o.pose_in_map.position().distance_m(prediction.position());
+        let turned_rad = normalize_angle_rad(o.pose_in_map.theta_rad - prediction.theta_rad).abs();
+        moved_m <= self.config.max_correction_m && turned_rad <= self.config.max_correction_rad
     }
 
     fn insert(&mut self, points: &ScanPoints, pose: Pose2) {

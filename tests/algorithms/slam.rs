@@ -373,3 +373,50 @@ fn unseen_ground_after_a_blind_stretch_is_mapped_but_one_odd_scan_is_not() {
     assert_eq!(stats.novel_scans, 1);
     assert_eq!(stats.registration_failures, u64::from(NOVEL_SCAN_STREAK));
 }
+
+/// A hall 39 m wide with one pillar 4.9 m from the start and a wall 6.5 m north of it: at the
+/// start the laser, facing south, sees only the pillar; turned north-east it sees the pillar
+/// again and the wall for the first time.
+fn hall_with_a_pillar() -> Arc<World> {
+    let res = 0.05;
+    let (w, h) = (800u32, 800u32);
+    let free = (0..(w * h) as usize)
+        .map(|i| {
+            let (x, y) = ((i % w as usize) as f64 * res, (i / w as usize) as f64 * res);
+            let inside = (0.5..39.5).contains(&x) && (0.5..39.5).contains(&y);
+            let pillar = (24.0..25.0).contains(&x) && (17.5..18.5).contains(&y);
+            let wall = (14.0..30.0).contains(&x) && (26.5..27.0).contains(&y);
+            inside && !pillar && !wall
+        })
+        .collect();
+    let g = GridGeometry::new(WorldPoint::new(0.0, 0.0), res, w, h);
+    Arc::new(World::from_free_mask("hall-with-a-pillar", g, free).expect("hall world"))
+}
+
+/// The scan that first maps the wall matches only the pillar's few returns, too few for the
+/// quality test, and is mapped as new ground. Its registration against them is still the best
+/// evidence of the heading after a turn whose odometry is 0.5° off, so it is mapped there and not
+/// at the prediction, or the wall and all that is mapped after it would be turned by 0.5°.
+#[test]
+fn new_ground_is_mapped_at_its_registration_when_the_few_returns_it_matched_agree() {
+    let world = hall_with_a_pillar();
+    let g = world.geometry();
+    let mut sensor = SensorNode::new(LaserConfig::default(), world.clone(), 7);
+    let mut slam =
+        Slam::new(SlamConfig::default(), 181, MapConfig::default().geometry_for(g.origin, g.max_corner()));
+    let facing_south = Pose2::new(20.0, 20.0, (-90f64).to_radians());
+    let scan0 = sensor.step(&TruePose { tick: 0, true_pose_in_world: facing_south });
+    assert!(matches!(slam.step(&scan0, &odom(0, facing_south)), Registration::Accepted(_)));
+    let pillar_points = slam.map().len();
+    assert!((6..40).contains(&pillar_points), "the first scan maps the pillar only: {pillar_points} points");
+    let truth = Pose2::new(20.0, 20.0, 45.5f64.to_radians());
+    let odometry = Pose2::new(20.0, 20.0, 45f64.to_radians());
+    let scan1 = sensor.step(&TruePose { tick: 1, true_pose_in_world: truth });
+    let r = slam.step(&scan1, &odom(1, odometry));
+    let Registration::Accepted(p) = r else { panic!("the scan that sees the wall: {r:?}") };
+    assert_eq!(slam.stats().novel_scans, 1, "mapped as new ground");
+    assert!(slam.map().len() > pillar_points + 50, "the wall is mapped: {} points", slam.map().len());
+    let error_deg = (p.theta_rad - truth.theta_rad).to_degrees().abs();
+    assert!(error_deg < 0.25, "heading {error_deg:.3}° from the truth; the prediction was 0.5° off");
+    assert!(p.position().distance_m(truth.position()) < 0.02, "{p:?}");
+}
