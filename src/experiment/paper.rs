@@ -1,13 +1,15 @@
 //! The published path lengths of Holz, Basilico, Amigoni and Behnke (2010), Tables 1–3: mean ±
 //! standard deviation over 10 runs, in metres.
 
+use crate::strategy::StrategyKind;
+use StrategyKind::{Closest, ClosestRr, ClosestRrSeg, DecisionTheoretic as Dt, Random};
+
 /// One published row.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PaperResult {
     /// Our name of the world.
     pub world: &'static str,
-    /// Our name of the strategy kind.
-    pub strategy: &'static str,
+    pub strategy: StrategyKind,
     /// For `dt`: the number of samples n.
     pub dt_samples: Option<usize>,
     pub mean_m: f64,
@@ -21,7 +23,7 @@ pub const PAPER_RUNS: usize = 10;
 
 const fn row(
     world: &'static str,
-    strategy: &'static str,
+    strategy: StrategyKind,
     dt_samples: Option<usize>,
     mean_m: f64,
     std_m: f64,
@@ -32,26 +34,30 @@ const fn row(
 
 /// Tables 1 (the open cave), 2 (the AVZ building) and 3 (the Stage hospital).
 pub const PAPER_RESULTS: [PaperResult; 16] = [
-    row("cave", "random", None, 102.84, 34.50, "Table 1"),
-    row("cave", "closest", None, 73.71, 1.00, "Table 1"),
-    row("cave", "closest-rr", None, 70.45, 0.97, "Table 1"),
-    row("cave", "closest-rr-seg", None, 72.89, 5.77, "Table 1"),
-    row("cave", "dt", Some(100), 100.01, 17.64, "Table 1"),
-    row("cave", "dt", Some(500), 98.27, 11.76, "Table 1"),
-    row("avz", "random", None, 601.51, 141.93, "Table 2"),
-    row("avz", "closest", None, 382.07, 3.99, "Table 2"),
-    row("avz", "closest-rr", None, 361.88, 3.01, "Table 2"),
-    row("avz", "closest-rr-seg", None, 359.77, 12.91, "Table 2"),
-    row("avz", "dt", Some(500), 447.68, 32.78, "Table 2"),
-    row("hospital", "random", None, 669.17, 186.41, "Table 3"),
-    row("hospital", "closest", None, 281.07, 3.82, "Table 3"),
-    row("hospital", "closest-rr", None, 253.09, 3.12, "Table 3"),
-    row("hospital", "closest-rr-seg", None, 221.37, 19.97, "Table 3"),
-    row("hospital", "dt", Some(500), 312.68, 38.11, "Table 3"),
+    row("cave", Random, None, 102.84, 34.50, "Table 1"),
+    row("cave", Closest, None, 73.71, 1.00, "Table 1"),
+    row("cave", ClosestRr, None, 70.45, 0.97, "Table 1"),
+    row("cave", ClosestRrSeg, None, 72.89, 5.77, "Table 1"),
+    row("cave", Dt, Some(100), 100.01, 17.64, "Table 1"),
+    row("cave", Dt, Some(500), 98.27, 11.76, "Table 1"),
+    row("avz", Random, None, 601.51, 141.93, "Table 2"),
+    row("avz", Closest, None, 382.07, 3.99, "Table 2"),
+    row("avz", ClosestRr, None, 361.88, 3.01, "Table 2"),
+    row("avz", ClosestRrSeg, None, 359.77, 12.91, "Table 2"),
+    row("avz", Dt, Some(500), 447.68, 32.78, "Table 2"),
+    row("hospital", Random, None, 669.17, 186.41, "Table 3"),
+    row("hospital", Closest, None, 281.07, 3.82, "Table 3"),
+    row("hospital", ClosestRr, None, 253.09, 3.12, "Table 3"),
+    row("hospital", ClosestRrSeg, None, 221.37, 19.97, "Table 3"),
+    row("hospital", Dt, Some(500), 312.68, 38.11, "Table 3"),
 ];
 
 /// The published result for `strategy` (with `dt_samples` for `dt`) in `world`, if any.
-pub fn paper_result(world: &str, strategy: &str, dt_samples: Option<usize>) -> Option<&'static PaperResult> {
+pub fn paper_result(
+    world: &str,
+    strategy: StrategyKind,
+    dt_samples: Option<usize>,
+) -> Option<&'static PaperResult> {
     PAPER_RESULTS.iter().find(|r| {
         r.world == world && r.strategy == strategy && (r.dt_samples.is_none() || r.dt_samples == dt_samples)
     })

@@ -9,7 +9,9 @@ use super::result_line::{ResultStatus, SweepSetting, TrialResultLine};
 use super::results_store::{OpenReport, ResultsError, ResultsStore, read_results};
 use super::session_log::{SessionEvent, SessionRecord, read_sessions};
 use super::stats::{WelchTest, confidence_interval_95, mean, sample_std, welch_from_summary, welch_t_test};
+use crate::message::Termination;
 use crate::output::{OutputError, write_atomically};
+use crate::strategy::StrategyKind;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -36,7 +38,7 @@ pub struct StrategyRow {
     /// The strategy's label, with the sweep settings if any.
     pub label: String,
     pub strategy: String,
-    pub kind: String,
+    pub kind: StrategyKind,
     pub dt_samples: Option<usize>,
     pub sweep: Vec<SweepSetting>,
     /// Ok runs, by seed.
@@ -107,11 +109,13 @@ pub fn summarize(results: &[TrialResultLine]) -> Vec<WorldRows> {
         let ri = match w.rows.iter().position(|r| r.label == label) {
             Some(i) => i,
             None => {
-                let samples = (line.strategy_kind == "dt").then(|| dt_samples(line)).flatten();
+                let samples = (line.strategy_kind == StrategyKind::DecisionTheoretic)
+                    .then(|| dt_samples(line))
+                    .flatten();
                 w.rows.push(StrategyRow {
                     label,
                     strategy: line.strategy.clone(),
-                    kind: line.strategy_kind.clone(),
+                    kind: line.strategy_kind,
                     dt_samples: samples,
                     sweep: line.sweep.clone(),
                     runs: vec![],
@@ -122,7 +126,7 @@ pub fn summarize(results: &[TrialResultLine]) -> Vec<WorldRows> {
                     ci95_m: None,
                     welch_vs_closest: None,
                     is_reference: false,
-                    paper: paper_result(&line.world, &line.strategy_kind, samples),
+                    paper: paper_result(&line.world, line.strategy_kind, samples),
                     paper_welch_vs_closest: None,
                     coverage_mean: None,
                     no_frontier_runs: 0,
@@ -145,12 +149,13 @@ pub fn summarize(results: &[TrialResultLine]) -> Vec<WorldRows> {
             row.std_m = sample_std(&row.path_lengths_m);
             row.ci95_m = confidence_interval_95(&row.path_lengths_m);
             row.coverage_mean = mean(&summaries.iter().map(|s| s.coverage).collect::<Vec<_>>());
-            row.no_frontier_runs = summaries.iter().filter(|s| s.termination == "no_frontier").count();
+            row.no_frontier_runs =
+                summaries.iter().filter(|s| s.termination == Termination::NoFrontier).count();
         }
         let reference_of = |rows: &[StrategyRow], sweep: &[SweepSetting]| {
-            rows.iter().position(|r| r.kind == "closest" && r.sweep == sweep)
+            rows.iter().position(|r| r.kind == StrategyKind::Closest && r.sweep == sweep)
         };
-        let paper_closest = paper_result(&w.world, "closest", None);
+        let paper_closest = paper_result(&w.world, StrategyKind::Closest, None);
         for i in 0..w.rows.len() {
             let Some(ref_i) = reference_of(&w.rows, &w.rows[i].sweep) else { continue };
             if ref_i == i {
@@ -162,7 +167,7 @@ pub fn summarize(results: &[TrialResultLine]) -> Vec<WorldRows> {
         }
         for row in &mut w.rows {
             if let (Some(p), Some(c)) = (row.paper, paper_closest) {
-                if p.strategy != "closest" {
+                if p.strategy != StrategyKind::Closest {
                     row.paper_welch_vs_closest =
                         welch_from_summary(p.mean_m, p.std_m, PAPER_RUNS, c.mean_m, c.std_m, PAPER_RUNS);
                 }
@@ -277,7 +282,7 @@ pub fn world_table(w: &WorldRows) -> String {
         let p = if r.is_reference { "(reference)".into() } else { fmt_p(r.welch_vs_closest) };
         let paper = r.paper.map_or("–".into(), |p| format!("{:.2} ± {:.2}", p.mean_m, p.std_m));
         let paper_p = match r.paper {
-            Some(p) if p.strategy == "closest" => "(reference)".into(),
+            Some(p) if p.strategy == StrategyKind::Closest => "(reference)".into(),
             Some(_) => fmt_p(r.paper_welch_vs_closest),
             None => "–".into(),
         };

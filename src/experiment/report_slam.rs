@@ -5,6 +5,7 @@
 use super::report::WorldRows;
 use super::result_line::{ResultStatus, TrialMetrics, TrialResultLine};
 use super::stats::mean;
+use crate::message::Termination;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
@@ -31,8 +32,8 @@ pub struct LocalizationRow {
     pub coverage_mean: Option<f64>,
     /// Mean over runs of the coverage after the best rigid alignment (runs that have it).
     pub coverage_aligned_mean: Option<f64>,
-    /// Runs per termination, by its string (`no_frontier`, `time_cap`, ...).
-    pub terminations: BTreeMap<String, usize>,
+    /// Runs per termination, in the order of their names (`no_frontier`, `time_cap`, ...).
+    pub terminations: BTreeMap<Termination, usize>,
     /// Of the pairs (same world, seed and configuration but for the localization) this row's
     /// `slam` run has with a `truth` run: the smallest `coverage(slam) − coverage(truth)` and its
     /// seed, and how many pairs there were. `None` for other rows or without pairs.
@@ -83,7 +84,7 @@ type ModeRuns<'a> = (String, Vec<Run<'a>>);
 fn row_of(localization: &str, runs: &[Run<'_>]) -> LocalizationRow {
     let mut terminations = BTreeMap::new();
     for (_, m) in runs {
-        *terminations.entry(m.termination.clone()).or_insert(0) += 1;
+        *terminations.entry(m.termination).or_insert(0) += 1;
     }
     let coverages: Vec<f64> = runs.iter().map(|(_, m)| m.coverage).collect();
     LocalizationRow {
@@ -218,18 +219,20 @@ pub fn localization_section(w: &WorldRows) -> String {
 mod tests {
     use super::*;
     use crate::experiment::result_line::{PROGRAM_VERSION, TrialMetrics};
+    use crate::strategy::StrategyKind;
+    use Termination::{NoFrontier, Stuck, TimeCap};
 
     fn ate_rmse_m_of(mode: &str, seed: u64) -> Option<f64> {
         Some(if mode == "slam" { 0.02 * seed as f64 } else { 0.0 })
     }
 
-    fn line(index: usize, seed: u64, mode: &str, coverage: f64, termination: &str) -> TrialResultLine {
+    fn line(index: usize, seed: u64, mode: &str, coverage: f64, termination: Termination) -> TrialResultLine {
         TrialResultLine {
             index,
             key: format!("cave/{mode}/seed{seed}"),
             world: "cave".into(),
             strategy: format!("closest-{mode}"),
-            strategy_kind: "closest".into(),
+            strategy_kind: StrategyKind::Closest,
             seed,
             sweep: vec![],
             status: ResultStatus::Ok,
@@ -248,7 +251,7 @@ mod tests {
                 ticks: 1001,
                 goals: 10,
                 plans: 12,
-                termination: termination.into(),
+                termination,
                 trajectory_sha256: String::new(),
                 blocked_moves: 0,
                 ate_rmse_m: ate_rmse_m_of(mode, seed),
@@ -270,12 +273,12 @@ mod tests {
     #[test]
     fn rows_per_localization_with_the_worst_coverage_difference() {
         let results = vec![
-            line(0, 1, "truth", 0.99, "no_frontier"),
-            line(1, 2, "truth", 0.98, "no_frontier"),
-            line(2, 3, "truth", 0.99, "no_frontier"),
-            line(3, 1, "slam", 0.97, "no_frontier"),
-            line(4, 2, "slam", 0.90, "time_cap"),
-            line(5, 3, "slam", 0.99, "stuck"),
+            line(0, 1, "truth", 0.99, NoFrontier),
+            line(1, 2, "truth", 0.98, NoFrontier),
+            line(2, 3, "truth", 0.99, NoFrontier),
+            line(3, 1, "slam", 0.97, NoFrontier),
+            line(4, 2, "slam", 0.90, TimeCap),
+            line(5, 3, "slam", 0.99, Stuck),
         ];
         let w = summarize_localization(&results);
         assert_eq!(w.len(), 1);
@@ -298,15 +301,15 @@ mod tests {
 
     #[test]
     fn one_localization_gives_one_row_and_missing_figures_dashes() {
-        let mut l = line(0, 1, "slam", 0.9, "no_frontier");
+        let mut l = line(0, 1, "slam", 0.9, NoFrontier);
         l.parameters = serde_json::json!({});
         l.summary.as_mut().unwrap().rpe_1m_translation_rmse_m = None;
-        let w = summarize_localization(&[l, line(1, 1, "slam", 0.95, "no_frontier")]);
+        let w = summarize_localization(&[l, line(1, 1, "slam", 0.95, NoFrontier)]);
         assert_eq!(w[0].rows.len(), 2, "{w:?}");
         assert_eq!(w[0].rows[0].localization, UNKNOWN_LOCALIZATION);
         let table = localization_table(&w[0]);
         assert!(table.contains("| unknown | 1 | 0.020 | 0.020 | 0.010 | – |"), "{table}");
-        let w = summarize_localization(&[line(0, 1, "truth", 0.9, "no_frontier")]);
+        let w = summarize_localization(&[line(0, 1, "truth", 0.9, NoFrontier)]);
         assert_eq!(w[0].rows.len(), 1);
         assert_eq!(median([Some(1.0), None, Some(f64::NAN), Some(3.0)].into_iter()), Some(2.0));
         assert_eq!(median(std::iter::empty()), None);

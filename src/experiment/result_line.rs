@@ -1,5 +1,7 @@
 use super::plan::{Experiment, PlannedTrial};
+use crate::message::Termination;
 use crate::runtime::TrialSummary;
+use crate::strategy::StrategyKind;
 use serde::{Deserialize, Serialize};
 
 /// The program that produced a result: the crate version.
@@ -47,8 +49,8 @@ pub struct TrialMetrics {
     pub ticks: u64,
     pub goals: u32,
     pub plans: u64,
-    /// `no_frontier` or `time_cap`.
-    pub termination: String,
+    /// Written as its name (`no_frontier`, `time_cap`, ...).
+    pub termination: Termination,
     pub trajectory_sha256: String,
     pub blocked_moves: u64,
     /// `None` when not finite.
@@ -85,7 +87,7 @@ impl TrialMetrics {
             ticks: s.ticks,
             goals: s.goals,
             plans: s.plans,
-            termination: s.termination.as_str().to_string(),
+            termination: s.termination,
             trajectory_sha256: s.trajectory_sha256.clone(),
             blocked_moves: s.blocked_moves,
             ate_rmse_m: Some(s.ate_rmse_m).filter(|v| v.is_finite()),
@@ -116,8 +118,8 @@ pub struct TrialResultLine {
     pub world: String,
     /// The strategy's label in the experiment (e.g. `dt-100`).
     pub strategy: String,
-    /// The strategy's kind (e.g. `dt`).
-    pub strategy_kind: String,
+    /// The strategy's kind, written as its name (e.g. `dt`).
+    pub strategy_kind: StrategyKind,
     pub seed: u64,
     #[serde(default)]
     pub sweep: Vec<SweepSetting>,
@@ -175,7 +177,7 @@ impl TrialResultLine {
             key: trial.key.clone(),
             world: trial.world.clone(),
             strategy: trial.strategy.clone(),
-            strategy_kind: trial.kind.as_str().to_string(),
+            strategy_kind: trial.kind,
             seed: trial.seed,
             sweep: trial.sweep.clone(),
             status: ResultStatus::Ok,
@@ -253,5 +255,41 @@ fn shell_quote(a: &str) -> String {
         a.to_string()
     } else {
         format!("'{}'", a.replace('\'', r"'\''"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A line of `results.jsonl` as written before the kind and termination were enums.
+    const OLD_LINE: &str = include_str!("../../tests/data/experiment_report/results.jsonl");
+
+    #[test]
+    fn kinds_and_terminations_are_written_by_name_and_unknown_names_are_refused() {
+        for k in StrategyKind::ALL {
+            assert_eq!(serde_json::to_value(k).unwrap(), k.as_str());
+        }
+        for t in Termination::ALL {
+            assert_eq!(serde_json::to_value(t).unwrap(), t.as_str());
+        }
+        let old = OLD_LINE.lines().nth(3).unwrap();
+        let line: TrialResultLine = serde_json::from_str(old).unwrap();
+        assert_eq!(line.strategy_kind, StrategyKind::ClosestRr);
+        assert_eq!(line.summary.as_ref().map(|s| s.termination), Some(Termination::NoFrontier));
+        let back = serde_json::to_value(&line).unwrap();
+        assert_eq!(
+            (&back["strategy_kind"], &back["summary"]["termination"]),
+            (&"closest-rr".into(), &"no_frontier".into())
+        );
+
+        let unknown_kind =
+            old.replace("\"strategy_kind\": \"closest-rr\"", "\"strategy_kind\": \"closest-xx\"");
+        let e = serde_json::from_str::<TrialResultLine>(&unknown_kind).unwrap_err().to_string();
+        assert!(e.contains("unknown variant `closest-xx`"), "{e}");
+        let unknown_termination =
+            old.replace("\"termination\": \"no_frontier\"", "\"termination\": \"wedged\"");
+        let e = serde_json::from_str::<TrialResultLine>(&unknown_termination).unwrap_err().to_string();
+        assert!(e.contains("unknown variant `wedged`"), "{e}");
     }
 }

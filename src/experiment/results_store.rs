@@ -258,7 +258,7 @@ mod tests {
             key: format!("cave/closest/seed{index}"),
             world: "cave".into(),
             strategy: "closest".into(),
-            strategy_kind: "closest".into(),
+            strategy_kind: crate::strategy::StrategyKind::Closest,
             seed: index as u64,
             sweep: vec![],
             status: ResultStatus::Ok,

@@ -323,7 +323,7 @@ mod tests {
                 ticks: 1,
                 goals: 0,
                 plans: 0,
-                termination: "no_frontier".into(),
+                termination: crate::message::Termination::NoFrontier,
                 trajectory_sha256: format!("{}", trial.index),
                 blocked_moves: 0,
                 ate_rmse_m: None,

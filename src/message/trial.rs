@@ -30,6 +30,20 @@ impl Termination {
     }
 }
 
+/// By name (`error` < `no_frontier` < `stuck` < `time_cap`), the order in which reports list
+/// terminations.
+impl Ord for Termination {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.as_str().cmp(other.as_str())
+    }
+}
+
+impl PartialOrd for Termination {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
 impl std::fmt::Display for Termination {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.as_str())
