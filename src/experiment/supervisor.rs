@@ -191,7 +191,8 @@ pub fn supervise(
                         let accepted = match outcome {
                             AttemptOutcome::Finished(line) => match check_line(experiment, trial, &line) {
                                 Ok(()) => Ok(line),
-                                Err(reason) => {
+                                Err(foreign) => {
+                                    let reason = foreign.to_string();
                                     observer.on_event(
                                         &ProgressEvent::Rejected {
                                             index: lease.index,
@@ -264,19 +265,36 @@ pub fn supervise(
     Ok(totals)
 }
 
+/// Why a result handed back for a trial is not one of it.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+enum ForeignResult {
+    #[error("result for trial {index} ({key}) handed back for trial {trial_index} ({trial_key})")]
+    OtherTrial { index: usize, key: String, trial_index: usize, trial_key: String },
+    #[error("result of another experiment (sha256 {0})")]
+    OtherExperiment(String),
+    #[error("ok result without a summary")]
+    NoSummary,
+}
+
 /// Whether `line` is a result of `trial` of `experiment`.
-fn check_line(experiment: &Experiment, trial: &PlannedTrial, line: &TrialResultLine) -> Result<(), String> {
+fn check_line(
+    experiment: &Experiment,
+    trial: &PlannedTrial,
+    line: &TrialResultLine,
+) -> Result<(), ForeignResult> {
     if line.index != trial.index || line.key != trial.key {
-        return Err(format!(
-            "result for trial {} ({}) handed back for trial {} ({})",
-            line.index, line.key, trial.index, trial.key
-        ));
+        return Err(ForeignResult::OtherTrial {
+            index: line.index,
+            key: line.key.clone(),
+            trial_index: trial.index,
+            trial_key: trial.key.clone(),
+        });
     }
     if line.experiment_sha256 != experiment.sha256 {
-        return Err(format!("result of another experiment (sha256 {})", line.experiment_sha256));
+        return Err(ForeignResult::OtherExperiment(line.experiment_sha256.clone()));
     }
     if line.status == ResultStatus::Ok && line.summary.is_none() {
-        return Err("ok result without a summary".into());
+        return Err(ForeignResult::NoSummary);
     }
     Ok(())
 }

@@ -16,7 +16,8 @@ pub(super) struct Want {
 
 pub(super) enum Delivered {
     Report(ResultReport),
-    Lost(String),
+    /// Its worker's liveliness token went away.
+    Lost,
 }
 
 pub(super) struct ActiveLease {
@@ -163,9 +164,8 @@ impl Shared {
         } else if s.alive.remove(&worker) {
             s.stats.workers_lost += 1;
             s.wants.retain(|w| w.worker != worker);
-            let reason = format!("worker {worker} was lost (its liveliness token went away)");
             for l in s.leases.values_mut().filter(|l| l.worker == worker && l.delivered.is_none()) {
-                l.delivered = Some(Delivered::Lost(reason.clone()));
+                l.delivered = Some(Delivered::Lost);
             }
         }
         self.changed.notify_all();

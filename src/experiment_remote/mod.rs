@@ -40,7 +40,7 @@ pub use keys::{RemoteKeys, experiment_id, validate_worker_id};
 pub use serve::{DONE_LINGER, REMOTE_SLOTS, RemoteSession, RemoteSupervisor, listen_options};
 pub use wire::{
     ExperimentOffer, LeaseGrant, LeaseReply, LeaseRequest, ReportedOutcome, ResultReply, ResultReport,
-    TrialFile,
+    TrialFile, WireError,
 };
 pub use worker::{WorkerOptions, WorkerSummary, run_worker};
 pub use worker_client::{

@@ -64,7 +64,7 @@ async fn reply(query: &Query, bytes: Vec<u8>) {
     }
 }
 
-fn decode_query<T: wire::WireMessage>(query: &Query) -> Result<T, String> {
+fn decode_query<T: wire::WireMessage>(query: &Query) -> Result<T, wire::WireError> {
     let bytes = query.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default();
     wire::decode::<T>(&bytes)
 }
@@ -93,7 +93,7 @@ async fn serve_leases(q: Queryable<FifoChannelHandler<Query>>, shared: Arc<Share
                     Ok(r) => r,
                     Err(e) => {
                         tracing::warn!(error = %e, "bad lease request");
-                        let _ = query.reply_err(e.into_bytes()).await;
+                        let _ = query.reply_err(e.to_string().into_bytes()).await;
                         continue;
                     }
                 };
@@ -127,7 +127,7 @@ async fn serve_results(
                     Err(e) => {
                         shared.lock().stats.results_rejected += 1;
                         tracing::warn!(error = %e, "rejected a result report that does not decode");
-                        ResultReply::Rejected { reason: e }
+                        ResultReply::Rejected { reason: e.to_string() }
                     }
                 };
                 reply(&query, wire::encode(&answer)).await;

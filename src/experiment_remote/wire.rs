@@ -127,23 +127,38 @@ pub fn encode<T: WireMessage>(message: &T) -> Vec<u8> {
     out
 }
 
+/// Why bytes are not the message expected.
+#[derive(Debug, thiserror::Error)]
+pub enum WireError {
+    #[error("not an experiment message ({len} bytes)")]
+    NotAMessage { len: usize },
+    #[error("message version {found}, this build speaks {WIRE_VERSION}")]
+    Version { found: u16 },
+    #[error("message kind {found}, expected {expected} ({name})")]
+    Kind { found: u16, expected: u16, name: &'static str },
+    #[error("bad {name}: {source}")]
+    Body { name: &'static str, source: bincode::error::DecodeError },
+    #[error("{name} with {extra} trailing bytes")]
+    TrailingBytes { name: &'static str, extra: usize },
+}
+
 /// The message in `bytes`, or why it is not a `T`. Never panics.
-pub fn decode<T: WireMessage>(bytes: &[u8]) -> Result<T, String> {
+pub fn decode<T: WireMessage>(bytes: &[u8]) -> Result<T, WireError> {
     if bytes.len() < HEADER_LEN || bytes[..4] != WIRE_MAGIC {
-        return Err(format!("not an experiment message ({} bytes)", bytes.len()));
+        return Err(WireError::NotAMessage { len: bytes.len() });
     }
     let version = u16::from_le_bytes([bytes[4], bytes[5]]);
     if version != WIRE_VERSION {
-        return Err(format!("message version {version}, this build speaks {WIRE_VERSION}"));
+        return Err(WireError::Version { found: version });
     }
     let kind = u16::from_le_bytes([bytes[6], bytes[7]]);
     if kind != T::KIND {
-        return Err(format!("message kind {kind}, expected {} ({})", T::KIND, T::NAME));
+        return Err(WireError::Kind { found: kind, expected: T::KIND, name: T::NAME });
     }
-    let (message, used) =
-        crate::codec::decode_body::<T>(&bytes[HEADER_LEN..]).map_err(|e| format!("bad {}: {e}", T::NAME))?;
+    let (message, used) = crate::codec::decode_body::<T>(&bytes[HEADER_LEN..])
+        .map_err(|source| WireError::Body { name: T::NAME, source })?;
     if HEADER_LEN + used != bytes.len() {
-        return Err(format!("{} with {} trailing bytes", T::NAME, bytes.len() - HEADER_LEN - used));
+        return Err(WireError::TrailingBytes { name: T::NAME, extra: bytes.len() - HEADER_LEN - used });
     }
     Ok(message)
 }
@@ -164,7 +179,8 @@ mod tests {
         };
         let b = encode(&r);
         assert_eq!(decode::<ResultReport>(&b).unwrap(), r);
-        assert!(decode::<LeaseReply>(&b).unwrap_err().contains("kind"));
+        assert!(matches!(decode::<LeaseReply>(&b), Err(WireError::Kind { found: 4, expected: 3, .. })));
+        assert!(decode::<LeaseReply>(&b).unwrap_err().to_string().contains("kind"));
         assert!(decode::<ResultReport>(&b[..b.len() - 1]).is_err());
         assert!(decode::<ResultReport>(b"garbage!garbage").is_err());
         let g = LeaseReply::Granted(LeaseGrant {

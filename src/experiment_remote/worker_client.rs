@@ -31,7 +31,7 @@ async fn ask<R: WireMessage>(
         match reply.result() {
             Ok(sample) => match wire::decode::<R>(&sample.payload().to_bytes()) {
                 Ok(r) => return Ok(Some(r)),
-                Err(message) => last_error = Some(message),
+                Err(e) => last_error = Some(e.to_string()),
             },
             Err(e) => {
                 last_error =

@@ -213,20 +213,24 @@ impl RemoteWorkers {
     }
 
     /// Waits for lease `lease_id`'s outcome, its worker's loss, its time limit or `cancel`.
-    fn await_lease(&self, lease_id: u64, worker: &str, cancel: &AtomicBool) -> Result<ResultReport, String> {
+    fn await_lease(
+        &self,
+        lease_id: u64,
+        worker: &str,
+        cancel: &AtomicBool,
+    ) -> Result<ResultReport, LeaseEnded> {
         let deadline = Instant::now() + self.lease_limit;
         let mut s = self.shared.lock();
         loop {
             let delivered = s.leases.get_mut(&lease_id).and_then(|l| l.delivered.take());
             let ended = match delivered {
                 Some(Delivered::Report(r)) => Some(Ok(r)),
-                Some(Delivered::Lost(reason)) => Some(Err(reason)),
-                None if cancel.load(Ordering::SeqCst) => Some(Err("cancelled".to_string())),
-                None if Instant::now() >= deadline => Some(Err(format!(
-                    "worker {worker} did not report within {:.0} s (the time limit and {} s grace)",
-                    self.lease_limit.as_secs_f64(),
-                    LEASE_GRACE.as_secs()
-                ))),
+                Some(Delivered::Lost) => Some(Err(LeaseEnded::WorkerLost { worker: worker.to_string() })),
+                None if cancel.load(Ordering::SeqCst) => Some(Err(LeaseEnded::Cancelled)),
+                None if Instant::now() >= deadline => Some(Err(LeaseEnded::NoReport {
+                    worker: worker.to_string(),
+                    limit_s: self.lease_limit.as_secs_f64(),
+                })),
                 None => None,
             };
             if let Some(ended) = ended {
@@ -278,6 +282,20 @@ impl RemoteWorkers {
     }
 }
 
+/// Why a lease ended without a report.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+enum LeaseEnded {
+    #[error("worker {worker} was lost (its liveliness token went away)")]
+    WorkerLost { worker: String },
+    #[error("cancelled")]
+    Cancelled,
+    #[error(
+        "worker {worker} did not report within {limit_s:.0} s (the time limit and {} s grace)",
+        LEASE_GRACE.as_secs()
+    )]
+    NoReport { worker: String, limit_s: f64 },
+}
+
 fn failed(reason: impl Into<String>) -> AttemptOutcome {
     AttemptOutcome::Failed { reason: reason.into() }
 }
@@ -324,7 +342,7 @@ impl TrialExecutor for RemoteWorkers {
             }
             Ok(Some((lease_id, worker))) => match self.await_lease(lease_id, &worker, cancel) {
                 Ok(report) => self.outcome_of(trial, report),
-                Err(reason) => failed(reason),
+                Err(ended) => failed(ended.to_string()),
             },
         }
     }

@@ -61,13 +61,18 @@ impl std::fmt::Display for LocalizationMode {
     }
 }
 
+/// A localization mode's name that is neither `truth` nor `slam`.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown localization '{0}' (known: truth, slam)")]
+pub struct UnknownLocalization(pub String);
+
 impl std::str::FromStr for LocalizationMode {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = UnknownLocalization;
+    fn from_str(s: &str) -> Result<Self, UnknownLocalization> {
         match s {
             "truth" => Ok(LocalizationMode::Truth),
             "slam" => Ok(LocalizationMode::Slam),
-            other => Err(format!("unknown localization '{other}' (known: truth, slam)")),
+            other => Err(UnknownLocalization(other.to_string())),
         }
     }
 }

@@ -16,6 +16,7 @@ pub use explorer::{
 };
 pub use localization::{
     LocalizationConfig, LocalizationMode, LocalizationNode, LocalizationOutput, LocalizationStats, MapConfig,
+    UnknownLocalization,
 };
 pub use path_follower::{PathFollower, PathFollowerConfig};
 pub use sensor::SensorNode;

@@ -96,7 +96,8 @@ pub fn write_trial_outputs(dir: &Path, result: &TrialResult) -> Result<Vec<PathB
             segment_known_space(&result.final_map, p_free, &strategy.segmentation, &mut free)
         {
             let path = dir.join("segments.png");
-            let png = render_segments_png(&seg).map_err(|message| OutputError::Encode { path, message })?;
+            let png = render_segments_png(&seg)
+                .map_err(|e| OutputError::Encode { path, message: e.to_string() })?;
             written.push(write_atomically(dir, "segments.png", &png)?);
         }
     }

@@ -3,7 +3,7 @@
 //! the segments against a ground-truth image.
 
 use super::{
-    Segmentation, SegmentationError, SegmentationParams, SegmentationScore, render_segments_png,
+    RenderError, Segmentation, SegmentationError, SegmentationParams, SegmentationScore, render_segments_png,
     render_voronoi_png, score_against_ground_truth, segment,
 };
 use crate::grid::GridGeometry;
@@ -71,8 +71,8 @@ pub enum SegmentRunError {
     },
     #[error("writing {}: {source}", path.display())]
     Write { path: PathBuf, source: std::io::Error },
-    #[error("{name}: {message}")]
-    Render { name: &'static str, message: String },
+    #[error("{name}: {source}")]
+    Render { name: &'static str, source: RenderError },
     #[error(transparent)]
     Json(#[from] serde_json::Error),
 }
@@ -261,7 +261,7 @@ pub fn write_map_segmentation(
         Ok(path)
     };
     let render =
-        |name, r: Result<Vec<u8>, String>| r.map_err(|message| SegmentRunError::Render { name, message });
+        |name, r: Result<Vec<u8>, RenderError>| r.map_err(|source| SegmentRunError::Render { name, source });
     let segments_png = render(SEGMENTS_PNG_FILE, render_segments_png(&s.segmentation))?;
     let voronoi_png = render(VORONOI_PNG_FILE, render_voronoi_png(&s.segmentation, s.world.free_mask()))?;
     let written = [

@@ -48,7 +48,7 @@ pub use map_files::{
     SegmentationEval, VORONOI_PNG_FILE, WrittenSegmentation, evaluate_map_segmentation, segment_map_file,
     write_map_segmentation,
 };
-pub use render::{render_segments_png, render_voronoi_png, segment_colour};
+pub use render::{RenderError, render_segments_png, render_voronoi_png, segment_colour};
 pub use score::{
     GT_FREE_ABOVE_GREY, MIN_REGION_PIXELS, SegmentationScore, ground_truth_rooms, score_against_ground_truth,
     score_labels,

@@ -3,6 +3,15 @@
 
 use super::Segmentation;
 
+/// Why a segmentation picture could not be drawn.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    #[error("cannot render a {width} x {height} segmentation from {cells} cells")]
+    Size { width: usize, height: usize, cells: usize },
+    #[error(transparent)]
+    Png(#[from] png::EncodingError),
+}
+
 /// Non-free cells in the segment picture.
 const BACKGROUND: [u8; 3] = [40, 40, 40];
 const FREE: [u8; 3] = [255, 255, 255];
@@ -29,14 +38,14 @@ pub fn segment_colour(label: u32) -> [u8; 3] {
     [to(r), to(g), to(b)]
 }
 
-fn encode(width: usize, height: usize, rgb: &[u8]) -> Result<Vec<u8>, String> {
+fn encode(width: usize, height: usize, rgb: &[u8]) -> Result<Vec<u8>, png::EncodingError> {
     let mut out = Vec::new();
     {
         let mut enc = png::Encoder::new(&mut out, width as u32, height as u32);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
-        let mut w = enc.write_header().map_err(|e| e.to_string())?;
-        w.write_image_data(rgb).map_err(|e| e.to_string())?;
+        let mut w = enc.write_header()?;
+        w.write_image_data(rgb)?;
     }
     Ok(out)
 }
@@ -55,18 +64,18 @@ fn image_from(width: usize, height: usize, colour: impl Fn(usize) -> [u8; 3]) ->
 }
 
 /// Each segment in its own colour, non-free cells dark grey (like Fig. 6(c)).
-pub fn render_segments_png(seg: &Segmentation) -> Result<Vec<u8>, String> {
+pub fn render_segments_png(seg: &Segmentation) -> Result<Vec<u8>, RenderError> {
     check(seg, seg.labels.len())?;
     let rgb = image_from(seg.width, seg.height, |i| match seg.labels[i] {
         0 => BACKGROUND,
         l => segment_colour(l),
     });
-    encode(seg.width, seg.height, &rgb)
+    Ok(encode(seg.width, seg.height, &rgb)?)
 }
 
 /// The Voronoi diagram and its critical points (like Fig. 6(a)): free white, obstacles black,
 /// skeleton blue, critical lines and critical points (discs) red.
-pub fn render_voronoi_png(seg: &Segmentation, free: &[bool]) -> Result<Vec<u8>, String> {
+pub fn render_voronoi_png(seg: &Segmentation, free: &[bool]) -> Result<Vec<u8>, RenderError> {
     check(seg, free.len())?;
     let (w, h) = (seg.width, seg.height);
     let mut colour: Vec<[u8; 3]> = free.iter().map(|&f| if f { FREE } else { OBSTACLE }).collect();
@@ -102,15 +111,12 @@ pub fn render_voronoi_png(seg: &Segmentation, free: &[bool]) -> Result<Vec<u8>, 
         }
     }
     let rgb = image_from(w, h, |i| colour[i]);
-    encode(w, h, &rgb)
+    Ok(encode(w, h, &rgb)?)
 }
 
-fn check(seg: &Segmentation, len: usize) -> Result<(), String> {
+fn check(seg: &Segmentation, len: usize) -> Result<(), RenderError> {
     if seg.width == 0 || seg.height == 0 || len != seg.width * seg.height || seg.labels.len() != len {
-        return Err(format!(
-            "cannot render a {} x {} segmentation from {} cells",
-            seg.width, seg.height, len
-        ));
+        return Err(RenderError::Size { width: seg.width, height: seg.height, cells: len });
     }
     Ok(())
 }

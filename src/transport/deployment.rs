@@ -3,9 +3,9 @@
 //! processes that talk over Zenoh, through a router embedded here or one joined with `--connect`.
 
 use super::{
-    DeployFailure, DeployOutcome, LaunchOptions, NodeProcessError, NodeProcesses, SessionOptions,
-    TransportError, close_bounded, open_session, run_launcher, spawn_signal_handler, validate_key_segment,
-    zenoh_runtime,
+    DeployFailure, DeployOutcome, InvalidKeySegment, LaunchOptions, NodeProcessError, NodeProcesses,
+    SessionOptions, TransportError, close_bounded, open_session, run_launcher, spawn_signal_handler,
+    validate_key_segment, zenoh_runtime,
 };
 use crate::config::TrialConfig;
 use crate::key_segment::key_segment_from;
@@ -62,6 +62,8 @@ pub struct DeployOptions {
 pub enum DeployError {
     #[error("{0}")]
     Invalid(String),
+    #[error(transparent)]
+    Key(#[from] InvalidKeySegment),
     #[error(transparent)]
     Transport(#[from] TransportError),
     #[error("starting the tokio runtime: {0}")]
@@ -164,8 +166,8 @@ pub fn run_deployed(
     if options.stall_timeout.is_zero() {
         return Err(DeployError::Invalid("the stall timeout must be positive".into()));
     }
-    validate_key_segment("--trial", &options.trial).map_err(DeployError::Invalid)?;
-    validate_key_segment("--robot", &options.robot).map_err(DeployError::Invalid)?;
+    validate_key_segment("--trial", &options.trial)?;
+    validate_key_segment("--robot", &options.robot)?;
     let mut launch = LaunchOptions::new(&options.trial, &options.robot);
     launch.stall_timeout = options.stall_timeout;
     let runtime = zenoh_runtime().map_err(DeployError::Runtime)?;

@@ -1,3 +1,4 @@
+use super::InvalidKeySegment;
 use crate::codec::CodecError;
 use crate::message::Tick;
 
@@ -16,8 +17,14 @@ pub enum TransportError {
     NoSpec { key: String, waited_s: f64 },
     #[error("bad payload on {key}: {source}")]
     Payload { key: String, source: CodecError },
+    /// The trial or robot name of the launcher cannot be a key segment.
+    #[error("invalid Zenoh configuration: {0}")]
+    Keys(InvalidKeySegment),
     #[error("cannot set up node {node}: {message}")]
     Setup { node: &'static str, message: String },
+    /// The trial or robot name of a node cannot be a key segment.
+    #[error("cannot set up node {node}: {source}")]
+    SetupKeys { node: &'static str, source: InvalidKeySegment },
     #[error("node {node} is gone (its liveliness token went away) at tick {tick}")]
     PeerLost { node: String, tick: Tick },
     #[error("node {node} exited ({status}) at tick {tick}")]

@@ -68,19 +68,25 @@ impl Channel {
     }
 }
 
+/// A name (`what`: trial, robot, ...) that cannot be one segment of a key expression.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{what} \"{segment}\" must be non-empty and use only letters, digits, '-', '_' and '.'")]
+pub struct InvalidKeySegment {
+    pub what: String,
+    pub segment: String,
+}
+
 /// Checks that `s` can be one segment of a key expression: non-empty, ASCII letters, digits,
 /// `-`, `_` and `.` only.
-pub fn validate_key_segment(what: &str, s: &str) -> Result<(), String> {
+pub fn validate_key_segment(what: &str, s: &str) -> Result<(), InvalidKeySegment> {
     if !crate::key_segment::is_key_segment(s) {
-        return Err(format!(
-            "{what} \"{s}\" must be non-empty and use only letters, digits, '-', '_' and '.'"
-        ));
+        return Err(InvalidKeySegment { what: what.to_string(), segment: s.to_string() });
     }
     Ok(())
 }
 
 impl TrialKeys {
-    pub fn new(trial: &str, robot: &str) -> Result<Self, String> {
+    pub fn new(trial: &str, robot: &str) -> Result<Self, InvalidKeySegment> {
         validate_key_segment("trial", trial)?;
         validate_key_segment("robot", robot)?;
         Ok(Self { trial: trial.into(), robot: robot.into(), prefix: format!("explore/{trial}/{robot}") })
@@ -149,6 +155,11 @@ mod tests {
         assert_eq!(k.token_node("explore/cave-2/r1/node/slam"), None);
         assert!(TrialKeys::new("a/b", "r").is_err());
         assert!(TrialKeys::new("*", "r").is_err());
-        assert!(TrialKeys::new("t", "").is_err());
+        let e = TrialKeys::new("t", "").unwrap_err();
+        assert_eq!(e, InvalidKeySegment { what: "robot".into(), segment: String::new() });
+        assert_eq!(
+            e.to_string(),
+            "robot \"\" must be non-empty and use only letters, digits, '-', '_' and '.'"
+        );
     }
 }

@@ -240,7 +240,7 @@ pub async fn run_launcher(
     cancel: CancellationToken,
     mut on_status: impl FnMut(&TrialStatus),
 ) -> Result<DeployOutcome, DeployFailure> {
-    let keys = TrialKeys::new(&options.trial, &options.robot).map_err(TransportError::Config)?;
+    let keys = TrialKeys::new(&options.trial, &options.robot).map_err(TransportError::Keys)?;
     let run_id = new_run_id();
     let spec = TrialSpec::new(run_id, &options.trial, &options.robot, setup.start, config);
     let spec_bytes = codec::encode(&spec, run_id)

@@ -26,7 +26,9 @@ pub use deployment::{
     run_deployed,
 };
 pub use error::TransportError;
-pub use keys::{Channel, FINAL_REPORT_PARAMETER, NODE_NAMES, TrialKeys, validate_key_segment};
+pub use keys::{
+    Channel, FINAL_REPORT_PARAMETER, InvalidKeySegment, NODE_NAMES, TrialKeys, validate_key_segment,
+};
 pub use launcher::{
     DeployFailure, DeployOutcome, DeployReport, LaunchOptions, NodeSupervisor, new_run_id, run_launcher,
 };

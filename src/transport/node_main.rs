@@ -68,7 +68,7 @@ fn run<N: ChainNode>(
         }
     };
     let keys = TrialKeys::new(&cli.trial, &cli.robot)
-        .map_err(|message| TransportError::Setup { node: N::NAME, message })?;
+        .map_err(|source| TransportError::SetupKeys { node: N::NAME, source })?;
     let options = SessionOptions {
         connect: cli.connect,
         listen: cli.listen,

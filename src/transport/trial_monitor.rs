@@ -84,8 +84,8 @@ pub enum WatchError {
     Transport(#[from] TransportError),
     #[error("starting the tokio runtime: {0}")]
     Runtime(std::io::Error),
-    #[error("{0}")]
-    Keys(String),
+    #[error(transparent)]
+    Keys(super::InvalidKeySegment),
     #[error("liveliness query {pattern}: {message}")]
     Discovery { pattern: String, message: String },
     #[error("no running trial found on this network (no {pattern} token)")]

@@ -88,7 +88,7 @@ fn canonical_or_error<M: WireMessage>(bytes: &[u8]) -> Result<(), TestCaseError>
 fn other_kinds_refuse<M: WireMessage>(bytes: &[u8]) -> Result<(), TestCaseError> {
     fn refuses<T: WireMessage>(bytes: &[u8], own: u16) -> Result<(), TestCaseError> {
         if T::KIND != own {
-            let error = wire::decode::<T>(bytes).err().unwrap_or_default();
+            let error = wire::decode::<T>(bytes).err().map(|e| e.to_string()).unwrap_or_default();
             prop_assert!(error.contains("kind"), "{} accepted as {}: {}", own, T::NAME, error);
         }
         Ok(())
@@ -102,7 +102,7 @@ fn other_kinds_refuse<M: WireMessage>(bytes: &[u8]) -> Result<(), TestCaseError>
 
 fn round_trip<M: WireMessage + PartialEq + std::fmt::Debug>(message: &M) -> Result<(), TestCaseError> {
     let bytes = wire::encode(message);
-    let back: M = wire::decode(&bytes).map_err(TestCaseError::fail)?;
+    let back: M = wire::decode(&bytes).map_err(|e| TestCaseError::fail(e.to_string()))?;
     // Bit for bit, NaN payloads included: compared by re-encoding.
     prop_assert_eq!(&wire::encode(&back), &bytes);
     other_kinds_refuse::<M>(&bytes)
@@ -173,13 +173,13 @@ proptest! {
         let mut bytes = wire::encode(&y);
         if version != wire::WIRE_VERSION {
             bytes[4..6].copy_from_slice(&version.to_le_bytes());
-            let error = wire::decode::<ResultReply>(&bytes).unwrap_err();
+            let error = wire::decode::<ResultReply>(&bytes).unwrap_err().to_string();
             prop_assert!(error.contains(&format!("version {version}")), "{}", error);
         }
         let mut bytes = wire::encode(&y);
         if junk != wire::WIRE_MAGIC {
             bytes[..4].copy_from_slice(&junk);
-            let error = wire::decode::<ResultReply>(&bytes).unwrap_err();
+            let error = wire::decode::<ResultReply>(&bytes).unwrap_err().to_string();
             prop_assert!(error.contains("not an experiment message"), "{}", error);
         }
     }
