@@ -20,10 +20,12 @@ pub mod mapping;
 pub mod message;
 pub mod nodes;
 pub mod output;
+pub mod recording;
 pub mod runtime;
 pub mod segmentation;
 pub mod slam;
 pub mod strategy;
 #[cfg(feature = "zenoh")]
 pub mod transport;
+pub mod trial_keys;
 pub mod world;

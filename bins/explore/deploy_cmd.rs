@@ -36,7 +36,7 @@ pub struct DeployArgs {
     #[arg(long)]
     pub trial: Option<String>,
     /// processes: robot name, the third segment of every key
-    #[arg(long, default_value = "robot1")]
+    #[arg(long, default_value = explore::trial_keys::DEFAULT_ROBOT)]
     pub robot: String,
     /// processes: seconds without a recorded tick after which the chain counts as stalled
     #[arg(long, default_value_t = 30.0)]

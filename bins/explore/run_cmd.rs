@@ -6,7 +6,9 @@ use explore::config::{TrialConfig, TrialFile};
 use explore::message::TrialStatus;
 use explore::nodes::LocalizationMode;
 use explore::output::{default_run_dir, write_trial_outputs};
+use explore::recording::run_recorded_trial;
 use explore::runtime::{ProgressPace, ShowProgress, TrialSetup, run_trial};
+use explore::trial_keys::default_trial_id;
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 
@@ -55,6 +57,10 @@ pub struct RunArgs {
     /// No progress output
     #[arg(long)]
     pub quiet: bool,
+    /// Record the trial to this MCAP file (zstd chunks): Foxglove's schemas for the scan, the
+    /// poses, /tf and the map, and the raw protocol messages (see PROTOCOL.md, "Recordings")
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
     #[command(flatten)]
     pub deploy: crate::deploy_cmd::DeployArgs,
 }
@@ -135,9 +141,20 @@ pub fn run(args: RunArgs) -> Result<()> {
             ShowProgress::Log => tell!("{line}"),
         }
     };
-    let result = match args.deploy.deploy {
-        crate::deploy_cmd::DeployMode::InProcess => run_trial(&config, &setup, progress),
-        crate::deploy_cmd::DeployMode::Processes => {
+    let mut recording = None;
+    let result = match (args.deploy.deploy, &args.record) {
+        (crate::deploy_cmd::DeployMode::InProcess, None) => run_trial(&config, &setup, progress),
+        (crate::deploy_cmd::DeployMode::InProcess, Some(path)) => {
+            let trial = default_trial_id(&config);
+            let (result, recorded) = run_recorded_trial(&config, &setup, path, &trial, progress)
+                .with_context(|| format!("--record {}", path.display()))?;
+            recording = Some(recorded);
+            result
+        }
+        (crate::deploy_cmd::DeployMode::Processes, Some(_)) => {
+            bail!("--record records an in-process trial; it does not work with --deploy processes yet")
+        }
+        (crate::deploy_cmd::DeployMode::Processes, None) => {
             crate::deploy_cmd::run_processes(&args.deploy, &config, &setup, &out, progress)?
         }
     };
@@ -195,6 +212,10 @@ pub fn run(args: RunArgs) -> Result<()> {
     say!("trajectory sha   {}", s.trajectory_sha256);
     for f in files {
         say!("wrote            {}", f.display());
+    }
+    if let Some(recorded) = recording {
+        let r = recorded.context("--record: the trial's files are written, the recording is not")?;
+        say!("recorded         {} ({} messages, {} bytes)", r.path.display(), r.messages, r.bytes);
     }
     Ok(())
 }

@@ -3,8 +3,11 @@ use super::trial_result::{NodeTiming, TrialResult};
 use crate::config::TrialConfig;
 use crate::evaluation::CoverageReference;
 use crate::geometry::Pose2;
-use crate::message::{TrialState, TrialStatus};
-use crate::nodes::{DriveNode, ExplorerNode, LocalizationNode, SensorNode};
+use crate::grid::ReflectionGrid;
+use crate::message::{Odometry, Scan, TrialState, TrialStatus, TruePose};
+use crate::nodes::{
+    DriveNode, ExplorerNode, ExplorerOutput, LocalizationNode, LocalizationOutput, SensorNode,
+};
 use crate::world::{FootprintCollider, World};
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -66,12 +69,47 @@ impl Stopwatch {
     }
 }
 
+/// One tick's messages as they flowed between the nodes, with the map they built: what an
+/// observer of an in-process trial (a recorder, a monitor) sees. The drive's command of this
+/// tick comes after and is not here.
+pub struct TickMessages<'a> {
+    pub true_pose: &'a TruePose,
+    pub odometry: &'a Odometry,
+    pub scan: &'a Scan,
+    pub localization: &'a LocalizationOutput,
+    pub explorer: &'a ExplorerOutput,
+    pub status: &'a TrialStatus,
+    /// The localization's reflection grid after this tick's update.
+    pub grid: &'a ReflectionGrid,
+}
+
+/// Sees every tick of an in-process trial. It cannot change the trial: it gets shared
+/// references, and an observer that fails (a full disk) keeps its error to itself.
+pub trait TickObserver {
+    fn on_tick(&mut self, tick: &TickMessages<'_>);
+}
+
+impl<F: FnMut(&TickMessages<'_>)> TickObserver for F {
+    fn on_tick(&mut self, tick: &TickMessages<'_>) {
+        self(tick)
+    }
+}
+
 /// Runs one trial in this thread, node after node, tick after tick, without sleeping.
 /// `on_status` sees the trial's status after every tick.
 pub fn run_trial(
     config: &TrialConfig,
     setup: &TrialSetup,
     mut on_status: impl FnMut(&TrialStatus),
+) -> TrialResult {
+    run_trial_observed(config, setup, &mut |t: &TickMessages<'_>| on_status(t.status))
+}
+
+/// [`run_trial`] with an observer that sees each tick's messages.
+pub fn run_trial_observed(
+    config: &TrialConfig,
+    setup: &TrialSetup,
+    observer: &mut dyn TickObserver,
 ) -> TrialResult {
     let wall = Instant::now();
     let world = &setup.world;
@@ -97,7 +135,15 @@ pub fn run_trial(
             &out.status,
             localization.grid(),
         );
-        on_status(&status);
+        observer.on_tick(&TickMessages {
+            true_pose: &true_pose,
+            odometry: &odometry,
+            scan: &scan,
+            localization: &loc,
+            explorer: &out,
+            status: &status,
+            grid: localization.grid(),
+        });
         if let TrialState::Finished(t) = status.state {
             break t;
         }

@@ -8,7 +8,6 @@ use super::{
     validate_key_segment, zenoh_runtime,
 };
 use crate::config::TrialConfig;
-use crate::key_segment::key_segment_from;
 use crate::message::TrialStatus;
 use crate::output::{OutputError, write_trial_outputs};
 use crate::runtime::TrialSetup;
@@ -80,13 +79,6 @@ pub enum DeployError {
     PartialNotWritten { error: TransportError, write: OutputError },
     #[error(transparent)]
     Output(#[from] OutputError),
-}
-
-/// The default trial id of a configuration: `<world file stem>-<strategy>-seed<seed>`.
-pub fn default_trial_id(config: &TrialConfig) -> String {
-    let stem =
-        Path::new(&config.world).file_stem().map_or("world".into(), |s| s.to_string_lossy().into_owned());
-    key_segment_from(&format!("{stem}-{}-seed{}", config.strategy, config.seed))
 }
 
 fn loopback_endpoint(port: u16) -> String {

@@ -9,7 +9,6 @@
 mod chain_nodes;
 mod deployment;
 mod error;
-mod keys;
 mod launcher;
 mod lockstep;
 mod node_loop;
@@ -18,17 +17,17 @@ mod node_processes;
 mod session;
 mod trial_monitor;
 
+pub use crate::trial_keys::{
+    Channel, FINAL_REPORT_PARAMETER, InvalidKeySegment, NODE_NAMES, TrialKeys, default_trial_id,
+    validate_key_segment,
+};
 pub use chain_nodes::{
     ChainNode, DriveChain, ExplorerChain, SensorChain, SlamChain, StepOutputs, TickInputs,
 };
 pub use deployment::{
-    DEFAULT_ROUTER_PORT, DEPLOY_REPORT_FILE, DeployError, DeployOptions, RouterEndpoint, default_trial_id,
-    run_deployed,
+    DEFAULT_ROUTER_PORT, DEPLOY_REPORT_FILE, DeployError, DeployOptions, RouterEndpoint, run_deployed,
 };
 pub use error::TransportError;
-pub use keys::{
-    Channel, FINAL_REPORT_PARAMETER, InvalidKeySegment, NODE_NAMES, TrialKeys, validate_key_segment,
-};
 pub use launcher::{
     DeployFailure, DeployOutcome, DeployReport, LaunchOptions, NodeSupervisor, new_run_id, run_launcher,
 };

@@ -2,7 +2,6 @@
 //! queries, exit when the trial is over or a peer is gone.
 
 use super::chain_nodes::{ChainNode, StepOutputs, TickInputs};
-use super::keys::FINAL_REPORT_PARAMETER;
 use super::lockstep::{SlotRefusal, TickBuffer};
 use super::session::read_vm_kib;
 use super::{Channel, TransportError, TrialKeys};
@@ -10,6 +9,7 @@ use crate::codec::{
     self, CodecError, Header, LatencySummary, NodeReport, RejectCounts, StartSignal, TrialSpec, unix_time_ns,
 };
 use crate::message::{TrialState, TrialStatus};
+use crate::trial_keys::FINAL_REPORT_PARAMETER;
 use std::collections::{BTreeSet, HashMap};
 use std::time::{Duration, Instant};
 use tokio::sync::mpsc;

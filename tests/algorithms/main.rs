@@ -15,6 +15,7 @@ mod experiment_report;
 mod experiment_supervisor;
 mod floorplan;
 mod properties;
+mod recording;
 mod repetitive_rechecking;
 mod run_outputs;
 mod segmentation;

@@ -1,3 +1,12 @@
+//! The key expressions of a trial, `explore/<trial>/<robot>/...`: what the Zenoh deployment
+//! publishes on, and the channel names a recording uses for the same messages.
+
+use crate::config::TrialConfig;
+use crate::key_segment::key_segment_from;
+use std::path::Path;
+
+/// The robot name of a trial that names none: the third segment of its keys.
+pub const DEFAULT_ROBOT: &str = "robot1";
 /// The four node processes, by the name in their keys and liveliness tokens.
 pub const NODE_NAMES: [&str; 4] = ["sensor", "drive", "slam", "explorer"];
 /// The selector parameter that marks the launcher's query for the final node reports (see
@@ -141,6 +150,13 @@ impl TrialKeys {
     pub fn token_node<'a>(&self, key: &'a str) -> Option<&'a str> {
         key.strip_prefix(self.prefix.as_str())?.strip_prefix("/node/")
     }
+}
+
+/// The default trial id of a configuration: `<world file stem>-<strategy>-seed<seed>`.
+pub fn default_trial_id(config: &TrialConfig) -> String {
+    let stem =
+        Path::new(&config.world).file_stem().map_or("world".into(), |s| s.to_string_lossy().into_owned());
+    key_segment_from(&format!("{stem}-{}-seed{}", config.strategy, config.seed))
 }
 
 #[cfg(test)]

@@ -1,0 +1,23 @@
+//! Recordings of trials in MCAP, the log format robotics tools open (Foxglove, the official MCAP
+//! readers). A recording holds two views of one trial, both stamped with sim time:
+//!
+//! - **Foxglove's well-known schemas** in JSON, for the 3D panel: `/explore/<trial>/<robot>/scan`
+//!   (`foxglove.LaserScan` in `base_link`), `.../pose` (the estimate, `foxglove.PoseInFrame` in
+//!   `map`), `.../truth` (the true pose, in `world`), `.../map` (`foxglove.Grid` of the
+//!   reflection grid's observed box, every [`MAP_PERIOD_S`] of sim time), and `/tf`
+//!   (`world → map`, the identity; `map → base_link`, the estimate; `world → base_link_true`).
+//! - **The raw protocol messages**, exactly the payloads the Zenoh deployment sends, on its key
+//!   expressions (`explore/<trial>/<robot>/scan`, `…/odom`, `…/truth`, `…/pose`, `…/map/update`,
+//!   `…/explorer`, and the trial's spec on `…/config`), message encoding
+//!   [`RAW_MESSAGE_ENCODING`]; `PROTOCOL.md` has their layout.
+//!
+//! The trial's spec and the program version are also the [`TRIAL_METADATA`] metadata record.
+
+mod foxglove_json;
+mod mcap_recorder;
+
+pub use foxglove_json::schema as foxglove_schema;
+pub use mcap_recorder::{
+    MAP_PERIOD_S, McapRecorder, RAW_MESSAGE_ENCODING, RECORDED_RUN_ID, RecordingError, RecordingSummary,
+    TRIAL_METADATA, run_recorded_trial,
+};
