@@ -128,6 +128,12 @@ pub fn experiment(args: ExperimentArgs) -> Result<()> {
     if args.deploy == DeployMode::Processes {
         bail!("--deploy processes: this build has no Zenoh support (build with the default `zenoh` feature)");
     }
+    if experiment.record && args.deploy == DeployMode::Processes {
+        bail!(
+            "{}: record = true records in-process trials; --deploy processes does not record yet",
+            args.file.display()
+        );
+    }
     check_worlds(&experiment)?;
     let (mut store, opened) = ResultsStore::open(&out, Some(&experiment.sha256), args.resume)?;
     if let Some(torn) = &opened.torn_tail {

@@ -5,9 +5,11 @@
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use explore::experiment::{
-    Experiment, TRIAL_CONFIG_FILE, TrialDeploy, TrialResultLine, reproduce_command, write_trial_result,
+    Experiment, TRIAL_CONFIG_FILE, TRIAL_RECORDING_FILE, TrialDeploy, TrialResultLine, reproduce_command,
+    write_trial_result,
 };
 use explore::output::write_trial_outputs;
+use explore::recording::run_recorded_trial;
 use explore::runtime::{TrialSetup, run_trial};
 use std::path::{Path, PathBuf};
 
@@ -125,13 +127,28 @@ pub fn trial(args: TrialArgs) -> Result<()> {
     let config = &trial.config;
     let (world, start) = load_world(&config.world, config.start)?;
     let setup = TrialSetup::new(world, start, config).with_context(|| format!("trial {}", trial.key))?;
+    let trial_id = explore::key_segment::key_segment_from(&format!("{}-{index}", experiment.name));
+    let mut recording = None;
     let result = match args.deploy.deploy {
+        DeployMode::InProcess if experiment.record => {
+            std::fs::create_dir_all(&out).with_context(|| out.display().to_string())?;
+            let file = out.join(TRIAL_RECORDING_FILE);
+            let (result, recorded) = run_recorded_trial(config, &setup, &file, &trial_id, |_| {})
+                .with_context(|| format!("recording trial {}", trial.key))?;
+            recording = Some(recorded);
+            result
+        }
+        DeployMode::Processes if experiment.record => {
+            bail!(
+                "{}: record = true records in-process trials; --deploy processes does not record yet",
+                path.display()
+            )
+        }
         DeployMode::InProcess => run_trial(config, &setup, |_| {}),
         DeployMode::Processes => {
             let mut deploy = args.deploy.clone();
             if deploy.trial.is_none() {
-                deploy.trial =
-                    Some(explore::key_segment::key_segment_from(&format!("{}-{index}", experiment.name)));
+                deploy.trial = Some(trial_id);
             }
             std::fs::create_dir_all(&out).with_context(|| out.display().to_string())?;
             run_processes(&deploy, config, &setup, &out, |_| {})?
@@ -139,6 +156,10 @@ pub fn trial(args: TrialArgs) -> Result<()> {
     };
     write_trial_outputs(&out, &result)
         .with_context(|| format!("writing the outputs of trial {}", trial.key))?;
+    if let Some(recorded) = recording {
+        // The trial's files are written; without its recording the attempt has failed.
+        recorded.with_context(|| format!("recording trial {}", trial.key))?;
+    }
     let abs_out = std::fs::canonicalize(&out).unwrap_or_else(|_| out.clone());
     let reproduce = reproduce_command(trial, Some(&abs_out.join(TRIAL_CONFIG_FILE)));
     let mut line = TrialResultLine::ok(&experiment, trial, &result.summary, reproduce);

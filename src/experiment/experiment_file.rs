@@ -10,6 +10,7 @@ use serde::Deserialize;
 /// runs = 2                      # seeds 1..=2 (or `seeds = [3, 5]`; `first_seed` moves the range)
 /// time_limit_s = 600.0          # per trial attempt
 /// max_attempts = 3
+/// record = false                # true: each trial also writes trials/<i>/trial.mcap
 ///
 /// [config.trial]                # overrides of config/trial.toml for every trial
 /// sim_time_cap_s = 600.0
@@ -37,6 +38,8 @@ pub struct ExperimentFile {
     pub config: toml::Table,
     pub time_limit_s: Option<f64>,
     pub max_attempts: Option<u32>,
+    /// Record every trial to `trials/<i>/trial.mcap` (see `explore run --record`).
+    pub record: Option<bool>,
 }
 
 /// A strategy with a label and its own configuration overrides, e.g. `dt-100`.

@@ -62,6 +62,8 @@ pub use work_queue::{Lease, WorkQueue};
 /// The trial configuration file `explore trial` writes next to a trial's outputs (what
 /// `explore run --config` takes).
 pub const TRIAL_CONFIG_FILE: &str = "trial.toml";
+/// The recording a trial of an experiment with `record = true` writes next to its outputs.
+pub const TRIAL_RECORDING_FILE: &str = "trial.mcap";
 
 /// Writes `trial`'s configuration as `dir/trial.toml`, then `line` as `dir/result.json` (each
 /// through a temporary file and a rename; `result.json` last, so that its presence means the

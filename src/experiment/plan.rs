@@ -124,6 +124,8 @@ pub struct Experiment {
     pub sweeps: Vec<Sweep>,
     pub time_limit_s: f64,
     pub max_attempts: u32,
+    /// Each trial also writes [`super::TRIAL_RECORDING_FILE`] (in-process trials only).
+    pub record: bool,
     pub trials: Vec<PlannedTrial>,
 }
 
@@ -233,6 +235,7 @@ impl Experiment {
             sweeps,
             time_limit_s,
             max_attempts,
+            record: file.record.unwrap_or(false),
             trials,
         })
     }

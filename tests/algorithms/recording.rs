@@ -186,3 +186,34 @@ fn explore_run_records_and_refuses_a_recording_of_processes() {
     let (ok, _, stderr) = explore(&["run", "--world", "cave", "--deploy", "processes", "--record", "x.mcap"]);
     assert!(!ok && stderr.contains("--record") && stderr.contains("in-process"), "{stderr}");
 }
+
+#[test]
+fn an_experiment_with_record_writes_each_trial_s_recording() {
+    let dir = scratch_dir("recording", "experiment");
+    let file = dir.join("rec.toml");
+    std::fs::write(
+        &file,
+        "name = \"rec\"\nworlds = [\"cave\"]\nstrategies = [\"closest\"]\nruns = 2\nrecord = true\n\
+         [config.trial]\nsim_time_cap_s = 10.0\n",
+    )
+    .expect("write");
+    let out = dir.join("out");
+    let (ok, _, stderr) = explore(&[
+        "experiment",
+        file.to_str().expect("utf-8"),
+        "--out",
+        out.to_str().expect("utf-8"),
+        "--workers",
+        "2",
+        "--quiet",
+        "--no-report",
+    ]);
+    assert!(ok, "{stderr}");
+    for index in 0..2 {
+        let (_, read) = read_back(&out.join("trials").join(index.to_string()).join("trial.mcap"));
+        let scans = read.per_topic.get(&format!("/explore/rec-{index}/robot1/scan"));
+        assert_eq!(scans, Some(&101), "trial {index}: {:?}", read.per_topic);
+    }
+    let (ok, _, stderr) = explore(&["experiment", file.to_str().expect("utf-8"), "--deploy", "processes"]);
+    assert!(!ok && stderr.contains("record = true") && stderr.contains("in-process"), "{stderr}");
+}
