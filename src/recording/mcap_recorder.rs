@@ -312,7 +312,7 @@ impl Drop for McapRecorder {
 }
 
 /// The raw protocol channels a recording keeps, and their message kinds.
-fn raw_kinds() -> [(Channel, &'static str); 6] {
+fn raw_kinds() -> [(Channel, &'static str); 7] {
     [
         (Channel::Truth, crate::message::TruePose::KIND.as_str()),
         (Channel::Odometry, crate::message::Odometry::KIND.as_str()),
@@ -320,6 +320,7 @@ fn raw_kinds() -> [(Channel, &'static str); 6] {
         (Channel::Pose, crate::message::PoseEstimate::KIND.as_str()),
         (Channel::MapUpdate, crate::message::MapUpdate::KIND.as_str()),
         (Channel::Explorer, ExplorerTick::KIND.as_str()),
+        (Channel::Cmd, crate::message::VelocityCommand::KIND.as_str()),
     ]
 }
 
@@ -357,6 +358,9 @@ impl TickObserver for McapRecorder {
         let explorer =
             ExplorerTick { status: t.explorer.status, goal: t.explorer.goal, path: t.explorer.path.clone() };
         self.write_raw(self.raw_id(Channel::Explorer), tick, &explorer);
+        if let Some(command) = t.command {
+            self.write_raw(self.raw_id(Channel::Cmd), tick, command);
+        }
         // The view.
         let s = t.scan;
         let ranges = s.ranges_m.iter().map(|r| if r.is_finite() { f64::from(*r) } else { 0.0 }).collect();

@@ -8,7 +8,7 @@
 //!   (`world → map`, the identity; `map → base_link`, the estimate; `world → base_link_true`).
 //! - **The raw protocol messages**, exactly the payloads the Zenoh deployment sends, on its key
 //!   expressions (`explore/<trial>/<robot>/scan`, `…/odom`, `…/truth`, `…/pose`, `…/map/update`,
-//!   `…/explorer`, and the trial's spec on `…/config`), message encoding
+//!   `…/explorer`, `…/cmd`, and the trial's spec on `…/config`), message encoding
 //!   [`RAW_MESSAGE_ENCODING`]; `PROTOCOL.md` has their layout.
 //!
 //! The trial's spec and the program version are also the [`TRIAL_METADATA`] metadata record.

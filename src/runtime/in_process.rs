@@ -4,7 +4,7 @@ use crate::config::TrialConfig;
 use crate::evaluation::CoverageReference;
 use crate::geometry::Pose2;
 use crate::grid::ReflectionGrid;
-use crate::message::{Odometry, Scan, TrialState, TrialStatus, TruePose};
+use crate::message::{Odometry, Scan, TrialState, TrialStatus, TruePose, VelocityCommand};
 use crate::nodes::{
     DriveNode, ExplorerNode, ExplorerOutput, LocalizationNode, LocalizationOutput, SensorNode,
 };
@@ -70,14 +70,15 @@ impl Stopwatch {
 }
 
 /// One tick's messages as they flowed between the nodes, with the map they built: what an
-/// observer of an in-process trial (a recorder, a monitor) sees. The drive's command of this
-/// tick comes after and is not here.
+/// observer of an in-process trial (a recorder, a monitor) sees.
 pub struct TickMessages<'a> {
     pub true_pose: &'a TruePose,
     pub odometry: &'a Odometry,
     pub scan: &'a Scan,
     pub localization: &'a LocalizationOutput,
     pub explorer: &'a ExplorerOutput,
+    /// The drive's command of this tick; none in the last tick, where the drive does not step.
+    pub command: Option<&'a VelocityCommand>,
     pub status: &'a TrialStatus,
     /// The localization's reflection grid after this tick's update.
     pub grid: &'a ReflectionGrid,
@@ -135,21 +136,29 @@ pub fn run_trial_observed(
             &out.status,
             localization.grid(),
         );
+        let moved = match status.state {
+            TrialState::Finished(t) => Err(t),
+            TrialState::Running => {
+                Ok(watches[3].time(|| drive.step(&loc.estimate, &out.status, out.path.as_ref())))
+            }
+        };
         observer.on_tick(&TickMessages {
             true_pose: &true_pose,
             odometry: &odometry,
             scan: &scan,
             localization: &loc,
             explorer: &out,
+            command: moved.as_ref().ok().map(|m| &m.command),
             status: &status,
             grid: localization.grid(),
         });
-        if let TrialState::Finished(t) = status.state {
-            break t;
+        match moved {
+            Err(t) => break t,
+            Ok(m) => {
+                true_pose = m.true_pose;
+                odometry = m.odometry;
+            }
         }
-        let moved = watches[3].time(|| drive.step(&loc.estimate, &out.status, out.path.as_ref()));
-        true_pose = moved.true_pose;
-        odometry = moved.odometry;
     };
     let ticks = true_pose.tick + 1;
     let timing_ms: BTreeMap<String, NodeTiming> = ["sensor", "localization", "explorer", "drive"]

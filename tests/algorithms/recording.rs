@@ -3,7 +3,7 @@
 use crate::common::{explore, scratch_dir};
 use explore::codec::{self, ExplorerTick, TrialSpec};
 use explore::config::{TrialConfig, TrialFile};
-use explore::message::{MapUpdate, Odometry, PoseEstimate, Scan, TruePose};
+use explore::message::{MapUpdate, Odometry, PoseEstimate, Scan, TruePose, VelocityCommand};
 use explore::recording::{
     McapRecorder, RAW_MESSAGE_ENCODING, RecordingError, TRIAL_METADATA, run_recorded_trial,
 };
@@ -62,6 +62,7 @@ fn read_back(path: &Path) -> (Vec<u8>, Read) {
                 "explore.MapUpdate" => codec::decode::<MapUpdate>(data, Some(0)).is_ok(),
                 "explore.ExplorerTick" => codec::decode::<ExplorerTick>(data, Some(0)).is_ok(),
                 "explore.TrialSpec" => codec::decode::<TrialSpec>(data, Some(0)).is_ok(),
+                "explore.VelocityCommand" => codec::decode::<VelocityCommand>(data, Some(0)).is_ok(),
                 other => panic!("unexpected raw schema {other}"),
             };
             assert!(ok, "{} decodes as {}", c.topic, schema.0);
@@ -104,6 +105,7 @@ fn a_recorded_trial_reads_back_topic_by_topic_and_is_the_same_trial() {
         assert_eq!(read.per_topic.get(&format!("{raw}/{suffix}")), Some(&ticks), "{suffix}");
     }
     assert_eq!(read.per_topic.get(&format!("{raw}/config")), Some(&1));
+    assert_eq!(read.per_topic.get(&format!("{raw}/cmd")), Some(&(ticks - 1)), "no command in the last tick");
     assert_eq!(summary.messages, read.per_topic.values().sum::<u64>());
     assert_eq!(summary.per_topic, read.per_topic);
     assert_eq!(summary.bytes, bytes.len() as u64);
