@@ -7,7 +7,7 @@ use explore::message::TrialStatus;
 use explore::nodes::LocalizationMode;
 use explore::output::{default_run_dir, write_trial_outputs};
 use explore::recording::run_recorded_trial;
-use explore::runtime::{ProgressPace, ShowProgress, TrialSetup, run_trial};
+use explore::runtime::{ProgressPace, ShowProgress, SimPace, TrialSetup, run_trial};
 use explore::trial_keys::default_trial_id;
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
@@ -61,6 +61,10 @@ pub struct RunArgs {
     /// poses, /tf and the map, and the raw protocol messages (see PROTOCOL.md, "Recordings")
     #[arg(long, value_name = "FILE.mcap")]
     pub record: Option<PathBuf>,
+    /// Pace the trial for a person watching: FACTOR sim seconds per wall second (1 = real time,
+    /// 10 = ten times faster); the result is the same [default: as fast as the CPU allows]
+    #[arg(long, value_name = "FACTOR", allow_hyphen_values = true)]
+    pub pace: Option<f64>,
     #[command(flatten)]
     pub deploy: crate::deploy_cmd::DeployArgs,
 }
@@ -123,8 +127,15 @@ pub fn run(args: RunArgs) -> Result<()> {
             setup.coverage_reference.cell_count()
         );
     }
+    let sim_pace = args.pace.map(SimPace::new).transpose().context("--pace")?;
+    if sim_pace.is_some() && args.deploy.deploy == crate::deploy_cmd::DeployMode::Processes {
+        bail!("--pace paces an in-process trial; it does not work with --deploy processes yet");
+    }
     let mut pace = ProgressPace::new(interactive);
     let progress = |s: &TrialStatus| {
+        if let Some(p) = &sim_pace {
+            p.hold(s.sim_time_s);
+        }
         let Some(show) = pace.show(s).filter(|_| !args.quiet) else { return };
         let line = format!(
             "tick {:>6}  sim {:>7.1} s  path {:>7.2} m  goals {:>4}  coverage {:>5.3}  failed registrations {}",

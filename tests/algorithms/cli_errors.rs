@@ -41,6 +41,10 @@ fn bad_start_poses() {
 fn negative_and_nan_parameters() {
     assert_fails_with(&["run", "--sim-time-cap-s", "-5"], &["--sim-time-cap-s", "-5"]);
     assert_fails_with(&["run", "--sim-time-cap-s", "NaN"], &["--sim-time-cap-s"]);
+    for pace in ["0", "-2", "NaN", "inf"] {
+        assert_fails_with(&["run", "--pace", pace], &["--pace", "positive"]);
+    }
+    assert_fails_with(&["run", "--pace", "10", "--deploy", "processes"], &["--pace", "in-process"]);
     let dir = scratch_dir("cli", "config");
     let cfg = dir.join("bad.toml");
     std::fs::write(&cfg, "[trial]\nsim_time_cap_s = -5.0\n").unwrap();

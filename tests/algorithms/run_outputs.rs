@@ -164,3 +164,18 @@ fn a_closed_stdout_neither_stops_the_run_nor_loses_its_files() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `--pace` holds sim time to the wall clock and changes nothing else: 20 s of sim time at 100x
+/// take at least 0.2 s (a lower bound; an upper bound would race a loaded machine), with the
+/// unpaced trajectory.
+#[test]
+fn a_paced_run_is_the_same_trial_and_no_faster_than_its_pace() {
+    let base = std::env::temp_dir().join(format!("explore-pace-{}", std::process::id()));
+    let plain = run_in(&base.join("plain"), &["--sim-time-cap-s", "20"]);
+    let t0 = std::time::Instant::now();
+    let paced = run_in(&base.join("paced"), &["--sim-time-cap-s", "20", "--pace", "100"]);
+    assert!(t0.elapsed() >= std::time::Duration::from_millis(200), "{:?}", t0.elapsed());
+    assert_eq!(paced["trajectory_sha256"], plain["trajectory_sha256"]);
+    assert_eq!(paced["ticks"], plain["ticks"]);
+    let _ = std::fs::remove_dir_all(&base);
+}
