@@ -28,6 +28,7 @@ mod bench_cmd;
 mod deploy_cmd;
 mod experiment_cmd;
 mod progress_ui;
+mod replay_cmd;
 mod report_cmd;
 mod run_cmd;
 mod segment_cmd;
@@ -75,6 +76,9 @@ enum Command {
     /// Write DIR/report.md and DIR/figures/ from an experiment's results (the paper's Tables 1-3
     /// and Fig. 8 beside ours), merging trials/*/result.json into results.jsonl first.
     Report(report_cmd::ReportArgs),
+    /// Re-run a recording's SLAM and explorer from its recorded scans, odometry and true poses,
+    /// and compare what they compute with what it recorded; --check fails on any difference.
+    Replay(replay_cmd::ReplayArgs),
     /// Pull trials from a supervisor (`explore experiment FILE --listen ENDPOINT`) over Zenoh, run
     /// them and send back their results, until the experiment is done.
     #[cfg(feature = "zenoh")]
@@ -140,6 +144,7 @@ fn main() -> ExitCode {
         Command::Experiment(a) => experiment_cmd::experiment(a),
         Command::Trial(a) => trial_cmd::trial(a),
         Command::Report(a) => report_cmd::report(a),
+        Command::Replay(a) => replay_cmd::replay(a),
         #[cfg(feature = "zenoh")]
         Command::Worker(a) => worker_cmd::worker(a),
         Command::Worldgen(a) => worldgen_cmd::worldgen(a),

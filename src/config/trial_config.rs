@@ -250,6 +250,21 @@ impl TrialConfig {
         let g = world.geometry();
         self.map.geometry_for(g.origin, g.max_corner())
     }
+
+    /// The trial's localization node over a map of `map_geometry`: one construction for every
+    /// runtime and for a replay, so that all of them compute the same.
+    pub fn localization_node(
+        &self,
+        map_geometry: crate::grid::GridGeometry,
+    ) -> crate::nodes::LocalizationNode {
+        crate::nodes::LocalizationNode::new(&self.localization, map_geometry)
+    }
+
+    /// The trial's explorer node over a map of `map_geometry` (see [`Self::localization_node`]).
+    pub fn explorer_node(&self, map_geometry: crate::grid::GridGeometry) -> crate::nodes::ExplorerNode {
+        crate::nodes::ExplorerNode::new(self.explorer.clone(), self.dt_s, map_geometry, self.seed)
+            .with_scan_history(self.localization.keeps_scan_history())
+    }
 }
 
 #[cfg(test)]

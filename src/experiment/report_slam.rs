@@ -253,6 +253,7 @@ mod tests {
                 plans: 12,
                 termination,
                 trajectory_sha256: String::new(),
+                run_digest: None,
                 blocked_moves: 0,
                 ate_rmse_m: ate_rmse_m_of(mode, seed),
                 ate_max_m: None,

@@ -52,6 +52,9 @@ pub struct TrialMetrics {
     /// Written as its name (`no_frontier`, `time_cap`, ...).
     pub termination: Termination,
     pub trajectory_sha256: String,
+    /// See `summary.json`; `None` in results written before it was kept.
+    #[serde(default)]
+    pub run_digest: Option<String>,
     pub blocked_moves: u64,
     /// `None` when not finite.
     pub ate_rmse_m: Option<f64>,
@@ -89,6 +92,7 @@ impl TrialMetrics {
             plans: s.plans,
             termination: s.termination,
             trajectory_sha256: s.trajectory_sha256.clone(),
+            run_digest: Some(s.run_digest.clone()).filter(|d| !d.is_empty()),
             blocked_moves: s.blocked_moves,
             ate_rmse_m: Some(s.ate_rmse_m).filter(|v| v.is_finite()),
             ate_max_m: Some(s.ate_max_m).filter(|v| v.is_finite()),

@@ -343,6 +343,7 @@ mod tests {
                 plans: 0,
                 termination: crate::message::Termination::NoFrontier,
                 trajectory_sha256: format!("{}", trial.index),
+                run_digest: None,
                 blocked_moves: 0,
                 ate_rmse_m: None,
                 ate_max_m: None,

@@ -11,7 +11,7 @@ use crate::geometry::Pose2;
 use crate::grid::ReflectionGrid;
 use crate::message::Tick;
 use crate::message::TrialStatus;
-use crate::runtime::{TickMessages, TickObserver, TrialResult, TrialSetup, run_trial_observed};
+use crate::runtime::{TickMessages, TickObserver, TrialResult, TrialSetup, TrialSummary, run_trial_observed};
 use crate::trial_keys::{Channel, DEFAULT_ROBOT, InvalidKeySegment, TrialKeys};
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -25,6 +25,8 @@ pub const RAW_MESSAGE_ENCODING: &str = "x-explore-codec";
 pub const MAP_PERIOD_S: f64 = 5.0;
 /// The name of the metadata record that holds the trial's spec.
 pub const TRIAL_METADATA: &str = "explore.trial";
+/// The name of the metadata record that holds the trial's outcome ([`McapRecorder::record_result`]).
+pub const RESULT_METADATA: &str = "explore.result";
 /// The run id stamped into the raw payloads of an in-process recording (no other run shares the
 /// file, so any fixed id would do).
 pub const RECORDED_RUN_ID: u64 = 0;
@@ -88,9 +90,10 @@ impl McapRecorder {
         path: &Path,
         trial: &str,
         robot: &str,
-        start: Pose2,
+        setup: &TrialSetup,
         config: &TrialConfig,
     ) -> Result<Self, RecordingError> {
+        let (start, world) = (setup.start, &setup.world);
         let keys = TrialKeys::new(trial, robot)
             .map_err(|source| RecordingError::Keys { path: path.to_path_buf(), source })?;
         let name = path.file_name().map_or_else(|| "recording".into(), |n| n.to_string_lossy().into_owned());
@@ -130,6 +133,7 @@ impl McapRecorder {
             raw.insert(channel, raw_channel(&mut writer, keys.channel(channel), kind).map_err(mcap_err)?);
         }
         let spec = TrialSpec::new(RECORDED_RUN_ID, trial, robot, start, config);
+        let map_geometry = config.map_geometry(world);
         writer
             .write_metadata(&mcap::records::Metadata {
                 name: TRIAL_METADATA.into(),
@@ -143,6 +147,7 @@ impl McapRecorder {
                         format!("{},{},{}", start.x_m, start.y_m, start.theta_rad),
                     ),
                     ("config".into(), spec.config_json.clone()),
+                    ("map_geometry".into(), serde_json::to_string(&map_geometry).unwrap_or_default()),
                 ]),
             })
             .map_err(mcap_err)?;
@@ -276,6 +281,27 @@ impl McapRecorder {
         self.write_json(self.channels.map, tick, &message);
     }
 
+    /// Writes the trial's outcome as the metadata record [`RESULT_METADATA`]: its
+    /// `trajectory_sha256`, `run_digest`, ticks and termination, which `explore replay` checks.
+    pub fn record_result(&mut self, summary: &TrialSummary) {
+        if self.error.is_some() {
+            return;
+        }
+        let Some(writer) = self.writer.as_mut() else { return };
+        let metadata = mcap::records::Metadata {
+            name: RESULT_METADATA.into(),
+            metadata: BTreeMap::from([
+                ("trajectory_sha256".into(), summary.trajectory_sha256.clone()),
+                ("run_digest".into(), summary.run_digest.clone()),
+                ("ticks".into(), summary.ticks.to_string()),
+                ("termination".into(), summary.termination.to_string()),
+            ]),
+        };
+        if let Err(source) = writer.write_metadata(&metadata) {
+            self.error = Some(RecordingError::Mcap { path: self.partial.clone(), source });
+        }
+    }
+
     /// Ends the recording: writes the summary, renames the file onto its path, and says what it
     /// holds; or the first error met, with the partial file removed.
     pub fn finish(mut self) -> Result<RecordingSummary, RecordingError> {
@@ -334,11 +360,12 @@ pub fn run_recorded_trial(
     trial: &str,
     mut on_status: impl FnMut(&TrialStatus),
 ) -> Result<(TrialResult, Result<RecordingSummary, RecordingError>), RecordingError> {
-    let mut recorder = McapRecorder::create(path, trial, DEFAULT_ROBOT, setup.start, config)?;
+    let mut recorder = McapRecorder::create(path, trial, DEFAULT_ROBOT, setup, config)?;
     let result = run_trial_observed(config, setup, &mut |t: &TickMessages<'_>| {
         on_status(t.status);
         recorder.on_tick(t);
     });
+    recorder.record_result(&result.summary);
     Ok((result, recorder.finish()))
 }
 

@@ -11,13 +11,18 @@
 //!   `…/explorer`, `…/cmd`, and the trial's spec on `…/config`), message encoding
 //!   [`RAW_MESSAGE_ENCODING`]; `PROTOCOL.md` has their layout.
 //!
-//! The trial's spec and the program version are also the [`TRIAL_METADATA`] metadata record.
+//! The trial's spec, map geometry and the program version are also the [`TRIAL_METADATA`]
+//! metadata record, and the trial's outcome (`trajectory_sha256`, `run_digest`) the
+//! [`RESULT_METADATA`] record. [`replay`] re-runs the recorded trial's SLAM and explorer from the
+//! recorded inputs and checks what they compute against the recording.
 
 mod foxglove_json;
 mod mcap_recorder;
+mod replay;
 
 pub use foxglove_json::schema as foxglove_schema;
 pub use mcap_recorder::{
-    MAP_PERIOD_S, McapRecorder, RAW_MESSAGE_ENCODING, RECORDED_RUN_ID, RecordingError, RecordingSummary,
-    TRIAL_METADATA, run_recorded_trial,
+    MAP_PERIOD_S, McapRecorder, RAW_MESSAGE_ENCODING, RECORDED_RUN_ID, RESULT_METADATA, RecordingError,
+    RecordingSummary, TRIAL_METADATA, run_recorded_trial,
 };
+pub use replay::{Mismatch, ReplayError, ReplayReport, replay};

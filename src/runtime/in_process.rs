@@ -5,9 +5,7 @@ use crate::evaluation::CoverageReference;
 use crate::geometry::Pose2;
 use crate::grid::ReflectionGrid;
 use crate::message::{Odometry, Scan, TrialState, TrialStatus, TruePose, VelocityCommand};
-use crate::nodes::{
-    DriveNode, ExplorerNode, ExplorerOutput, LocalizationNode, LocalizationOutput, SensorNode,
-};
+use crate::nodes::{DriveNode, ExplorerOutput, LocalizationOutput, SensorNode};
 use crate::world::{FootprintCollider, World};
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -118,9 +116,8 @@ pub fn run_trial_observed(
     let seed = config.seed;
     let mut sensor = SensorNode::new(config.laser, world.clone(), seed);
     let mut drive = DriveNode::new(config.drive, config.dt_s, world, setup.start, seed);
-    let mut localization = LocalizationNode::new(&config.localization, map_geometry);
-    let mut explorer = ExplorerNode::new(config.explorer.clone(), config.dt_s, map_geometry, seed)
-        .with_scan_history(config.localization.keeps_scan_history());
+    let mut localization = config.localization_node(map_geometry);
+    let mut explorer = config.explorer_node(map_geometry);
 
     let mut watches: [Stopwatch; 4] = Default::default();
     let mut record = TrialRecord::new(config, setup);
@@ -135,6 +132,13 @@ pub fn run_trial_observed(
             out.goal.as_ref(),
             &out.status,
             localization.grid(),
+        );
+        record.digest().add_tick(
+            &loc.estimate,
+            &loc.map_update,
+            &out.status,
+            out.goal.as_ref(),
+            out.path.as_ref(),
         );
         let moved = match status.state {
             TrialState::Finished(t) => Err(t),
@@ -155,6 +159,7 @@ pub fn run_trial_observed(
         match moved {
             Err(t) => break t,
             Ok(m) => {
+                record.digest().add_command(&m.command);
                 true_pose = m.true_pose;
                 odometry = m.odometry;
             }

@@ -4,6 +4,7 @@
 mod child_process;
 mod in_process;
 mod progress_pace;
+mod run_digest;
 mod sim_pace;
 mod trial_record;
 mod trial_result;
@@ -11,6 +12,7 @@ mod trial_result;
 pub use child_process::die_with_parent;
 pub use in_process::{TickMessages, TickObserver, TrialError, TrialSetup, run_trial, run_trial_observed};
 pub use progress_pace::{LOG_PERIOD_SIM_S, ProgressPace, REDRAW_PERIOD, ShowProgress};
+pub use run_digest::RunDigest;
 pub use sim_pace::{InvalidPace, SimPace};
 pub use trial_record::{COVERAGE_SAMPLE_PERIOD_S, NodeCounters, TrialRecord, cap_ticks, termination_at};
 pub use trial_result::{CoverageSample, NodeTiming, TrajectoryError, TrialResult, TrialSummary};

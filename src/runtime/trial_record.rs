@@ -1,4 +1,5 @@
 use super::in_process::TrialSetup;
+use super::run_digest::RunDigest;
 use super::trial_result::{CoverageSample, NodeTiming, TrajectoryError, TrialResult, TrialSummary};
 use crate::config::TrialConfig;
 use crate::evaluation::{
@@ -59,6 +60,7 @@ pub struct TrialRecord<'a> {
     last_tick: u64,
     last_pose_in_map: Pose2,
     last_frontier_cells: u32,
+    digest: RunDigest,
 }
 
 impl<'a> TrialRecord<'a> {
@@ -73,7 +75,14 @@ impl<'a> TrialRecord<'a> {
             last_tick: 0,
             last_pose_in_map: Pose2::default(),
             last_frontier_cells: 0,
+            digest: RunDigest::default(),
         }
+    }
+
+    /// The run digest the runtime feeds with each tick's messages and the drive's commands; it
+    /// ends up as the summary's `run_digest`.
+    pub fn digest(&mut self) -> &mut RunDigest {
+        &mut self.digest
     }
 
     /// Records tick `truth.tick`: the true pose, the estimate, the goal published in this tick (if
@@ -209,6 +218,7 @@ impl<'a> TrialRecord<'a> {
             termination,
             termination_detail: self.termination_detail(termination, &counters),
             trajectory_sha256: self.recorder.sha256_hex(),
+            run_digest: self.digest.hex(),
             blocked_moves: counters.blocked_moves,
             stuck_events: counters.stuck_events,
             ate_rmse_m: ate.rmse_m,

@@ -41,6 +41,11 @@ pub struct TrialSummary {
     /// Why the trial ended, in words (for `stuck`: the attempts and where).
     pub termination_detail: String,
     pub trajectory_sha256: String,
+    /// SHA-256 over every tick's pose estimate, map update, explorer status, goal and path, and
+    /// the drive's commands ([`super::RunDigest`]): what `explore replay` recomputes and checks.
+    /// Empty in results written before it existed.
+    #[serde(default)]
+    pub run_digest: String,
     pub blocked_moves: u64,
     /// Times the robot made no progress on its path for 5 s and the explorer planned around.
     pub stuck_events: u64,

@@ -158,7 +158,7 @@ pub struct SlamChain {
 impl SlamChain {
     pub fn new(spec: &TrialSpec) -> Result<Self, TransportError> {
         let (config, world) = load(spec, Self::NAME)?;
-        let localization = LocalizationNode::new(&config.localization, config.map_geometry(&world));
+        let localization = config.localization_node(config.map_geometry(&world));
         Ok(Self { run_id: spec.run_id, localization, last_tick: 0, updates_applied: 0 })
     }
 }
@@ -204,9 +204,7 @@ pub struct ExplorerChain {
 impl ExplorerChain {
     pub fn new(spec: &TrialSpec) -> Result<Self, TransportError> {
         let (config, world) = load(spec, Self::NAME)?;
-        let geometry = config.map_geometry(&world);
-        let explorer = ExplorerNode::new(config.explorer.clone(), config.dt_s, geometry, config.seed)
-            .with_scan_history(config.localization.keeps_scan_history());
+        let explorer = config.explorer_node(config.map_geometry(&world));
         Ok(Self { run_id: spec.run_id, explorer })
     }
 }

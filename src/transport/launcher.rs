@@ -15,7 +15,9 @@ use crate::codec::{
 use crate::config::TrialConfig;
 use crate::grid::ReflectionGrid;
 use crate::mapping::MapReplica;
-use crate::message::{MapUpdate, PoseEstimate, Termination, Tick, TrialState, TrialStatus, TruePose};
+use crate::message::{
+    MapUpdate, PoseEstimate, Termination, Tick, TrialState, TrialStatus, TruePose, VelocityCommand,
+};
 use crate::runtime::{NodeCounters, NodeTiming, TrialRecord, TrialResult, TrialSetup};
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet, HashMap};
@@ -142,6 +144,8 @@ struct Books {
     latencies_us: Vec<f64>,
     bytes: BTreeMap<String, u64>,
     rejected: RejectCounts,
+    /// The drive's commands received and not yet fed to the run digest.
+    commands: Vec<VelocityCommand>,
 }
 
 impl Books {
@@ -175,6 +179,10 @@ impl Books {
                 return self.pair_latency(header.tick);
             }
             Channel::Cmd => {
+                match codec::decode::<VelocityCommand>(bytes, Some(self.run_id)) {
+                    Ok((_, command)) => self.commands.push(command),
+                    Err(e) => return self.reject(&key, &e),
+                }
                 self.cmd_sent_ns.entry(header.tick).or_insert(header.sent_unix_ns);
                 return self.pair_latency(header.tick);
             }
@@ -328,6 +336,7 @@ async fn drive_trial(
         latencies_us: Vec::new(),
         bytes: BTreeMap::new(),
         rejected: RejectCounts::default(),
+        commands: Vec::new(),
     };
     let mut record = TrialRecord::new(config, setup);
     let mut replica = MapReplica::new(
@@ -365,6 +374,9 @@ async fn drive_trial(
                 }
                 Some(Incoming::Sample { channel, bytes }) => {
                     books.accept(keys, channel, &bytes);
+                    for command in books.commands.drain(..) {
+                        record.digest().add_command(&command);
+                    }
                     while books.pending.peek_next().is_some_and(Pending::complete) {
                         let (_, p) = books.pending.take_next();
                         let (Some(truth), Some(estimate), Some(update), Some(explorer)) =
@@ -382,6 +394,13 @@ async fn drive_trial(
                             explorer.goal.as_ref(),
                             &explorer.status,
                             replica.grid(),
+                        );
+                        record.digest().add_tick(
+                            &estimate,
+                            &update,
+                            &explorer.status,
+                            explorer.goal.as_ref(),
+                            explorer.path.as_ref(),
                         );
                         last_progress = Instant::now();
                         let json = StatusJson {

@@ -17,6 +17,7 @@ mod floorplan;
 mod properties;
 mod recording;
 mod repetitive_rechecking;
+mod replay;
 mod run_outputs;
 mod segmentation;
 mod slam;

@@ -14,7 +14,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 /// A short cave trial: 30 s of sim time, 301 ticks.
-fn short_cave() -> (TrialConfig, TrialSetup) {
+pub(crate) fn short_cave() -> (TrialConfig, TrialSetup) {
     let mut file = TrialFile::default();
     file.trial.sim_time_cap_s = Some(30.0);
     let config = TrialConfig::resolve(&file).expect("config");
@@ -135,12 +135,12 @@ fn a_recording_that_cannot_be_written_names_its_path_and_leaves_earlier_files_al
     let (config, setup) = short_cave();
     let dir = scratch_dir("recording", "unwritable");
     let missing = dir.join("no-such-dir").join("x.mcap");
-    match McapRecorder::create(&missing, "t", "robot1", setup.start, &config) {
+    match McapRecorder::create(&missing, "t", "robot1", &setup, &config) {
         Err(e @ RecordingError::Io { .. }) => assert!(e.to_string().contains("no-such-dir"), "{e}"),
         Err(e) => panic!("{e}"),
         Ok(_) => panic!("created in a missing directory"),
     }
-    match McapRecorder::create(&dir.join("x.mcap"), "bad/trial", "robot1", setup.start, &config) {
+    match McapRecorder::create(&dir.join("x.mcap"), "bad/trial", "robot1", &setup, &config) {
         Err(e @ RecordingError::Keys { .. }) => assert!(e.to_string().contains("bad/trial"), "{e}"),
         Err(e) => panic!("{e}"),
         Ok(_) => panic!("a trial id with a slash"),
@@ -148,7 +148,7 @@ fn a_recording_that_cannot_be_written_names_its_path_and_leaves_earlier_files_al
     // An earlier recording at the path stays as it was until a new one is finished.
     let earlier = dir.join("earlier.mcap");
     std::fs::write(&earlier, b"earlier").expect("write");
-    let recorder = McapRecorder::create(&earlier, "t", "robot1", setup.start, &config).expect("created");
+    let recorder = McapRecorder::create(&earlier, "t", "robot1", &setup, &config).expect("created");
     assert_eq!(std::fs::read(&earlier).expect("read"), b"earlier");
     drop(recorder);
     assert_eq!(

@@ -29,6 +29,7 @@ fn run_writes_summary_trajectory_goals_and_map() {
         "goals",
         "termination",
         "trajectory_sha256",
+        "run_digest",
         "timing_ms",
         "localization",
         "ate_rmse_m",

@@ -81,7 +81,16 @@ fn spawn_deployed(
 }
 
 fn assert_same_result(a: &Value, b: &Value, what: &str) {
-    for key in ["trajectory_sha256", "path_length_m", "goals", "ticks", "termination", "plans", "coverage"] {
+    for key in [
+        "trajectory_sha256",
+        "run_digest",
+        "path_length_m",
+        "goals",
+        "ticks",
+        "termination",
+        "plans",
+        "coverage",
+    ] {
         assert_eq!(a[key], b[key], "{what}: {key} differs");
     }
 }

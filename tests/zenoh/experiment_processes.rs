@@ -36,6 +36,19 @@ fn an_experiment_deployed_as_processes_gives_the_in_process_results() {
     let (a, b) = (by_index(&results(&in_process)), by_index(&results(&deployed)));
     assert_eq!(a.len(), 4, "four trials in-process: {a:?}");
     assert_eq!(a, b, "the same status and trajectory sha per trial");
+    let digests = |dir: &Path| -> Vec<(u64, String)> {
+        results(dir)
+            .iter()
+            .map(|l| {
+                let digest = l["summary"]["run_digest"].as_str().unwrap_or("").to_string();
+                (l["index"].as_u64().unwrap_or(u64::MAX), digest)
+            })
+            .collect::<std::collections::BTreeMap<_, _>>()
+            .into_iter()
+            .collect()
+    };
+    assert_eq!(digests(&in_process), digests(&deployed), "the same run digest per trial");
+    assert!(digests(&deployed).iter().all(|(_, d)| d.len() == 64), "{:?}", digests(&deployed));
     for (index, (status, sha)) in &b {
         assert_eq!(status, "ok", "trial {index}");
         assert_eq!(sha.len(), 64, "trial {index} has a trajectory sha");
