@@ -40,6 +40,8 @@ pub enum Channel {
     Goal,
     /// `cmd`: VelocityCommand, drive → monitors.
     Cmd,
+    /// `decision`: Decision (what the strategy weighed), explorer → monitors, on every plan.
+    Decision,
     /// `status`: TrialStatus, launcher → nodes, monitors.
     Status,
     /// `status/json`: the status as JSON.
@@ -70,6 +72,7 @@ impl Channel {
             Channel::Explorer => "explorer",
             Channel::Goal => "goal",
             Channel::Cmd => "cmd",
+            Channel::Decision => "decision",
             Channel::Status => "status",
             Channel::StatusJson => "status/json",
             Channel::Start => "start",

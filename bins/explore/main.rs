@@ -27,6 +27,7 @@ macro_rules! tell {
 mod bench_cmd;
 mod deploy_cmd;
 mod experiment_cmd;
+mod explain_cmd;
 mod progress_ui;
 mod replay_cmd;
 mod report_cmd;
@@ -79,6 +80,9 @@ enum Command {
     /// Re-run a recording's SLAM and explorer from its recorded scans, odometry and true poses,
     /// and compare what they compute with what it recorded; --check fails on any difference.
     Replay(replay_cmd::ReplayArgs),
+    /// Print a recorded trial's goal decisions: why a goal was needed, what the strategy chose
+    /// and what it weighed (path costs; for dt gain and utility; for closest-rr-seg the segment).
+    Explain(explain_cmd::ExplainArgs),
     /// Pull trials from a supervisor (`explore experiment FILE --listen ENDPOINT`) over Zenoh, run
     /// them and send back their results, until the experiment is done.
     #[cfg(feature = "zenoh")]
@@ -145,6 +149,7 @@ fn main() -> ExitCode {
         Command::Trial(a) => trial_cmd::trial(a),
         Command::Report(a) => report_cmd::report(a),
         Command::Replay(a) => replay_cmd::replay(a),
+        Command::Explain(a) => explain_cmd::explain(a),
         #[cfg(feature = "zenoh")]
         Command::Worker(a) => worker_cmd::worker(a),
         Command::Worldgen(a) => worldgen_cmd::worldgen(a),

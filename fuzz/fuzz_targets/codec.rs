@@ -6,7 +6,7 @@ use explore::codec::{
     ExplorerTick, MapSnapshot, NodeReport, StartSignal, TrialSpec, WireMessage, decode, encode_with_header,
 };
 use explore::message::{
-    Goal, MapUpdate, Odometry, PoseEstimate, Scan, TrialStatus, TruePose, VelocityCommand,
+    Decision, Goal, MapUpdate, Odometry, PoseEstimate, Scan, TrialStatus, TruePose, VelocityCommand,
 };
 use libfuzzer_sys::fuzz_target;
 
@@ -24,5 +24,5 @@ macro_rules! check_all {
 
 fuzz_target!(|data: &[u8]| {
     check_all!(data; TruePose, Odometry, Scan, PoseEstimate, MapUpdate, ExplorerTick, Goal, VelocityCommand,
-        TrialStatus, TrialSpec, StartSignal, NodeReport, MapSnapshot);
+        TrialStatus, TrialSpec, StartSignal, NodeReport, MapSnapshot, Decision);
 });

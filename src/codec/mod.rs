@@ -14,7 +14,7 @@ pub use payloads::{
 };
 
 use crate::message::{
-    Goal, MapUpdate, Odometry, PoseEstimate, Scan, Tick, TrialStatus, TruePose, VelocityCommand,
+    Decision, Goal, MapUpdate, Odometry, PoseEstimate, Scan, Tick, TrialStatus, TruePose, VelocityCommand,
 };
 use serde::Serialize;
 use serde::de::DeserializeOwned;
@@ -22,7 +22,7 @@ use serde::de::DeserializeOwned;
 /// The first four bytes of every payload.
 pub const MAGIC: [u8; 4] = *b"EXPL";
 /// Bumped whenever the layout of the header or of any body changes.
-pub const SCHEMA_VERSION: u16 = 4;
+pub const SCHEMA_VERSION: u16 = 5;
 /// Size of [`Header`] on the wire.
 pub const HEADER_LEN: usize = 32;
 /// The largest body decoded at all (a map snapshot of a 5000 × 5000 grid is 200 MB; every
@@ -82,10 +82,11 @@ pub enum MessageKind {
     StartSignal = 11,
     NodeReport = 12,
     MapSnapshot = 13,
+    Decision = 14,
 }
 
 impl MessageKind {
-    pub const ALL: [MessageKind; 13] = [
+    pub const ALL: [MessageKind; 14] = [
         MessageKind::TruePose,
         MessageKind::Odometry,
         MessageKind::Scan,
@@ -99,6 +100,7 @@ impl MessageKind {
         MessageKind::StartSignal,
         MessageKind::NodeReport,
         MessageKind::MapSnapshot,
+        MessageKind::Decision,
     ];
 
     pub fn from_u16(v: u16) -> Option<Self> {
@@ -120,6 +122,7 @@ impl MessageKind {
             MessageKind::StartSignal => "StartSignal",
             MessageKind::NodeReport => "NodeReport",
             MessageKind::MapSnapshot => "MapSnapshot",
+            MessageKind::Decision => "Decision",
         }
     }
 }
@@ -239,6 +242,7 @@ wire_message!(TrialSpec, TrialSpec, |_m| 0);
 wire_message!(StartSignal, StartSignal, |_m| 0);
 wire_message!(NodeReport, NodeReport, |m| m.last_tick);
 wire_message!(MapSnapshot, MapSnapshot, |m| m.tick);
+wire_message!(Decision, Decision, |m| m.tick);
 
 /// Wall clock in nanoseconds since the Unix epoch (0 if the clock is before it).
 pub fn unix_time_ns() -> u64 {

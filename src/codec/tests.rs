@@ -224,7 +224,7 @@ fn kind_numbers_and_names_are_the_documented_ones() {
         assert_eq!(MessageKind::from_u16(kind as u16), Some(kind));
     }
     assert_eq!(MessageKind::from_u16(0), None);
-    assert_eq!(MessageKind::from_u16(14), None);
+    assert_eq!(MessageKind::from_u16(15), None);
     let good = encode(&truth(3), 11).unwrap();
     let e = decode::<Odometry>(&good, None).unwrap_err();
     assert_eq!(e.to_string(), "expected a Odometry payload, got TruePose");

@@ -7,8 +7,8 @@ use super::*;
 use crate::geometry::{Pose2, WorldPoint};
 use crate::grid::{CellCounts, CellIndex, GridGeometry};
 use crate::message::{
-    CellUpdate, ExplorerState, ExplorerStatus, GoalReason, Path, RebasedInsertion, ScanInsertion,
-    Termination, TrialState,
+    CellUpdate, DecisionCandidate, DtDecisionTerms, ExplorerState, ExplorerStatus, GoalReason, Path,
+    RebasedInsertion, ScanInsertion, Termination, TrialState,
 };
 use crate::nodes::LocalizationStats;
 use crate::slam::SlamStats;
@@ -95,6 +95,61 @@ fn goal(tick: Tick) -> impl Strategy<Value = Goal> {
             reason,
         },
     )
+}
+
+fn decision() -> impl Strategy<Value = Decision> {
+    let reason = || {
+        prop_oneof![
+            Just(GoalReason::NewGoal),
+            Just(GoalReason::Recheck),
+            Just(GoalReason::Replan),
+            Just(GoalReason::SegmentPreference)
+        ]
+    };
+    let candidate = (any::<i32>(), any::<i32>(), point(), f64_bits(), proptest::option::of(any::<bool>()))
+        .prop_flat_map(|(x, y, point_in_map, path_cost_m, in_robot_segment)| {
+            (proptest::option::of(f64_bits()), proptest::option::of(f64_bits())).prop_map(
+                move |(gain_nats, utility)| DecisionCandidate {
+                    cell: CellIndex { x, y },
+                    point_in_map,
+                    path_cost_m,
+                    in_robot_segment,
+                    gain_nats,
+                    utility,
+                },
+            )
+        });
+    let dt = (f64_bits(), any::<u32>(), any::<u32>(), any::<u32>(), any::<bool>()).prop_map(
+        |(lambda_per_m, candidates, attempts, scored, fell_back_to_closest)| DtDecisionTerms {
+            lambda_per_m,
+            candidates,
+            attempts,
+            scored,
+            fell_back_to_closest,
+        },
+    );
+    (
+        (any::<u64>(), reason(), proptest::option::of(reason()), pose(), any::<u32>(), any::<u32>()),
+        (vec(candidate, 0..12), proptest::option::of(dt)),
+    )
+        .prop_map(
+            |(
+                (tick, trigger, choice, robot_in_map, frontier_cells, unobservable_cells),
+                (candidates, dt),
+            )| {
+                Decision {
+                    tick,
+                    trigger,
+                    choice,
+                    robot_in_map,
+                    frontier_cells,
+                    unobservable_cells,
+                    chosen: candidates.first().copied(),
+                    candidates,
+                    dt,
+                }
+            },
+        )
 }
 
 fn explorer_tick() -> impl Strategy<Value = ExplorerTick> {
@@ -273,7 +328,8 @@ fn check_every_decoder(bytes: &[u8]) -> Result<(), TestCaseError> {
         TrialSpec,
         StartSignal,
         NodeReport,
-        MapSnapshot
+        MapSnapshot,
+        Decision
     );
     Ok(())
 }
@@ -313,6 +369,7 @@ fn any_payload() -> impl Strategy<Value = Vec<u8>> {
         any::<u32>().prop_map(|nodes| enc(StartSignal { nodes })),
         node_report().prop_map(enc),
         map_snapshot().prop_map(enc),
+        decision().prop_map(enc),
     ]
 }
 

@@ -3,12 +3,14 @@
 //! true pose. Messages are plain serde types; the wire format is the codec's business.
 
 mod control;
+mod decision;
 mod mapping;
 mod planning;
 mod sensing;
 mod trial;
 
 pub use control::VelocityCommand;
+pub use decision::{DECISION_CANDIDATES_MAX, Decision, DecisionCandidate, DtDecisionTerms};
 pub use mapping::{CellUpdate, MapUpdate, PoseEstimate, RebasedInsertion, ScanInsertion};
 pub use planning::{ExplorerState, ExplorerStatus, Goal, GoalReason, Path};
 pub use sensing::{Odometry, Scan, TruePose};

@@ -61,6 +61,7 @@ struct Channels {
     truth: u16,
     tf: u16,
     map: u16,
+    decision: u16,
     raw: BTreeMap<Channel, u16>,
     raw_spec: u16,
 }
@@ -110,7 +111,10 @@ impl McapRecorder {
         let mut writer = options.create(BufWriter::new(file)).map_err(mcap_err)?;
         let view = format!("/{}", keys.prefix());
         let json_channel = |writer: &mut mcap::Writer<_>, topic: String, schema_name: &str| {
-            let text = schema(schema_name).map(|s| s.to_string()).unwrap_or_default();
+            // Our own JSON messages (the decision) are described by the raw channel's layout
+            // (PROTOCOL.md); their JSON schema only says they are objects.
+            let text =
+                schema(schema_name).map_or_else(|| r#"{"type":"object"}"#.to_string(), |s| s.to_string());
             let id = writer.add_schema(schema_name, "jsonschema", text.as_bytes())?;
             writer.add_channel(id, &topic, "json", &BTreeMap::new())
         };
@@ -122,6 +126,8 @@ impl McapRecorder {
             json_channel(&mut writer, format!("{view}/truth"), "foxglove.PoseInFrame").map_err(mcap_err)?;
         let tf = json_channel(&mut writer, "/tf".into(), "foxglove.FrameTransforms").map_err(mcap_err)?;
         let map = json_channel(&mut writer, format!("{view}/map"), "foxglove.Grid").map_err(mcap_err)?;
+        let decision =
+            json_channel(&mut writer, format!("{view}/decision"), "explore.Decision").map_err(mcap_err)?;
         let version = BTreeMap::from([("schema_version".to_string(), SCHEMA_VERSION.to_string())]);
         let raw_channel = |writer: &mut mcap::Writer<_>, topic: String, kind: &str| {
             let id = writer.add_schema(&format!("explore.{kind}"), "", &[])?;
@@ -158,6 +164,7 @@ impl McapRecorder {
             (truth, format!("{view}/truth")),
             (tf, "/tf".to_string()),
             (map, format!("{view}/map")),
+            (decision, format!("{view}/decision")),
             (raw_spec, keys.config()),
         ]
         .into_iter()
@@ -170,7 +177,7 @@ impl McapRecorder {
             path: path.to_path_buf(),
             partial,
             writer: Some(writer),
-            channels: Channels { scan, pose, truth, tf, map, raw, raw_spec },
+            channels: Channels { scan, pose, truth, tf, map, decision, raw, raw_spec },
             keys,
             dt_s: config.dt_s,
             map_every_ticks,
@@ -338,7 +345,7 @@ impl Drop for McapRecorder {
 }
 
 /// The raw protocol channels a recording keeps, and their message kinds.
-fn raw_kinds() -> [(Channel, &'static str); 7] {
+fn raw_kinds() -> [(Channel, &'static str); 8] {
     [
         (Channel::Truth, crate::message::TruePose::KIND.as_str()),
         (Channel::Odometry, crate::message::Odometry::KIND.as_str()),
@@ -347,6 +354,7 @@ fn raw_kinds() -> [(Channel, &'static str); 7] {
         (Channel::MapUpdate, crate::message::MapUpdate::KIND.as_str()),
         (Channel::Explorer, ExplorerTick::KIND.as_str()),
         (Channel::Cmd, crate::message::VelocityCommand::KIND.as_str()),
+        (Channel::Decision, crate::message::Decision::KIND.as_str()),
     ]
 }
 
@@ -387,6 +395,10 @@ impl TickObserver for McapRecorder {
         self.write_raw(self.raw_id(Channel::Explorer), tick, &explorer);
         if let Some(command) = t.command {
             self.write_raw(self.raw_id(Channel::Cmd), tick, command);
+        }
+        if let Some(decision) = &t.explorer.decision {
+            self.write_raw(self.raw_id(Channel::Decision), tick, decision);
+            self.write_json(self.channels.decision, tick, decision);
         }
         // The view.
         let s = t.scan;

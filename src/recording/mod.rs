@@ -16,10 +16,12 @@
 //! [`RESULT_METADATA`] record. [`replay`] re-runs the recorded trial's SLAM and explorer from the
 //! recorded inputs and checks what they compute against the recording.
 
+mod decisions;
 mod foxglove_json;
 mod mcap_recorder;
 mod replay;
 
+pub use decisions::{DecisionLog, decision_table, find_recording, read_decisions};
 pub use foxglove_json::schema as foxglove_schema;
 pub use mcap_recorder::{
     MAP_PERIOD_S, McapRecorder, RAW_MESSAGE_ENCODING, RECORDED_RUN_ID, RESULT_METADATA, RecordingError,

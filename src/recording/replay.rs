@@ -6,14 +6,14 @@
 //! from the recording's trial configuration exactly as every runtime builds them
 //! ([`TrialConfig::localization_node`], [`TrialConfig::explorer_node`]), so a recording of a
 //! deterministic trial replays bit for bit: the same pose estimates, map updates and explorer
-//! ticks, the same `run_digest` and `trajectory_sha256` as the trial's `summary.json`.
+//! ticks and decisions, the same `run_digest` and `trajectory_sha256` as the trial's `summary.json`.
 
 use super::mcap_recorder::{RAW_MESSAGE_ENCODING, RECORDED_RUN_ID, RESULT_METADATA, TRIAL_METADATA};
 use crate::codec::{self, CodecError, ExplorerTick, WireMessage, bincode_config};
 use crate::config::TrialConfig;
 use crate::evaluation::{TrajectoryRecorder, TrajectoryRow};
 use crate::grid::GridGeometry;
-use crate::message::{MapUpdate, Odometry, PoseEstimate, Scan, Tick, TruePose, VelocityCommand};
+use crate::message::{Decision, MapUpdate, Odometry, PoseEstimate, Scan, Tick, TruePose, VelocityCommand};
 use crate::runtime::RunDigest;
 use crate::trial_keys::{Channel, TrialKeys};
 use serde::Serialize;
@@ -39,6 +39,8 @@ pub enum ReplayError {
     OutOfOrder { path: PathBuf, topic: String, sequence: u32, found: Tick, current: Tick },
     #[error("{path}: tick {tick} has no {channel} message")]
     MissingMessage { path: PathBuf, tick: Tick, channel: &'static str },
+    #[error("{path}: a directory with {found} .mcap files and no trial.mcap: name the recording")]
+    NoRecordingIn { path: PathBuf, found: usize },
     #[error("{path}: no tick recorded")]
     Empty { path: PathBuf },
 }
@@ -47,7 +49,7 @@ pub enum ReplayError {
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 pub struct Mismatch {
     pub tick: Tick,
-    /// The channel, as its key suffix: `pose`, `map/update` or `explorer`.
+    /// The channel, as its key suffix: `pose`, `map/update`, `explorer` or `decision`.
     pub channel: &'static str,
 }
 
@@ -96,17 +98,19 @@ struct RecordedTick {
     map_update: Option<MapUpdate>,
     explorer: Option<ExplorerTick>,
     command: Option<VelocityCommand>,
+    decision: Option<Decision>,
 }
 
 /// The recording's trial: configuration, map geometry, keys, and its outcome if it has one.
-struct RecordedTrial {
-    config: TrialConfig,
+pub(super) struct RecordedTrial {
+    pub(super) config: TrialConfig,
     map_geometry: GridGeometry,
-    keys: TrialKeys,
+    pub(super) keys: TrialKeys,
     result: Option<BTreeMap<String, String>>,
 }
 
-fn read_trial(path: &Path, bytes: &[u8]) -> Result<RecordedTrial, ReplayError> {
+/// The recording's trial, from its metadata.
+pub(super) fn read_trial(path: &Path, bytes: &[u8]) -> Result<RecordedTrial, ReplayError> {
     let not_mcap = |source| ReplayError::NotMcap { path: path.to_path_buf(), source };
     let summary = mcap::Summary::read(bytes).map_err(not_mcap)?;
     let no_trial = || ReplayError::NoTrialMetadata { path: path.to_path_buf() };
@@ -166,6 +170,7 @@ impl Rerun {
             ("pose", r.estimate.as_ref().is_none_or(|e| !same(e, &loc.estimate))),
             ("map/update", r.map_update.as_ref().is_none_or(|m| !same(m, &loc.map_update))),
             ("explorer", r.explorer.as_ref().is_none_or(|x| !same(x, &explorer))),
+            ("decision", !same(&r.decision, &out.decision)),
         ];
         if let Some((channel, _)) = differs.iter().find(|(_, d)| *d) {
             self.mismatched_ticks += 1;
@@ -203,9 +208,10 @@ pub fn replay(path: &Path) -> Result<ReplayReport, ReplayError> {
     let wall = Instant::now();
     let bytes = std::fs::read(path).map_err(|source| ReplayError::Io { path: path.to_path_buf(), source })?;
     let trial = read_trial(path, &bytes)?;
-    // The chain's channels (a recording has no `goal`: the explorer tick holds the goal).
+    // The chain's channels (a recording has no `goal`: the explorer tick holds the goal) and the
+    // explorer's decisions.
     let channels: BTreeMap<String, Channel> =
-        Channel::CHAIN.into_iter().map(|c| (trial.keys.channel(c), c)).collect();
+        Channel::CHAIN.into_iter().chain([Channel::Decision]).map(|c| (trial.keys.channel(c), c)).collect();
     let mut rerun = Rerun {
         localization: trial.config.localization_node(trial.map_geometry),
         explorer: trial.config.explorer_node(trial.map_geometry),
@@ -258,6 +264,7 @@ pub fn replay(path: &Path) -> Result<ReplayReport, ReplayError> {
             Channel::MapUpdate => decode_into(&mut slot.map_update, data),
             Channel::Explorer => decode_into(&mut slot.explorer, data),
             Channel::Cmd => decode_into(&mut slot.command, data),
+            Channel::Decision => decode_into(&mut slot.decision, data),
             _ => Ok(header.tick),
         };
         decoded.map_err(|source| ReplayError::BadMessage {

@@ -28,10 +28,12 @@
 //!   a fraction of the cost: on the hospital, about 190 of the 500 scans are simulated.
 
 use super::information_gain::{GainScratch, ScanSimulator};
-use super::{ExplorationView, GoalChoice, Strategy, StrategyKind, closest_of};
+use super::{
+    ExplorationView, GoalChoice, Strategy, StrategyKind, closest_candidates, closest_of, decision_candidate,
+};
 use crate::geometry::{LaserConfig, Pose2, WorldPoint};
 use crate::grid::{GridGeometry, NEIGHBOURS_8, ReflectionGrid};
-use crate::message::GoalReason;
+use crate::message::{DECISION_CANDIDATES_MAX, Decision, DecisionCandidate, DtDecisionTerms, GoalReason};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -119,6 +121,8 @@ pub struct DecisionTheoretic {
     order: Vec<(f64, u32)>,
     prune: bool,
     last: DtDecision,
+    /// The last decision's fully simulated candidates.
+    scores: Vec<DtCandidateScore>,
 }
 
 impl DecisionTheoretic {
@@ -130,6 +134,7 @@ impl DecisionTheoretic {
             order: Vec::new(),
             prune: true,
             last: DtDecision::default(),
+            scores: Vec::new(),
         }
     }
 
@@ -248,12 +253,13 @@ impl Strategy for DecisionTheoretic {
         reason: GoalReason,
         rng: &mut ChaCha8Rng,
     ) -> Option<GoalChoice> {
+        self.scores.clear();
         if view.frontiers.is_empty() {
             self.last = DtDecision::default();
             return None;
         }
         let attempts = self.draw_candidates(view, rng);
-        let Self { params, scratch, candidates, order, prune, .. } = self;
+        let Self { params, scratch, candidates, order, prune, scores, .. } = self;
         let (sensor, lambda) = (&params.sensor, params.lambda_per_m);
         let mut simulator = ScanSimulator::new(view.grid, scratch);
         // Optimistic log-utilities from the gain bound; candidates in decreasing order of them,
@@ -279,6 +285,7 @@ impl Strategy for DecisionTheoretic {
             let Some(s) = score(view, &mut simulator, sensor, lambda, candidates[k as usize], to_beat) else {
                 continue;
             };
+            scores.push(s);
             // Largest utility; ties to the lowest flat index, then to the first drawn.
             let better = best.is_none_or(|(b, bk)| {
                 s.log_utility > b.log_utility
@@ -294,6 +301,37 @@ impl Strategy for DecisionTheoretic {
             Some(b) => Some(GoalChoice { flat: b.flat, reason }),
             None => closest_of(view, view.frontiers.iter().copied()).map(|flat| GoalChoice { flat, reason }),
         }
+    }
+
+    /// The fully simulated candidates by utility (ties as the choice breaks them), or the
+    /// closest frontier cells when the strategy fell back to the closest frontier.
+    fn describe(&self, view: &ExplorationView<'_>, decision: &mut Decision) {
+        let fell_back = self.last.best.is_none();
+        decision.dt = Some(DtDecisionTerms {
+            lambda_per_m: self.params.lambda_per_m,
+            candidates: self.last.candidates as u32,
+            attempts: self.last.attempts as u32,
+            scored: self.last.scored as u32,
+            fell_back_to_closest: fell_back,
+        });
+        if fell_back {
+            decision.candidates =
+                closest_candidates(view, view.frontiers.iter().copied(), DECISION_CANDIDATES_MAX);
+            return;
+        }
+        let mut best: Vec<&DtCandidateScore> = self.scores.iter().collect();
+        best.sort_by(|a, b| b.log_utility.total_cmp(&a.log_utility).then(a.flat.cmp(&b.flat)));
+        decision.candidates = best
+            .into_iter()
+            .take(DECISION_CANDIDATES_MAX)
+            .map(|s| DecisionCandidate {
+                point_in_map: s.pose_in_map.position(),
+                path_cost_m: s.path_length_m,
+                gain_nats: Some(s.gain_nats),
+                utility: Some(s.utility),
+                ..decision_candidate(view, s.flat)
+            })
+            .collect();
     }
 }
 

@@ -22,7 +22,7 @@ pub use segmented::{SegmentedClosestFrontier, segment_known_space};
 
 use crate::geometry::Pose2;
 use crate::grid::{ReachabilityMap, ReflectionGrid, TraversabilityMap};
-use crate::message::GoalReason;
+use crate::message::{DECISION_CANDIDATES_MAX, Decision, DecisionCandidate, GoalReason};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -37,6 +37,40 @@ pub struct ExplorationView<'a> {
     pub frontiers: &'a [u32],
     pub robot_flat: usize,
     pub pose_in_map: Pose2,
+}
+
+/// Frontier cell `flat` as a decision candidate with its path cost (no other terms).
+pub fn decision_candidate(view: &ExplorationView<'_>, flat: u32) -> DecisionCandidate {
+    let g = view.grid.geometry();
+    let cell = g.cell_at(flat as usize);
+    DecisionCandidate {
+        cell,
+        point_in_map: g.center_of(cell),
+        path_cost_m: f64::from(view.reachability.cost_cells(flat as usize)) * g.resolution_m,
+        in_robot_segment: None,
+        gain_nats: None,
+        utility: None,
+    }
+}
+
+/// The `k` reachable cells of `candidates` with the shortest paths, in the order of
+/// [`closest_of`] (path cost, ties to the lowest flat index): the first is its choice.
+pub fn closest_candidates(
+    view: &ExplorationView<'_>,
+    candidates: impl Iterator<Item = u32>,
+    k: usize,
+) -> Vec<DecisionCandidate> {
+    let mut costed: Vec<(f32, u32)> = candidates
+        .map(|flat| (view.reachability.cost_cells(flat as usize), flat))
+        .filter(|(cost, _)| cost.is_finite())
+        .collect();
+    let order = |a: &(f32, u32), b: &(f32, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
+    if costed.len() > k && k > 0 {
+        costed.select_nth_unstable_by(k - 1, order);
+    }
+    costed.truncate(k);
+    costed.sort_unstable_by(order);
+    costed.into_iter().map(|(_, flat)| decision_candidate(view, flat)).collect()
 }
 
 /// A chosen goal cell and why.
@@ -57,6 +91,16 @@ pub trait Strategy: Send {
         reason: GoalReason,
         rng: &mut ChaCha8Rng,
     ) -> Option<GoalChoice>;
+
+    /// Describes the decision [`Self::select_goal`] just made on the same view: fills
+    /// `decision.candidates` (at most [`DECISION_CANDIDATES_MAX`], the best first by the strategy's
+    /// own order) with the score terms the strategy uses, and its own figures. Runs once per
+    /// decision, never changes what the strategy will choose. The default lists the closest
+    /// frontier cells by path cost.
+    fn describe(&self, view: &ExplorationView<'_>, decision: &mut Decision) {
+        decision.candidates =
+            closest_candidates(view, view.frontiers.iter().copied(), DECISION_CANDIDATES_MAX);
+    }
 
     /// Called on every tick while a goal is active; returning false abandons the goal and asks for
     /// a new one. Must be cheap (it runs per tick). The default keeps the goal until it is reached.

@@ -1,6 +1,6 @@
-use super::{ExplorationView, GoalChoice, Strategy, StrategyKind, closest_of};
+use super::{ExplorationView, GoalChoice, Strategy, StrategyKind, closest_candidates, closest_of};
 use crate::grid::ReflectionGrid;
-use crate::message::GoalReason;
+use crate::message::{DECISION_CANDIDATES_MAX, Decision, DecisionCandidate, GoalReason};
 use crate::segmentation::{Segmentation, SegmentationParams, segment};
 use rand_chacha::ChaCha8Rng;
 
@@ -13,11 +13,14 @@ use rand_chacha::ChaCha8Rng;
 pub struct SegmentedClosestFrontier {
     params: SegmentationParams,
     free: Vec<bool>,
+    /// The last decision's frontier cells in the robot's segment (ascending flat index); none
+    /// when the robot's cell had no segment.
+    in_segment: Option<Vec<u32>>,
 }
 
 impl SegmentedClosestFrontier {
     pub fn new(params: SegmentationParams) -> Self {
-        Self { params, free: Vec::new() }
+        Self { params, free: Vec::new(), in_segment: None }
     }
 }
 
@@ -54,6 +57,7 @@ impl Strategy for SegmentedClosestFrontier {
         reason: GoalReason,
         _rng: &mut ChaCha8Rng,
     ) -> Option<GoalChoice> {
+        self.in_segment = None;
         let overall = closest_of(view, view.frontiers.iter().copied())?;
         let p_free = view.traversability.p_free();
         let Some((seg, x0, y0)) = segment_known_space(view.grid, p_free, &self.params, &mut self.free) else {
@@ -71,12 +75,35 @@ impl Strategy for SegmentedClosestFrontier {
         if robot_label == 0 {
             return Some(GoalChoice { flat: overall, reason });
         }
-        let in_segment = view.frontiers.iter().copied().filter(|&f| label_of(f as usize) == robot_label);
-        match closest_of(view, in_segment) {
+        let in_segment: Vec<u32> =
+            view.frontiers.iter().copied().filter(|&f| label_of(f as usize) == robot_label).collect();
+        let closest_in_segment = closest_of(view, in_segment.iter().copied());
+        self.in_segment = Some(in_segment);
+        match closest_in_segment {
             Some(flat) if flat != overall => Some(GoalChoice { flat, reason: GoalReason::SegmentPreference }),
             Some(flat) => Some(GoalChoice { flat, reason }),
             None => Some(GoalChoice { flat: overall, reason }),
         }
+    }
+
+    /// The closest frontier cells in the robot's segment first, then the closest of the others
+    /// (half the places are kept for those, so that the frontier a preference passed over shows).
+    fn describe(&self, view: &ExplorationView<'_>, decision: &mut Decision) {
+        let k = DECISION_CANDIDATES_MAX;
+        let Some(inside) = &self.in_segment else {
+            decision.candidates = closest_candidates(view, view.frontiers.iter().copied(), k);
+            return;
+        };
+        let outside = view.frontiers.iter().copied().filter(|f| inside.binary_search(f).is_err());
+        let mut first = closest_candidates(view, inside.iter().copied(), k);
+        let mut rest = closest_candidates(view, outside, k);
+        first.truncate(k - rest.len().min(k / 2));
+        rest.truncate(k - first.len());
+        for c in &mut first {
+            c.in_robot_segment = Some(true);
+        }
+        first.extend(rest.into_iter().map(|c| DecisionCandidate { in_robot_segment: Some(false), ..c }));
+        decision.candidates = first;
     }
 
     fn keep_goal(&mut self, grid: &ReflectionGrid, goal_flat: usize) -> bool {

@@ -212,7 +212,7 @@ impl ExplorerChain {
 impl ChainNode for ExplorerChain {
     const NAME: &'static str = "explorer";
     const INPUTS: &'static [Channel] = &[Channel::Pose, Channel::MapUpdate];
-    const OUTPUTS: &'static [Channel] = &[Channel::Explorer, Channel::Goal];
+    const OUTPUTS: &'static [Channel] = &[Channel::Explorer, Channel::Goal, Channel::Decision];
 
     fn run_id(&self) -> u64 {
         self.run_id
@@ -227,6 +227,9 @@ impl ChainNode for ExplorerChain {
         out.push(Channel::Explorer, &tick, self.run_id)?;
         if let Some(goal) = &tick.goal {
             out.push(Channel::Goal, goal, self.run_id)?;
+        }
+        if let Some(decision) = &o.decision {
+            out.push(Channel::Decision, decision, self.run_id)?;
         }
         Ok(out)
     }

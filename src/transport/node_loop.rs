@@ -289,7 +289,7 @@ pub async fn run_node<N: ChainNode>(
     for &ch in N::OUTPUTS {
         let key = keys.channel(ch);
         let p = match ch {
-            Channel::Goal | Channel::Cmd => monitor_publisher(session, &key).await?,
+            Channel::Goal | Channel::Cmd | Channel::Decision => monitor_publisher(session, &key).await?,
             _ => publisher(session, &key).await?,
         };
         publishers.insert(ch, p);

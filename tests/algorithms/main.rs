@@ -8,6 +8,7 @@ mod common;
 mod cave_exploration;
 mod cli_errors;
 mod decision_theoretic;
+mod decisions;
 mod drive_footprint;
 mod experiment_errors;
 mod experiment_missing;

@@ -3,7 +3,7 @@
 use crate::common::{explore, scratch_dir};
 use explore::codec::{self, ExplorerTick, TrialSpec};
 use explore::config::{TrialConfig, TrialFile};
-use explore::message::{MapUpdate, Odometry, PoseEstimate, Scan, TruePose, VelocityCommand};
+use explore::message::{Decision, MapUpdate, Odometry, PoseEstimate, Scan, TruePose, VelocityCommand};
 use explore::recording::{
     McapRecorder, RAW_MESSAGE_ENCODING, RecordingError, TRIAL_METADATA, run_recorded_trial,
 };
@@ -48,7 +48,7 @@ fn read_back(path: &Path) -> (Vec<u8>, Read) {
         last_time = m.log_time;
         if c.message_encoding == "json" {
             let v: serde_json::Value = serde_json::from_slice(&m.data).expect("JSON");
-            if schema.0 != "foxglove.FrameTransforms" {
+            if schema.0 != "foxglove.FrameTransforms" && schema.0 != "explore.Decision" {
                 assert!(v["timestamp"]["sec"].is_u64(), "{}: {v}", c.topic);
             }
         } else {
@@ -63,6 +63,7 @@ fn read_back(path: &Path) -> (Vec<u8>, Read) {
                 "explore.ExplorerTick" => codec::decode::<ExplorerTick>(data, Some(0)).is_ok(),
                 "explore.TrialSpec" => codec::decode::<TrialSpec>(data, Some(0)).is_ok(),
                 "explore.VelocityCommand" => codec::decode::<VelocityCommand>(data, Some(0)).is_ok(),
+                "explore.Decision" => codec::decode::<Decision>(data, Some(0)).is_ok(),
                 other => panic!("unexpected raw schema {other}"),
             };
             assert!(ok, "{} decodes as {}", c.topic, schema.0);
@@ -105,6 +106,10 @@ fn a_recorded_trial_reads_back_topic_by_topic_and_is_the_same_trial() {
         assert_eq!(read.per_topic.get(&format!("{raw}/{suffix}")), Some(&ticks), "{suffix}");
     }
     assert_eq!(read.per_topic.get(&format!("{raw}/config")), Some(&1));
+    // A decision at every plan, raw and as JSON.
+    let decisions = read.per_topic.get(&format!("{raw}/decision")).copied().unwrap_or(0);
+    assert!(decisions >= recorded.goals.len() as u64 && decisions > 0, "{decisions} decisions");
+    assert_eq!(read.per_topic.get(&format!("{view}/decision")), Some(&decisions));
     assert_eq!(read.per_topic.get(&format!("{raw}/cmd")), Some(&(ticks - 1)), "no command in the last tick");
     assert_eq!(summary.messages, read.per_topic.values().sum::<u64>());
     assert_eq!(summary.per_topic, read.per_topic);

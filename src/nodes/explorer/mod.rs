@@ -13,8 +13,10 @@ use crate::grid::{
     TraversabilityParams, extract_frontiers,
 };
 use crate::mapping::MapReplica;
-use crate::message::{ExplorerState, ExplorerStatus, Goal, GoalReason, MapUpdate, Path, PoseEstimate, Tick};
-use crate::strategy::{ExplorationView, Strategy, StrategyConfig};
+use crate::message::{
+    Decision, ExplorerState, ExplorerStatus, Goal, GoalReason, MapUpdate, Path, PoseEstimate, Tick,
+};
+use crate::strategy::{ExplorationView, Strategy, StrategyConfig, decision_candidate};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
@@ -71,6 +73,8 @@ pub struct ExplorerOutput {
     pub goal: Option<Goal>,
     pub path: Option<Path>,
     pub status: ExplorerStatus,
+    /// What the strategy weighed, when the explorer planned in this tick.
+    pub decision: Option<Decision>,
 }
 
 struct ActiveGoal {
@@ -91,6 +95,8 @@ pub struct ExplorerNode {
     passable: Vec<bool>,
     frontiers: Vec<u32>,
     unobservable: Vec<bool>,
+    /// How many of `unobservable` are set.
+    unobservable_cells: u32,
     /// Cells near the current path: those marked for `goal_revision`.
     corridor: CellMarks,
     /// The current path's cells, from the robot's cell to the goal.
@@ -118,6 +124,7 @@ impl ExplorerNode {
             passable: vec![false; n],
             frontiers: Vec::new(),
             unobservable: vec![false; n],
+            unobservable_cells: 0,
             corridor: CellMarks::new(n),
             path_cells: Vec::new(),
             stuck: StuckRecovery::new(n),
@@ -155,7 +162,7 @@ impl ExplorerNode {
     pub fn step(&mut self, estimate: &PoseEstimate, update: &MapUpdate) -> ExplorerOutput {
         let tick = estimate.tick;
         self.apply(update);
-        let mut output = ExplorerOutput { goal: None, path: None, status: self.status(tick) };
+        let mut output = ExplorerOutput { goal: None, path: None, status: self.status(tick), decision: None };
         if self.state != ExplorerState::Exploring {
             return output;
         }
@@ -270,6 +277,17 @@ impl ExplorerNode {
         let geometry = *self.replica.grid().geometry();
         self.goal = None;
         self.path_blocked = false;
+        let decision = output.decision.insert(Decision {
+            tick,
+            trigger: reason,
+            choice: None,
+            robot_in_map: pose,
+            frontier_cells: self.frontiers.len() as u32,
+            unobservable_cells: self.unobservable_cells,
+            chosen: None,
+            candidates: Vec::new(),
+            dt: None,
+        });
         if self.frontiers.is_empty() {
             self.state = ExplorerState::NoFrontier;
             return;
@@ -282,11 +300,22 @@ impl ExplorerNode {
             robot_flat,
             pose_in_map: pose,
         };
-        let Some(choice) = self.strategy.select_goal(&view, reason, &mut self.rng) else {
+        let choice = self.strategy.select_goal(&view, reason, &mut self.rng);
+        self.strategy.describe(&view, decision);
+        let Some(choice) = choice else {
             self.state = ExplorerState::NoFrontier;
             return;
         };
         let goal_flat = choice.flat as usize;
+        decision.choice = Some(choice.reason);
+        decision.chosen = Some(
+            decision
+                .candidates
+                .iter()
+                .find(|c| geometry.flat_index(c.cell) == Some(goal_flat))
+                .copied()
+                .unwrap_or_else(|| decision_candidate(&view, choice.flat)),
+        );
         let Some(cells) = self.reachability.path_to(goal_flat) else {
             self.state = ExplorerState::NoFrontier;
             return;

@@ -186,7 +186,10 @@ impl ExplorerNode {
             for dx in -r..=r {
                 if dx * dx + dy * dy <= r * r {
                     if let Some(i) = geometry.flat_index(c.offset(dx, dy)) {
-                        self.unobservable[i] = true;
+                        if !self.unobservable[i] {
+                            self.unobservable[i] = true;
+                            self.unobservable_cells += 1;
+                        }
                     }
                 }
             }
