@@ -105,14 +105,14 @@ fn peak_rss_kib() -> Option<u64> {
 pub fn trial(args: TrialArgs) -> Result<()> {
     let path = &args.experiment;
     let experiment = Experiment::load(path)?;
-    if let Some(expected) = &args.expect_sha256 {
-        if *expected != experiment.sha256 {
-            bail!(
-                "{}: the file changed (sha256 {}, the supervisor started with {expected})",
-                path.display(),
-                experiment.sha256
-            );
-        }
+    if let Some(expected) = &args.expect_sha256
+        && *expected != experiment.sha256
+    {
+        bail!(
+            "{}: the file changed (sha256 {}, the supervisor started with {expected})",
+            path.display(),
+            experiment.sha256
+        );
     }
     let index = match args.index {
         Some(i) => i,

@@ -22,11 +22,11 @@ impl CoverageReference {
         let ok = |i: usize| world.is_free_flat(i) && clearance[i] >= r_sq;
         let mut reached = vec![false; w * h];
         let mut stack = Vec::new();
-        if let Some(s) = g.flat_index(g.cell_of(start)) {
-            if ok(s) {
-                reached[s] = true;
-                stack.push(s);
-            }
+        if let Some(s) = g.flat_index(g.cell_of(start))
+            && ok(s)
+        {
+            reached[s] = true;
+            stack.push(s);
         }
         while let Some(i) = stack.pop() {
             let (x, y) = ((i % w) as i64, (i / w) as i64);

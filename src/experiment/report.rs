@@ -166,11 +166,11 @@ pub fn summarize(results: &[TrialResultLine]) -> Vec<WorldRows> {
             }
         }
         for row in &mut w.rows {
-            if let (Some(p), Some(c)) = (row.paper, paper_closest) {
-                if p.strategy != StrategyKind::Closest {
-                    row.paper_welch_vs_closest =
-                        welch_from_summary(p.mean_m, p.std_m, PAPER_RUNS, c.mean_m, c.std_m, PAPER_RUNS);
-                }
+            if let (Some(p), Some(c)) = (row.paper, paper_closest)
+                && p.strategy != StrategyKind::Closest
+            {
+                row.paper_welch_vs_closest =
+                    welch_from_summary(p.mean_m, p.std_m, PAPER_RUNS, c.mean_m, c.std_m, PAPER_RUNS);
             }
         }
     }

@@ -234,10 +234,10 @@ fn read_trajectory(path: &Path) -> Option<Vec<(f64, f64)>> {
         .collect();
     let stride = pts.len().div_ceil(TRAJECTORY_POINTS).max(1);
     let mut kept: Vec<(f64, f64)> = pts.iter().step_by(stride).copied().collect();
-    if let Some(last) = pts.last() {
-        if kept.last() != Some(last) {
-            kept.push(*last);
-        }
+    if let Some(last) = pts.last()
+        && kept.last() != Some(last)
+    {
+        kept.push(*last);
     }
     (!kept.is_empty()).then_some(kept)
 }

@@ -64,10 +64,8 @@ fn scan_beams<const RETRACT: bool>(
             grid.integrate_beam(origin, end, is_return);
         }
         stats.beams += 1;
-        if is_return {
-            if let Some(flat) = geometry.flat_index(geometry.cell_of(end)) {
-                on_hit(flat);
-            }
+        if is_return && let Some(flat) = geometry.flat_index(geometry.cell_of(end)) {
+            on_hit(flat);
         }
     }
     stats

@@ -151,11 +151,11 @@ impl DriveNode {
         status: &ExplorerStatus,
         new_path: Option<&Path>,
     ) -> DriveOutput {
-        if let Some(path) = new_path {
-            if path.revision > self.path_revision {
-                self.path_revision = path.revision;
-                self.follower.set_path(path.waypoints_in_map.clone());
-            }
+        if let Some(path) = new_path
+            && path.revision > self.path_revision
+        {
+            self.path_revision = path.revision;
+            self.follower.set_path(path.waypoints_in_map.clone());
         }
         if status.state != ExplorerState::Exploring {
             self.follower.clear();

@@ -446,7 +446,7 @@ impl TickObserver for McapRecorder {
         };
         self.write_json(self.channels.tf, tick, &tf);
         let finished = matches!(t.status.state, crate::message::TrialState::Finished(_));
-        if tick % self.map_every_ticks == 0 || finished {
+        if tick.is_multiple_of(self.map_every_ticks) || finished {
             self.write_map(tick, t.grid);
         }
     }

@@ -109,7 +109,7 @@ impl<'a> TrialRecord<'a> {
             self.goals.push(*goal);
         }
         let finished = termination_at(self.config, tick, explorer);
-        if tick % self.sample_every_ticks == 0 || finished.is_some() {
+        if tick.is_multiple_of(self.sample_every_ticks) || finished.is_some() {
             self.coverage_curve.push(CoverageSample {
                 sim_time_s: tick as f64 * self.config.dt_s,
                 path_length_m: self.recorder.path_length_m(),

@@ -22,7 +22,7 @@ const CRITICAL: [u8; 3] = [230, 20, 20];
 /// A distinct, saturated colour for segment `label` (golden-ratio hue steps).
 pub fn segment_colour(label: u32) -> [u8; 3] {
     let hue = (label as f64 * 0.618_033_988_749_895).fract() * 6.0;
-    let (s, v) = if label % 2 == 0 { (0.55, 0.95) } else { (0.75, 0.85) };
+    let (s, v) = if label.is_multiple_of(2) { (0.55, 0.95) } else { (0.75, 0.85) };
     let c = v * s;
     let x = c * (1.0 - (hue % 2.0 - 1.0).abs());
     let (r, g, b) = match hue as u32 {

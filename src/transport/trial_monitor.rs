@@ -254,12 +254,12 @@ async fn follow(
                         if !u.rebase.is_empty() && fresh && grid.is_some() {
                             // A loop closure moved past insertions, which this replica (started
                             // from a snapshot) does not hold: take a fresh snapshot instead.
-                            if let Some(s) = fetch_snapshot(session, &keys).await? {
-                                if let Some(g) = s.to_grid() {
-                                    on_event(WatchEvent::Rebased { update_tick: u.tick, snapshot_tick: s.tick });
-                                    grid = Some(g);
-                                    applied_through = Some(s.tick);
-                                }
+                            if let Some(s) = fetch_snapshot(session, &keys).await?
+                                && let Some(g) = s.to_grid()
+                            {
+                                on_event(WatchEvent::Rebased { update_tick: u.tick, snapshot_tick: s.tick });
+                                grid = Some(g);
+                                applied_through = Some(s.tick);
                             }
                             continue;
                         }

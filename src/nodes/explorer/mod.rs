@@ -378,14 +378,14 @@ impl ExplorerNode {
             last = Some(c);
             for dy in -r..=r {
                 for dx in -r..=r {
-                    if dx * dx + dy * dy <= r * r {
-                        if let Some(i) = geometry.flat_index(c.offset(dx, dy)) {
-                            // Obstacles known at planning time were accepted by the planner
-                            // (the escape region may pass near them); only new ones block.
-                            let known = self.replica.grid().get(i);
-                            if known.is_unknown() || known.probability() <= p_free {
-                                self.corridor.mark(i, revision);
-                            }
+                    if dx * dx + dy * dy <= r * r
+                        && let Some(i) = geometry.flat_index(c.offset(dx, dy))
+                    {
+                        // Obstacles known at planning time were accepted by the planner
+                        // (the escape region may pass near them); only new ones block.
+                        let known = self.replica.grid().get(i);
+                        if known.is_unknown() || known.probability() <= p_free {
+                            self.corridor.mark(i, revision);
                         }
                     }
                 }

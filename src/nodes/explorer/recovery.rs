@@ -184,13 +184,12 @@ impl ExplorerNode {
         let c = geometry.cell_at(flat);
         for dy in -r..=r {
             for dx in -r..=r {
-                if dx * dx + dy * dy <= r * r {
-                    if let Some(i) = geometry.flat_index(c.offset(dx, dy)) {
-                        if !self.unobservable[i] {
-                            self.unobservable[i] = true;
-                            self.unobservable_cells += 1;
-                        }
-                    }
+                if dx * dx + dy * dy <= r * r
+                    && let Some(i) = geometry.flat_index(c.offset(dx, dy))
+                    && !self.unobservable[i]
+                {
+                    self.unobservable[i] = true;
+                    self.unobservable_cells += 1;
                 }
             }
         }
