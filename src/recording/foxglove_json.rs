@@ -1,10 +1,13 @@
 //! Foxglove's well-known schemas (`foxglove.LaserScan`, `foxglove.PoseInFrame`,
-//! `foxglove.FrameTransforms`, `foxglove.Grid`) in their JSON encoding: the messages as serde
-//! types and each schema as JSON Schema, which is what a recording names so that Foxglove's 3D
-//! panel shows the channel. Field names and meanings follow Foxglove's published schema
-//! reference; times are `{sec, nsec}` and bytes are base64 text, as that encoding has them.
+//! `foxglove.PosesInFrame`, `foxglove.FrameTransforms`, `foxglove.Grid`) in their JSON encoding:
+//! the messages as serde types and each schema as JSON Schema, which is what a recording or the
+//! live view names so that Foxglove's 3D panel shows the channel; and `explore.TrialStatus`, the
+//! trial's status with a timestamp, for its plots. Field names and meanings follow Foxglove's
+//! published schema reference; times are `{sec, nsec}` and bytes are base64 text, as that encoding
+//! has them.
 
 use crate::geometry::Pose2;
+use crate::message::{Decision, TrialStatus};
 use base64::Engine;
 use serde::Serialize;
 use serde_json::{Value, json};
@@ -74,6 +77,32 @@ pub struct PoseInFrame<'a> {
     pub pose: Pose,
 }
 
+/// `foxglove.PosesInFrame`: a path, pose after pose.
+#[derive(Debug, Clone, Serialize)]
+pub struct PosesInFrame<'a> {
+    pub timestamp: Time,
+    pub frame_id: &'a str,
+    pub poses: Vec<Pose>,
+}
+
+/// `explore.TrialStatus`: a [`TrialStatus`] as the `status/json` key has it (`state` is
+/// `"running"` or `{"finished": "<termination>"}`), with the tick's timestamp beside its fields.
+#[derive(Debug, Clone, Serialize)]
+pub struct StampedStatus<'a> {
+    pub timestamp: Time,
+    #[serde(flatten)]
+    pub status: &'a TrialStatus,
+}
+
+/// `explore.Decision`: a [`Decision`] (PROTOCOL.md, "Decisions") with the tick's timestamp
+/// beside its fields.
+#[derive(Debug, Clone, Serialize)]
+pub struct StampedDecision<'a> {
+    pub timestamp: Time,
+    #[serde(flatten)]
+    pub decision: &'a Decision,
+}
+
 /// One entry of `foxglove.FrameTransforms`.
 #[derive(Debug, Clone, Serialize)]
 pub struct FrameTransform<'a> {
@@ -125,7 +154,7 @@ pub fn base64_bytes(bytes: &[u8]) -> String {
     base64::engine::general_purpose::STANDARD.encode(bytes)
 }
 
-/// The JSON Schemas of the four messages, by schema name.
+/// The JSON Schemas of the messages above, by schema name.
 pub fn schema(name: &str) -> Option<Value> {
     let number = json!({"type": "number"});
     let time = json!({"type": "object", "title": "time", "properties": {
@@ -149,6 +178,8 @@ pub fn schema(name: &str) -> Option<Value> {
             "timestamp": time, "frame_id": string, "pose": pose,
             "start_angle": number, "end_angle": number, "ranges": numbers, "intensities": numbers}),
         "foxglove.PoseInFrame" => json!({"timestamp": time, "frame_id": string, "pose": pose}),
+        "foxglove.PosesInFrame" => json!({"timestamp": time, "frame_id": string,
+            "poses": {"type": "array", "items": pose}}),
         "foxglove.FrameTransforms" => json!({"transforms": {"type": "array", "items": transform}}),
         "foxglove.Grid" => json!({
             "timestamp": time, "frame_id": string, "pose": pose,
@@ -163,6 +194,29 @@ pub fn schema(name: &str) -> Option<Value> {
                     "type": {"type": "string", "enum": ["UNKNOWN", "UINT8", "INT8", "UINT16",
                         "INT16", "UINT32", "INT32", "FLOAT32", "FLOAT64"]}}}},
             "data": {"type": "string", "contentEncoding": "base64"}}),
+        "explore.TrialStatus" => {
+            let count = json!({"type": "integer", "minimum": 0});
+            let terminations = crate::message::Termination::ALL.map(|t| t.as_str());
+            json!({"timestamp": time, "tick": count, "sim_time_s": number, "path_length_m": number,
+                "goals": count, "coverage": number, "registration_failures": count,
+                "state": {"oneOf": [{"type": "string", "enum": ["running"]},
+                    {"type": "object", "properties": {"finished": {"type": "string",
+                        "enum": terminations}}}]}})
+        }
+        "explore.Decision" => {
+            let count = json!({"type": "integer", "minimum": 0});
+            let reasons = ["NewGoal", "Recheck", "Replan", "SegmentPreference"];
+            let candidate = json!({"type": "object", "properties": {
+                "cell": {"type": "object"}, "point_in_map": {"type": "object"},
+                "path_cost_m": number, "in_robot_segment": {"type": ["boolean", "null"]},
+                "gain_nats": {"type": ["number", "null"]}, "utility": {"type": ["number", "null"]}}});
+            json!({"timestamp": time, "tick": count, "trigger": {"type": "string", "enum": reasons},
+                "choice": {"type": ["string", "null"]}, "robot_in_map": {"type": "object"},
+                "frontier_cells": count, "unobservable_cells": count,
+                "chosen": {"oneOf": [candidate, {"type": "null"}]},
+                "candidates": {"type": "array", "items": candidate},
+                "dt": {"type": ["object", "null"]}})
+        }
         _ => return None,
     };
     Some(json!({"title": name, "type": "object", "properties": body}))
@@ -188,13 +242,39 @@ mod tests {
 
     #[test]
     fn every_schema_names_itself_and_unknown_names_have_none() {
-        for name in
-            ["foxglove.LaserScan", "foxglove.PoseInFrame", "foxglove.FrameTransforms", "foxglove.Grid"]
-        {
+        for name in [
+            "foxglove.LaserScan",
+            "foxglove.PoseInFrame",
+            "foxglove.PosesInFrame",
+            "foxglove.FrameTransforms",
+            "foxglove.Grid",
+            "explore.TrialStatus",
+            "explore.Decision",
+        ] {
             let s = schema(name).expect(name);
             assert_eq!(s["title"], name);
         }
         assert!(schema("foxglove.Nope").is_none());
+        let finished = TrialStatus {
+            tick: 3,
+            sim_time_s: 0.3,
+            path_length_m: 0.1,
+            goals: 1,
+            coverage: 0.5,
+            registration_failures: 0,
+            state: crate::message::TrialState::Finished(crate::message::Termination::TimeCap),
+        };
+        let v =
+            serde_json::to_value(StampedStatus { timestamp: Time::from_ns(300_000_000), status: &finished })
+                .expect("JSON");
+        assert_eq!((v["tick"].as_u64(), v["timestamp"]["nsec"].as_u64()), (Some(3), Some(300_000_000)));
+        let states = &schema("explore.TrialStatus").expect("status")["properties"]["state"]["oneOf"];
+        assert!(
+            states[1]["properties"]["finished"]["enum"]
+                .as_array()
+                .expect("enum")
+                .contains(&v["state"]["finished"])
+        );
         assert_eq!(base64_bytes(&[0, 1, 2, 255]), "AAEC/w==");
     }
 }

@@ -1,17 +1,15 @@
 //! [`McapRecorder`]: an in-process trial written to an MCAP file as it runs.
 
-use super::foxglove_json::{
-    FrameTransform, FrameTransforms, Grid, LaserScan, PackedElementField, Pose, PoseInFrame, Quaternion,
-    Time, Vector2, Vector3, base64_bytes, schema,
-};
+use super::foxglove_json::schema;
+use super::foxglove_view::{FoxgloveView, ViewTopic};
 use crate::codec::{self, ExplorerTick, SCHEMA_VERSION, TrialSpec, WireMessage};
 use crate::config::TrialConfig;
 use crate::experiment::PROGRAM_VERSION;
-use crate::geometry::Pose2;
-use crate::grid::ReflectionGrid;
 use crate::message::Tick;
 use crate::message::TrialStatus;
-use crate::runtime::{TickMessages, TickObserver, TrialResult, TrialSetup, TrialSummary, run_trial_observed};
+use crate::runtime::{
+    ObserverFanOut, TickMessages, TickObserver, TrialResult, TrialSetup, TrialSummary, run_trial_observed,
+};
 use crate::trial_keys::{Channel, DEFAULT_ROBOT, InvalidKeySegment, TrialKeys};
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -21,8 +19,6 @@ use std::path::{Path, PathBuf};
 /// The message encoding of the raw protocol channels: the payloads of the Zenoh deployment,
 /// header and bincode body as `PROTOCOL.md` describes them.
 pub const RAW_MESSAGE_ENCODING: &str = "x-explore-codec";
-/// Sim-time period of the `map` channel's grids (and the last tick's).
-pub const MAP_PERIOD_S: f64 = 5.0;
 /// The name of the metadata record that holds the trial's spec.
 pub const TRIAL_METADATA: &str = "explore.trial";
 /// The name of the metadata record that holds the trial's outcome ([`McapRecorder::record_result`]).
@@ -40,6 +36,8 @@ pub enum RecordingError {
     Mcap { path: PathBuf, source: mcap::McapError },
     #[error("encoding a {kind} message: {source}")]
     Codec { kind: &'static str, source: codec::CodecError },
+    #[error("encoding a {schema} message: {source}")]
+    Json { schema: &'static str, source: serde_json::Error },
     #[error("{path}: {source}")]
     Keys { path: PathBuf, source: InvalidKeySegment },
 }
@@ -56,12 +54,7 @@ pub struct RecordingSummary {
 
 /// The channels of a recording, by what they carry.
 struct Channels {
-    scan: u16,
-    pose: u16,
-    truth: u16,
-    tf: u16,
-    map: u16,
-    decision: u16,
+    view: BTreeMap<ViewTopic, u16>,
     raw: BTreeMap<Channel, u16>,
     raw_spec: u16,
 }
@@ -75,9 +68,7 @@ pub struct McapRecorder {
     partial: PathBuf,
     writer: Option<mcap::Writer<BufWriter<File>>>,
     channels: Channels,
-    keys: TrialKeys,
-    dt_s: f64,
-    map_every_ticks: Tick,
+    view: FoxgloveView,
     sequence: u32,
     per_topic: BTreeMap<u16, u64>,
     topics: BTreeMap<u16, String>,
@@ -109,25 +100,20 @@ impl McapRecorder {
             .profile("")
             .library(PROGRAM_VERSION);
         let mut writer = options.create(BufWriter::new(file)).map_err(mcap_err)?;
-        let view = format!("/{}", keys.prefix());
-        let json_channel = |writer: &mut mcap::Writer<_>, topic: String, schema_name: &str| {
-            // Our own JSON messages (the decision) are described by the raw channel's layout
-            // (PROTOCOL.md); their JSON schema only says they are objects.
-            let text =
-                schema(schema_name).map_or_else(|| r#"{"type":"object"}"#.to_string(), |s| s.to_string());
-            let id = writer.add_schema(schema_name, "jsonschema", text.as_bytes())?;
-            writer.add_channel(id, &topic, "json", &BTreeMap::new())
-        };
-        let scan =
-            json_channel(&mut writer, format!("{view}/scan"), "foxglove.LaserScan").map_err(mcap_err)?;
-        let pose =
-            json_channel(&mut writer, format!("{view}/pose"), "foxglove.PoseInFrame").map_err(mcap_err)?;
-        let truth =
-            json_channel(&mut writer, format!("{view}/truth"), "foxglove.PoseInFrame").map_err(mcap_err)?;
-        let tf = json_channel(&mut writer, "/tf".into(), "foxglove.FrameTransforms").map_err(mcap_err)?;
-        let map = json_channel(&mut writer, format!("{view}/map"), "foxglove.Grid").map_err(mcap_err)?;
-        let decision =
-            json_channel(&mut writer, format!("{view}/decision"), "explore.Decision").map_err(mcap_err)?;
+        let view = FoxgloveView::new(&keys, config.dt_s);
+        let mut topics = BTreeMap::new();
+        let mut view_channels = BTreeMap::new();
+        for topic in ViewTopic::ALL {
+            let name = topic.schema_name();
+            let text = schema(name).map(|s| s.to_string()).unwrap_or_default();
+            // The writer stores a schema once, however many channels share it.
+            let schema_id = writer.add_schema(name, "jsonschema", text.as_bytes()).map_err(mcap_err)?;
+            let id = writer
+                .add_channel(schema_id, &view.topic(topic), "json", &BTreeMap::new())
+                .map_err(mcap_err)?;
+            view_channels.insert(topic, id);
+            topics.insert(id, view.topic(topic));
+        }
         let version = BTreeMap::from([("schema_version".to_string(), SCHEMA_VERSION.to_string())]);
         let raw_channel = |writer: &mut mcap::Writer<_>, topic: String, kind: &str| {
             let id = writer.add_schema(&format!("explore.{kind}"), "", &[])?;
@@ -157,30 +143,14 @@ impl McapRecorder {
                 ]),
             })
             .map_err(mcap_err)?;
-        let mut topics = BTreeMap::new();
-        for (id, topic) in [
-            (scan, format!("{view}/scan")),
-            (pose, format!("{view}/pose")),
-            (truth, format!("{view}/truth")),
-            (tf, "/tf".to_string()),
-            (map, format!("{view}/map")),
-            (decision, format!("{view}/decision")),
-            (raw_spec, keys.config()),
-        ]
-        .into_iter()
-        .chain(raw.iter().map(|(c, id)| (*id, keys.channel(*c))))
-        {
-            topics.insert(id, topic);
-        }
-        let map_every_ticks = ((MAP_PERIOD_S / config.dt_s).round() as Tick).max(1);
+        topics.insert(raw_spec, keys.config());
+        topics.extend(raw.iter().map(|(c, id)| (*id, keys.channel(*c))));
         let mut recorder = Self {
             path: path.to_path_buf(),
             partial,
             writer: Some(writer),
-            channels: Channels { scan, pose, truth, tf, map, decision, raw, raw_spec },
-            keys,
-            dt_s: config.dt_s,
-            map_every_ticks,
+            channels: Channels { view: view_channels, raw, raw_spec },
+            view,
             sequence: 0,
             per_topic: BTreeMap::new(),
             topics,
@@ -195,11 +165,11 @@ impl McapRecorder {
 
     /// The topic names of the Foxglove view, under `/explore/<trial>/<robot>/`.
     pub fn view_prefix(&self) -> String {
-        format!("/{}", self.keys.prefix())
+        self.view.prefix().to_string()
     }
 
     fn time_ns(&self, tick: Tick) -> u64 {
-        (tick as f64 * self.dt_s * 1e9).round() as u64
+        self.view.time_ns(tick)
     }
 
     fn write(&mut self, channel_id: u16, tick: Tick, data: &[u8]) {
@@ -218,15 +188,6 @@ impl McapRecorder {
         match writer.write_to_known_channel(&header, data) {
             Ok(()) => *self.per_topic.entry(channel_id).or_default() += 1,
             Err(source) => self.error = Some(RecordingError::Mcap { path: self.partial.clone(), source }),
-        }
-    }
-
-    fn write_json(&mut self, channel_id: u16, tick: Tick, message: &impl serde::Serialize) {
-        match serde_json::to_vec(message) {
-            Ok(bytes) => self.write(channel_id, tick, &bytes),
-            Err(e) => {
-                self.error.get_or_insert(RecordingError::Io { path: self.partial.clone(), source: e.into() });
-            }
         }
     }
 
@@ -250,42 +211,6 @@ impl McapRecorder {
 
     fn raw_id(&self, channel: Channel) -> u16 {
         self.channels.raw[&channel]
-    }
-
-    fn write_map(&mut self, tick: Tick, grid: &ReflectionGrid) {
-        let Some((x0, y0, x1, y1)) = grid.observed_bounds() else { return };
-        let g = *grid.geometry();
-        let (columns, rows) = (x1 - x0 + 1, y1 - y0 + 1);
-        let mut data = Vec::with_capacity(columns * rows * 4);
-        for y in y0..=y1 {
-            for x in x0..=x1 {
-                let flat = y * g.width as usize + x;
-                if grid.is_unknown(flat) {
-                    data.extend_from_slice(&[0, 0, 0, 0]);
-                } else {
-                    let grey = (255.0 * (1.0 - grid.probability(flat))).round().clamp(0.0, 255.0) as u8;
-                    data.extend_from_slice(&[grey, grey, grey, 255]);
-                }
-            }
-        }
-        let corner = Pose2::new(
-            g.origin.x_m + x0 as f64 * g.resolution_m,
-            g.origin.y_m + y0 as f64 * g.resolution_m,
-            0.0,
-        );
-        let field = |name, offset| PackedElementField { name, offset, numeric_type: "UINT8" };
-        let message = Grid {
-            timestamp: Time::from_ns(self.time_ns(tick)),
-            frame_id: "map",
-            pose: Pose::planar(corner),
-            column_count: columns as u32,
-            cell_size: Vector2 { x: g.resolution_m, y: g.resolution_m },
-            row_stride: (columns * 4) as u32,
-            cell_stride: 4,
-            fields: vec![field("red", 0), field("green", 1), field("blue", 2), field("alpha", 3)],
-            data: base64_bytes(&data),
-        };
-        self.write_json(self.channels.map, tick, &message);
     }
 
     /// Writes the trial's outcome as the metadata record [`RESULT_METADATA`]: its
@@ -369,10 +294,9 @@ pub fn run_recorded_trial(
     mut on_status: impl FnMut(&TrialStatus),
 ) -> Result<(TrialResult, Result<RecordingSummary, RecordingError>), RecordingError> {
     let mut recorder = McapRecorder::create(path, trial, DEFAULT_ROBOT, setup, config)?;
-    let result = run_trial_observed(config, setup, &mut |t: &TickMessages<'_>| {
-        on_status(t.status);
-        recorder.on_tick(t);
-    });
+    let mut status = |t: &TickMessages<'_>| on_status(t.status);
+    let result =
+        run_trial_observed(config, setup, &mut ObserverFanOut::new([&mut status as _, &mut recorder as _]));
     recorder.record_result(&result.summary);
     Ok((result, recorder.finish()))
 }
@@ -383,7 +307,6 @@ impl TickObserver for McapRecorder {
             return;
         }
         let tick = t.true_pose.tick;
-        let stamp = Time::from_ns(self.time_ns(tick));
         // Raw protocol messages, in the order they flowed.
         self.write_raw(self.raw_id(Channel::Truth), tick, t.true_pose);
         self.write_raw(self.raw_id(Channel::Odometry), tick, t.odometry);
@@ -398,56 +321,16 @@ impl TickObserver for McapRecorder {
         }
         if let Some(decision) = &t.explorer.decision {
             self.write_raw(self.raw_id(Channel::Decision), tick, decision);
-            self.write_json(self.channels.decision, tick, decision);
         }
         // The view.
-        let s = t.scan;
-        let ranges = s.ranges_m.iter().map(|r| if r.is_finite() { f64::from(*r) } else { 0.0 }).collect();
-        let end_angle = s.angle_min_rad + s.angle_increment_rad * (s.ranges_m.len().max(1) - 1) as f64;
-        let scan = LaserScan {
-            timestamp: stamp,
-            frame_id: "base_link",
-            pose: Pose::planar(Pose2::default()),
-            start_angle: s.angle_min_rad,
-            end_angle,
-            ranges,
-            intensities: Vec::new(),
-        };
-        self.write_json(self.channels.scan, tick, &scan);
-        let estimate = t.localization.estimate.pose_in_map;
-        let truth = t.true_pose.true_pose_in_world;
-        let pose = PoseInFrame { timestamp: stamp, frame_id: "map", pose: Pose::planar(estimate) };
-        self.write_json(self.channels.pose, tick, &pose);
-        let true_pose = PoseInFrame { timestamp: stamp, frame_id: "world", pose: Pose::planar(truth) };
-        self.write_json(self.channels.truth, tick, &true_pose);
-        let transform = |parent, child, p: Pose2| {
-            let q = Pose::planar(p);
-            FrameTransform {
-                timestamp: stamp,
-                parent_frame_id: parent,
-                child_frame_id: child,
-                translation: q.position,
-                rotation: q.orientation,
+        for topic in ViewTopic::ALL {
+            match self.view.message(topic, t) {
+                Ok(Some(bytes)) => self.write(self.channels.view[&topic], tick, &bytes),
+                Ok(None) => {}
+                Err(source) => {
+                    self.error.get_or_insert(RecordingError::Json { schema: topic.schema_name(), source });
+                }
             }
-        };
-        let identity = FrameTransform {
-            timestamp: stamp,
-            parent_frame_id: "world",
-            child_frame_id: "map",
-            translation: Vector3 { x: 0.0, y: 0.0, z: 0.0 },
-            rotation: Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0 },
-        };
-        let tf = FrameTransforms {
-            transforms: vec![
-                identity,
-                transform("map", "base_link", estimate),
-                transform("world", "base_link_true", truth),
-            ],
-        };
-        self.write_json(self.channels.tf, tick, &tf);
-        let finished = matches!(t.status.state, crate::message::TrialState::Finished(_));
-        if tick.is_multiple_of(self.map_every_ticks) || finished {
-            self.write_map(tick, t.grid);
         }
     }
 }

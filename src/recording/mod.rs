@@ -1,11 +1,14 @@
 //! Recordings of trials in MCAP, the log format robotics tools open (Foxglove, the official MCAP
 //! readers). A recording holds two views of one trial, both stamped with sim time:
 //!
-//! - **Foxglove's well-known schemas** in JSON, for the 3D panel: `/explore/<trial>/<robot>/scan`
-//!   (`foxglove.LaserScan` in `base_link`), `.../pose` (the estimate, `foxglove.PoseInFrame` in
-//!   `map`), `.../truth` (the true pose, in `world`), `.../map` (`foxglove.Grid` of the
-//!   reflection grid's observed box, every [`MAP_PERIOD_S`] of sim time), and `/tf`
-//!   (`world → map`, the identity; `map → base_link`, the estimate; `world → base_link_true`).
+//! - **Foxglove's well-known schemas** in JSON ([`FoxgloveView`], the topics of [`ViewTopic`]),
+//!   for the 3D panel and plots: `/explore/<trial>/<robot>/scan` (`foxglove.LaserScan` in
+//!   `base_link`), `.../pose` (the estimate, `foxglove.PoseInFrame` in `map`), `.../truth` (the
+//!   true pose, in `world`), `.../map` (`foxglove.Grid` of the reflection grid's observed box,
+//!   every [`MAP_PERIOD_S`] of sim time), `.../status` (`explore.TrialStatus`), `.../goal` and
+//!   `.../path` (`foxglove.PoseInFrame`, `foxglove.PosesInFrame`, when the explorer plans), and
+//!   `/tf` (`world → map`, the identity; `map → base_link`, the estimate; `world →
+//!   base_link_true`).
 //! - **The raw protocol messages**, exactly the payloads the Zenoh deployment sends, on its key
 //!   expressions (`explore/<trial>/<robot>/scan`, `…/odom`, `…/truth`, `…/pose`, `…/map/update`,
 //!   `…/explorer`, `…/cmd`, and the trial's spec on `…/config`), message encoding
@@ -18,13 +21,15 @@
 
 mod decisions;
 mod foxglove_json;
+mod foxglove_view;
 mod mcap_recorder;
 mod replay;
 
 pub use decisions::{DecisionLog, decision_table, find_recording, read_decisions};
 pub use foxglove_json::schema as foxglove_schema;
+pub use foxglove_view::{FoxgloveView, MAP_PERIOD_S, ViewTopic};
 pub use mcap_recorder::{
-    MAP_PERIOD_S, McapRecorder, RAW_MESSAGE_ENCODING, RECORDED_RUN_ID, RESULT_METADATA, RecordingError,
-    RecordingSummary, TRIAL_METADATA, run_recorded_trial,
+    McapRecorder, RAW_MESSAGE_ENCODING, RECORDED_RUN_ID, RESULT_METADATA, RecordingError, RecordingSummary,
+    TRIAL_METADATA, run_recorded_trial,
 };
 pub use replay::{Mismatch, ReplayError, ReplayReport, replay};

@@ -94,6 +94,31 @@ impl<F: FnMut(&TickMessages<'_>)> TickObserver for F {
     }
 }
 
+/// Several observers, each seeing every tick in the order given: a recording, a live view and a
+/// pace at once.
+pub struct ObserverFanOut<'a> {
+    observers: Vec<&'a mut dyn TickObserver>,
+}
+
+impl<'a> ObserverFanOut<'a> {
+    pub fn new(observers: impl IntoIterator<Item = &'a mut dyn TickObserver>) -> Self {
+        Self { observers: observers.into_iter().collect() }
+    }
+
+    /// Adds an observer after those already there.
+    pub fn push(&mut self, observer: &'a mut dyn TickObserver) {
+        self.observers.push(observer);
+    }
+}
+
+impl TickObserver for ObserverFanOut<'_> {
+    fn on_tick(&mut self, tick: &TickMessages<'_>) {
+        for observer in &mut self.observers {
+            observer.on_tick(tick);
+        }
+    }
+}
+
 /// Runs one trial in this thread, node after node, tick after tick, without sleeping.
 /// `on_status` sees the trial's status after every tick.
 pub fn run_trial(

@@ -10,7 +10,9 @@ mod trial_record;
 mod trial_result;
 
 pub use child_process::die_with_parent;
-pub use in_process::{TickMessages, TickObserver, TrialError, TrialSetup, run_trial, run_trial_observed};
+pub use in_process::{
+    ObserverFanOut, TickMessages, TickObserver, TrialError, TrialSetup, run_trial, run_trial_observed,
+};
 pub use progress_pace::{LOG_PERIOD_SIM_S, ProgressPace, REDRAW_PERIOD, ShowProgress};
 pub use run_digest::RunDigest;
 pub use sim_pace::{InvalidPace, SimPace};

@@ -48,7 +48,7 @@ fn read_back(path: &Path) -> (Vec<u8>, Read) {
         last_time = m.log_time;
         if c.message_encoding == "json" {
             let v: serde_json::Value = serde_json::from_slice(&m.data).expect("JSON");
-            if schema.0 != "foxglove.FrameTransforms" && schema.0 != "explore.Decision" {
+            if schema.0 != "foxglove.FrameTransforms" {
                 assert!(v["timestamp"]["sec"].is_u64(), "{}: {v}", c.topic);
             }
         } else {
@@ -96,10 +96,16 @@ fn a_recorded_trial_reads_back_topic_by_topic_and_is_the_same_trial() {
         (format!("{view}/pose"), "foxglove.PoseInFrame"),
         (format!("{view}/truth"), "foxglove.PoseInFrame"),
         ("/tf".to_string(), "foxglove.FrameTransforms"),
+        (format!("{view}/status"), "explore.TrialStatus"),
     ] {
         assert_eq!(read.per_topic.get(&topic), Some(&ticks), "{topic}");
         assert_eq!(read.channels[&topic], (schema.into(), "jsonschema".into(), "json".into()), "{topic}");
     }
+    // The goal and the path in the ticks where the explorer planned: the same ticks.
+    let plans = read.per_topic.get(&format!("{view}/goal")).copied().unwrap_or(0);
+    assert!(plans >= 1 && plans < ticks, "{plans} plans");
+    assert_eq!(read.per_topic.get(&format!("{view}/path")), Some(&plans));
+    assert_eq!(read.channels[&format!("{view}/path")].0, "foxglove.PosesInFrame");
     // Every 5 s of sim time (ticks 0, 50, ..., 300): 7 grids.
     assert_eq!(read.per_topic.get(&format!("{view}/map")), Some(&7));
     for suffix in ["truth", "odom", "scan", "pose", "map/update", "explorer"] {

@@ -1,0 +1,324 @@
+//! [`FoxgloveView`]: one tick of an in-process trial as the JSON messages of Foxglove's schemas,
+//! topic by topic; what a recording writes and the live view publishes.
+
+use super::foxglove_json::{
+    FrameTransform, FrameTransforms, Grid, LaserScan, PackedElementField, Pose, PoseInFrame, PosesInFrame,
+    Quaternion, StampedDecision, StampedStatus, Time, Vector2, Vector3, base64_bytes,
+};
+use crate::geometry::{Pose2, WorldPoint};
+use crate::grid::ReflectionGrid;
+use crate::message::{Tick, TrialState};
+use crate::runtime::TickMessages;
+use crate::trial_keys::TrialKeys;
+use serde::Serialize;
+
+/// Sim-time period of the `map` topic's grids (and the last tick's).
+pub const MAP_PERIOD_S: f64 = 5.0;
+
+/// A topic of the view, under `/explore/<trial>/<robot>/` (all but `/tf`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum ViewTopic {
+    /// `scan`: `foxglove.LaserScan` in `base_link`, every tick.
+    Scan,
+    /// `pose`: the estimate, `foxglove.PoseInFrame` in `map`, every tick.
+    Pose,
+    /// `truth`: the true pose, `foxglove.PoseInFrame` in `world`, every tick.
+    Truth,
+    /// `/tf`: `world → map`, `map → base_link`, `world → base_link_true`, every tick.
+    Tf,
+    /// `map`: `foxglove.Grid` of the reflection grid's observed box, every [`MAP_PERIOD_S`].
+    Map,
+    /// `status`: `explore.TrialStatus`, every tick.
+    Status,
+    /// `goal`: `foxglove.PoseInFrame` in `map`, facing away from the robot, when the explorer plans.
+    Goal,
+    /// `path`: `foxglove.PosesInFrame` in `map`, robot first, when the explorer plans.
+    Path,
+    /// `decision`: `explore.Decision`, what the strategy weighed, when the explorer plans.
+    Decision,
+}
+
+impl ViewTopic {
+    /// Every topic, in the order a tick's messages are written.
+    pub const ALL: [ViewTopic; 9] = [
+        ViewTopic::Scan,
+        ViewTopic::Pose,
+        ViewTopic::Truth,
+        ViewTopic::Tf,
+        ViewTopic::Map,
+        ViewTopic::Status,
+        ViewTopic::Goal,
+        ViewTopic::Path,
+        ViewTopic::Decision,
+    ];
+
+    /// The name of the topic's schema (see [`super::foxglove_schema`]).
+    pub fn schema_name(self) -> &'static str {
+        match self {
+            ViewTopic::Scan => "foxglove.LaserScan",
+            ViewTopic::Pose | ViewTopic::Truth | ViewTopic::Goal => "foxglove.PoseInFrame",
+            ViewTopic::Tf => "foxglove.FrameTransforms",
+            ViewTopic::Map => "foxglove.Grid",
+            ViewTopic::Status => "explore.TrialStatus",
+            ViewTopic::Path => "foxglove.PosesInFrame",
+            ViewTopic::Decision => "explore.Decision",
+        }
+    }
+
+    /// The topic's last segment; none for `/tf`, which is not under the trial's prefix.
+    fn suffix(self) -> Option<&'static str> {
+        match self {
+            ViewTopic::Scan => Some("scan"),
+            ViewTopic::Pose => Some("pose"),
+            ViewTopic::Truth => Some("truth"),
+            ViewTopic::Tf => None,
+            ViewTopic::Map => Some("map"),
+            ViewTopic::Status => Some("status"),
+            ViewTopic::Goal => Some("goal"),
+            ViewTopic::Path => Some("path"),
+            ViewTopic::Decision => Some("decision"),
+        }
+    }
+}
+
+/// Turns the ticks of one trial into the view's messages: JSON in Foxglove's schemas, stamped
+/// with sim time (`tick × dt_s`), so the same trial always gives the same bytes.
+#[derive(Debug, Clone)]
+pub struct FoxgloveView {
+    prefix: String,
+    dt_s: f64,
+    map_every_ticks: Tick,
+}
+
+impl FoxgloveView {
+    /// The view of the trial of `keys`, whose ticks are `dt_s` apart.
+    pub fn new(keys: &TrialKeys, dt_s: f64) -> Self {
+        let map_every_ticks = ((MAP_PERIOD_S / dt_s).round() as Tick).max(1);
+        Self { prefix: format!("/{}", keys.prefix()), dt_s, map_every_ticks }
+    }
+
+    /// `/explore/<trial>/<robot>`, the prefix of every topic but `/tf`.
+    pub fn prefix(&self) -> &str {
+        &self.prefix
+    }
+
+    /// The topic's name.
+    pub fn topic(&self, topic: ViewTopic) -> String {
+        match topic.suffix() {
+            Some(suffix) => format!("{}/{suffix}", self.prefix),
+            None => "/tf".into(),
+        }
+    }
+
+    /// A tick's sim time in nanoseconds, every message's timestamp.
+    pub fn time_ns(&self, tick: Tick) -> u64 {
+        (tick as f64 * self.dt_s * 1e9).round() as u64
+    }
+
+    /// Whether this tick's map is due: every [`MAP_PERIOD_S`] of sim time and at the last tick.
+    pub fn map_due(&self, t: &TickMessages<'_>) -> bool {
+        t.true_pose.tick.is_multiple_of(self.map_every_ticks)
+            || matches!(t.status.state, TrialState::Finished(_))
+    }
+
+    /// The topic's message at this tick, or none when it has nothing to say then: the map
+    /// between its periods or before any cell is observed, the goal and the path in the ticks
+    /// where the explorer did not plan.
+    pub fn message(
+        &self,
+        topic: ViewTopic,
+        t: &TickMessages<'_>,
+    ) -> Result<Option<Vec<u8>>, serde_json::Error> {
+        if topic == ViewTopic::Map && !self.map_due(t) {
+            return Ok(None);
+        }
+        self.message_now(topic, t)
+    }
+
+    /// [`Self::message`] without the map's period: the map whenever a cell is observed (for a
+    /// viewer that has just subscribed).
+    pub fn message_now(
+        &self,
+        topic: ViewTopic,
+        t: &TickMessages<'_>,
+    ) -> Result<Option<Vec<u8>>, serde_json::Error> {
+        let stamp = Time::from_ns(self.time_ns(t.true_pose.tick));
+        let estimate = t.localization.estimate.pose_in_map;
+        match topic {
+            ViewTopic::Scan => json(&scan(stamp, t)),
+            ViewTopic::Pose => {
+                json(&PoseInFrame { timestamp: stamp, frame_id: "map", pose: Pose::planar(estimate) })
+            }
+            ViewTopic::Truth => {
+                let truth = t.true_pose.true_pose_in_world;
+                json(&PoseInFrame { timestamp: stamp, frame_id: "world", pose: Pose::planar(truth) })
+            }
+            ViewTopic::Tf => json(&transforms(stamp, estimate, t.true_pose.true_pose_in_world)),
+            ViewTopic::Map => match grid(stamp, t.grid) {
+                Some(g) => json(&g),
+                None => Ok(None),
+            },
+            ViewTopic::Status => json(&StampedStatus { timestamp: stamp, status: t.status }),
+            ViewTopic::Goal => match &t.explorer.goal {
+                Some(g) => {
+                    let pose = Pose::planar(facing(estimate.position(), g.goal_in_map));
+                    json(&PoseInFrame { timestamp: stamp, frame_id: "map", pose })
+                }
+                None => Ok(None),
+            },
+            ViewTopic::Path => match &t.explorer.path {
+                Some(p) => json(&PosesInFrame {
+                    timestamp: stamp,
+                    frame_id: "map",
+                    poses: path(&p.waypoints_in_map),
+                }),
+                None => Ok(None),
+            },
+            ViewTopic::Decision => match &t.explorer.decision {
+                Some(decision) => json(&StampedDecision { timestamp: stamp, decision }),
+                None => Ok(None),
+            },
+        }
+    }
+}
+
+fn json(message: &impl Serialize) -> Result<Option<Vec<u8>>, serde_json::Error> {
+    serde_json::to_vec(message).map(Some)
+}
+
+/// A pose at `to`, facing away from `from` (heading 0 when they coincide).
+fn facing(from: WorldPoint, to: WorldPoint) -> Pose2 {
+    let (dx, dy) = (to.x_m - from.x_m, to.y_m - from.y_m);
+    let theta = if dx == 0.0 && dy == 0.0 { 0.0 } else { dy.atan2(dx) };
+    Pose2::new(to.x_m, to.y_m, theta)
+}
+
+/// Waypoints as poses, each facing the next (the last as the segment before it).
+fn path(waypoints: &[WorldPoint]) -> Vec<Pose> {
+    let mut heading = 0.0;
+    (0..waypoints.len())
+        .map(|i| {
+            let w = waypoints[i];
+            if let Some(next) = waypoints.get(i + 1) {
+                heading = facing(w, *next).theta_rad;
+            }
+            Pose::planar(Pose2::new(w.x_m, w.y_m, heading))
+        })
+        .collect()
+}
+
+fn scan(stamp: Time, t: &TickMessages<'_>) -> LaserScan<'static> {
+    let s = t.scan;
+    let ranges = s.ranges_m.iter().map(|r| if r.is_finite() { f64::from(*r) } else { 0.0 }).collect();
+    let end_angle = s.angle_min_rad + s.angle_increment_rad * (s.ranges_m.len().max(1) - 1) as f64;
+    LaserScan {
+        timestamp: stamp,
+        frame_id: "base_link",
+        pose: Pose::planar(Pose2::default()),
+        start_angle: s.angle_min_rad,
+        end_angle,
+        ranges,
+        intensities: Vec::new(),
+    }
+}
+
+fn transforms(stamp: Time, estimate: Pose2, truth: Pose2) -> FrameTransforms<'static> {
+    let transform = |parent, child, p: Pose2| {
+        let q = Pose::planar(p);
+        FrameTransform {
+            timestamp: stamp,
+            parent_frame_id: parent,
+            child_frame_id: child,
+            translation: q.position,
+            rotation: q.orientation,
+        }
+    };
+    let identity = FrameTransform {
+        timestamp: stamp,
+        parent_frame_id: "world",
+        child_frame_id: "map",
+        translation: Vector3 { x: 0.0, y: 0.0, z: 0.0 },
+        rotation: Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0 },
+    };
+    FrameTransforms {
+        transforms: vec![
+            identity,
+            transform("map", "base_link", estimate),
+            transform("world", "base_link_true", truth),
+        ],
+    }
+}
+
+/// The grid's observed box as RGBA: grey `255 (1 − p)` for an observed cell, alpha 0 for an
+/// unknown one; none before any cell is observed.
+fn grid(stamp: Time, grid: &ReflectionGrid) -> Option<Grid<'static>> {
+    let (x0, y0, x1, y1) = grid.observed_bounds()?;
+    let g = *grid.geometry();
+    let (columns, rows) = (x1 - x0 + 1, y1 - y0 + 1);
+    let mut data = Vec::with_capacity(columns * rows * 4);
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            let flat = y * g.width as usize + x;
+            if grid.is_unknown(flat) {
+                data.extend_from_slice(&[0, 0, 0, 0]);
+            } else {
+                let grey = (255.0 * (1.0 - grid.probability(flat))).round().clamp(0.0, 255.0) as u8;
+                data.extend_from_slice(&[grey, grey, grey, 255]);
+            }
+        }
+    }
+    let corner =
+        Pose2::new(g.origin.x_m + x0 as f64 * g.resolution_m, g.origin.y_m + y0 as f64 * g.resolution_m, 0.0);
+    let field = |name, offset| PackedElementField { name, offset, numeric_type: "UINT8" };
+    Some(Grid {
+        timestamp: stamp,
+        frame_id: "map",
+        pose: Pose::planar(corner),
+        column_count: columns as u32,
+        cell_size: Vector2 { x: g.resolution_m, y: g.resolution_m },
+        row_stride: (columns * 4) as u32,
+        cell_stride: 4,
+        fields: vec![field("red", 0), field("green", 1), field("blue", 2), field("alpha", 3)],
+        data: base64_bytes(&data),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn topics_sit_under_the_trial_s_prefix_but_tf() {
+        let keys = TrialKeys::new("t1", "robot1").expect("keys");
+        let view = FoxgloveView::new(&keys, 0.1);
+        assert_eq!(view.topic(ViewTopic::Scan), "/explore/t1/robot1/scan");
+        assert_eq!(view.topic(ViewTopic::Status), "/explore/t1/robot1/status");
+        assert_eq!(view.topic(ViewTopic::Tf), "/tf");
+        assert_eq!(view.prefix(), "/explore/t1/robot1");
+        assert_eq!(view.time_ns(15), 1_500_000_000);
+        for topic in ViewTopic::ALL {
+            assert!(super::super::foxglove_schema(topic.schema_name()).is_some(), "{topic:?}");
+        }
+    }
+
+    #[test]
+    fn a_goal_faces_away_from_the_robot() {
+        let p = facing(WorldPoint { x_m: 1.0, y_m: 1.0 }, WorldPoint { x_m: 1.0, y_m: 3.0 });
+        assert!((p.theta_rad - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        assert_eq!((p.x_m, p.y_m), (1.0, 3.0));
+        let same = WorldPoint { x_m: 2.0, y_m: 2.0 };
+        assert_eq!(facing(same, same).theta_rad, 0.0);
+        let east_then_north = path(&[
+            WorldPoint { x_m: 0.0, y_m: 0.0 },
+            WorldPoint { x_m: 1.0, y_m: 0.0 },
+            WorldPoint { x_m: 1.0, y_m: 1.0 },
+        ]);
+        let yaw = |p: &Pose| 2.0 * p.orientation.z.atan2(p.orientation.w);
+        let yaws: Vec<f64> = east_then_north.iter().map(yaw).collect();
+        assert!(
+            yaws[0].abs() < 1e-12
+                && (yaws[1] - yaws[2]).abs() < 1e-12
+                && (yaws[2] - std::f64::consts::FRAC_PI_2).abs() < 1e-12
+        );
+    }
+}
