@@ -6,9 +6,14 @@ use explore::config::{TrialConfig, TrialFile};
 use explore::message::TrialStatus;
 use explore::nodes::LocalizationMode;
 use explore::output::{default_run_dir, write_trial_outputs};
-use explore::recording::run_recorded_trial;
-use explore::runtime::{ProgressPace, ShowProgress, SimPace, TrialSetup, run_trial};
-use explore::trial_keys::default_trial_id;
+#[cfg(feature = "foxglove")]
+use explore::recording::FoxgloveLive;
+use explore::recording::McapRecorder;
+use explore::runtime::{
+    ObserverFanOut, ProgressPace, ShowProgress, SimPace, TickMessages, TickObserver, TrialSetup,
+    run_trial_observed,
+};
+use explore::trial_keys::{DEFAULT_ROBOT, default_trial_id};
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 
@@ -58,13 +63,20 @@ pub struct RunArgs {
     #[arg(long)]
     pub quiet: bool,
     /// Record the trial to this MCAP file (zstd chunks): Foxglove's schemas for the scan, the
-    /// poses, /tf and the map, and the raw protocol messages (see PROTOCOL.md, "Recordings")
+    /// poses, /tf, the map, the status, the goal and the path, and the raw protocol messages (see
+    /// PROTOCOL.md, "Recordings")
     #[arg(long, value_name = "FILE.mcap")]
     pub record: Option<PathBuf>,
     /// Pace the trial for a person watching: FACTOR sim seconds per wall second (1 = real time,
     /// 10 = ten times faster); the result is the same [default: as fast as the CPU allows]
     #[arg(long, value_name = "FACTOR", allow_hyphen_values = true)]
     pub pace: Option<f64>,
+    /// Serve a live view of the trial to Foxglove at ADDR (HOST:PORT; port 0: a free port, said at
+    /// the start): its WebSocket protocol, the topics of a recording (see PROTOCOL.md,
+    /// "Recordings"); the result is the same [default ADDR: 127.0.0.1:8765]
+    #[cfg(feature = "foxglove")]
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
+    pub foxglove: Option<String>,
     #[command(flatten)]
     pub deploy: crate::deploy_cmd::DeployArgs,
 }
@@ -152,24 +164,63 @@ pub fn run(args: RunArgs) -> Result<()> {
             ShowProgress::Log => tell!("{line}"),
         }
     };
-    let mut recording = None;
-    let result = match (args.deploy.deploy, &args.record) {
-        (crate::deploy_cmd::DeployMode::InProcess, None) => run_trial(&config, &setup, progress),
-        (crate::deploy_cmd::DeployMode::InProcess, Some(path)) => {
-            let trial = default_trial_id(&config);
-            let (result, recorded) = run_recorded_trial(&config, &setup, path, &trial, progress)
-                .with_context(|| format!("--record {}", path.display()))?;
-            recording = Some(recorded);
-            result
-        }
-        (crate::deploy_cmd::DeployMode::Processes, Some(_)) => {
-            bail!("--record records an in-process trial; it does not work with --deploy processes yet")
-        }
-        (crate::deploy_cmd::DeployMode::Processes, None) => {
-            crate::deploy_cmd::run_processes(&args.deploy, &config, &setup, &out, progress)?
-        }
+    let in_process = args.deploy.deploy == crate::deploy_cmd::DeployMode::InProcess;
+    if args.record.is_some() && !in_process {
+        bail!("--record records an in-process trial; it does not work with --deploy processes yet");
+    }
+    #[cfg(feature = "foxglove")]
+    if args.foxglove.is_some() && !in_process {
+        bail!("--foxglove serves an in-process trial; it does not work with --deploy processes yet");
+    }
+    if !in_process {
+        let result = crate::deploy_cmd::run_processes(&args.deploy, &config, &setup, &out, progress)?;
+        return report(&out, &result, None);
+    }
+    let trial = default_trial_id(&config);
+    let mut recorder = match &args.record {
+        Some(path) => Some(
+            McapRecorder::create(path, &trial, DEFAULT_ROBOT, setup.start, &config)
+                .with_context(|| format!("--record {}", path.display()))?,
+        ),
+        None => None,
     };
-    let files = write_trial_outputs(&out, &result).context("writing results")?;
+    #[cfg(feature = "foxglove")]
+    let mut live = match &args.foxglove {
+        Some(address) => {
+            let live =
+                FoxgloveLive::start(address, &trial, DEFAULT_ROBOT, config.dt_s).context("--foxglove")?;
+            tell!("foxglove: serving {}", live.url());
+            Some(live)
+        }
+        None => None,
+    };
+    let mut progress = progress;
+    // The progress first: it holds the pace, so the views see each tick when it is due.
+    let mut status = |t: &TickMessages<'_>| progress(t.status);
+    let mut observers = ObserverFanOut::new([&mut status as &mut dyn TickObserver]);
+    if let Some(r) = recorder.as_mut() {
+        observers.push(r);
+    }
+    #[cfg(feature = "foxglove")]
+    if let Some(l) = live.as_mut() {
+        observers.push(l);
+    }
+    let result = run_trial_observed(&config, &setup, &mut observers);
+    drop(observers);
+    #[cfg(feature = "foxglove")]
+    if let Some(served) = live.map(FoxgloveLive::finish).filter(|_| !args.quiet) {
+        tell!("foxglove: stopped serving ws://{} ({} messages sent)", served.address, served.messages);
+    }
+    report(&out, &result, recorder.map(McapRecorder::finish))
+}
+
+/// Writes the trial's files and prints its summary, then the recording's.
+fn report(
+    out: &std::path::Path,
+    result: &explore::runtime::TrialResult,
+    recording: Option<Result<explore::recording::RecordingSummary, explore::recording::RecordingError>>,
+) -> Result<()> {
+    let files = write_trial_outputs(out, result).context("writing results")?;
     let s = &result.summary;
     say!("world            {}", s.world);
     say!("strategy         {}", s.strategy);

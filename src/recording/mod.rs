@@ -1,5 +1,6 @@
 //! Recordings of trials in MCAP, the log format robotics tools open (Foxglove, the official MCAP
-//! readers). A recording holds two views of one trial, both stamped with sim time:
+//! readers), and the same view served live to Foxglove (feature `foxglove`). A recording holds
+//! two views of one trial, both stamped with sim time:
 //!
 //! - **Foxglove's well-known schemas** in JSON ([`FoxgloveView`], the topics of [`ViewTopic`]),
 //!   for the 3D panel and plots: `/explore/<trial>/<robot>/scan` (`foxglove.LaserScan` in
@@ -8,7 +9,7 @@
 //!   every [`MAP_PERIOD_S`] of sim time), `.../status` (`explore.TrialStatus`), `.../goal` and
 //!   `.../path` (`foxglove.PoseInFrame`, `foxglove.PosesInFrame`, when the explorer plans), and
 //!   `/tf` (`world → map`, the identity; `map → base_link`, the estimate; `world →
-//!   base_link_true`).
+//!   base_link_true`). `FoxgloveLive` (feature `foxglove`) serves these topics as the trial runs.
 //! - **The raw protocol messages**, exactly the payloads the Zenoh deployment sends, on its key
 //!   expressions (`explore/<trial>/<robot>/scan`, `…/odom`, `…/truth`, `…/pose`, `…/map/update`,
 //!   `…/explorer`, `…/cmd`, and the trial's spec on `…/config`), message encoding
@@ -21,12 +22,16 @@
 
 mod decisions;
 mod foxglove_json;
+#[cfg(feature = "foxglove")]
+mod foxglove_live;
 mod foxglove_view;
 mod mcap_recorder;
 mod replay;
 
 pub use decisions::{DecisionLog, decision_table, find_recording, read_decisions};
 pub use foxglove_json::schema as foxglove_schema;
+#[cfg(feature = "foxglove")]
+pub use foxglove_live::{DEFAULT_FOXGLOVE_ADDRESS, FoxgloveLive, LiveSummary, LiveViewError};
 pub use foxglove_view::{FoxgloveView, MAP_PERIOD_S, ViewTopic};
 pub use mcap_recorder::{
     McapRecorder, RAW_MESSAGE_ENCODING, RECORDED_RUN_ID, RESULT_METADATA, RecordingError, RecordingSummary,

@@ -4,6 +4,9 @@
 
 #[path = "../common/mod.rs"]
 mod common;
+#[cfg(feature = "foxglove")]
+#[path = "../common/foxglove_client.rs"]
+mod foxglove_client;
 
 mod cave_exploration;
 mod cli_errors;
@@ -15,6 +18,8 @@ mod experiment_missing;
 mod experiment_report;
 mod experiment_supervisor;
 mod floorplan;
+#[cfg(feature = "foxglove")]
+mod foxglove_live;
 mod properties;
 mod recording;
 mod repetitive_rechecking;

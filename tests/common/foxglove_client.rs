@@ -1,0 +1,187 @@
+//! A minimal Foxglove WebSocket client, blocking and bounded in time: what the live view's tests
+//! and `examples/foxglove_client.rs` use to talk to `explore run --foxglove`. It speaks the
+//! `foxglove.sdk.v1` subprotocol (the SDK's name for the protocol once called
+//! `foxglove.websocket.v1`; the two are the same): JSON `serverInfo` and `advertise` from the
+//! server, JSON `subscribe` from the client, and binary `messageData` frames (opcode 0x01, the
+//! subscription id as u32 LE, the log time as u64 LE, the payload).
+#![allow(dead_code, reason = "the tests and the example use different parts")]
+
+use std::collections::BTreeMap;
+use std::net::{SocketAddr, TcpStream};
+use std::time::{Duration, Instant};
+use tungstenite::client::IntoClientRequest;
+use tungstenite::handshake::HandshakeError;
+use tungstenite::protocol::WebSocketConfig;
+use tungstenite::{Message, WebSocket};
+
+/// The subprotocol the client offers.
+pub const SUBPROTOCOL: &str = "foxglove.sdk.v1";
+/// Each socket read waits at most this long, so that every wait stays within its deadline.
+const READ_SLICE: Duration = Duration::from_millis(100);
+
+/// One advertised channel.
+#[derive(Debug, Clone)]
+pub struct Advertised {
+    pub id: u64,
+    pub schema_name: String,
+    pub encoding: String,
+}
+
+/// One `messageData` frame.
+#[derive(Debug, Clone)]
+pub struct MessageData {
+    pub subscription: u32,
+    pub log_time_ns: u64,
+    pub payload: Vec<u8>,
+}
+
+/// What the server said other than message data, and whether it closed.
+#[derive(Debug)]
+pub enum Event {
+    Data(MessageData),
+    Json(serde_json::Value),
+    Closed,
+}
+
+pub struct FoxgloveClient {
+    socket: WebSocket<TcpStream>,
+    /// The server's `serverInfo`.
+    pub server_info: serde_json::Value,
+    /// Advertised channels by topic.
+    pub channels: BTreeMap<String, Advertised>,
+}
+
+fn timed_out(e: &tungstenite::Error) -> bool {
+    matches!(e, tungstenite::Error::Io(io) if matches!(io.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut))
+}
+
+impl FoxgloveClient {
+    /// Connects to `address` and reads the server's `serverInfo`, all before `deadline`.
+    pub fn connect(address: SocketAddr, deadline: Instant) -> Result<Self, String> {
+        let left = || deadline.saturating_duration_since(Instant::now()).max(Duration::from_millis(1));
+        let stream =
+            TcpStream::connect_timeout(&address, left()).map_err(|e| format!("connect {address}: {e}"))?;
+        stream.set_read_timeout(Some(READ_SLICE)).map_err(|e| e.to_string())?;
+        stream.set_write_timeout(Some(left())).map_err(|e| e.to_string())?;
+        let mut request = format!("ws://{address}").into_client_request().map_err(|e| e.to_string())?;
+        request.headers_mut().insert("Sec-WebSocket-Protocol", SUBPROTOCOL.parse().map_err(|_| "header")?);
+        // A whole map grid is one message, a few MB as JSON.
+        let config =
+            WebSocketConfig::default().max_message_size(Some(256 << 20)).max_frame_size(Some(256 << 20));
+        let mut handshake = tungstenite::client::client_with_config(request, stream, Some(config));
+        let (socket, response) = loop {
+            match handshake {
+                Ok(done) => break done,
+                Err(HandshakeError::Interrupted(mid)) if Instant::now() < deadline => {
+                    handshake = mid.handshake()
+                }
+                Err(e) => return Err(format!("handshake with {address}: {e}")),
+            }
+        };
+        let protocol = response.headers().get("sec-websocket-protocol").and_then(|v| v.to_str().ok());
+        if protocol != Some(SUBPROTOCOL) {
+            return Err(format!("the server chose subprotocol {protocol:?}"));
+        }
+        let mut client = Self { socket, server_info: serde_json::Value::Null, channels: BTreeMap::new() };
+        loop {
+            match client.next(deadline)? {
+                Some(Event::Json(v)) if v["op"] == "serverInfo" => {
+                    client.server_info = v;
+                    return Ok(client);
+                }
+                Some(Event::Json(v)) => client.note(&v),
+                Some(Event::Data(_)) => return Err("message data before serverInfo".into()),
+                Some(Event::Closed) => return Err("closed before serverInfo".into()),
+                None => return Err("no serverInfo in time".into()),
+            }
+        }
+    }
+
+    /// Keeps the channels of an `advertise` message.
+    fn note(&mut self, v: &serde_json::Value) {
+        if v["op"] != "advertise" {
+            return;
+        }
+        for c in v["channels"].as_array().into_iter().flatten() {
+            let (Some(topic), Some(id)) = (c["topic"].as_str(), c["id"].as_u64()) else { continue };
+            let text = |k: &str| c[k].as_str().unwrap_or_default().to_string();
+            self.channels.insert(
+                topic.into(),
+                Advertised { id, schema_name: text("schemaName"), encoding: text("encoding") },
+            );
+        }
+    }
+
+    /// The server's next message, or none if `deadline` passes first.
+    pub fn next(&mut self, deadline: Instant) -> Result<Option<Event>, String> {
+        while Instant::now() < deadline {
+            let message = match self.socket.read() {
+                Ok(m) => m,
+                Err(e) if timed_out(&e) => continue,
+                Err(tungstenite::Error::ConnectionClosed | tungstenite::Error::AlreadyClosed) => {
+                    return Ok(Some(Event::Closed));
+                }
+                Err(tungstenite::Error::Protocol(p)) if p.to_string().contains("reset without closing") => {
+                    return Ok(Some(Event::Closed));
+                }
+                Err(e) => return Err(format!("read: {e}")),
+            };
+            return match message {
+                Message::Text(text) => {
+                    let v: serde_json::Value =
+                        serde_json::from_str(&text).map_err(|e| format!("{e}: {text}"))?;
+                    self.note(&v);
+                    Ok(Some(Event::Json(v)))
+                }
+                Message::Binary(bytes) => {
+                    if bytes.len() < 13 || bytes[0] != 0x01 {
+                        return Err(format!("not a messageData frame: {:?}", &bytes[..bytes.len().min(13)]));
+                    }
+                    let subscription = u32::from_le_bytes(bytes[1..5].try_into().expect("4 bytes"));
+                    let log_time_ns = u64::from_le_bytes(bytes[5..13].try_into().expect("8 bytes"));
+                    Ok(Some(Event::Data(MessageData {
+                        subscription,
+                        log_time_ns,
+                        payload: bytes[13..].to_vec(),
+                    })))
+                }
+                Message::Close(_) => Ok(Some(Event::Closed)),
+                _ => continue,
+            };
+        }
+        Ok(None)
+    }
+
+    /// Waits until every topic of `topics` is advertised.
+    pub fn wait_for(&mut self, topics: &[&str], deadline: Instant) -> Result<(), String> {
+        while !topics.iter().all(|t| self.channels.contains_key(*t)) {
+            match self.next(deadline)? {
+                Some(Event::Json(_)) => {}
+                Some(Event::Closed) => return Err("closed before advertising".into()),
+                Some(Event::Data(_)) => return Err("message data before subscribing".into()),
+                None => {
+                    return Err(format!(
+                        "not advertised in time: {topics:?}; got {:?}",
+                        self.channels.keys()
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Subscribes to `topics` (advertised ones), the subscription of `topics[i]` numbered `i`.
+    pub fn subscribe(&mut self, topics: &[&str]) -> Result<(), String> {
+        let subscriptions: Vec<serde_json::Value> = topics
+            .iter()
+            .enumerate()
+            .map(|(i, t)| {
+                let id =
+                    self.channels.get(*t).map(|c| c.id).ok_or_else(|| format!("{t} is not advertised"))?;
+                Ok(serde_json::json!({"id": i, "channelId": id}))
+            })
+            .collect::<Result<_, String>>()?;
+        let text = serde_json::json!({"op": "subscribe", "subscriptions": subscriptions}).to_string();
+        self.socket.send(Message::text(text)).map_err(|e| format!("subscribe: {e}"))
+    }
+}
