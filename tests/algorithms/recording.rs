@@ -230,3 +230,33 @@ fn an_experiment_with_record_writes_each_trial_s_recording() {
     let (ok, _, stderr) = explore(&["experiment", file.to_str().expect("utf-8"), "--deploy", "processes"]);
     assert!(!ok && stderr.contains("record = true") && stderr.contains("in-process"), "{stderr}");
 }
+
+#[test]
+fn the_foxglove_layout_shows_only_topics_of_the_view_of_explore_run_s_hospital_trial() {
+    use explore::recording::{FoxgloveView, ViewTopic};
+    use explore::trial_keys::{TrialKeys, default_trial_id};
+    let text =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("deploy/foxglove/layout.json"))
+            .expect("the layout");
+    let layout: serde_json::Value = serde_json::from_str(&text).expect("JSON");
+    let mut file = TrialFile::default();
+    file.trial.world = Some("hospital".into());
+    let trial = default_trial_id(&TrialConfig::resolve(&file).expect("config"));
+    let view = FoxgloveView::new(&TrialKeys::new(&trial, "robot1").expect("keys"), 0.1);
+    let topics: Vec<String> = ViewTopic::ALL.iter().map(|t| view.topic(*t)).collect();
+    let panels = layout["configById"].as_object().expect("panels");
+    let mut named = Vec::new();
+    for config in panels.values() {
+        named.extend(config["topics"].as_object().into_iter().flatten().map(|(t, _)| t.clone()));
+        named.extend(config["topicPath"].as_str().map(String::from));
+        for path in config["paths"].as_array().into_iter().flatten() {
+            let value = path["value"].as_str().expect("a message path");
+            named.push(value.split('.').next().expect("a topic").to_string());
+        }
+    }
+    assert!(named.len() >= 7, "{named:?}");
+    for topic in &named {
+        assert!(topics.contains(topic), "{topic} is not one of {topics:?}");
+    }
+    assert!(panels.keys().any(|k| k.starts_with("3D!")) && panels.keys().any(|k| k.starts_with("Plot!")));
+}
