@@ -179,7 +179,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     let trial = default_trial_id(&config);
     let mut recorder = match &args.record {
         Some(path) => Some(
-            McapRecorder::create(path, &trial, DEFAULT_ROBOT, setup.start, &config)
+            McapRecorder::create(path, &trial, DEFAULT_ROBOT, &setup, &config)
                 .with_context(|| format!("--record {}", path.display()))?,
         ),
         None => None,
@@ -211,7 +211,11 @@ pub fn run(args: RunArgs) -> Result<()> {
     if let Some(served) = live.map(FoxgloveLive::finish).filter(|_| !args.quiet) {
         tell!("foxglove: stopped serving ws://{} ({} messages sent)", served.address, served.messages);
     }
-    report(&out, &result, recorder.map(McapRecorder::finish))
+    let recording = recorder.map(|mut r| {
+        r.record_result(&result.summary);
+        r.finish()
+    });
+    report(&out, &result, recording)
 }
 
 /// Writes the trial's files and prints its summary, then the recording's.

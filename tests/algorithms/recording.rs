@@ -196,6 +196,10 @@ fn explore_run_records_and_refuses_a_recording_of_processes() {
         "{:?}",
         read.per_topic
     );
+    // What `explore run --record` wrote replays to the trial's own digest and sha.
+    let (ok, stdout, stderr) = explore(&["replay", file.to_str().expect("utf-8"), "--check"]);
+    assert!(ok, "{stderr}");
+    assert_eq!(stdout.matches("(the recording's: identical)").count(), 2, "{stdout}");
     let (ok, _, stderr) = explore(&["run", "--world", "cave", "--deploy", "processes", "--record", "x.mcap"]);
     assert!(!ok && stderr.contains("--record") && stderr.contains("in-process"), "{stderr}");
 }
@@ -227,8 +231,12 @@ fn an_experiment_with_record_writes_each_trial_s_recording() {
         let scans = read.per_topic.get(&format!("/explore/rec-{index}/robot1/scan"));
         assert_eq!(scans, Some(&101), "trial {index}: {:?}", read.per_topic);
     }
-    let (ok, _, stderr) = explore(&["experiment", file.to_str().expect("utf-8"), "--deploy", "processes"]);
-    assert!(!ok && stderr.contains("record = true") && stderr.contains("in-process"), "{stderr}");
+    // A build without Zenoh refuses `--deploy processes` before it looks at `record`.
+    if cfg!(feature = "zenoh") {
+        let (ok, _, stderr) =
+            explore(&["experiment", file.to_str().expect("utf-8"), "--deploy", "processes"]);
+        assert!(!ok && stderr.contains("record = true") && stderr.contains("in-process"), "{stderr}");
+    }
 }
 
 #[test]
