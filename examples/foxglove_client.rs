@@ -1,5 +1,6 @@
-//! A tiny Foxglove WebSocket client for `explore run --foxglove`: connects to ADDR (retrying
-//! until the server is up), subscribes to every channel the server advertises and counts the
+//! A tiny Foxglove WebSocket client for `explore run --foxglove` and `explore monitor`: connects to
+//! ADDR (retrying until the server is up), subscribes to every channel the server advertises (as
+//! it advertises them) and counts the
 //! messages and bytes it gets per topic until the server closes (the trial ended) or SECONDS pass.
 //!
 //! ```sh
@@ -40,24 +41,27 @@ fn main() -> Result<(), String> {
             _ => {}
         }
     }
-    let topics: Vec<String> = client.channels.keys().cloned().collect();
-    let names: Vec<&str> = topics.iter().map(String::as_str).collect();
-    client.subscribe(&names)?;
-    let mut counts: BTreeMap<&str, (u64, u64)> = BTreeMap::new();
+    client.subscribe_new()?;
+    let mut counts: BTreeMap<String, (u64, u64)> = BTreeMap::new();
     let mut last_time = 0;
     loop {
         match client.next(deadline)? {
             Some(Event::Data(m)) => {
-                let c = counts.entry(names[m.subscription as usize]).or_default();
+                let topic = client.subscribed.get(&m.subscription).cloned().unwrap_or_default();
+                let c = counts.entry(topic).or_default();
                 c.0 += 1;
                 c.1 += m.payload.len() as u64;
                 last_time = last_time.max(m.log_time_ns);
             }
-            Some(Event::Json(_)) => {}
+            // Channels come and go (`explore monitor`): subscribe to the new ones.
+            Some(Event::Json(_)) => {
+                client.subscribe_new()?;
+            }
             Some(Event::Closed) | None => break,
         }
     }
-    println!("subscribed to {} topics for {:.2} s", names.len(), t0.elapsed().as_secs_f64());
+    let names = client.subscribed.len();
+    println!("subscribed to {names} topics for {:.2} s", t0.elapsed().as_secs_f64());
     for (topic, (n, bytes)) in &counts {
         println!("{topic:<50} {n:>8} messages {bytes:>12} bytes");
     }

@@ -22,20 +22,20 @@ pub struct DeployArgs {
     /// Where the nodes run
     #[arg(long, value_enum, default_value = "in-process")]
     pub deploy: DeployMode,
-    /// processes: join this Zenoh router (e.g. a zenohd on tcp/HOST:7447) instead of embedding one
+    /// processes and --publish: join this Zenoh router (e.g. a zenohd on tcp/HOST:7447) instead of embedding one
     #[arg(long)]
     pub connect: Option<String>,
-    /// processes: the embedded router's endpoint [default: tcp/127.0.0.1:7447, or a free port if
+    /// processes and --publish: the embedded router's endpoint [default: tcp/127.0.0.1:7447, or a free port if
     /// that is taken]
     #[arg(long)]
     pub listen: Option<String>,
-    /// processes: Zenoh configuration file (JSON5) for the launcher's session
+    /// processes and --publish: Zenoh configuration file (JSON5) for the launcher's session
     #[arg(long)]
     pub zenoh_config: Option<PathBuf>,
-    /// processes: trial id, the second segment of every key [default: <world>-<strategy>-seed<seed>]
+    /// trial id, the second segment of every key [default: <world>-<strategy>-seed<seed>]
     #[arg(long)]
     pub trial: Option<String>,
-    /// processes: robot name, the third segment of every key
+    /// robot name, the third segment of every key (and of a recording's and a live view's topics)
     #[arg(long, default_value = explore::trial_keys::DEFAULT_ROBOT)]
     pub robot: String,
     /// processes: seconds without a recorded tick after which the chain counts as stalled
@@ -66,17 +66,13 @@ pub fn run_processes(
     on_status: impl FnMut(&TrialStatus),
 ) -> Result<TrialResult> {
     use anyhow::Context;
-    use explore::transport::{DeployOptions, RouterEndpoint, default_trial_id, run_deployed};
+    use explore::transport::{DeployOptions, default_trial_id, run_deployed};
 
     let stall_timeout = crate::seconds_flag("--stall-timeout-s", args.stall_timeout_s)?;
     if stall_timeout.is_zero() {
         bail!("--stall-timeout-s must be a positive number of seconds, got {}", args.stall_timeout_s);
     }
-    let router = match (&args.connect, &args.listen) {
-        (Some(c), _) => RouterEndpoint::Connect(c.clone()),
-        (None, Some(l)) => RouterEndpoint::Listen(l.clone()),
-        (None, None) => RouterEndpoint::EmbeddedLoopback,
-    };
+    let router = router_endpoint(args);
     let node_dir = std::env::current_exe()
         .context("locating this executable")?
         .parent()
@@ -120,4 +116,38 @@ pub fn run_processes(
         );
     }
     Ok(outcome.result)
+}
+
+#[cfg(feature = "zenoh")]
+fn router_endpoint(args: &DeployArgs) -> explore::transport::RouterEndpoint {
+    use explore::transport::RouterEndpoint;
+    match (&args.connect, &args.listen) {
+        (Some(c), _) => RouterEndpoint::Connect(c.clone()),
+        (None, Some(l)) => RouterEndpoint::Listen(l.clone()),
+        (None, None) => RouterEndpoint::EmbeddedLoopback,
+    }
+}
+
+/// `explore run --publish`: the publisher of the in-process trial `trial`, on the session that
+/// --connect, --listen and --zenoh-config describe.
+#[cfg(feature = "zenoh")]
+pub fn publisher(
+    args: &DeployArgs,
+    config: &TrialConfig,
+    setup: &TrialSetup,
+    trial: &str,
+) -> Result<explore::transport::TrialPublisher> {
+    use anyhow::Context;
+    use explore::codec::TrialSpec;
+    use explore::transport::{TrialPublisher, new_run_id};
+
+    let spec = TrialSpec::new(new_run_id(), trial, &args.robot, setup.start, config);
+    let (publisher, endpoint) =
+        TrialPublisher::serve(&router_endpoint(args), args.zenoh_config.as_deref(), &spec)
+            .context("--publish")?;
+    tell!(
+        "zenoh: publishing explore/{trial}/{}/… (watch with: explore watch --connect {endpoint} {trial}; or explore monitor --connect {endpoint})",
+        args.robot
+    );
+    Ok(publisher)
 }

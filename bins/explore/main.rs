@@ -28,6 +28,8 @@ mod bench_cmd;
 mod deploy_cmd;
 mod experiment_cmd;
 mod explain_cmd;
+#[cfg(all(feature = "zenoh", feature = "foxglove"))]
+mod monitor_cmd;
 mod progress_ui;
 mod replay_cmd;
 mod report_cmd;
@@ -68,6 +70,11 @@ enum Command {
     /// length and coverage so far; exit when the trial ends.
     #[cfg(feature = "zenoh")]
     Watch(watch_cmd::WatchArgs),
+    /// Bridge every trial on a Zenoh network (deployed, `run --publish`, an experiment's with
+    /// `publish = true`) to one Foxglove WebSocket server, each under /explore/<trial>/<robot>/;
+    /// trials appear and disappear as they start and end.
+    #[cfg(all(feature = "zenoh", feature = "foxglove"))]
+    Monitor(monitor_cmd::MonitorArgs),
     /// Run every trial of an experiment file (worlds x strategies x seeds) on parallel workers;
     /// append each result to DIR/results.jsonl; --resume continues an interrupted run.
     Experiment(experiment_cmd::ExperimentArgs),
@@ -145,6 +152,8 @@ fn main() -> ExitCode {
         Command::SegmentEval(a) => segment_cmd::segment_eval(a),
         #[cfg(feature = "zenoh")]
         Command::Watch(a) => watch_cmd::watch(a),
+        #[cfg(all(feature = "zenoh", feature = "foxglove"))]
+        Command::Monitor(a) => monitor_cmd::monitor(a),
         Command::Experiment(a) => experiment_cmd::experiment(a),
         Command::Trial(a) => trial_cmd::trial(a),
         Command::Report(a) => report_cmd::report(a),

@@ -13,7 +13,7 @@ use explore::runtime::{
     ObserverFanOut, ProgressPace, ShowProgress, SimPace, TickMessages, TickObserver, TrialSetup,
     run_trial_observed,
 };
-use explore::trial_keys::{DEFAULT_ROBOT, default_trial_id};
+use explore::trial_keys::default_trial_id;
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 
@@ -77,6 +77,13 @@ pub struct RunArgs {
     #[cfg(feature = "foxglove")]
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
     pub foxglove: Option<String>,
+    /// Publish the in-process trial on Zenoh as a deployed trial is published (its keys, the
+    /// launcher's token, its config and map), for `explore watch` and `explore monitor`; joins
+    /// --connect or hosts a router at --listen [default: tcp/127.0.0.1:7447, or a free port]; the
+    /// result is the same
+    #[cfg(feature = "zenoh")]
+    #[arg(long)]
+    pub publish: bool,
     #[command(flatten)]
     pub deploy: crate::deploy_cmd::DeployArgs,
 }
@@ -172,14 +179,24 @@ pub fn run(args: RunArgs) -> Result<()> {
     if args.foxglove.is_some() && !in_process {
         bail!("--foxglove serves an in-process trial; it does not work with --deploy processes yet");
     }
+    #[cfg(feature = "zenoh")]
+    if args.publish && !in_process {
+        bail!("--publish publishes an in-process trial; a --deploy processes trial is on Zenoh already");
+    }
     if !in_process {
         let result = crate::deploy_cmd::run_processes(&args.deploy, &config, &setup, &out, progress)?;
         return report(&out, &result, None);
     }
-    let trial = default_trial_id(&config);
+    let trial = args.deploy.trial.clone().unwrap_or_else(|| default_trial_id(&config));
+    let robot = args.deploy.robot.as_str();
+    #[cfg(feature = "zenoh")]
+    let mut publisher = match args.publish {
+        true => Some(crate::deploy_cmd::publisher(&args.deploy, &config, &setup, &trial)?),
+        false => None,
+    };
     let mut recorder = match &args.record {
         Some(path) => Some(
-            McapRecorder::create(path, &trial, DEFAULT_ROBOT, &setup, &config)
+            McapRecorder::create(path, &trial, robot, &setup, &config)
                 .with_context(|| format!("--record {}", path.display()))?,
         ),
         None => None,
@@ -187,8 +204,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     #[cfg(feature = "foxglove")]
     let mut live = match &args.foxglove {
         Some(address) => {
-            let live =
-                FoxgloveLive::start(address, &trial, DEFAULT_ROBOT, config.dt_s).context("--foxglove")?;
+            let live = FoxgloveLive::start(address, &trial, robot, config.dt_s).context("--foxglove")?;
             tell!("foxglove: serving {}", live.url());
             Some(live)
         }
@@ -205,8 +221,20 @@ pub fn run(args: RunArgs) -> Result<()> {
     if let Some(l) = live.as_mut() {
         observers.push(l);
     }
+    #[cfg(feature = "zenoh")]
+    if let Some(p) = publisher.as_mut() {
+        observers.push(p);
+    }
     let result = run_trial_observed(&config, &setup, &mut observers);
     drop(observers);
+    #[cfg(feature = "zenoh")]
+    if let Some(published) = publisher.map(|p| p.finish()).filter(|_| !args.quiet) {
+        tell!(
+            "zenoh: stopped publishing ({} messages, {} queries answered)",
+            published.messages,
+            published.queries_answered
+        );
+    }
     #[cfg(feature = "foxglove")]
     if let Some(served) = live.map(FoxgloveLive::finish).filter(|_| !args.quiet) {
         tell!("foxglove: stopped serving ws://{} ({} messages sent)", served.address, served.messages);

@@ -7,10 +7,9 @@ use super::foxglove_json::{
 };
 use crate::geometry::{Pose2, WorldPoint};
 use crate::grid::ReflectionGrid;
-use crate::message::{Tick, TrialState};
+use crate::message::{Decision, Goal, Path, Scan, Tick, TrialState, TrialStatus};
 use crate::runtime::TickMessages;
 use crate::trial_keys::TrialKeys;
-use serde::Serialize;
 
 /// Sim-time period of the `map` topic's grids (and the last tick's).
 pub const MAP_PERIOD_S: f64 = 5.0;
@@ -81,6 +80,16 @@ impl ViewTopic {
     }
 }
 
+/// The frame ids of a view and the topic of its transforms.
+#[derive(Debug, Clone)]
+struct Frames {
+    world: String,
+    map: String,
+    base: String,
+    base_true: String,
+    tf_topic: String,
+}
+
 /// Turns the ticks of one trial into the view's messages: JSON in Foxglove's schemas, stamped
 /// with sim time (`tick × dt_s`), so the same trial always gives the same bytes.
 #[derive(Debug, Clone)]
@@ -88,13 +97,41 @@ pub struct FoxgloveView {
     prefix: String,
     dt_s: f64,
     map_every_ticks: Tick,
+    frames: Frames,
 }
 
 impl FoxgloveView {
-    /// The view of the trial of `keys`, whose ticks are `dt_s` apart.
+    /// The view of the trial of `keys`, whose ticks are `dt_s` apart: frames `world`, `map`,
+    /// `base_link` and `base_link_true`, transforms on `/tf` (one trial per viewer).
     pub fn new(keys: &TrialKeys, dt_s: f64) -> Self {
+        let frames = Frames {
+            world: "world".into(),
+            map: "map".into(),
+            base: "base_link".into(),
+            base_true: "base_link_true".into(),
+            tf_topic: "/tf".into(),
+        };
+        Self::with_frames(keys, dt_s, frames)
+    }
+
+    /// The view of one trial among several in one viewer (`explore monitor`): every frame id
+    /// under the trial's key prefix (`explore/<trial>/<robot>/map`, …) and the transforms on the
+    /// trial's own `…/tf` topic, so that trials never share a frame.
+    pub fn namespaced(keys: &TrialKeys, dt_s: f64) -> Self {
+        let p = keys.prefix();
+        let frames = Frames {
+            world: format!("{p}/world"),
+            map: format!("{p}/map"),
+            base: format!("{p}/base_link"),
+            base_true: format!("{p}/base_link_true"),
+            tf_topic: format!("/{p}/tf"),
+        };
+        Self::with_frames(keys, dt_s, frames)
+    }
+
+    fn with_frames(keys: &TrialKeys, dt_s: f64, frames: Frames) -> Self {
         let map_every_ticks = ((MAP_PERIOD_S / dt_s).round() as Tick).max(1);
-        Self { prefix: format!("/{}", keys.prefix()), dt_s, map_every_ticks }
+        Self { prefix: format!("/{}", keys.prefix()), dt_s, map_every_ticks, frames }
     }
 
     /// `/explore/<trial>/<robot>`, the prefix of every topic but `/tf`.
@@ -106,7 +143,7 @@ impl FoxgloveView {
     pub fn topic(&self, topic: ViewTopic) -> String {
         match topic.suffix() {
             Some(suffix) => format!("{}/{suffix}", self.prefix),
-            None => "/tf".into(),
+            None => self.frames.tf_topic.clone(),
         }
     }
 
@@ -115,10 +152,18 @@ impl FoxgloveView {
         (tick as f64 * self.dt_s * 1e9).round() as u64
     }
 
+    fn stamp(&self, tick: Tick) -> Time {
+        Time::from_ns(self.time_ns(tick))
+    }
+
+    /// Whether the map is due at `tick`: every [`MAP_PERIOD_S`] of sim time.
+    pub fn map_period_due(&self, tick: Tick) -> bool {
+        tick.is_multiple_of(self.map_every_ticks)
+    }
+
     /// Whether this tick's map is due: every [`MAP_PERIOD_S`] of sim time and at the last tick.
     pub fn map_due(&self, t: &TickMessages<'_>) -> bool {
-        t.true_pose.tick.is_multiple_of(self.map_every_ticks)
-            || matches!(t.status.state, TrialState::Finished(_))
+        self.map_period_due(t.true_pose.tick) || matches!(t.status.state, TrialState::Finished(_))
     }
 
     /// The topic's message at this tick, or none when it has nothing to say then: the map
@@ -142,48 +187,114 @@ impl FoxgloveView {
         topic: ViewTopic,
         t: &TickMessages<'_>,
     ) -> Result<Option<Vec<u8>>, serde_json::Error> {
-        let stamp = Time::from_ns(self.time_ns(t.true_pose.tick));
+        let tick = t.true_pose.tick;
         let estimate = t.localization.estimate.pose_in_map;
         match topic {
-            ViewTopic::Scan => json(&scan(stamp, t)),
-            ViewTopic::Pose => {
-                json(&PoseInFrame { timestamp: stamp, frame_id: "map", pose: Pose::planar(estimate) })
-            }
-            ViewTopic::Truth => {
-                let truth = t.true_pose.true_pose_in_world;
-                json(&PoseInFrame { timestamp: stamp, frame_id: "world", pose: Pose::planar(truth) })
-            }
-            ViewTopic::Tf => json(&transforms(stamp, estimate, t.true_pose.true_pose_in_world)),
-            ViewTopic::Map => match grid(stamp, t.grid) {
-                Some(g) => json(&g),
-                None => Ok(None),
-            },
-            ViewTopic::Status => json(&StampedStatus { timestamp: stamp, status: t.status }),
-            ViewTopic::Goal => match &t.explorer.goal {
-                Some(g) => {
-                    let pose = Pose::planar(facing(estimate.position(), g.goal_in_map));
-                    json(&PoseInFrame { timestamp: stamp, frame_id: "map", pose })
-                }
-                None => Ok(None),
-            },
-            ViewTopic::Path => match &t.explorer.path {
-                Some(p) => json(&PosesInFrame {
-                    timestamp: stamp,
-                    frame_id: "map",
-                    poses: path(&p.waypoints_in_map),
-                }),
-                None => Ok(None),
-            },
-            ViewTopic::Decision => match &t.explorer.decision {
-                Some(decision) => json(&StampedDecision { timestamp: stamp, decision }),
-                None => Ok(None),
-            },
+            ViewTopic::Scan => self.scan(tick, t.scan).map(Some),
+            ViewTopic::Pose => self.pose(tick, estimate).map(Some),
+            ViewTopic::Truth => self.truth(tick, t.true_pose.true_pose_in_world).map(Some),
+            ViewTopic::Tf => self.transforms(tick, estimate, t.true_pose.true_pose_in_world).map(Some),
+            ViewTopic::Map => self.map(tick, t.grid),
+            ViewTopic::Status => self.status(tick, t.status).map(Some),
+            ViewTopic::Goal => t.explorer.goal.as_ref().map(|g| self.goal(tick, estimate, g)).transpose(),
+            ViewTopic::Path => t.explorer.path.as_ref().map(|p| self.path(tick, p)).transpose(),
+            ViewTopic::Decision => t.explorer.decision.as_ref().map(|d| self.decision(tick, d)).transpose(),
         }
     }
-}
 
-fn json(message: &impl Serialize) -> Result<Option<Vec<u8>>, serde_json::Error> {
-    serde_json::to_vec(message).map(Some)
+    /// The `scan` topic's message: `foxglove.LaserScan` in the robot's frame.
+    pub fn scan(&self, tick: Tick, s: &Scan) -> Result<Vec<u8>, serde_json::Error> {
+        let ranges = s.ranges_m.iter().map(|r| if r.is_finite() { f64::from(*r) } else { 0.0 }).collect();
+        let end_angle = s.angle_min_rad + s.angle_increment_rad * (s.ranges_m.len().max(1) - 1) as f64;
+        serde_json::to_vec(&LaserScan {
+            timestamp: self.stamp(tick),
+            frame_id: &self.frames.base,
+            pose: Pose::planar(Pose2::default()),
+            start_angle: s.angle_min_rad,
+            end_angle,
+            ranges,
+            intensities: Vec::new(),
+        })
+    }
+
+    /// The `pose` topic's message: the estimate in the map frame.
+    pub fn pose(&self, tick: Tick, pose_in_map: Pose2) -> Result<Vec<u8>, serde_json::Error> {
+        let pose = Pose::planar(pose_in_map);
+        serde_json::to_vec(&PoseInFrame { timestamp: self.stamp(tick), frame_id: &self.frames.map, pose })
+    }
+
+    /// The `truth` topic's message: the true pose in the world frame.
+    pub fn truth(&self, tick: Tick, true_pose_in_world: Pose2) -> Result<Vec<u8>, serde_json::Error> {
+        let pose = Pose::planar(true_pose_in_world);
+        serde_json::to_vec(&PoseInFrame { timestamp: self.stamp(tick), frame_id: &self.frames.world, pose })
+    }
+
+    /// The transforms: `world → map` (identity), `map → base_link` (the estimate) and
+    /// `world → base_link_true` (the true pose).
+    pub fn transforms(
+        &self,
+        tick: Tick,
+        estimate: Pose2,
+        truth: Pose2,
+    ) -> Result<Vec<u8>, serde_json::Error> {
+        let stamp = self.stamp(tick);
+        let f = &self.frames;
+        fn transform<'a>(stamp: Time, parent: &'a str, child: &'a str, p: Pose2) -> FrameTransform<'a> {
+            let q = Pose::planar(p);
+            FrameTransform {
+                timestamp: stamp,
+                parent_frame_id: parent,
+                child_frame_id: child,
+                translation: q.position,
+                rotation: q.orientation,
+            }
+        }
+        let identity = FrameTransform {
+            timestamp: stamp,
+            parent_frame_id: &f.world,
+            child_frame_id: &f.map,
+            translation: Vector3 { x: 0.0, y: 0.0, z: 0.0 },
+            rotation: Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0 },
+        };
+        serde_json::to_vec(&FrameTransforms {
+            transforms: vec![
+                identity,
+                transform(stamp, &f.map, &f.base, estimate),
+                transform(stamp, &f.world, &f.base_true, truth),
+            ],
+        })
+    }
+
+    /// The `map` topic's message, none before any cell is observed.
+    pub fn map(&self, tick: Tick, grid: &ReflectionGrid) -> Result<Option<Vec<u8>>, serde_json::Error> {
+        grid_message(self.stamp(tick), &self.frames.map, grid).map(|g| serde_json::to_vec(&g)).transpose()
+    }
+
+    /// The `status` topic's message.
+    pub fn status(&self, tick: Tick, status: &TrialStatus) -> Result<Vec<u8>, serde_json::Error> {
+        serde_json::to_vec(&StampedStatus { timestamp: self.stamp(tick), status })
+    }
+
+    /// The `goal` topic's message: the goal in the map frame, facing away from the robot at
+    /// `estimate`.
+    pub fn goal(&self, tick: Tick, estimate: Pose2, goal: &Goal) -> Result<Vec<u8>, serde_json::Error> {
+        let pose = Pose::planar(facing(estimate.position(), goal.goal_in_map));
+        serde_json::to_vec(&PoseInFrame { timestamp: self.stamp(tick), frame_id: &self.frames.map, pose })
+    }
+
+    /// The `path` topic's message: the waypoints in the map frame, each facing the next.
+    pub fn path(&self, tick: Tick, p: &Path) -> Result<Vec<u8>, serde_json::Error> {
+        serde_json::to_vec(&PosesInFrame {
+            timestamp: self.stamp(tick),
+            frame_id: &self.frames.map,
+            poses: path(&p.waypoints_in_map),
+        })
+    }
+
+    /// The `decision` topic's message.
+    pub fn decision(&self, tick: Tick, decision: &Decision) -> Result<Vec<u8>, serde_json::Error> {
+        serde_json::to_vec(&StampedDecision { timestamp: self.stamp(tick), decision })
+    }
 }
 
 /// A pose at `to`, facing away from `from` (heading 0 when they coincide).
@@ -207,51 +318,9 @@ fn path(waypoints: &[WorldPoint]) -> Vec<Pose> {
         .collect()
 }
 
-fn scan(stamp: Time, t: &TickMessages<'_>) -> LaserScan<'static> {
-    let s = t.scan;
-    let ranges = s.ranges_m.iter().map(|r| if r.is_finite() { f64::from(*r) } else { 0.0 }).collect();
-    let end_angle = s.angle_min_rad + s.angle_increment_rad * (s.ranges_m.len().max(1) - 1) as f64;
-    LaserScan {
-        timestamp: stamp,
-        frame_id: "base_link",
-        pose: Pose::planar(Pose2::default()),
-        start_angle: s.angle_min_rad,
-        end_angle,
-        ranges,
-        intensities: Vec::new(),
-    }
-}
-
-fn transforms(stamp: Time, estimate: Pose2, truth: Pose2) -> FrameTransforms<'static> {
-    let transform = |parent, child, p: Pose2| {
-        let q = Pose::planar(p);
-        FrameTransform {
-            timestamp: stamp,
-            parent_frame_id: parent,
-            child_frame_id: child,
-            translation: q.position,
-            rotation: q.orientation,
-        }
-    };
-    let identity = FrameTransform {
-        timestamp: stamp,
-        parent_frame_id: "world",
-        child_frame_id: "map",
-        translation: Vector3 { x: 0.0, y: 0.0, z: 0.0 },
-        rotation: Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0 },
-    };
-    FrameTransforms {
-        transforms: vec![
-            identity,
-            transform("map", "base_link", estimate),
-            transform("world", "base_link_true", truth),
-        ],
-    }
-}
-
 /// The grid's observed box as RGBA: grey `255 (1 − p)` for an observed cell, alpha 0 for an
 /// unknown one; none before any cell is observed.
-fn grid(stamp: Time, grid: &ReflectionGrid) -> Option<Grid<'static>> {
+fn grid_message<'a>(stamp: Time, frame_id: &'a str, grid: &ReflectionGrid) -> Option<Grid<'a>> {
     let (x0, y0, x1, y1) = grid.observed_bounds()?;
     let g = *grid.geometry();
     let (columns, rows) = (x1 - x0 + 1, y1 - y0 + 1);
@@ -272,7 +341,7 @@ fn grid(stamp: Time, grid: &ReflectionGrid) -> Option<Grid<'static>> {
     let field = |name, offset| PackedElementField { name, offset, numeric_type: "UINT8" };
     Some(Grid {
         timestamp: stamp,
-        frame_id: "map",
+        frame_id,
         pose: Pose::planar(corner),
         column_count: columns as u32,
         cell_size: Vector2 { x: g.resolution_m, y: g.resolution_m },

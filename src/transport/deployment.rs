@@ -93,29 +93,33 @@ fn free_loopback_port() -> Result<u16, DeployError> {
         .map_err(|e| DeployError::Invalid(format!("finding a free loopback port: {e}")))
 }
 
-fn router_options(options: &DeployOptions, listen: String) -> SessionOptions {
+fn router_options(zenoh_config: Option<&Path>, listen: String) -> SessionOptions {
     SessionOptions {
         listen: vec![listen],
-        config_file: options.zenoh_config.clone(),
+        config_file: zenoh_config.map(Path::to_path_buf),
         mode: Some("router".into()),
         ..SessionOptions::default()
     }
 }
 
-/// Opens the launcher's session as `options.router` says; returns it with the endpoint the nodes
-/// connect to.
-async fn open_launcher_session(options: &DeployOptions) -> Result<(zenoh::Session, String), DeployError> {
-    match &options.router {
+/// Opens the session of a process that hosts a trial (the launcher, or an in-process trial that
+/// publishes) as `router` says, with the configuration file `zenoh_config`; returns it with the
+/// endpoint that nodes and monitors connect to.
+pub async fn open_trial_session(
+    router: &RouterEndpoint,
+    zenoh_config: Option<&Path>,
+) -> Result<(zenoh::Session, String), DeployError> {
+    match router {
         RouterEndpoint::Connect(c) => {
             let session_options = SessionOptions {
                 connect: vec![c.clone()],
-                config_file: options.zenoh_config.clone(),
+                config_file: zenoh_config.map(Path::to_path_buf),
                 ..SessionOptions::default()
             };
             Ok((open_session(&session_options).await?, c.clone()))
         }
         RouterEndpoint::Listen(l) => {
-            Ok((open_session(&router_options(options, l.clone())).await?, l.clone()))
+            Ok((open_session(&router_options(zenoh_config, l.clone())).await?, l.clone()))
         }
         RouterEndpoint::EmbeddedLoopback => {
             let mut port = if std::net::TcpListener::bind(("127.0.0.1", DEFAULT_ROUTER_PORT)).is_ok() {
@@ -126,7 +130,7 @@ async fn open_launcher_session(options: &DeployOptions) -> Result<(zenoh::Sessio
             let mut tries = 1;
             loop {
                 let endpoint = loopback_endpoint(port);
-                match open_session(&router_options(options, endpoint.clone())).await {
+                match open_session(&router_options(zenoh_config, endpoint.clone())).await {
                     Ok(session) => return Ok((session, endpoint)),
                     // The port was taken between the check and the bind: another one. A
                     // configuration error fails every port alike and is reported after the tries.
@@ -166,7 +170,8 @@ pub fn run_deployed(
     let outcome = runtime.block_on(async {
         let cancel = CancellationToken::new();
         spawn_signal_handler(cancel.clone());
-        let (session, node_endpoint) = open_launcher_session(options).await?;
+        let (session, node_endpoint) =
+            open_trial_session(&options.router, options.zenoh_config.as_deref()).await?;
         on_ready(&node_endpoint);
         let mut children = if options.external_nodes {
             NodeProcesses::default()

@@ -9,6 +9,8 @@
 mod chain_nodes;
 mod deployment;
 mod error;
+#[cfg(feature = "foxglove")]
+mod foxglove_bridge;
 mod launcher;
 mod lockstep;
 mod node_loop;
@@ -16,6 +18,7 @@ mod node_main;
 mod node_processes;
 mod session;
 mod trial_monitor;
+mod trial_publisher;
 
 pub use crate::trial_keys::{
     Channel, FINAL_REPORT_PARAMETER, InvalidKeySegment, NODE_NAMES, TrialKeys, default_trial_id,
@@ -25,9 +28,14 @@ pub use chain_nodes::{
     ChainNode, DriveChain, ExplorerChain, SensorChain, SlamChain, StepOutputs, TickInputs,
 };
 pub use deployment::{
-    DEFAULT_ROUTER_PORT, DEPLOY_REPORT_FILE, DeployError, DeployOptions, RouterEndpoint, run_deployed,
+    DEFAULT_ROUTER_PORT, DEPLOY_REPORT_FILE, DeployError, DeployOptions, RouterEndpoint, open_trial_session,
+    run_deployed,
 };
 pub use error::TransportError;
+#[cfg(feature = "foxglove")]
+pub use foxglove_bridge::{
+    MONITOR_SAMPLE_QUEUE, MonitorError, MonitorEvent, MonitorOptions, MonitorSummary, run_monitor,
+};
 pub use launcher::{
     DeployFailure, DeployOutcome, DeployReport, LaunchOptions, NodeSupervisor, new_run_id, run_launcher,
 };
@@ -37,3 +45,4 @@ pub use node_main::{NodeCli, close_bounded, node_main, spawn_signal_handler};
 pub use node_processes::{NODE_TERM_GRACE, NodeProcessError, NodeProcesses};
 pub use session::{SessionOptions, open_session, read_vm_kib, zenoh_runtime};
 pub use trial_monitor::{DEFAULT_WATCH_ROBOT, WatchEnd, WatchError, WatchEvent, WatchOptions, watch_trial};
+pub use trial_publisher::{PUBLISHER_QUERY_QUEUE, PublishSummary, TrialPublisher};

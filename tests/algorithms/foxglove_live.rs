@@ -5,19 +5,18 @@
 
 use crate::common::{EXPLORE, explore, scratch_dir, wait_bounded};
 use crate::foxglove_client::{Event, FoxgloveClient};
-use explore::config::{TrialConfig, TrialFile};
+use explore::config::TrialConfig;
 use explore::recording::{FoxgloveLive, ViewTopic};
 use explore::runtime::{
     ObserverFanOut, SimPace, TickMessages, TickObserver, TrialResult, TrialSetup, run_trial,
     run_trial_observed,
 };
-use explore::world::{FreeRule, resolve_world};
 use std::collections::BTreeMap;
 use std::io::BufRead;
 use std::net::SocketAddr;
 use std::path::Path;
 use std::process::{Command, Stdio};
-use std::sync::{Arc, mpsc};
+use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 /// The topics' prefix of `explore run`'s trial (and `cave-test` in the library's).
@@ -27,14 +26,7 @@ const PATIENCE: Duration = Duration::from_secs(60);
 
 /// The same trial in the library: the cave's first 30 s with the true pose.
 fn short_cave() -> (TrialConfig, TrialSetup) {
-    let mut file = TrialFile::default();
-    file.trial.sim_time_cap_s = Some(30.0);
-    file.localization.mode = Some("truth".into());
-    let config = TrialConfig::resolve(&file).expect("config");
-    let spec = resolve_world("cave", FreeRule::MapServer).expect("cave");
-    let start = spec.start.expect("cave's start pose");
-    let setup = TrialSetup::new(Arc::new(spec.world), start, &config).expect("setup");
-    (config, setup)
+    crate::common::short_cave("truth", None)
 }
 
 type Received = BTreeMap<String, Vec<(u64, serde_json::Value)>>;

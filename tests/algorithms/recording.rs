@@ -8,20 +8,12 @@ use explore::recording::{
     McapRecorder, RAW_MESSAGE_ENCODING, RecordingError, TRIAL_METADATA, run_recorded_trial,
 };
 use explore::runtime::{TrialSetup, run_trial};
-use explore::world::{FreeRule, resolve_world};
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::sync::Arc;
 
 /// A short cave trial: 30 s of sim time, 301 ticks.
 pub(crate) fn short_cave() -> (TrialConfig, TrialSetup) {
-    let mut file = TrialFile::default();
-    file.trial.sim_time_cap_s = Some(30.0);
-    let config = TrialConfig::resolve(&file).expect("config");
-    let spec = resolve_world("cave", FreeRule::MapServer).expect("cave");
-    let start = spec.start.expect("cave's start pose");
-    let setup = TrialSetup::new(Arc::new(spec.world), start, &config).expect("setup");
-    (config, setup)
+    crate::common::short_cave("slam", None)
 }
 
 struct Read {

@@ -47,8 +47,12 @@ pub struct FoxgloveClient {
     socket: WebSocket<TcpStream>,
     /// The server's `serverInfo`.
     pub server_info: serde_json::Value,
-    /// Advertised channels by topic.
+    /// Advertised channels by topic (an `unadvertise` removes them).
     pub channels: BTreeMap<String, Advertised>,
+    /// Topics unadvertised so far.
+    pub unadvertised: Vec<String>,
+    /// The topics of [`Self::subscribe_new`]'s subscriptions, by subscription id (the channel id).
+    pub subscribed: BTreeMap<u32, String>,
 }
 
 fn timed_out(e: &tungstenite::Error) -> bool {
@@ -82,7 +86,13 @@ impl FoxgloveClient {
         if protocol != Some(SUBPROTOCOL) {
             return Err(format!("the server chose subprotocol {protocol:?}"));
         }
-        let mut client = Self { socket, server_info: serde_json::Value::Null, channels: BTreeMap::new() };
+        let mut client = Self {
+            socket,
+            server_info: serde_json::Value::Null,
+            channels: BTreeMap::new(),
+            unadvertised: Vec::new(),
+            subscribed: BTreeMap::new(),
+        };
         loop {
             match client.next(deadline)? {
                 Some(Event::Json(v)) if v["op"] == "serverInfo" => {
@@ -97,8 +107,19 @@ impl FoxgloveClient {
         }
     }
 
-    /// Keeps the channels of an `advertise` message.
+    /// Keeps the channels of an `advertise` message, forgets those of an `unadvertise`.
     fn note(&mut self, v: &serde_json::Value) {
+        if v["op"] == "unadvertise" {
+            for id in v["channelIds"].as_array().into_iter().flatten().filter_map(|i| i.as_u64()) {
+                let gone: Vec<String> =
+                    self.channels.iter().filter(|(_, c)| c.id == id).map(|(t, _)| t.clone()).collect();
+                for topic in gone {
+                    self.channels.remove(&topic);
+                    self.unadvertised.push(topic);
+                }
+            }
+            return;
+        }
         if v["op"] != "advertise" {
             return;
         }
@@ -183,5 +204,26 @@ impl FoxgloveClient {
             .collect::<Result<_, String>>()?;
         let text = serde_json::json!({"op": "subscribe", "subscriptions": subscriptions}).to_string();
         self.socket.send(Message::text(text)).map_err(|e| format!("subscribe: {e}"))
+    }
+
+    /// Subscribes to every advertised channel not subscribed to by this method yet, each with its
+    /// channel id as the subscription id ([`Self::subscribed`]); returns how many.
+    pub fn subscribe_new(&mut self) -> Result<usize, String> {
+        let new: Vec<(u32, String)> = self
+            .channels
+            .iter()
+            .map(|(t, c)| (c.id as u32, t.clone()))
+            .filter(|(id, _)| !self.subscribed.contains_key(id))
+            .collect();
+        if new.is_empty() {
+            return Ok(0);
+        }
+        let subscriptions: Vec<serde_json::Value> =
+            new.iter().map(|(id, _)| serde_json::json!({"id": id, "channelId": id})).collect();
+        let text = serde_json::json!({"op": "subscribe", "subscriptions": subscriptions}).to_string();
+        self.socket.send(Message::text(text)).map_err(|e| format!("subscribe: {e}"))?;
+        let n = new.len();
+        self.subscribed.extend(new);
+        Ok(n)
     }
 }

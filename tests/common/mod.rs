@@ -103,3 +103,22 @@ pub fn by_index(lines: &[serde_json::Value]) -> BTreeMap<u64, (String, String)> 
     }
     m
 }
+
+/// A short cave trial: 30 s of sim time (301 ticks) from the cave's start pose, with
+/// `localization` (`slam` or `truth`) and `seed` (the default seed without one).
+pub fn short_cave(
+    localization: &str,
+    seed: Option<u64>,
+) -> (explore::config::TrialConfig, explore::runtime::TrialSetup) {
+    use explore::world::{FreeRule, resolve_world};
+    let mut file = explore::config::TrialFile::default();
+    file.trial.sim_time_cap_s = Some(30.0);
+    file.trial.seed = seed;
+    file.localization.mode = Some(localization.into());
+    let config = explore::config::TrialConfig::resolve(&file).expect("config");
+    let spec = resolve_world("cave", FreeRule::MapServer).expect("cave");
+    let start = spec.start.expect("cave's start pose");
+    let setup =
+        explore::runtime::TrialSetup::new(std::sync::Arc::new(spec.world), start, &config).expect("setup");
+    (config, setup)
+}

@@ -5,7 +5,11 @@
 
 #[path = "../common/mod.rs"]
 mod common;
+#[cfg(feature = "foxglove")]
+#[path = "../common/foxglove_client.rs"]
+mod foxglove_client;
 
 mod deploy;
 mod experiment_processes;
+mod monitor;
 mod workers;

@@ -1,0 +1,250 @@
+//! `explore monitor` (`run_monitor`): in-process trials that publish (`TrialPublisher`, `explore
+//! run --publish`) bridged to one Foxglove server, read by a Foxglove WebSocket client; the
+//! trials appear and disappear, and run as they run unwatched. Loopback, each test its own port;
+//! every wait bounded.
+#![cfg(feature = "foxglove")]
+
+use crate::common::wait_bounded;
+use crate::foxglove_client::{Event, FoxgloveClient};
+use explore::codec::TrialSpec;
+use explore::config::TrialConfig;
+use explore::message::Termination;
+use explore::runtime::{
+    ObserverFanOut, SimPace, TickMessages, TickObserver, TrialSetup, run_trial, run_trial_observed,
+};
+use explore::transport::{
+    MonitorEvent, MonitorOptions, RouterEndpoint, SessionOptions, TrialPublisher, new_run_id, run_monitor,
+};
+use std::collections::BTreeMap;
+use std::io::BufRead;
+use std::process::{Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+use tokio_util::sync::CancellationToken;
+
+const EXPLORE: &str = env!("CARGO_BIN_EXE_explore");
+/// The bound on any one phase: starting, bridging, receiving, ending.
+const PATIENCE: Duration = Duration::from_secs(60);
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+/// The cave's first 30 s (301 ticks) with the true pose, seed `seed`.
+fn short_cave(seed: u64) -> (TrialConfig, TrialSetup) {
+    crate::common::short_cave("truth", Some(seed))
+}
+
+/// Runs a trial paced at `pace` with `publisher` observing it; returns its sha.
+fn run_published(config: TrialConfig, setup: TrialSetup, mut publisher: TrialPublisher, pace: f64) -> String {
+    let pace = SimPace::new(pace).expect("a pace");
+    let mut hold = |t: &TickMessages<'_>| pace.hold(t.status.sim_time_s);
+    let mut observers = ObserverFanOut::new([&mut hold as &mut dyn TickObserver, &mut publisher]);
+    let result = run_trial_observed(&config, &setup, &mut observers);
+    drop(observers);
+    let published = publisher.finish();
+    assert!(published.messages > 0 && published.errors == 0, "{published:?}");
+    result.summary.trajectory_sha256
+}
+
+#[test]
+fn the_monitor_bridges_every_published_trial_and_they_run_as_unwatched() {
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let trials = [("mon-a", 1u64), ("mon-b", 2u64)];
+    let unwatched: Vec<String> = trials
+        .iter()
+        .map(|(_, seed)| {
+            let (config, setup) = short_cave(*seed);
+            run_trial(&config, &setup, |_| {}).summary.trajectory_sha256
+        })
+        .collect();
+    let publisher = |trial: &str, seed: u64, router: RouterEndpoint| {
+        let (config, setup) = short_cave(seed);
+        let spec = TrialSpec::new(new_run_id(), trial, "robot1", setup.start, &config);
+        let (publisher, _) = TrialPublisher::serve(&router, None, &spec).expect("publishes");
+        (config, setup, publisher)
+    };
+    // The first trial hosts the router; the monitor and the second trial join it.
+    let first = publisher(trials[0].0, trials[0].1, RouterEndpoint::Listen(endpoint.clone()));
+    let stop = CancellationToken::new();
+    let (events, events_rx) = mpsc::channel();
+    let options = MonitorOptions {
+        session: SessionOptions { connect: vec![endpoint.clone()], ..SessionOptions::default() },
+        foxglove_address: "127.0.0.1:0".into(),
+        trials: Vec::new(),
+        timeout: Some(PATIENCE),
+        stop_on_signal: false,
+        once: false,
+    };
+    let monitor_stop = stop.clone();
+    let monitor = std::thread::spawn(move || {
+        run_monitor(&options, &monitor_stop, |e| events.send(e.clone()).expect("the test listens"))
+    });
+    let address = match events_rx.recv_timeout(PATIENCE).expect("the monitor starts") {
+        MonitorEvent::Serving { address } => address,
+        other => panic!("{other:?}"),
+    };
+    let deadline = Instant::now() + PATIENCE;
+    let mut client = FoxgloveClient::connect(address, deadline).expect("connects");
+    let second = publisher(trials[1].0, trials[1].1, RouterEndpoint::Connect(endpoint.clone()));
+    let runs: Vec<_> = [first, second]
+        .into_iter()
+        .map(|(config, setup, publisher)| {
+            std::thread::spawn(move || run_published(config, setup, publisher, 10.0))
+        })
+        .collect();
+
+    // Subscribe to every channel as it is advertised, until both trials are unadvertised.
+    let mut received: BTreeMap<String, Vec<(u64, serde_json::Value)>> = BTreeMap::new();
+    let gone =
+        |c: &FoxgloveClient, trial: &str| c.unadvertised.iter().any(|t| t.contains(&format!("/{trial}/")));
+    while !trials.iter().all(|(t, _)| gone(&client, t)) {
+        match client.next(deadline).expect("reads") {
+            Some(Event::Data(m)) => {
+                let topic = client.subscribed[&m.subscription].clone();
+                let v = serde_json::from_slice(&m.payload).expect("JSON payloads");
+                received.entry(topic).or_default().push((m.log_time_ns, v));
+            }
+            Some(Event::Json(_)) => {
+                client.subscribe_new().expect("subscribes");
+            }
+            Some(Event::Closed) => panic!("the monitor closed"),
+            None => panic!("the trials did not end within {PATIENCE:?}; got {:?}", received.keys()),
+        }
+    }
+    let shas: Vec<String> = runs.into_iter().map(|r| r.join().expect("the trial ends")).collect();
+    assert_eq!(shas, unwatched, "a monitored trial runs as an unwatched one");
+    stop.cancel();
+    let summary = monitor.join().expect("the monitor stops").expect("the monitor ran");
+    assert_eq!((summary.trials, summary.rejected), (2, 0), "{summary:?}");
+    let events: Vec<MonitorEvent> = events_rx.try_iter().collect();
+    for (trial, _) in trials {
+        let prefix = format!("/explore/{trial}/robot1");
+        let finished = events.iter().any(|e| {
+            matches!(e, MonitorEvent::Finished { trial: t, termination: Termination::TimeCap, tick: 300, .. } if t == trial)
+        });
+        assert!(finished, "{trial}: {events:?}");
+        assert!(events.iter().any(|e| matches!(e, MonitorEvent::Gone { trial: t, .. } if t == trial)));
+        // Stamped with sim time, in the trial's own frames.
+        let scans = received.get(&format!("{prefix}/scan")).unwrap_or_else(|| panic!("{trial}: no scan"));
+        for (time, s) in scans {
+            let stamp = s["timestamp"]["sec"].as_u64().expect("sec") * 1_000_000_000
+                + s["timestamp"]["nsec"].as_u64().expect("nsec");
+            assert_eq!(stamp, *time);
+            assert_eq!(s["frame_id"], format!("explore/{trial}/robot1/base_link"));
+            assert_eq!(s["ranges"].as_array().map(Vec::len), Some(181));
+            assert!(*time <= 30_000_000_000);
+        }
+        let maps = received.get(&format!("{prefix}/map")).unwrap_or_else(|| panic!("{trial}: no map"));
+        assert!(maps.iter().all(|(_, g)| g["frame_id"] == format!("explore/{trial}/robot1/map")));
+        let tf = received.get(&format!("{prefix}/tf")).unwrap_or_else(|| panic!("{trial}: no tf"));
+        let frames = &tf[0].1["transforms"];
+        assert_eq!(frames[0]["child_frame_id"], format!("explore/{trial}/robot1/map"), "{frames}");
+        assert!(received.contains_key(&format!("{prefix}/status")), "{trial}");
+    }
+    assert!(!received.contains_key("/tf"), "no trial's transforms on the shared /tf");
+}
+
+/// Reads `child`'s stderr lines into a channel, from a thread of its own.
+fn stderr_lines(child: &mut std::process::Child) -> mpsc::Receiver<String> {
+    let (lines, rx) = mpsc::channel();
+    let stderr = child.stderr.take().expect("piped stderr");
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(stderr).lines().map_while(Result::ok) {
+            if lines.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    rx
+}
+
+/// The first line of `lines` that contains `needle`, within [`PATIENCE`].
+fn line_with(lines: &mpsc::Receiver<String>, needle: &str, seen: &mut Vec<String>) -> String {
+    let deadline = Instant::now() + PATIENCE;
+    loop {
+        let left = deadline.saturating_duration_since(Instant::now());
+        match lines.recv_timeout(left) {
+            Ok(line) if line.contains(needle) => return line,
+            Ok(line) => seen.push(line),
+            Err(_) => panic!("no line with {needle:?} within {PATIENCE:?}; saw {seen:#?}"),
+        }
+    }
+}
+
+#[test]
+fn explore_monitor_bridges_explore_run_publish() {
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let out = std::env::temp_dir().join(format!("explore-zenoh-test-{}-monitor-cli", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let mut run = Command::new(EXPLORE)
+        .args(["run", "--world", "cave", "--localization", "truth", "--sim-time-cap-s", "40"])
+        .args(["--publish", "--listen", &endpoint, "--pace", "10", "--trial", "cli-mon", "--out"])
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("explore run starts");
+    let run_lines = stderr_lines(&mut run);
+    let mut seen = Vec::new();
+    line_with(&run_lines, "zenoh: publishing explore/cli-mon/robot1/", &mut seen);
+    let mut monitor = Command::new(EXPLORE)
+        .args(["monitor", "--connect", &endpoint, "--foxglove", "127.0.0.1:0", "--once", "cli-mon"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("explore monitor starts");
+    let monitor_lines = stderr_lines(&mut monitor);
+    let serving = line_with(&monitor_lines, "foxglove: serving ws://", &mut seen);
+    let address = serving.rsplit("ws://").next().expect("an address").trim().parse().expect("HOST:PORT");
+    let deadline = Instant::now() + PATIENCE;
+    let mut client = FoxgloveClient::connect(address, deadline).expect("connects");
+    let mut scans = 0;
+    while client.unadvertised.is_empty() {
+        match client.next(deadline).expect("reads") {
+            Some(Event::Data(m)) => {
+                scans += usize::from(client.subscribed[&m.subscription].ends_with("/scan"))
+            }
+            Some(Event::Json(_)) => {
+                client.subscribe_new().expect("subscribes");
+            }
+            Some(Event::Closed) => break,
+            None => panic!("the trial was not unadvertised within {PATIENCE:?}"),
+        }
+    }
+    assert!(scans > 0, "scans of the published trial reach Foxglove");
+    let monitor_out = wait_bounded(monitor, PATIENCE);
+    let run_out = wait_bounded(run, PATIENCE);
+    assert!(
+        run_out.status.success() && monitor_out.status.success(),
+        "--once ends the monitor with the trial"
+    );
+    let said: Vec<String> = monitor_lines.try_iter().collect();
+    for needle in ["cli-mon robot robot1: bridged", "finished, time_cap at tick 400", "gone, unadvertised"] {
+        assert!(said.iter().any(|l| l.contains(needle)), "{needle}: {said:#?}");
+    }
+    let summary = String::from_utf8_lossy(&monitor_out.stdout);
+    assert!(
+        summary.contains("monitor: 1 trials bridged") && summary.contains("0 samples rejected"),
+        "{summary}"
+    );
+    let published = String::from_utf8_lossy(&run_out.stdout);
+    assert!(published.contains("termination      time_cap"), "{published}");
+}
+
+#[test]
+fn bad_monitor_and_publish_flags_are_errors_that_name_them() {
+    let cases: [(&[&str], &str); 3] = [
+        (&["monitor", "--foxglove", "nonsense", "--timeout-s", "1"], "--foxglove nonsense"),
+        (&["monitor", "--timeout-s", "-1"], "--timeout-s"),
+        (&["run", "--world", "cave", "--publish", "--deploy", "processes"], "--publish"),
+    ];
+    for (args, needle) in cases {
+        let child = Command::new(EXPLORE).args(args).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn();
+        let output = wait_bounded(child.expect("starts"), PATIENCE);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(!output.status.success() && stderr.contains(needle), "{args:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
+}
