@@ -82,6 +82,31 @@ fn serve_remote(
     Ok(session.totals?)
 }
 
+/// The Zenoh endpoint the trials of a `publish = true` experiment are put on: the remote
+/// workers' (`--listen`), or a router this process hosts on loopback for the experiment (then
+/// returned with its runtime, to keep).
+#[cfg(feature = "zenoh")]
+fn publish_router(
+    args: &ExperimentArgs,
+    remote: bool,
+) -> Result<(Option<(tokio::runtime::Runtime, zenoh::Session)>, String)> {
+    use explore::transport::{RouterEndpoint, open_trial_session, zenoh_runtime};
+    if remote {
+        let listen = args.listen.clone().with_context(|| {
+            format!(
+                "{}: publish = true with --zenoh-config needs --listen, the endpoint the trials publish on",
+                args.file.display()
+            )
+        })?;
+        return Ok((None, listen));
+    }
+    let runtime = zenoh_runtime().context("starting the tokio runtime")?;
+    let (session, endpoint) = runtime
+        .block_on(open_trial_session(&RouterEndpoint::EmbeddedLoopback, None))
+        .context("publish = true: hosting the trials' Zenoh router")?;
+    Ok((Some((runtime, session)), endpoint))
+}
+
 /// `--missing`: the indices on stdout, the reasons other than "no result" and a count on stderr.
 fn print_missing(experiment: &Experiment, out: &Path) -> Result<()> {
     let missing = missing_trials(experiment, out)?;
@@ -167,7 +192,28 @@ pub fn experiment(args: ExperimentArgs) -> Result<()> {
     let books = SessionBooks::start(&out, workers, pending)?;
     let exe = std::env::current_exe().context("locating the explore binary")?;
     let file = fs::canonicalize(&args.file).with_context(|| args.file.display().to_string())?;
-    let executor = ChildTrials::new(exe, file, &experiment, out.clone(), args.deploy.into());
+    #[cfg_attr(not(feature = "zenoh"), allow(unused_mut))]
+    let mut executor = ChildTrials::new(exe, file, &experiment, out.clone(), args.deploy.into());
+    // `publish = true`: the trials go on the remote workers' network, or on a router of ours.
+    #[cfg(feature = "zenoh")]
+    let _router = match experiment.publish {
+        true => {
+            let (router, endpoint) = publish_router(&args, remote)?;
+            tell!(
+                "zenoh: the trials are published on {endpoint} while they run (explore monitor --connect {endpoint})"
+            );
+            executor = executor.publishing_on(endpoint);
+            router
+        }
+        false => None,
+    };
+    #[cfg(not(feature = "zenoh"))]
+    if experiment.publish {
+        bail!(
+            "{}: publish = true: this build has no Zenoh support (build with the default `zenoh` feature)",
+            args.file.display()
+        );
+    }
     let mut ui = Ui::new(!args.quiet && std::io::stderr().is_terminal());
     let totals = match remote {
         #[cfg(feature = "zenoh")]

@@ -9,8 +9,8 @@ use explore::experiment::{
     write_trial_result,
 };
 use explore::output::write_trial_outputs;
-use explore::recording::run_recorded_trial;
-use explore::runtime::{TrialSetup, run_trial};
+use explore::recording::McapRecorder;
+use explore::runtime::{ObserverFanOut, TrialSetup, run_trial_observed};
 use std::path::{Path, PathBuf};
 
 use crate::deploy_cmd::{DeployArgs, DeployMode, run_processes};
@@ -61,6 +61,11 @@ pub struct TrialArgs {
     /// No output but errors
     #[arg(long)]
     pub quiet: bool,
+    /// Put the in-process trial on Zenoh while it runs, as `explore run --publish` does (at
+    /// --connect, or a router of its own at --listen); the supervisor sets it for `publish = true`
+    #[cfg(feature = "zenoh")]
+    #[arg(long)]
+    pub publish: bool,
 }
 
 fn array_index() -> Result<usize> {
@@ -130,12 +135,40 @@ pub fn trial(args: TrialArgs) -> Result<()> {
     let trial_id = explore::key_segment::key_segment_from(&format!("{}-{index}", experiment.name));
     let mut recording = None;
     let result = match args.deploy.deploy {
-        DeployMode::InProcess if experiment.record => {
-            std::fs::create_dir_all(&out).with_context(|| out.display().to_string())?;
-            let file = out.join(TRIAL_RECORDING_FILE);
-            let (result, recorded) = run_recorded_trial(config, &setup, &file, &trial_id, |_| {})
-                .with_context(|| format!("recording trial {}", trial.key))?;
-            recording = Some(recorded);
+        DeployMode::InProcess => {
+            #[cfg(feature = "zenoh")]
+            let mut publisher = match args.publish {
+                true => Some(crate::deploy_cmd::publisher(&args.deploy, config, &setup, &trial_id)?),
+                false => None,
+            };
+            let mut recorder = match experiment.record {
+                true => {
+                    std::fs::create_dir_all(&out).with_context(|| out.display().to_string())?;
+                    let file = out.join(TRIAL_RECORDING_FILE);
+                    let recorder = McapRecorder::create(&file, &trial_id, &args.deploy.robot, &setup, config)
+                        .with_context(|| format!("recording trial {}", trial.key))?;
+                    Some(recorder)
+                }
+                false => None,
+            };
+            let mut observers = ObserverFanOut::new(std::iter::empty());
+            if let Some(r) = recorder.as_mut() {
+                observers.push(r);
+            }
+            #[cfg(feature = "zenoh")]
+            if let Some(p) = publisher.as_mut() {
+                observers.push(p);
+            }
+            let result = run_trial_observed(config, &setup, &mut observers);
+            drop(observers);
+            #[cfg(feature = "zenoh")]
+            if let Some(p) = publisher {
+                p.finish();
+            }
+            recording = recorder.map(|mut r| {
+                r.record_result(&result.summary);
+                r.finish()
+            });
             result
         }
         DeployMode::Processes if experiment.record => {
@@ -144,7 +177,6 @@ pub fn trial(args: TrialArgs) -> Result<()> {
                 path.display()
             )
         }
-        DeployMode::InProcess => run_trial(config, &setup, |_| {}),
         DeployMode::Processes => {
             let mut deploy = args.deploy.clone();
             if deploy.trial.is_none() {

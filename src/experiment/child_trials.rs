@@ -55,6 +55,8 @@ pub struct ChildTrials {
     /// An attempt is killed once it has run this long.
     pub time_limit: Duration,
     pub deploy: TrialDeploy,
+    /// The Zenoh endpoint the children put their trials on (`publish = true`); none: they do not.
+    pub publish_on: Option<String>,
 }
 
 /// Kills and reaps its child when dropped, so no attempt outlives its worker.
@@ -99,7 +101,16 @@ impl ChildTrials {
             out,
             time_limit: Duration::from_secs_f64(experiment.time_limit_s),
             deploy,
+            publish_on: None,
         }
+    }
+
+    /// The same children, each putting its trial on the Zenoh network at `endpoint` as it runs:
+    /// an in-process trial publishes there (`explore trial --publish --connect`), a deployed
+    /// one's launcher and nodes join it (`--connect`).
+    pub fn publishing_on(mut self, endpoint: impl Into<String>) -> Self {
+        self.publish_on = Some(endpoint.into());
+        self
     }
 
     /// The directory trial `index` writes to.
@@ -124,6 +135,12 @@ impl ChildTrials {
             .arg(self.deploy.flag())
             .arg("--quiet")
             .stdin(Stdio::null());
+        if let Some(endpoint) = &self.publish_on {
+            if self.deploy == TrialDeploy::InProcess {
+                cmd.arg("--publish");
+            }
+            cmd.arg("--connect").arg(endpoint);
+        }
         // The child dies with its worker thread (and so with the supervisor, even on SIGKILL).
         die_with_parent(&mut cmd, libc::SIGKILL);
         cmd
@@ -195,5 +212,41 @@ impl TrialExecutor for ChildTrials {
             }
             Err(e) => failed(format!("{} is not a trial result: {e}", result_path.display())),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::ExperimentFile;
+
+    fn children(text: &str, deploy: TrialDeploy) -> (ChildTrials, PlannedTrial) {
+        let file = ExperimentFile::from_toml(text).expect("a file");
+        let experiment = Experiment::resolve(&file, "ab".into(), Path::new(".")).expect("a plan");
+        let trial = experiment.trials[0].clone();
+        (ChildTrials::new("explore".into(), "e.toml".into(), &experiment, "out".into(), deploy), trial)
+    }
+
+    fn args(c: &ChildTrials, trial: &PlannedTrial) -> Vec<String> {
+        let cmd = c.command(trial, 1, Path::new("out/trials/0"));
+        cmd.get_args().map(|a| a.to_string_lossy().into_owned()).collect()
+    }
+
+    #[test]
+    fn published_children_put_their_trials_on_the_endpoint_they_are_given() {
+        let text =
+            "name = \"p\"\nworlds = [\"cave\"]\nstrategies = [\"closest\"]\nruns = 1\npublish = true\n";
+        let (plain, trial) = children(text, TrialDeploy::InProcess);
+        assert!(!args(&plain, &trial).iter().any(|a| a == "--publish" || a == "--connect"));
+        let published = plain.publishing_on("tcp/127.0.0.1:7447");
+        let a = args(&published, &trial);
+        assert!(a.ends_with(&["--publish".into(), "--connect".into(), "tcp/127.0.0.1:7447".into()]), "{a:?}");
+        // A deployed child's launcher and nodes join the network instead of a router of their own.
+        let (deployed, trial) = children(text, TrialDeploy::Processes);
+        let a = args(&deployed.publishing_on("tcp/h:1"), &trial);
+        assert!(
+            a.ends_with(&["--connect".into(), "tcp/h:1".into()]) && !a.contains(&"--publish".into()),
+            "{a:?}"
+        );
     }
 }

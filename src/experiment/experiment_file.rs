@@ -11,6 +11,7 @@ use serde::Deserialize;
 /// time_limit_s = 600.0          # per trial attempt
 /// max_attempts = 3
 /// record = false                # true: each trial also writes trials/<i>/trial.mcap
+/// publish = false               # true: each trial is on Zenoh while it runs (explore monitor)
 ///
 /// [config.trial]                # overrides of config/trial.toml for every trial
 /// sim_time_cap_s = 600.0
@@ -40,6 +41,9 @@ pub struct ExperimentFile {
     pub max_attempts: Option<u32>,
     /// Record every trial to `trials/<i>/trial.mcap` (see `explore run --record`).
     pub record: Option<bool>,
+    /// Put every trial on the supervisor's Zenoh network while it runs (`explore run --publish`;
+    /// a `--deploy processes` trial's nodes join that network), for `explore monitor`.
+    pub publish: Option<bool>,
 }
 
 /// A strategy with a label and its own configuration overrides, e.g. `dt-100`.

@@ -126,6 +126,8 @@ pub struct Experiment {
     pub max_attempts: u32,
     /// Each trial also writes [`super::TRIAL_RECORDING_FILE`] (in-process trials only).
     pub record: bool,
+    /// Whether each trial is put on the supervisor's Zenoh network while it runs.
+    pub publish: bool,
     pub trials: Vec<PlannedTrial>,
 }
 
@@ -236,6 +238,7 @@ impl Experiment {
             time_limit_s,
             max_attempts,
             record: file.record.unwrap_or(false),
+            publish: file.publish.unwrap_or(false),
             trials,
         })
     }

@@ -88,7 +88,14 @@ pub async fn run_worker(
     let id = options.id;
     let slots = options.slots;
     observer(&WorkerEvent::Joined { worker: &id, experiment: &experiment, slots, dir: &dir });
-    let trials = Arc::new(ChildTrials::new(options.exe, file, &experiment, dir, TrialDeploy::InProcess));
+    let mut trials = ChildTrials::new(options.exe, file, &experiment, dir, TrialDeploy::InProcess);
+    // `publish = true`: the worker's trials go on the network it joined, where the supervisor is.
+    if experiment.publish
+        && let Some(endpoint) = options.session.connect.first().or(options.session.listen.first())
+    {
+        trials = trials.publishing_on(endpoint.clone());
+    }
+    let trials = Arc::new(trials);
     let stop = CancellationToken::new();
     let observer: Arc<Observer> = Arc::new(observer);
     let w = Arc::new(Worker {

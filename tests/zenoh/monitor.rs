@@ -248,3 +248,84 @@ fn bad_monitor_and_publish_flags_are_errors_that_name_them() {
         assert!(!stderr.contains("panicked"), "{stderr}");
     }
 }
+
+#[test]
+fn an_experiment_with_publish_puts_its_trials_on_zenoh_for_the_monitor() {
+    let dir =
+        std::env::temp_dir().join(format!("explore-zenoh-test-{}-monitor-experiment", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("scratch");
+    let file = dir.join("published.toml");
+    let text = "name = \"published\"\nworlds = [\"hospital\"]\nstrategies = [\"closest\"]\nruns = 2\npublish = true\n\n[config.localization]\nmode = \"truth\"\n";
+    std::fs::write(&file, text).expect("writes");
+    let out = dir.join("out");
+    let mut experiment = Command::new(EXPLORE)
+        .args(["experiment", "--workers", "1", "--no-report", "--out"])
+        .arg(&out)
+        .arg(&file)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("explore experiment starts");
+    let lines = stderr_lines(&mut experiment);
+    let mut seen = Vec::new();
+    let said = line_with(&lines, "zenoh: the trials are published on ", &mut seen);
+    let endpoint = said.split(" on ").nth(1).and_then(|r| r.split_whitespace().next()).expect("an endpoint");
+    let stop = CancellationToken::new();
+    let options = MonitorOptions {
+        session: SessionOptions { connect: vec![endpoint.to_string()], ..SessionOptions::default() },
+        foxglove_address: "127.0.0.1:0".into(),
+        trials: Vec::new(),
+        timeout: Some(PATIENCE),
+        stop_on_signal: false,
+        once: false,
+    };
+    let (events, events_rx) = mpsc::channel();
+    let monitor_stop = stop.clone();
+    let monitor = std::thread::spawn(move || {
+        run_monitor(&options, &monitor_stop, |e| events.send(e.clone()).expect("the test listens"))
+    });
+    let status = wait_bounded(experiment, PATIENCE * 2).status;
+    assert!(status.success(), "the experiment runs");
+    // The last trial's token goes as its process ends; give the monitor a bounded moment.
+    let deadline = Instant::now() + PATIENCE;
+    let mut events: Vec<MonitorEvent> = Vec::new();
+    while !events.iter().any(|e| matches!(e, MonitorEvent::Gone { trial, .. } if trial == "published-1")) {
+        let left = deadline.saturating_duration_since(Instant::now());
+        events.push(
+            events_rx.recv_timeout(left).unwrap_or_else(|_| panic!("no end of published-1: {events:?}")),
+        );
+    }
+    stop.cancel();
+    let summary = monitor.join().expect("the monitor stops").expect("the monitor ran");
+    assert_eq!(summary.rejected, 0, "{summary:?}");
+    // Each trial the monitor bridged, it saw to its end: the final status before the token went.
+    let bridged: Vec<&str> = events
+        .iter()
+        .filter_map(|e| match e {
+            MonitorEvent::Bridged { trial, .. } => Some(trial.as_str()),
+            _ => None,
+        })
+        .collect();
+    assert!(bridged.contains(&"published-1"), "{events:?}");
+    for trial in bridged {
+        let finished =
+            events.iter().position(|e| matches!(e, MonitorEvent::Finished { trial: t, .. } if t == trial));
+        let gone = events.iter().position(|e| matches!(e, MonitorEvent::Gone { trial: t, .. } if t == trial));
+        assert!(finished.is_some() && finished < gone, "{trial}: {events:?}");
+    }
+    // And the trials ran as unpublished ones.
+    let plan = explore::experiment::Experiment::load(&file).expect("the plan");
+    let results = crate::common::results(&out);
+    assert_eq!(results.len(), 2);
+    for line in results {
+        let index = line["index"].as_u64().expect("index") as usize;
+        let config = &plan.trials[index].config;
+        let spec =
+            explore::world::resolve_world("hospital", explore::world::FreeRule::MapServer).expect("world");
+        let start = spec.start_pose(config.start).expect("a start");
+        let setup = TrialSetup::new(std::sync::Arc::new(spec.world), start, config).expect("setup");
+        let sha = run_trial(config, &setup, |_| {}).summary.trajectory_sha256;
+        assert_eq!(line["summary"]["trajectory_sha256"], sha, "trial {index}");
+    }
+}
