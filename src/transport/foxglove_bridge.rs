@@ -11,19 +11,20 @@
 //! queue that drops when full (counted), and the WebSocket server keeps a bounded queue per
 //! client that drops the oldest message, so a slow client or a slow bridge costs only messages.
 
+mod bridged_trial;
+
 use super::{SessionOptions, TransportError, TrialKeys, open_session, zenoh_runtime};
 use crate::codec::{self, CodecError, ExplorerTick, MapSnapshot, TrialSpec, WireMessage};
-use crate::geometry::Pose2;
-use crate::grid::ReflectionGrid;
 use crate::mapping::apply_map_update;
 use crate::message::{
     Decision, MapUpdate, PoseEstimate, Scan, Termination, Tick, TrialState, TrialStatus, TruePose,
 };
 use crate::recording::foxglove_schema;
 use crate::recording::{FoxgloveView, ViewTopic};
+use bridged_trial::{Bridged, query, split_key};
 use foxglove::websocket::{ChannelView, Client, ServerListener};
 use foxglove::{ChannelId, Context, PartialMetadata, RawChannel, Schema, WebSocketServer};
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::BTreeMap;
 use std::net::{SocketAddr, ToSocketAddrs};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -38,6 +39,8 @@ pub const MONITOR_SAMPLE_QUEUE: usize = 8192;
 const QUERY_TIMEOUT: Duration = Duration::from_secs(5);
 /// Map updates kept while a snapshot is on its way (the older ones are before it anyway).
 const PENDING_UPDATES_MAX: usize = 4096;
+/// The least wall time between two snapshots of one trial's map after a lost update.
+const RESYNC_INTERVAL: Duration = Duration::from_secs(1);
 /// The key of every trial's launcher token.
 const LAUNCHER_TOKENS: &str = "explore/*/*/node/launcher";
 
@@ -119,54 +122,6 @@ struct Data {
     robot: String,
     suffix: String,
     bytes: Vec<u8>,
-}
-
-/// `explore/<trial>/<robot>/<suffix>` split, the suffix possibly with slashes.
-fn split_key(key: &str) -> Option<(&str, &str, &str)> {
-    let mut parts = key.splitn(4, '/');
-    match (parts.next(), parts.next(), parts.next(), parts.next()) {
-        (Some("explore"), Some(trial), Some(robot), Some(suffix)) => Some((trial, robot, suffix)),
-        _ => None,
-    }
-}
-
-/// One bridged trial.
-struct Bridged {
-    keys: TrialKeys,
-    run_id: Option<u64>,
-    view: Option<FoxgloveView>,
-    channels: BTreeMap<ViewTopic, Arc<RawChannel>>,
-    grid: Option<ReflectionGrid>,
-    /// The last map update the grid holds (none: a snapshot of an empty map).
-    applied_through: Option<Tick>,
-    snapshot_pending: bool,
-    pending_updates: VecDeque<MapUpdate>,
-    truth: Option<Pose2>,
-    estimate: Pose2,
-}
-
-impl Bridged {
-    fn new(keys: TrialKeys) -> Self {
-        Self {
-            keys,
-            run_id: None,
-            view: None,
-            channels: BTreeMap::new(),
-            grid: None,
-            applied_through: None,
-            snapshot_pending: false,
-            pending_updates: VecDeque::new(),
-            truth: None,
-            estimate: Pose2::default(),
-        }
-    }
-
-    fn close(&mut self) {
-        for channel in self.channels.values() {
-            channel.close();
-        }
-        self.channels.clear();
-    }
 }
 
 /// The bridge's state, owned by its loop.
@@ -409,7 +364,10 @@ impl Bridge {
         });
     }
 
-    fn query_snapshot(&self, keys: &TrialKeys) {
+    fn query_snapshot(&mut self, keys: &TrialKeys) {
+        if let Some(t) = self.trials.get_mut(&(keys.trial.clone(), keys.robot.clone())) {
+            t.last_snapshot_query = Some(std::time::Instant::now());
+        }
         let (session, control, keys) = (self.session.clone(), self.control.clone(), keys.clone());
         tokio::spawn(async move {
             let snapshot = query::<MapSnapshot>(&session, &keys.map()).await.ok().flatten();
@@ -555,21 +513,37 @@ impl Bridge {
     /// snapshot instead. Returns whether it asked.
     fn apply_update(&mut self, id: &(String, String), u: MapUpdate) -> bool {
         let Some(t) = self.trials.get_mut(id) else { return false };
+        if t.stale {
+            return self.resync(id);
+        }
         let Some(grid) = t.grid.as_mut() else { return false };
         if t.applied_through.is_some_and(|a| u.tick <= a) {
             return false;
         }
         let gap = t.applied_through.is_some_and(|a| u.tick > a + 1);
         if gap || !u.rebase.is_empty() {
-            t.snapshot_pending = true;
-            t.pending_updates.clear();
-            let keys = t.keys.clone();
-            self.query_snapshot(&keys);
-            return true;
+            t.stale = true;
+            return self.resync(id);
         }
         apply_map_update(grid, &u, |_| {});
         t.applied_through = Some(u.tick);
         false
+    }
+
+    /// Asks for a new snapshot of a stale map, at most every [`RESYNC_INTERVAL`] (a trial far
+    /// faster than the bridge would otherwise be asked for its whole map at every lost update;
+    /// meanwhile the view shows the map as it was). Returns whether it asked.
+    fn resync(&mut self, id: &(String, String)) -> bool {
+        let Some(t) = self.trials.get_mut(id) else { return false };
+        if t.last_snapshot_query.is_some_and(|q| q.elapsed() < RESYNC_INTERVAL) {
+            return false;
+        }
+        t.stale = false;
+        t.snapshot_pending = true;
+        t.pending_updates.clear();
+        let keys = t.keys.clone();
+        self.query_snapshot(&keys);
+        true
     }
 
     /// Sends trial `id`'s map now, if a client subscribed to it and a cell is observed.
@@ -585,26 +559,4 @@ impl Bridge {
             self.log(channel, tick, id, Ok(bytes));
         }
     }
-}
-
-impl Bridged {
-    fn view_ref(&self) -> &FoxgloveView {
-        self.view.as_ref().expect("a bridged trial's samples are handled once its view is made")
-    }
-}
-
-/// The one answer of a query on `key`, decoded; none when nobody answered in time.
-async fn query<M: WireMessage>(session: &zenoh::Session, key: &str) -> Result<Option<M>, String> {
-    let replies =
-        session.get(key).timeout(QUERY_TIMEOUT).await.map_err(|e| format!("querying {key}: {e}"))?;
-    let mut answer = None;
-    while let Ok(reply) = replies.recv_async().await {
-        if let Ok(sample) = reply.result() {
-            match codec::decode::<M>(&sample.payload().to_bytes(), None) {
-                Ok((_, m)) => answer = Some(m),
-                Err(e) => return Err(format!("{key}: {e}")),
-            }
-        }
-    }
-    Ok(answer)
 }
