@@ -329,3 +329,59 @@ fn an_experiment_with_publish_puts_its_trials_on_zenoh_for_the_monitor() {
         assert_eq!(line["summary"]["trajectory_sha256"], sha, "trial {index}");
     }
 }
+
+#[test]
+fn a_remote_worker_s_trials_publish_on_the_network_it_joined() {
+    let dir = std::env::temp_dir().join(format!("explore-zenoh-test-{}-monitor-remote", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("scratch");
+    let file = dir.join("remote-published.toml");
+    let text = "name = \"remote-published\"\nworlds = [\"hospital\"]\nstrategies = [\"closest\"]\nruns = 2\npublish = true\n\n[config.localization]\nmode = \"truth\"\n";
+    std::fs::write(&file, text).expect("writes");
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let mut supervisor = Command::new(EXPLORE)
+        .args(["experiment", "--workers", "0", "--no-report", "--listen", &endpoint, "--out"])
+        .arg(dir.join("out"))
+        .arg(&file)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the supervisor starts");
+    let lines = stderr_lines(&mut supervisor);
+    let mut seen = Vec::new();
+    let said = line_with(&lines, "zenoh: the trials are published on ", &mut seen);
+    assert!(said.contains(&endpoint), "the supervisor's --listen endpoint: {said}");
+    line_with(&lines, "serving remote workers", &mut seen);
+    let stop = CancellationToken::new();
+    let options = MonitorOptions {
+        session: SessionOptions { connect: vec![endpoint.clone()], ..SessionOptions::default() },
+        foxglove_address: "127.0.0.1:0".into(),
+        trials: vec!["remote-published-0".into(), "remote-published-1".into()],
+        timeout: Some(PATIENCE * 2),
+        stop_on_signal: false,
+        once: true,
+    };
+    let (events, events_rx) = mpsc::channel();
+    let monitor_stop = stop.clone();
+    let monitor = std::thread::spawn(move || {
+        run_monitor(&options, &monitor_stop, |e| events.send(e.clone()).expect("the test listens"))
+    });
+    let worker = Command::new(EXPLORE)
+        .args(["worker", "--connect", &endpoint, "--slots", "1", "--id", "w1", "--patience-s", "30", "--out"])
+        .arg(dir.join("w1"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("the worker starts");
+    assert!(wait_bounded(supervisor, PATIENCE * 2).status.success(), "the experiment runs");
+    assert!(wait_bounded(worker, PATIENCE).status.success(), "the worker ends with the experiment");
+    // --once: the monitor ends once both named trials were bridged and are gone, or at its timeout.
+    let summary = monitor.join().expect("the monitor stops").expect("the monitor ran");
+    stop.cancel();
+    let events: Vec<MonitorEvent> = events_rx.try_iter().collect();
+    assert_eq!((summary.trials, summary.rejected), (2, 0), "{summary:?}; {events:?}");
+    for trial in ["remote-published-0", "remote-published-1"] {
+        let gone = events.iter().any(|e| matches!(e, MonitorEvent::Gone { trial: t, .. } if t == trial));
+        assert!(gone, "{trial}: {events:?}");
+    }
+}
