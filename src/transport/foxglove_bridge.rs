@@ -41,6 +41,8 @@ const QUERY_TIMEOUT: Duration = Duration::from_secs(5);
 const PENDING_UPDATES_MAX: usize = 4096;
 /// The least wall time between two snapshots of one trial's map after a lost update.
 const RESYNC_INTERVAL: Duration = Duration::from_secs(1);
+/// The keys (after a trial's prefix) the bridge makes its views of.
+const BRIDGED_SUFFIXES: [&str; 7] = ["scan", "truth", "pose", "map/update", "explorer", "decision", "status"];
 /// The key of every trial's launcher token.
 const LAUNCHER_TOKENS: &str = "explore/*/*/node/launcher";
 
@@ -173,10 +175,18 @@ pub fn run_monitor(
         let dropped = Arc::new(AtomicU64::new(0));
         let (data, mut data_rx) = mpsc::channel::<Data>(MONITOR_SAMPLE_QUEUE);
         let counter = dropped.clone();
+        let wanted = options.trials.clone();
         let samples = session
             .declare_subscriber("explore/**")
             .callback(move |sample| {
                 let Some((trial, robot, suffix)) = split_key(sample.key_expr().as_str()) else { return };
+                // Only what a view is made of, of the trials asked for: the rest (odometry,
+                // commands, the experiment's keys, ...) is not even copied.
+                if !BRIDGED_SUFFIXES.contains(&suffix)
+                    || !(wanted.is_empty() || wanted.iter().any(|w| w == trial))
+                {
+                    return;
+                }
                 let item = Data {
                     trial: trial.into(),
                     robot: robot.into(),

@@ -35,6 +35,35 @@ fn short_cave(seed: u64) -> (TrialConfig, TrialSetup) {
     crate::common::short_cave("truth", Some(seed))
 }
 
+/// A monitor (`run_monitor`) on its own thread, connected to `endpoint`, serving Foxglove on a
+/// free port: its thread, its events and its stop signal.
+fn start_monitor(
+    endpoint: &str,
+    trials: &[&str],
+    timeout: Duration,
+    once: bool,
+) -> (
+    std::thread::JoinHandle<Result<explore::transport::MonitorSummary, explore::transport::MonitorError>>,
+    mpsc::Receiver<MonitorEvent>,
+    CancellationToken,
+) {
+    let options = MonitorOptions {
+        session: SessionOptions { connect: vec![endpoint.to_string()], ..SessionOptions::default() },
+        foxglove_address: "127.0.0.1:0".into(),
+        trials: trials.iter().map(|t| t.to_string()).collect(),
+        timeout: Some(timeout),
+        stop_on_signal: false,
+        once,
+    };
+    let stop = CancellationToken::new();
+    let (events, events_rx) = mpsc::channel();
+    let monitor_stop = stop.clone();
+    let monitor = std::thread::spawn(move || {
+        run_monitor(&options, &monitor_stop, |e| events.send(e.clone()).expect("the test listens"))
+    });
+    (monitor, events_rx, stop)
+}
+
 /// Runs a trial paced at `pace` with `publisher` observing it; returns its sha.
 fn run_published(config: TrialConfig, setup: TrialSetup, mut publisher: TrialPublisher, pace: f64) -> String {
     let pace = SimPace::new(pace).expect("a pace");
@@ -67,20 +96,7 @@ fn the_monitor_bridges_every_published_trial_and_they_run_as_unwatched() {
     };
     // The first trial hosts the router; the monitor and the second trial join it.
     let first = publisher(trials[0].0, trials[0].1, RouterEndpoint::Listen(endpoint.clone()));
-    let stop = CancellationToken::new();
-    let (events, events_rx) = mpsc::channel();
-    let options = MonitorOptions {
-        session: SessionOptions { connect: vec![endpoint.clone()], ..SessionOptions::default() },
-        foxglove_address: "127.0.0.1:0".into(),
-        trials: Vec::new(),
-        timeout: Some(PATIENCE),
-        stop_on_signal: false,
-        once: false,
-    };
-    let monitor_stop = stop.clone();
-    let monitor = std::thread::spawn(move || {
-        run_monitor(&options, &monitor_stop, |e| events.send(e.clone()).expect("the test listens"))
-    });
+    let (monitor, events_rx, stop) = start_monitor(&endpoint, &[], PATIENCE, false);
     let address = match events_rx.recv_timeout(PATIENCE).expect("the monitor starts") {
         MonitorEvent::Serving { address } => address,
         other => panic!("{other:?}"),
@@ -271,20 +287,7 @@ fn an_experiment_with_publish_puts_its_trials_on_zenoh_for_the_monitor() {
     let mut seen = Vec::new();
     let said = line_with(&lines, "zenoh: the trials are published on ", &mut seen);
     let endpoint = said.split(" on ").nth(1).and_then(|r| r.split_whitespace().next()).expect("an endpoint");
-    let stop = CancellationToken::new();
-    let options = MonitorOptions {
-        session: SessionOptions { connect: vec![endpoint.to_string()], ..SessionOptions::default() },
-        foxglove_address: "127.0.0.1:0".into(),
-        trials: Vec::new(),
-        timeout: Some(PATIENCE),
-        stop_on_signal: false,
-        once: false,
-    };
-    let (events, events_rx) = mpsc::channel();
-    let monitor_stop = stop.clone();
-    let monitor = std::thread::spawn(move || {
-        run_monitor(&options, &monitor_stop, |e| events.send(e.clone()).expect("the test listens"))
-    });
+    let (monitor, events_rx, stop) = start_monitor(endpoint, &[], PATIENCE, false);
     let status = wait_bounded(experiment, PATIENCE * 2).status;
     assert!(status.success(), "the experiment runs");
     // The last trial's token goes as its process ends; give the monitor a bounded moment.
@@ -352,20 +355,8 @@ fn a_remote_worker_s_trials_publish_on_the_network_it_joined() {
     let said = line_with(&lines, "zenoh: the trials are published on ", &mut seen);
     assert!(said.contains(&endpoint), "the supervisor's --listen endpoint: {said}");
     line_with(&lines, "serving remote workers", &mut seen);
-    let stop = CancellationToken::new();
-    let options = MonitorOptions {
-        session: SessionOptions { connect: vec![endpoint.clone()], ..SessionOptions::default() },
-        foxglove_address: "127.0.0.1:0".into(),
-        trials: vec!["remote-published-0".into(), "remote-published-1".into()],
-        timeout: Some(PATIENCE * 2),
-        stop_on_signal: false,
-        once: true,
-    };
-    let (events, events_rx) = mpsc::channel();
-    let monitor_stop = stop.clone();
-    let monitor = std::thread::spawn(move || {
-        run_monitor(&options, &monitor_stop, |e| events.send(e.clone()).expect("the test listens"))
-    });
+    let (monitor, events_rx, stop) =
+        start_monitor(&endpoint, &["remote-published-0", "remote-published-1"], PATIENCE * 2, true);
     let worker = Command::new(EXPLORE)
         .args(["worker", "--connect", &endpoint, "--slots", "1", "--id", "w1", "--patience-s", "30", "--out"])
         .arg(dir.join("w1"))
