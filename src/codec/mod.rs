@@ -22,7 +22,7 @@ use serde::de::DeserializeOwned;
 /// The first four bytes of every payload.
 pub const MAGIC: [u8; 4] = *b"EXPL";
 /// Bumped whenever the layout of the header or of any body changes.
-pub const SCHEMA_VERSION: u16 = 5;
+pub const SCHEMA_VERSION: u16 = 6;
 /// Size of [`Header`] on the wire.
 pub const HEADER_LEN: usize = 32;
 /// The largest body decoded at all (a map snapshot of a 5000 × 5000 grid is 200 MB; every

@@ -7,8 +7,8 @@ use super::*;
 use crate::geometry::{Pose2, WorldPoint};
 use crate::grid::{CellCounts, CellIndex, GridGeometry};
 use crate::message::{
-    CellUpdate, DecisionCandidate, DtDecisionTerms, ExplorerState, ExplorerStatus, GoalReason, Path,
-    RebasedInsertion, ScanInsertion, Termination, TrialState,
+    CellRun, CellUpdate, DecisionCandidate, DtDecisionTerms, ExplorerState, ExplorerStatus, GoalReason,
+    LabelRun, Path, RebasedInsertion, ScanInsertion, SegmentLabels, Termination, TrialState,
 };
 use crate::nodes::LocalizationStats;
 use crate::slam::SlamStats;
@@ -128,14 +128,31 @@ fn decision() -> impl Strategy<Value = Decision> {
             fell_back_to_closest,
         },
     );
+    let cell = || (any::<i32>(), any::<i32>()).prop_map(|(x, y)| CellIndex { x, y });
+    let run = (cell(), any::<u32>()).prop_map(|(first, cells)| CellRun { first, cells });
+    let segments = (cell(), any::<u32>(), any::<u32>(), any::<u32>(), any::<u32>()).prop_flat_map(
+        |(corner, width_cells, height_cells, robot_label, segment_count)| {
+            vec((any::<u32>(), any::<u32>()).prop_map(|(label, cells)| LabelRun { label, cells }), 0..6)
+                .prop_map(move |runs| SegmentLabels {
+                    corner,
+                    width_cells,
+                    height_cells,
+                    robot_label,
+                    segment_count,
+                    runs,
+                })
+        },
+    );
     (
         (any::<u64>(), reason(), proptest::option::of(reason()), pose(), any::<u32>(), any::<u32>()),
         (vec(candidate, 0..12), proptest::option::of(dt)),
+        (vec(run, 0..8), vec(cell(), 0..4), f64_bits(), proptest::option::of(segments)),
     )
         .prop_map(
             |(
                 (tick, trigger, choice, robot_in_map, frontier_cells, unobservable_cells),
                 (candidates, dt),
+                (frontier, unobservable_centres, unobservable_radius_m, segments),
             )| {
                 Decision {
                     tick,
@@ -144,9 +161,13 @@ fn decision() -> impl Strategy<Value = Decision> {
                     robot_in_map,
                     frontier_cells,
                     unobservable_cells,
+                    frontier,
+                    unobservable_centres,
+                    unobservable_radius_m,
                     chosen: candidates.first().copied(),
                     candidates,
                     dt,
+                    segments,
                 }
             },
         )

@@ -10,7 +10,10 @@ mod sensing;
 mod trial;
 
 pub use control::VelocityCommand;
-pub use decision::{DECISION_CANDIDATES_MAX, Decision, DecisionCandidate, DtDecisionTerms};
+pub use decision::{
+    CellRun, DECISION_CANDIDATES_MAX, Decision, DecisionCandidate, DtDecisionTerms, LabelRun, SegmentLabels,
+    SegmentLabelsError,
+};
 pub use mapping::{CellUpdate, MapUpdate, PoseEstimate, RebasedInsertion, ScanInsertion};
 pub use planning::{ExplorerState, ExplorerStatus, Goal, GoalReason, Path};
 pub use sensing::{Odometry, Scan, TruePose};

@@ -2,12 +2,15 @@
 //! topic by topic; what a recording writes and the live view publishes.
 
 use super::foxglove_json::{
-    FrameTransform, FrameTransforms, Grid, LaserScan, PackedElementField, Pose, PoseInFrame, PosesInFrame,
-    Quaternion, StampedDecision, StampedStatus, Time, Vector2, Vector3, base64_bytes,
+    FrameTransform, FrameTransforms, Grid, LaserScan, NUMERIC_TYPE_UINT8, PackedElementField, Pose,
+    PoseInFrame, Quaternion, StampedDecision, StampedStatus, Time, Vector2, Vector3, base64_bytes,
 };
+use super::foxglove_scene;
 use crate::geometry::{Pose2, WorldPoint};
-use crate::grid::ReflectionGrid;
-use crate::message::{Decision, Goal, Path, Scan, Tick, TrialState, TrialStatus};
+use crate::grid::{GridGeometry, ReflectionGrid};
+use crate::message::{
+    Decision, Goal, Path, Scan, SegmentLabels, SegmentLabelsError, Tick, TrialState, TrialStatus,
+};
 use crate::runtime::TickMessages;
 use crate::trial_keys::TrialKeys;
 
@@ -29,17 +32,24 @@ pub enum ViewTopic {
     Map,
     /// `status`: `explore.TrialStatus`, every tick.
     Status,
-    /// `goal`: `foxglove.PoseInFrame` in `map`, facing away from the robot, when the explorer plans.
+    /// `goal`: `foxglove.SceneUpdate` in `map`, an arrow facing away from the robot, when the
+    /// explorer plans a goal.
     Goal,
-    /// `path`: `foxglove.PosesInFrame` in `map`, robot first, when the explorer plans.
+    /// `path`: `foxglove.SceneUpdate` in `map`, a line from the robot, when the explorer plans a goal.
     Path,
+    /// `frontiers`: `foxglove.SceneUpdate` in `map`, the frontier cells the strategy chose among
+    /// and the discs marked unobservable, when the explorer plans.
+    Frontiers,
+    /// `segments`: `foxglove.Grid` of `closest-rr-seg`'s segmentation at a decision, at most
+    /// every [`MAP_PERIOD_S`].
+    Segments,
     /// `decision`: `explore.Decision`, what the strategy weighed, when the explorer plans.
     Decision,
 }
 
 impl ViewTopic {
     /// Every topic, in the order a tick's messages are written.
-    pub const ALL: [ViewTopic; 9] = [
+    pub const ALL: [ViewTopic; 11] = [
         ViewTopic::Scan,
         ViewTopic::Pose,
         ViewTopic::Truth,
@@ -48,6 +58,8 @@ impl ViewTopic {
         ViewTopic::Status,
         ViewTopic::Goal,
         ViewTopic::Path,
+        ViewTopic::Frontiers,
+        ViewTopic::Segments,
         ViewTopic::Decision,
     ];
 
@@ -55,11 +67,11 @@ impl ViewTopic {
     pub fn schema_name(self) -> &'static str {
         match self {
             ViewTopic::Scan => "foxglove.LaserScan",
-            ViewTopic::Pose | ViewTopic::Truth | ViewTopic::Goal => "foxglove.PoseInFrame",
+            ViewTopic::Pose | ViewTopic::Truth => "foxglove.PoseInFrame",
             ViewTopic::Tf => "foxglove.FrameTransforms",
-            ViewTopic::Map => "foxglove.Grid",
+            ViewTopic::Map | ViewTopic::Segments => "foxglove.Grid",
             ViewTopic::Status => "explore.TrialStatus",
-            ViewTopic::Path => "foxglove.PosesInFrame",
+            ViewTopic::Goal | ViewTopic::Path | ViewTopic::Frontiers => "foxglove.SceneUpdate",
             ViewTopic::Decision => "explore.Decision",
         }
     }
@@ -75,6 +87,8 @@ impl ViewTopic {
             ViewTopic::Status => Some("status"),
             ViewTopic::Goal => Some("goal"),
             ViewTopic::Path => Some("path"),
+            ViewTopic::Frontiers => Some("frontiers"),
+            ViewTopic::Segments => Some("segments"),
             ViewTopic::Decision => Some("decision"),
         }
     }
@@ -98,6 +112,8 @@ pub struct FoxgloveView {
     dt_s: f64,
     map_every_ticks: Tick,
     frames: Frames,
+    /// The first tick at which segments may be sent again ([`Self::segments_due`]).
+    segments_from_tick: Tick,
 }
 
 impl FoxgloveView {
@@ -131,7 +147,7 @@ impl FoxgloveView {
 
     fn with_frames(keys: &TrialKeys, dt_s: f64, frames: Frames) -> Self {
         let map_every_ticks = ((MAP_PERIOD_S / dt_s).round() as Tick).max(1);
-        Self { prefix: format!("/{}", keys.prefix()), dt_s, map_every_ticks, frames }
+        Self { prefix: format!("/{}", keys.prefix()), dt_s, map_every_ticks, frames, segments_from_tick: 0 }
     }
 
     /// `/explore/<trial>/<robot>`, the prefix of every topic but `/tf`.
@@ -161,6 +177,17 @@ impl FoxgloveView {
         tick.is_multiple_of(self.map_every_ticks)
     }
 
+    /// Whether segments of a decision at `tick` are to be sent: at most once per
+    /// [`MAP_PERIOD_S`] of sim time, as the map (a segmentation is as large as the map, and
+    /// `closest-rr-seg` decides several times a second). Counts the segments as sent when due.
+    pub fn segments_due(&mut self, tick: Tick) -> bool {
+        let due = tick >= self.segments_from_tick;
+        if due {
+            self.segments_from_tick = tick + self.map_every_ticks;
+        }
+        due
+    }
+
     /// Whether this tick's map is due: every [`MAP_PERIOD_S`] of sim time and at the last tick.
     pub fn map_due(&self, t: &TickMessages<'_>) -> bool {
         self.map_period_due(t.true_pose.tick) || matches!(t.status.state, TrialState::Finished(_))
@@ -170,18 +197,27 @@ impl FoxgloveView {
     /// between its periods or before any cell is observed, the goal and the path in the ticks
     /// where the explorer did not plan.
     pub fn message(
-        &self,
+        &mut self,
         topic: ViewTopic,
         t: &TickMessages<'_>,
     ) -> Result<Option<Vec<u8>>, serde_json::Error> {
         if topic == ViewTopic::Map && !self.map_due(t) {
             return Ok(None);
         }
+        if topic == ViewTopic::Segments {
+            let Some(segments) = t.explorer.decision.as_ref().and_then(|d| d.segments.as_ref()) else {
+                return Ok(None);
+            };
+            if !self.segments_due(t.true_pose.tick) {
+                return Ok(None);
+            }
+            return Ok(self.segments(t.true_pose.tick, segments, t.grid.geometry()).ok());
+        }
         self.message_now(topic, t)
     }
 
     /// [`Self::message`] without the map's period: the map whenever a cell is observed (for a
-    /// viewer that has just subscribed).
+    /// viewer that has just subscribed), and the segments of every decision that has them.
     pub fn message_now(
         &self,
         topic: ViewTopic,
@@ -198,6 +234,14 @@ impl FoxgloveView {
             ViewTopic::Status => self.status(tick, t.status).map(Some),
             ViewTopic::Goal => t.explorer.goal.as_ref().map(|g| self.goal(tick, estimate, g)).transpose(),
             ViewTopic::Path => t.explorer.path.as_ref().map(|p| self.path(tick, p)).transpose(),
+            ViewTopic::Frontiers => {
+                let geometry = t.grid.geometry();
+                t.explorer.decision.as_ref().map(|d| self.frontiers(tick, d, geometry)).transpose()
+            }
+            ViewTopic::Segments => {
+                let segments = t.explorer.decision.as_ref().and_then(|d| d.segments.as_ref());
+                Ok(segments.and_then(|s| self.segments(tick, s, t.grid.geometry()).ok()))
+            }
             ViewTopic::Decision => t.explorer.decision.as_ref().map(|d| self.decision(tick, d)).transpose(),
         }
     }
@@ -275,26 +319,59 @@ impl FoxgloveView {
         serde_json::to_vec(&StampedStatus { timestamp: self.stamp(tick), status })
     }
 
-    /// The `goal` topic's message: the goal in the map frame, facing away from the robot at
-    /// `estimate`.
+    /// The `goal` topic's message: an arrow at the goal in the map frame, facing away from the
+    /// robot at `estimate`.
     pub fn goal(&self, tick: Tick, estimate: Pose2, goal: &Goal) -> Result<Vec<u8>, serde_json::Error> {
-        let pose = Pose::planar(facing(estimate.position(), goal.goal_in_map));
-        serde_json::to_vec(&PoseInFrame { timestamp: self.stamp(tick), frame_id: &self.frames.map, pose })
+        let facing = facing(estimate.position(), goal.goal_in_map);
+        serde_json::to_vec(&foxglove_scene::goal_scene(self.stamp(tick), &self.frames.map, facing))
     }
 
-    /// The `path` topic's message: the waypoints in the map frame, each facing the next.
+    /// The `path` topic's message: a line through the waypoints in the map frame.
     pub fn path(&self, tick: Tick, p: &Path) -> Result<Vec<u8>, serde_json::Error> {
-        serde_json::to_vec(&PosesInFrame {
-            timestamp: self.stamp(tick),
-            frame_id: &self.frames.map,
-            poses: path(&p.waypoints_in_map),
-        })
+        serde_json::to_vec(&foxglove_scene::path_scene(
+            self.stamp(tick),
+            &self.frames.map,
+            &p.waypoints_in_map,
+        ))
+    }
+
+    /// The `frontiers` topic's message: the decision's frontier cells and unobservable discs on
+    /// the grid of `geometry`.
+    pub fn frontiers(
+        &self,
+        tick: Tick,
+        decision: &Decision,
+        geometry: &GridGeometry,
+    ) -> Result<Vec<u8>, serde_json::Error> {
+        let scene = foxglove_scene::frontier_scene(self.stamp(tick), &self.frames.map, decision, geometry);
+        serde_json::to_vec(&scene)
+    }
+
+    /// The `segments` topic's message; an error when the labels do not fit the grid of
+    /// `geometry` or fill their box.
+    pub fn segments(
+        &self,
+        tick: Tick,
+        segments: &SegmentLabels,
+        geometry: &GridGeometry,
+    ) -> Result<Vec<u8>, SegmentsMessageError> {
+        let grid = foxglove_scene::segments_grid(self.stamp(tick), &self.frames.map, segments, geometry)?;
+        Ok(serde_json::to_vec(&grid)?)
     }
 
     /// The `decision` topic's message.
     pub fn decision(&self, tick: Tick, decision: &Decision) -> Result<Vec<u8>, serde_json::Error> {
-        serde_json::to_vec(&StampedDecision { timestamp: self.stamp(tick), decision })
+        serde_json::to_vec(&StampedDecision::new(self.stamp(tick), decision))
     }
+}
+
+/// Why a `segments` message could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum SegmentsMessageError {
+    #[error(transparent)]
+    Labels(#[from] SegmentLabelsError),
+    #[error(transparent)]
+    Json(#[from] serde_json::Error),
 }
 
 /// A pose at `to`, facing away from `from` (heading 0 when they coincide).
@@ -302,20 +379,6 @@ fn facing(from: WorldPoint, to: WorldPoint) -> Pose2 {
     let (dx, dy) = (to.x_m - from.x_m, to.y_m - from.y_m);
     let theta = if dx == 0.0 && dy == 0.0 { 0.0 } else { dy.atan2(dx) };
     Pose2::new(to.x_m, to.y_m, theta)
-}
-
-/// Waypoints as poses, each facing the next (the last as the segment before it).
-fn path(waypoints: &[WorldPoint]) -> Vec<Pose> {
-    let mut heading = 0.0;
-    (0..waypoints.len())
-        .map(|i| {
-            let w = waypoints[i];
-            if let Some(next) = waypoints.get(i + 1) {
-                heading = facing(w, *next).theta_rad;
-            }
-            Pose::planar(Pose2::new(w.x_m, w.y_m, heading))
-        })
-        .collect()
 }
 
 /// The grid's observed box as RGBA: grey `255 (1 − p)` for an observed cell, alpha 0 for an
@@ -338,7 +401,7 @@ fn grid_message<'a>(stamp: Time, frame_id: &'a str, grid: &ReflectionGrid) -> Op
     }
     let corner =
         Pose2::new(g.origin.x_m + x0 as f64 * g.resolution_m, g.origin.y_m + y0 as f64 * g.resolution_m, 0.0);
-    let field = |name, offset| PackedElementField { name, offset, numeric_type: "UINT8" };
+    let field = |name, offset| PackedElementField { name, offset, numeric_type: NUMERIC_TYPE_UINT8 };
     Some(Grid {
         timestamp: stamp,
         frame_id,
@@ -377,17 +440,5 @@ mod tests {
         assert_eq!((p.x_m, p.y_m), (1.0, 3.0));
         let same = WorldPoint { x_m: 2.0, y_m: 2.0 };
         assert_eq!(facing(same, same).theta_rad, 0.0);
-        let east_then_north = path(&[
-            WorldPoint { x_m: 0.0, y_m: 0.0 },
-            WorldPoint { x_m: 1.0, y_m: 0.0 },
-            WorldPoint { x_m: 1.0, y_m: 1.0 },
-        ]);
-        let yaw = |p: &Pose| 2.0 * p.orientation.z.atan2(p.orientation.w);
-        let yaws: Vec<f64> = east_then_north.iter().map(yaw).collect();
-        assert!(
-            yaws[0].abs() < 1e-12
-                && (yaws[1] - yaws[2]).abs() < 1e-12
-                && (yaws[2] - std::f64::consts::FRAC_PI_2).abs() < 1e-12
-        );
     }
 }

@@ -6,8 +6,10 @@
 //!   for the 3D panel and plots: `/explore/<trial>/<robot>/scan` (`foxglove.LaserScan` in
 //!   `base_link`), `.../pose` (the estimate, `foxglove.PoseInFrame` in `map`), `.../truth` (the
 //!   true pose, in `world`), `.../map` (`foxglove.Grid` of the reflection grid's observed box,
-//!   every [`MAP_PERIOD_S`] of sim time), `.../status` (`explore.TrialStatus`), `.../goal` and
-//!   `.../path` (`foxglove.PoseInFrame`, `foxglove.PosesInFrame`, when the explorer plans), and
+//!   every [`MAP_PERIOD_S`] of sim time), `.../status` (`explore.TrialStatus`), `.../goal`,
+//!   `.../path` and `.../frontiers` (`foxglove.SceneUpdate`, when the explorer plans),
+//!   `.../segments` (`foxglove.Grid` of `closest-rr-seg`'s segments, at most every
+//!   [`MAP_PERIOD_S`]), `.../decision` (`explore.Decision`), and
 //!   `/tf` (`world → map`, the identity; `map → base_link`, the estimate; `world →
 //!   base_link_true`). `FoxgloveLive` (feature `foxglove`) serves these topics as the trial runs.
 //! - **The raw protocol messages**, exactly the payloads the Zenoh deployment sends, on its key
@@ -24,6 +26,7 @@ mod decisions;
 mod foxglove_json;
 #[cfg(feature = "foxglove")]
 mod foxglove_live;
+mod foxglove_scene;
 mod foxglove_view;
 mod mcap_recorder;
 mod replay;
@@ -32,7 +35,7 @@ pub use decisions::{DecisionLog, decision_table, find_recording, read_decisions}
 pub use foxglove_json::schema as foxglove_schema;
 #[cfg(feature = "foxglove")]
 pub use foxglove_live::{DEFAULT_FOXGLOVE_ADDRESS, FoxgloveLive, LiveSummary, LiveViewError};
-pub use foxglove_view::{FoxgloveView, MAP_PERIOD_S, ViewTopic};
+pub use foxglove_view::{FoxgloveView, MAP_PERIOD_S, SegmentsMessageError, ViewTopic};
 pub use mcap_recorder::{
     McapRecorder, RAW_MESSAGE_ENCODING, RECORDED_RUN_ID, RESULT_METADATA, RecordingError, RecordingSummary,
     TRIAL_METADATA, run_recorded_trial,

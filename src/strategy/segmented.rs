@@ -1,6 +1,6 @@
 use super::{ExplorationView, GoalChoice, Strategy, StrategyKind, closest_candidates, closest_of};
-use crate::grid::ReflectionGrid;
-use crate::message::{DECISION_CANDIDATES_MAX, Decision, DecisionCandidate, GoalReason};
+use crate::grid::{CellIndex, ReflectionGrid};
+use crate::message::{DECISION_CANDIDATES_MAX, Decision, DecisionCandidate, GoalReason, SegmentLabels};
 use crate::segmentation::{Segmentation, SegmentationParams, segment};
 use rand_chacha::ChaCha8Rng;
 
@@ -16,11 +16,13 @@ pub struct SegmentedClosestFrontier {
     /// The last decision's frontier cells in the robot's segment (ascending flat index); none
     /// when the robot's cell had no segment.
     in_segment: Option<Vec<u32>>,
+    /// The last decision's segmentation, as a decision carries it.
+    segments: Option<SegmentLabels>,
 }
 
 impl SegmentedClosestFrontier {
     pub fn new(params: SegmentationParams) -> Self {
-        Self { params, free: Vec::new(), in_segment: None }
+        Self { params, free: Vec::new(), in_segment: None, segments: None }
     }
 }
 
@@ -58,6 +60,7 @@ impl Strategy for SegmentedClosestFrontier {
         _rng: &mut ChaCha8Rng,
     ) -> Option<GoalChoice> {
         self.in_segment = None;
+        self.segments = None;
         let overall = closest_of(view, view.frontiers.iter().copied())?;
         let p_free = view.traversability.p_free();
         let Some((seg, x0, y0)) = segment_known_space(view.grid, p_free, &self.params, &mut self.free) else {
@@ -72,6 +75,14 @@ impl Strategy for SegmentedClosestFrontier {
             seg.labels[(y - y0) * seg.width + (x - x0)]
         };
         let robot_label = label_of(view.robot_flat);
+        let corner = CellIndex::new(x0 as i32, y0 as i32);
+        self.segments = Some(SegmentLabels::from_labels(
+            corner,
+            seg.width as u32,
+            &seg.labels,
+            robot_label,
+            seg.segment_count,
+        ));
         if robot_label == 0 {
             return Some(GoalChoice { flat: overall, reason });
         }
@@ -90,6 +101,7 @@ impl Strategy for SegmentedClosestFrontier {
     /// (half the places are kept for those, so that the frontier a preference passed over shows).
     fn describe(&self, view: &ExplorationView<'_>, decision: &mut Decision) {
         let k = DECISION_CANDIDATES_MAX;
+        decision.segments = self.segments.clone();
         let Some(inside) = &self.in_segment else {
             decision.candidates = closest_candidates(view, view.frontiers.iter().copied(), k);
             return;

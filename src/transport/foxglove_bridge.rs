@@ -344,7 +344,9 @@ impl Bridge {
                 let Some(s) = snapshot else { return };
                 t.grid = Some(grid);
                 t.applied_through = (s.updates_applied > 0).then_some(s.tick);
+                let waited = t.pending_decision_messages();
                 let pending: Vec<MapUpdate> = t.pending_updates.drain(..).collect();
+                self.log_all(&id, waited);
                 self.summary.snapshots += 1;
                 on_event(&MonitorEvent::Snapshot { trial, robot, tick: s.tick });
                 for u in pending {
@@ -432,9 +434,15 @@ impl Bridge {
                     Err(e) => Err(e),
                 }
             }
-            "decision" => self.on_wire::<Decision>(&id, run_id, &d.bytes, |t, dec| {
-                (ViewTopic::Decision, t.view_ref().decision(dec.tick, dec))
-            }),
+            "decision" => match codec::decode::<Decision>(&d.bytes, Some(run_id)) {
+                Ok((_, dec)) => {
+                    let tick = dec.tick;
+                    let messages = self.trials.get_mut(&id).map(|t| t.decision_messages(dec));
+                    self.log_all(&id, messages.unwrap_or_default());
+                    Ok(Some(tick))
+                }
+                Err(e) => Err(e),
+            },
             "status" => {
                 let decoded = codec::decode::<TrialStatus>(&d.bytes, Some(run_id));
                 match decoded {
@@ -484,6 +492,14 @@ impl Bridge {
         let channel = t.channels.get(&topic).cloned();
         self.log(channel, tick, id, json);
         Ok(Some(tick))
+    }
+
+    /// Logs each message on its topic's channel of trial `id`.
+    fn log_all(&mut self, id: &(String, String), messages: Vec<(ViewTopic, Tick, Vec<u8>)>) {
+        for (topic, tick, bytes) in messages {
+            let channel = self.trials.get(id).and_then(|t| t.channels.get(&topic).cloned());
+            self.log(channel, tick, id, Ok(bytes));
+        }
     }
 
     /// Logs `json` on `channel` stamped with `tick`'s sim time, if a client subscribed to it.

@@ -41,6 +41,36 @@ fn check_against_goals(result: &TrialResult, decisions: &[Decision]) {
             goal.tick
         );
     }
+    check_frontier_runs(decisions);
+}
+
+/// The frontier a decision carries is its `frontier_cells` cells, as disjoint row runs in
+/// ascending order, and every candidate lies on it; the unobservable discs only grow.
+fn check_frontier_runs(decisions: &[Decision]) {
+    let mut centres = 0;
+    for d in decisions {
+        let cells: u64 = d.frontier.iter().map(|r| u64::from(r.cells)).sum();
+        assert_eq!(cells, u64::from(d.frontier_cells), "tick {}", d.tick);
+        let keys: Vec<(i32, i32, i32)> =
+            d.frontier.iter().map(|r| (r.first.y, r.first.x, r.first.x + r.cells as i32)).collect();
+        assert!(
+            keys.windows(2).all(|w| (w[0].0, w[0].2) < (w[1].0, w[1].1) || w[0].0 < w[1].0),
+            "tick {}: runs ascend and do not touch within a row",
+            d.tick
+        );
+        assert!(keys.iter().all(|k| k.2 > k.1), "tick {}: no empty run", d.tick);
+        let on_frontier = |c: &explore::grid::CellIndex| {
+            d.frontier
+                .iter()
+                .any(|r| r.first.y == c.y && (r.first.x..r.first.x + r.cells as i32).contains(&c.x))
+        };
+        // (dt's candidates are poses near the frontier, not its cells.)
+        let on = d.dt.is_some() || d.candidates.iter().all(|c| on_frontier(&c.cell));
+        assert!(on, "tick {}: candidates on the frontier", d.tick);
+        assert!(d.unobservable_centres.len() >= centres, "tick {}", d.tick);
+        assert!(d.unobservable_radius_m > 0.0);
+        centres = d.unobservable_centres.len();
+    }
 }
 
 #[test]
@@ -95,8 +125,56 @@ fn decision_theoretic_decisions_carry_gain_utility_and_lambda() {
 
 #[test]
 fn segmented_decisions_say_which_candidates_share_the_robot_s_segment() {
-    let (_, result, decisions) = recorded(StrategyKind::ClosestRrSeg);
+    let (dir, result, decisions) = recorded(StrategyKind::ClosestRrSeg);
     check_against_goals(&result, &decisions);
+    let geometry = *result.final_map.geometry();
+    let mut segmented = 0;
+    for d in decisions.iter().filter(|d| d.chosen.is_some()) {
+        // The segmentation it chose on: it fills its box inside the map, the robot's cell has
+        // the robot's label, and the candidates marked in its segment have that label.
+        if let Some(s) = &d.segments {
+            segmented += 1;
+            let labels = s.labels(geometry.len() as u64).expect("labels fill their box");
+            let label_at = |c: explore::grid::CellIndex| {
+                let (x, y) = (c.x - s.corner.x, c.y - s.corner.y);
+                let inside = x >= 0 && y >= 0 && (x as u32) < s.width_cells && (y as u32) < s.height_cells;
+                if inside { labels[y as usize * s.width_cells as usize + x as usize] } else { 0 }
+            };
+            assert!(s.corner.x >= 0 && s.corner.x as u32 + s.width_cells <= geometry.width);
+            assert!(s.corner.y >= 0 && s.corner.y as u32 + s.height_cells <= geometry.height);
+            assert!(labels.iter().all(|&l| l <= s.segment_count), "tick {}", d.tick);
+            let robot = geometry.cell_of(d.robot_in_map.position());
+            assert_eq!(label_at(robot), s.robot_label, "tick {}: the robot's segment", d.tick);
+            for c in &d.candidates {
+                if s.robot_label != 0 {
+                    assert_eq!(
+                        c.in_robot_segment,
+                        Some(label_at(c.cell) == s.robot_label),
+                        "tick {}",
+                        d.tick
+                    );
+                }
+            }
+        }
+    }
+    assert!(segmented > 0, "closest-rr-seg's decisions carry their segmentation");
+    // The recording draws them at most every map period, and the frontier at every decision.
+    let bytes = std::fs::read(dir.join("trial.mcap")).expect("recording");
+    let mut per_topic = std::collections::BTreeMap::new();
+    for m in mcap::MessageStream::new(&bytes).expect("MCAP") {
+        let m = m.expect("message");
+        if m.channel.topic.ends_with("/segments") {
+            let v: serde_json::Value = serde_json::from_slice(&m.data).expect("JSON");
+            let columns = v["column_count"].as_u64().expect("columns");
+            let data = v["data"].as_str().expect("base64").len() as u64;
+            assert!(columns > 0 && data > 0 && v["fields"][3]["type"] == 1, "{}", m.channel.topic);
+        }
+        *per_topic.entry(m.channel.topic.clone()).or_insert(0u64) += 1;
+    }
+    let view = "/explore/decide/robot1";
+    let drawn = per_topic.get(&format!("{view}/segments")).copied().unwrap_or(0);
+    assert!(drawn >= 1 && drawn <= result.summary.ticks / 50 + 1, "{drawn} segment grids");
+    assert_eq!(per_topic.get(&format!("{view}/frontiers")), Some(&(decisions.len() as u64)));
     for d in decisions.iter().filter(|d| d.chosen.is_some()) {
         let marks: Vec<Option<bool>> = d.candidates.iter().map(|c| c.in_robot_segment).collect();
         let known = marks.iter().all(Option::is_some);

@@ -40,8 +40,13 @@ fn read_back(path: &Path) -> (Vec<u8>, Read) {
         last_time = m.log_time;
         if c.message_encoding == "json" {
             let v: serde_json::Value = serde_json::from_slice(&m.data).expect("JSON");
-            if schema.0 != "foxglove.FrameTransforms" {
-                assert!(v["timestamp"]["sec"].is_u64(), "{}: {v}", c.topic);
+            match schema.0.as_str() {
+                "foxglove.FrameTransforms" => assert!(v["transforms"][0]["timestamp"]["sec"].is_u64()),
+                "foxglove.SceneUpdate" => {
+                    let entities = v["entities"].as_array().expect("entities");
+                    assert!(entities.iter().all(|e| e["timestamp"]["sec"].is_u64() && e["id"].is_string()));
+                }
+                _ => assert!(v["timestamp"]["sec"].is_u64(), "{}: {v}", c.topic),
             }
         } else {
             assert_eq!(c.message_encoding, RAW_MESSAGE_ENCODING);
@@ -97,7 +102,9 @@ fn a_recorded_trial_reads_back_topic_by_topic_and_is_the_same_trial() {
     let plans = read.per_topic.get(&format!("{view}/goal")).copied().unwrap_or(0);
     assert!(plans >= 1 && plans < ticks, "{plans} plans");
     assert_eq!(read.per_topic.get(&format!("{view}/path")), Some(&plans));
-    assert_eq!(read.channels[&format!("{view}/path")].0, "foxglove.PosesInFrame");
+    for scene in ["goal", "path", "frontiers"] {
+        assert_eq!(read.channels[&format!("{view}/{scene}")].0, "foxglove.SceneUpdate", "{scene}");
+    }
     // Every 5 s of sim time (ticks 0, 50, ..., 300): 7 grids.
     assert_eq!(read.per_topic.get(&format!("{view}/map")), Some(&7));
     for suffix in ["truth", "odom", "scan", "pose", "map/update", "explorer"] {
@@ -108,6 +115,8 @@ fn a_recorded_trial_reads_back_topic_by_topic_and_is_the_same_trial() {
     let decisions = read.per_topic.get(&format!("{raw}/decision")).copied().unwrap_or(0);
     assert!(decisions >= recorded.goals.len() as u64 && decisions > 0, "{decisions} decisions");
     assert_eq!(read.per_topic.get(&format!("{view}/decision")), Some(&decisions));
+    assert_eq!(read.per_topic.get(&format!("{view}/frontiers")), Some(&decisions), "a frontier per decision");
+    assert_eq!(read.per_topic.get(&format!("{view}/segments")), None, "closest has no segments");
     assert_eq!(read.per_topic.get(&format!("{raw}/cmd")), Some(&(ticks - 1)), "no command in the last tick");
     assert_eq!(summary.messages, read.per_topic.values().sum::<u64>());
     assert_eq!(summary.per_topic, read.per_topic);

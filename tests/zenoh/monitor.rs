@@ -12,6 +12,7 @@ use explore::message::Termination;
 use explore::runtime::{
     ObserverFanOut, SimPace, TickMessages, TickObserver, TrialSetup, run_trial, run_trial_observed,
 };
+use explore::strategy::StrategyKind;
 use explore::transport::{
     MonitorEvent, MonitorOptions, RouterEndpoint, SessionOptions, TrialPublisher, new_run_id, run_monitor,
 };
@@ -33,6 +34,14 @@ fn free_port() -> u16 {
 /// The cave's first 30 s (301 ticks) with the true pose, seed `seed`.
 fn short_cave(seed: u64) -> (TrialConfig, TrialSetup) {
     crate::common::short_cave("truth", Some(seed))
+}
+
+/// [`short_cave`] with `closest-rr-seg`, whose decisions carry segments.
+fn short_segmented_cave(seed: u64) -> (TrialConfig, TrialSetup) {
+    let (mut config, setup) = short_cave(seed);
+    config.strategy = StrategyKind::ClosestRrSeg;
+    config.explorer.strategy.kind = StrategyKind::ClosestRrSeg;
+    (config, setup)
 }
 
 /// A monitor (`run_monitor`) on its own thread, connected to `endpoint`, serving Foxglove on a
@@ -80,16 +89,18 @@ fn run_published(config: TrialConfig, setup: TrialSetup, mut publisher: TrialPub
 fn the_monitor_bridges_every_published_trial_and_they_run_as_unwatched() {
     let port = free_port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
+    // The second trial segments its map (closest-rr-seg).
     let trials = [("mon-a", 1u64), ("mon-b", 2u64)];
+    let trial_of = |seed: u64| if seed == 2 { short_segmented_cave(seed) } else { short_cave(seed) };
     let unwatched: Vec<String> = trials
         .iter()
         .map(|(_, seed)| {
-            let (config, setup) = short_cave(*seed);
+            let (config, setup) = trial_of(*seed);
             run_trial(&config, &setup, |_| {}).summary.trajectory_sha256
         })
         .collect();
     let publisher = |trial: &str, seed: u64, router: RouterEndpoint| {
-        let (config, setup) = short_cave(seed);
+        let (config, setup) = trial_of(seed);
         let spec = TrialSpec::new(new_run_id(), trial, "robot1", setup.start, &config);
         let (publisher, _) = TrialPublisher::serve(&router, None, &spec).expect("publishes");
         (config, setup, publisher)
@@ -158,6 +169,37 @@ fn the_monitor_bridges_every_published_trial_and_they_run_as_unwatched() {
         let frames = &tf[0].1["transforms"];
         assert_eq!(frames[0]["child_frame_id"], format!("explore/{trial}/robot1/map"), "{frames}");
         assert!(received.contains_key(&format!("{prefix}/status")), "{trial}");
+        // The plan and the decision as scenes in the trial's map frame: a frontier only with a
+        // decision, and the last decision's drawn (the first may come before the client
+        // subscribed to either).
+        let times = |topic: &str| -> Vec<u64> {
+            received
+                .get(&format!("{prefix}/{topic}"))
+                .map_or(Vec::new(), |m| m.iter().map(|(t, _)| *t).collect())
+        };
+        let (decisions, frontiers) = (times("decision"), times("frontiers"));
+        let first_decision = *decisions.first().unwrap_or_else(|| panic!("{trial}: no decision"));
+        assert!(
+            frontiers.iter().filter(|t| **t >= first_decision).all(|t| decisions.contains(t)),
+            "{trial}: frontiers {frontiers:?}, decisions {decisions:?}"
+        );
+        assert!(frontiers.contains(decisions.last().expect("a decision")), "{trial}: the last frontier");
+        let frontiers = &received[&format!("{prefix}/frontiers")];
+        for scene in ["frontiers", "goal", "path"] {
+            let first = &received
+                .get(&format!("{prefix}/{scene}"))
+                .unwrap_or_else(|| panic!("{trial}: no {scene}"))[0]
+                .1;
+            assert_eq!(first["entities"][0]["frame_id"], format!("explore/{trial}/robot1/map"), "{scene}");
+        }
+        assert!(frontiers[0].1["entities"][0]["cubes"].as_array().is_some_and(|c| !c.is_empty()));
+        // Segments for the segmenting trial only, at most every map period.
+        let segments = received.get(&format!("{prefix}/segments")).map_or(0, Vec::len);
+        if trial == "mon-b" {
+            assert!((1..=7).contains(&segments), "{trial}: {segments} segment grids");
+        } else {
+            assert_eq!(segments, 0, "{trial}");
+        }
     }
     assert!(!received.contains_key("/tf"), "no trial's transforms on the shared /tf");
 }

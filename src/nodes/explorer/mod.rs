@@ -14,7 +14,7 @@ use crate::grid::{
 };
 use crate::mapping::MapReplica;
 use crate::message::{
-    Decision, ExplorerState, ExplorerStatus, Goal, GoalReason, MapUpdate, Path, PoseEstimate, Tick,
+    CellRun, Decision, ExplorerState, ExplorerStatus, Goal, GoalReason, MapUpdate, Path, PoseEstimate, Tick,
 };
 use crate::strategy::{ExplorationView, Strategy, StrategyConfig, decision_candidate};
 use rand_chacha::ChaCha8Rng;
@@ -97,6 +97,8 @@ pub struct ExplorerNode {
     unobservable: Vec<bool>,
     /// How many of `unobservable` are set.
     unobservable_cells: u32,
+    /// The cells `unobservable` discs were marked around, in marking order.
+    unobservable_centres: Vec<CellIndex>,
     /// Cells near the current path: those marked for `goal_revision`.
     corridor: CellMarks,
     /// The current path's cells, from the robot's cell to the goal.
@@ -125,6 +127,7 @@ impl ExplorerNode {
             frontiers: Vec::new(),
             unobservable: vec![false; n],
             unobservable_cells: 0,
+            unobservable_centres: Vec::new(),
             corridor: CellMarks::new(n),
             path_cells: Vec::new(),
             stuck: StuckRecovery::new(n),
@@ -284,9 +287,13 @@ impl ExplorerNode {
             robot_in_map: pose,
             frontier_cells: self.frontiers.len() as u32,
             unobservable_cells: self.unobservable_cells,
+            frontier: CellRun::runs_of(&self.frontiers, geometry.width),
+            unobservable_centres: self.unobservable_centres.clone(),
+            unobservable_radius_m: self.config.unobservable_radius_m,
             chosen: None,
             candidates: Vec::new(),
             dt: None,
+            segments: None,
         });
         if self.frontiers.is_empty() {
             self.state = ExplorerState::NoFrontier;

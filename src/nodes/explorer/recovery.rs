@@ -182,6 +182,7 @@ impl ExplorerNode {
         let geometry = *self.replica.grid().geometry();
         let r = (self.config.unobservable_radius_m / geometry.resolution_m).ceil() as i32;
         let c = geometry.cell_at(flat);
+        self.unobservable_centres.push(c);
         for dy in -r..=r {
             for dx in -r..=r {
                 if dx * dx + dy * dy <= r * r

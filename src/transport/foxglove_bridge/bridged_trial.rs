@@ -4,7 +4,7 @@
 use crate::codec::{self, WireMessage};
 use crate::geometry::Pose2;
 use crate::grid::ReflectionGrid;
-use crate::message::{MapUpdate, Tick};
+use crate::message::{Decision, MapUpdate, Tick};
 use crate::recording::{FoxgloveView, ViewTopic};
 use crate::trial_keys::TrialKeys;
 use foxglove::RawChannel;
@@ -12,6 +12,9 @@ use std::collections::{BTreeMap, VecDeque};
 use std::sync::Arc;
 
 use super::QUERY_TIMEOUT;
+
+/// Decisions kept while the map's geometry is not known yet (the first snapshot on its way).
+const PENDING_DECISIONS_MAX: usize = 16;
 
 /// `explore/<trial>/<robot>/<suffix>` split, the suffix possibly with slashes.
 pub(super) fn split_key(key: &str) -> Option<(&str, &str, &str)> {
@@ -39,6 +42,8 @@ pub(super) struct Bridged {
     pub(super) pending_updates: VecDeque<MapUpdate>,
     pub(super) truth: Option<Pose2>,
     pub(super) estimate: Pose2,
+    /// Decisions that came before the map's geometry (the first snapshot).
+    pending_decisions: VecDeque<Decision>,
 }
 
 impl Bridged {
@@ -56,6 +61,7 @@ impl Bridged {
             pending_updates: VecDeque::new(),
             truth: None,
             estimate: Pose2::default(),
+            pending_decisions: VecDeque::new(),
         }
     }
 
@@ -68,6 +74,57 @@ impl Bridged {
 }
 
 impl Bridged {
+    /// A decision's messages, for the topics a client subscribed to: the decision, the frontier
+    /// and, at most every map period, the segments. The last two need the map's geometry: until
+    /// the first snapshot they wait (the last [`PENDING_DECISIONS_MAX`]).
+    pub(super) fn decision_messages(&mut self, d: Decision) -> Vec<(ViewTopic, Tick, Vec<u8>)> {
+        let mut out = Vec::new();
+        if self.watched(ViewTopic::Decision)
+            && let Some(Ok(bytes)) = self.view.as_ref().map(|v| v.decision(d.tick, &d))
+        {
+            out.push((ViewTopic::Decision, d.tick, bytes));
+        }
+        if self.grid.is_none() {
+            if self.pending_decisions.len() >= PENDING_DECISIONS_MAX {
+                self.pending_decisions.pop_front();
+            }
+            self.pending_decisions.push_back(d);
+            return out;
+        }
+        self.draw_decision(&d, &mut out);
+        out
+    }
+
+    /// The frontiers and segments of the decisions that waited for the map's geometry.
+    pub(super) fn pending_decision_messages(&mut self) -> Vec<(ViewTopic, Tick, Vec<u8>)> {
+        let mut out = Vec::new();
+        for d in std::mem::take(&mut self.pending_decisions) {
+            self.draw_decision(&d, &mut out);
+        }
+        out
+    }
+
+    fn watched(&self, topic: ViewTopic) -> bool {
+        self.channels.get(&topic).is_some_and(|c| c.has_sinks())
+    }
+
+    fn draw_decision(&mut self, d: &Decision, out: &mut Vec<(ViewTopic, Tick, Vec<u8>)>) {
+        let (frontiers, segments) = (self.watched(ViewTopic::Frontiers), self.watched(ViewTopic::Segments));
+        let (Some(view), Some(geometry)) = (self.view.as_mut(), self.grid.as_ref().map(|g| *g.geometry()))
+        else {
+            return;
+        };
+        if frontiers && let Ok(bytes) = view.frontiers(d.tick, d, &geometry) {
+            out.push((ViewTopic::Frontiers, d.tick, bytes));
+        }
+        if let Some(s) = d.segments.as_ref().filter(|_| segments)
+            && view.segments_due(d.tick)
+            && let Ok(bytes) = view.segments(d.tick, s, &geometry)
+        {
+            out.push((ViewTopic::Segments, d.tick, bytes));
+        }
+    }
+
     pub(super) fn view_ref(&self) -> &FoxgloveView {
         self.view.as_ref().expect("a bridged trial's samples are handled once its view is made")
     }
