@@ -255,3 +255,29 @@ fn the_header_carries_the_message_s_own_kind() {
     assert_eq!(Header::parse(&bytes).unwrap(), Header { kind: MessageKind::TruePose, ..header });
     assert_eq!(decode::<TruePose>(&bytes, Some(2)).unwrap().1, truth(4));
 }
+
+/// The codec fuzzer's seeds (`fuzz/seeds/codec/`) are messages of this schema version that decode
+/// as the kind their header names, so that the fuzzer starts past the version check.
+#[test]
+fn the_fuzzer_s_codec_seeds_are_current_messages() {
+    use crate::message::{Decision, Scan, TrialStatus, TruePose};
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/seeds/codec");
+    let mut seen = Vec::new();
+    for entry in std::fs::read_dir(&dir).expect("the seeds") {
+        let path = entry.expect("an entry").path();
+        let bytes = std::fs::read(&path).expect("a seed");
+        let header = Header::parse(&bytes).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let decoded = match header.kind {
+            MessageKind::TruePose => decode::<TruePose>(&bytes, None).map(|_| ()),
+            MessageKind::Scan => decode::<Scan>(&bytes, None).map(|_| ()),
+            MessageKind::TrialStatus => decode::<TrialStatus>(&bytes, None).map(|_| ()),
+            MessageKind::TrialSpec => decode::<TrialSpec>(&bytes, None).map(|_| ()),
+            MessageKind::StartSignal => decode::<StartSignal>(&bytes, None).map(|_| ()),
+            MessageKind::Decision => decode::<Decision>(&bytes, None).map(|_| ()),
+            other => panic!("{}: no check for {other:?}", path.display()),
+        };
+        decoded.unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        seen.push(header.kind);
+    }
+    assert!(seen.len() >= 6 && seen.contains(&MessageKind::Decision), "{seen:?}");
+}
