@@ -46,7 +46,8 @@ pub struct ExperimentArgs {
     #[arg(long)]
     pub no_report: bool,
     /// Also serve remote workers (`explore worker --connect ...`) on this Zenoh endpoint, e.g.
-    /// tcp/0.0.0.0:7447; with it, --workers may be 0 (only remote workers run trials)
+    /// tcp/0.0.0.0:7447 (port 0: one the system picks, printed at the start); with it, --workers
+    /// may be 0 (only remote workers run trials)
     #[arg(long)]
     pub listen: Option<String>,
     /// Zenoh configuration file (JSON5) for serving remote workers; --listen overrides its endpoints
@@ -73,8 +74,12 @@ fn serve_remote(
     let options = RemoteOptions { session, file_bytes, out: out.to_path_buf() };
     let remote = RemoteSupervisor::start(experiment, options, local)
         .with_context(|| format!("serving remote workers ({described})"))?;
+    let on = match remote.listening() {
+        [] => described,
+        bound => format!("listen {}", bound.join(",")),
+    };
     tell!(
-        "serving remote workers on {described} (explore worker --connect ...); experiment key {}",
+        "serving remote workers on {on} (explore worker --connect ...); experiment key {}",
         remote.keys().root()
     );
     let session = remote.run(store, ui);
@@ -89,6 +94,7 @@ fn serve_remote(
 fn publish_router(
     args: &ExperimentArgs,
     remote: bool,
+    local_workers: usize,
 ) -> Result<(Option<(tokio::runtime::Runtime, zenoh::Session)>, String)> {
     use explore::transport::{RouterEndpoint, open_trial_session, zenoh_runtime};
     if remote {
@@ -98,6 +104,12 @@ fn publish_router(
                 args.file.display()
             )
         })?;
+        if listen.ends_with(":0") && local_workers > 0 {
+            bail!(
+                "{}: publish = true with local workers needs --listen with a port (its trials connect to it before it is bound), not {listen}",
+                args.file.display()
+            );
+        }
         return Ok((None, listen));
     }
     let runtime = zenoh_runtime().context("starting the tokio runtime")?;
@@ -198,10 +210,13 @@ pub fn experiment(args: ExperimentArgs) -> Result<()> {
     #[cfg(feature = "zenoh")]
     let _router = match experiment.publish {
         true => {
-            let (router, endpoint) = publish_router(&args, remote)?;
-            tell!(
-                "zenoh: the trials are published on {endpoint} while they run (explore monitor --connect {endpoint})"
-            );
+            let (router, endpoint) = publish_router(&args, remote, workers)?;
+            match endpoint.ends_with(":0") {
+                true => tell!("zenoh: the trials are published on the workers' network while they run"),
+                false => tell!(
+                    "zenoh: the trials are published on {endpoint} while they run (explore monitor --connect {endpoint})"
+                ),
+            }
             executor = executor.publishing_on(endpoint);
             router
         }

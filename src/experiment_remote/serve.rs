@@ -56,6 +56,11 @@ impl<'a> RemoteSupervisor<'a> {
         self.workers.keys()
     }
 
+    /// See [`RemoteWorkers::listening`].
+    pub fn listening(&self) -> &[String] {
+        self.workers.listening()
+    }
+
     /// Runs every trial without a result in `store` (on the local slots and [`REMOTE_SLOTS`]
     /// remote ones), then tells the workers for [`DONE_LINGER`] that the experiment is done.
     pub fn run(self, store: &mut ResultsStore, observer: &mut dyn ProgressObserver) -> RemoteSession {

@@ -5,7 +5,7 @@ use super::error::zenoh_err;
 use super::lease_book::Shared;
 use super::wire::{self, ExperimentOffer, LeaseReply, LeaseRequest, ResultReply, ResultReport};
 use super::{RemoteError, RemoteKeys};
-use crate::transport::{SessionOptions, open_session};
+use crate::transport::{SessionOptions, open_session_listening};
 use std::sync::Arc;
 use tokio::task::{JoinHandle, JoinSet};
 use tokio_util::sync::CancellationToken;
@@ -19,15 +19,16 @@ use zenoh::sample::{Sample, SampleKind};
 const MAX_HELD_REQUESTS: usize = 1024;
 
 /// Opens the session, declares the queryables, the workers' liveliness subscriber and the
-/// supervisor's token, and spawns one task per input, each ending when `stop` fires.
+/// supervisor's token, and spawns one task per input, each ending when `stop` fires. Returns the
+/// session, its listen endpoints as bound (a port 0 picked) and the tasks.
 pub(super) async fn serve(
     options: &SessionOptions,
     keys: &RemoteKeys,
     offer: ExperimentOffer,
     shared: &Arc<Shared>,
     stop: &CancellationToken,
-) -> Result<(Session, Vec<JoinHandle<()>>), RemoteError> {
-    let session = open_session(options).await?;
+) -> Result<(Session, Vec<String>, Vec<JoinHandle<()>>), RemoteError> {
+    let (session, listening) = open_session_listening(options).await?;
     let queryable = |key: String| {
         let session = &session;
         async move { session.declare_queryable(key.clone()).await.map_err(zenoh_err("declare a queryable", &key)) }
@@ -55,7 +56,7 @@ pub(super) async fn serve(
         tokio::spawn(serve_results(result, shared.clone(), stop.clone())),
         tokio::spawn(watch_workers(tokens, keys.clone(), shared.clone(), stop.clone(), token)),
     ];
-    Ok((session, tasks))
+    Ok((session, listening, tasks))
 }
 
 async fn reply(query: &Query, bytes: Vec<u8>) {

@@ -61,6 +61,8 @@ pub struct RemoteWorkers {
     stop: CancellationToken,
     tasks: Vec<JoinHandle<()>>,
     session: Option<Session>,
+    /// The session's listen endpoints as bound.
+    listening: Vec<String>,
     runtime: Option<tokio::runtime::Runtime>,
 }
 
@@ -111,7 +113,8 @@ impl RemoteWorkers {
             s.next_lease = now.map_or(0, |d| d.as_micros() as u64) << 8;
         }
         let stop = CancellationToken::new();
-        let (session, tasks) = runtime.block_on(serve(&options.session, &keys, offer, &shared, &stop))?;
+        let (session, listening, tasks) =
+            runtime.block_on(serve(&options.session, &keys, offer, &shared, &stop))?;
         Ok(Self {
             shared,
             local,
@@ -121,12 +124,19 @@ impl RemoteWorkers {
             stop,
             tasks,
             session: Some(session),
+            listening,
             runtime: Some(runtime),
         })
     }
 
     pub fn keys(&self) -> &RemoteKeys {
         &self.keys
+    }
+
+    /// The endpoints workers connect to: the session's listen endpoints, with the port the
+    /// system picked for a port 0.
+    pub fn listening(&self) -> &[String] {
+        &self.listening
     }
 
     pub fn stats(&self) -> RemoteStats {

@@ -4,8 +4,8 @@
 
 use super::{
     DeployFailure, DeployOutcome, InvalidKeySegment, LaunchOptions, NodeProcessError, NodeProcesses,
-    SessionOptions, TransportError, close_bounded, open_session, run_launcher, spawn_signal_handler,
-    validate_key_segment, zenoh_runtime,
+    SessionOptions, TransportError, close_bounded, open_session, open_session_listening, run_launcher,
+    spawn_signal_handler, validate_key_segment, zenoh_runtime,
 };
 use crate::config::TrialConfig;
 use crate::message::TrialStatus;
@@ -18,9 +18,6 @@ use tokio_util::sync::CancellationToken;
 /// The embedded router's port when nothing else is asked for and it is free: Zenoh's own
 /// default (zenohd listens on 7447).
 pub const DEFAULT_ROUTER_PORT: u16 = 7447;
-/// How many ports the embedded router tries when it picks its own: a port found free can be taken
-/// by another process (another trial starting at the same moment) before the router binds it.
-const EMBEDDED_PORT_TRIES: u32 = 8;
 /// How long node processes may take to exit after a trial that ended well (they send their final
 /// reports first); after a failure they are stopped at once.
 const NODE_EXIT_GRACE: Duration = Duration::from_secs(10);
@@ -32,7 +29,7 @@ pub const DEPLOY_REPORT_FILE: &str = "deploy.json";
 pub enum RouterEndpoint {
     /// Join this router (e.g. a zenohd on `tcp/HOST:7447`); the nodes connect to it too.
     Connect(String),
-    /// Embed a router listening on this endpoint.
+    /// Embed a router listening on this endpoint (`tcp/HOST:0`: on a port the system picks).
     Listen(String),
     /// Embed a router on loopback: [`DEFAULT_ROUTER_PORT`] if free, else a port the system
     /// reports free, tried again on another port if it was taken meanwhile.
@@ -85,14 +82,6 @@ fn loopback_endpoint(port: u16) -> String {
     format!("tcp/127.0.0.1:{port}")
 }
 
-/// A loopback port the system reports free now.
-fn free_loopback_port() -> Result<u16, DeployError> {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .map_err(|e| DeployError::Invalid(format!("finding a free loopback port: {e}")))
-}
-
 fn router_options(zenoh_config: Option<&Path>, listen: String) -> SessionOptions {
     SessionOptions {
         listen: vec![listen],
@@ -119,27 +108,25 @@ pub async fn open_trial_session(
             Ok((open_session(&session_options).await?, c.clone()))
         }
         RouterEndpoint::Listen(l) => {
-            Ok((open_session(&router_options(zenoh_config, l.clone())).await?, l.clone()))
+            let (session, mut bound) =
+                open_session_listening(&router_options(zenoh_config, l.clone())).await?;
+            Ok((session, bound.remove(0)))
         }
         RouterEndpoint::EmbeddedLoopback => {
-            let mut port = if std::net::TcpListener::bind(("127.0.0.1", DEFAULT_ROUTER_PORT)).is_ok() {
+            let port = if std::net::TcpListener::bind(("127.0.0.1", DEFAULT_ROUTER_PORT)).is_ok() {
                 DEFAULT_ROUTER_PORT
             } else {
-                free_loopback_port()?
+                0
             };
-            let mut tries = 1;
-            loop {
-                let endpoint = loopback_endpoint(port);
-                match open_session(&router_options(zenoh_config, endpoint.clone())).await {
-                    Ok(session) => return Ok((session, endpoint)),
-                    // The port was taken between the check and the bind: another one. A
-                    // configuration error fails every port alike and is reported after the tries.
-                    Err(e) if tries >= EMBEDDED_PORT_TRIES => return Err(e.into()),
-                    Err(_) => {
-                        tries += 1;
-                        port = free_loopback_port()?;
-                    }
+            match open_session_listening(&router_options(zenoh_config, loopback_endpoint(port))).await {
+                Ok((session, mut bound)) => Ok((session, bound.remove(0))),
+                // Zenoh's default port was taken between the check and the bind: a free one.
+                Err(_) if port != 0 => {
+                    let options = router_options(zenoh_config, loopback_endpoint(0));
+                    let (session, mut bound) = open_session_listening(&options).await?;
+                    Ok((session, bound.remove(0)))
                 }
+                Err(e) => Err(e.into()),
             }
         }
     }

@@ -94,6 +94,52 @@ pub async fn open_session(options: &SessionOptions) -> Result<zenoh::Session, Tr
         .map_err(|e| TransportError::Open { endpoints: options.describe(), message: e.to_string() })
 }
 
+/// How many ports a listen endpoint with port 0 tries: a port the system reports free can be
+/// taken by another process before Zenoh binds it.
+pub const FREE_PORT_TRIES: u32 = 8;
+
+/// `tcp/HOST:0` as `(HOST, the text before the port)`, the endpoints whose port the system picks.
+fn port_zero(endpoint: &str) -> Option<(String, &str)> {
+    let rest = endpoint.strip_prefix("tcp/")?;
+    let (host, port) = rest.rsplit_once(':')?;
+    (port == "0").then(|| {
+        (host.trim_start_matches('[').trim_end_matches(']').to_string(), &endpoint[..endpoint.len() - 1])
+    })
+}
+
+/// A port the system reports free on `host` now.
+fn free_port_on(host: &str) -> Result<u16, TransportError> {
+    std::net::TcpListener::bind((host, 0))
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .map_err(|e| TransportError::Config(format!("finding a free port on {host}: {e}")))
+}
+
+/// [`open_session`], where each listen endpoint `tcp/HOST:0` listens on a port the system reports
+/// free, and on another one if that was taken before Zenoh bound it (at most [`FREE_PORT_TRIES`]
+/// tries; Zenoh 1.x tells a listener's bound port only through its unstable API). Returns the
+/// session and its listen endpoints with the ports bound, to tell others.
+pub async fn open_session_listening(
+    options: &SessionOptions,
+) -> Result<(zenoh::Session, Vec<String>), TransportError> {
+    let mut tries = 1;
+    loop {
+        let mut resolved = options.clone();
+        for endpoint in &mut resolved.listen {
+            if let Some((host, prefix)) = port_zero(endpoint) {
+                *endpoint = format!("{prefix}{}", free_port_on(&host)?);
+            }
+        }
+        let picked = resolved.listen != options.listen;
+        match open_session(&resolved).await {
+            Ok(session) => return Ok((session, resolved.listen)),
+            // A port taken meanwhile: others. Any other error fails every try alike.
+            Err(TransportError::Open { .. }) if picked && tries < FREE_PORT_TRIES => tries += 1,
+            Err(e) => return Err(e),
+        }
+    }
+}
+
 /// `VmRSS` and `VmHWM` of this process in KiB (0 where /proc is not available).
 pub fn read_vm_kib() -> (u64, u64) {
     let text = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
@@ -104,4 +150,18 @@ pub fn read_vm_kib() -> (u64, u64) {
             .unwrap_or(0)
     };
     (field("VmRSS:"), field("VmHWM:"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_tcp_endpoints_with_port_0_are_picked() {
+        assert_eq!(port_zero("tcp/127.0.0.1:0"), Some(("127.0.0.1".into(), "tcp/127.0.0.1:")));
+        assert_eq!(port_zero("tcp/[::1]:0"), Some(("::1".into(), "tcp/[::1]:")));
+        for kept in ["tcp/127.0.0.1:7447", "tcp/127.0.0.1:10", "udp/127.0.0.1:0", "nonsense"] {
+            assert_eq!(port_zero(kept), None, "{kept}");
+        }
+    }
 }

@@ -8,19 +8,15 @@ use explore::codec::{self, Header, MessageKind, SCHEMA_VERSION, TrialSpec};
 use explore::message::TruePose;
 use explore::transport::{Channel, SessionOptions, TrialKeys, open_session};
 use serde_json::Value;
+use std::io::BufRead;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 const EXPLORE: &str = env!("CARGO_BIN_EXE_explore");
 
 /// What monitors may do to a running trial: `explore watch`, queries on the node stats.
 mod monitors;
-
-fn free_endpoint() -> String {
-    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-    format!("tcp/127.0.0.1:{}", l.local_addr().unwrap().port())
-}
 
 fn out_dir_path(name: &str) -> PathBuf {
     std::env::temp_dir().join(format!("explore-zenoh-test-{}-{name}", std::process::id()))
@@ -58,26 +54,75 @@ fn run_in_process(world: &str, strategy: &str, localization: &str, name: &str, e
     summary(&out)
 }
 
+/// A deployed trial's launcher (`explore run --deploy processes`), its stderr read as it comes.
+struct Launcher {
+    child: Child,
+    stderr: std::thread::JoinHandle<Vec<u8>>,
+}
+
+impl Launcher {
+    fn id(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// SIGKILL, and reaped.
+    fn kill(&mut self) {
+        self.child.kill().unwrap();
+        self.child.wait().unwrap();
+    }
+
+    /// [`wait_bounded`], with the whole of its stderr.
+    fn wait_bounded(self, limit: Duration) -> Output {
+        let mut o = wait_bounded(self.child, limit);
+        o.stderr = self.stderr.join().unwrap_or_default();
+        o
+    }
+}
+
+/// Starts the trial deployed as processes on a router at a loopback port the system picks;
+/// returns its launcher and the endpoint it reports (once it is listening there).
 fn spawn_deployed(
     world: &str,
     strategy: &str,
     localization: &str,
     out: &Path,
     extra: &[&str],
-) -> (Child, String) {
-    let endpoint = free_endpoint();
+) -> (Launcher, String) {
     let stall_timeout: &[&str] =
         if extra.contains(&"--stall-timeout-s") { &[] } else { &["--stall-timeout-s", "20"] };
-    let child = Command::new(EXPLORE)
+    let mut child = Command::new(EXPLORE)
         .args(run_args(world, strategy, localization, out))
-        .args(["--deploy", "processes", "--listen", &endpoint])
+        .args(["--deploy", "processes", "--listen", "tcp/127.0.0.1:0"])
         .args(stall_timeout)
         .args(extra)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    (child, endpoint)
+    let pipe = child.stderr.take().expect("piped stderr");
+    let (lines, rx) = std::sync::mpsc::channel();
+    let stderr = std::thread::spawn(move || {
+        let mut all = Vec::new();
+        for line in std::io::BufReader::new(pipe).lines().map_while(Result::ok) {
+            all.extend_from_slice(line.as_bytes());
+            all.push(b'\n');
+            let _ = lines.send(line);
+        }
+        all
+    });
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let endpoint = loop {
+        let left = deadline.saturating_duration_since(Instant::now());
+        let line = rx.recv_timeout(left).expect("the launcher reports its endpoint within 60 s");
+        if let Some(e) = line
+            .contains("nodes connect to")
+            .then(|| line.split_whitespace().find(|w| w.starts_with("tcp/127.0.0.1:")).map(str::to_string))
+        {
+            break e.unwrap_or_else(|| panic!("no endpoint in {line:?}"));
+        }
+    };
+    assert!(!endpoint.ends_with(":0"), "the bound port: {endpoint}");
+    (Launcher { child, stderr }, endpoint)
 }
 
 fn assert_same_result(a: &Value, b: &Value, what: &str) {
@@ -101,7 +146,7 @@ fn deployed_matches_in_process(world: &str, strategy: &str, localization: &str, 
     let reference = run_in_process(world, strategy, localization, &format!("{name}-inproc"), extra);
     let out = out_dir(&format!("{name}-proc"));
     let (child, _) = spawn_deployed(world, strategy, localization, &out, extra);
-    let o = wait_bounded(child, Duration::from_secs(600));
+    let o = child.wait_bounded(Duration::from_secs(600));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_same_result(&reference, &summary(&out), &name);
     let goals = |dir: &str| std::fs::read_to_string(out_dir_path(dir).join("goals.csv")).unwrap();
@@ -221,7 +266,7 @@ fn killing_a_node_ends_the_trial_with_its_name_and_leaves_no_process() {
     let (slam, _) = nodes.iter().find(|(_, c)| c.contains("explore-slam")).expect("slam node").clone();
     // SAFETY: SIGKILL to the test's own grandchild.
     unsafe { libc_kill(slam as i32, 9) };
-    let o = wait_bounded(child, Duration::from_secs(60));
+    let o = child.wait_bounded(Duration::from_secs(60));
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success(), "the trial should fail");
     // Noticed by the event (the node's exit or its liveliness token), not by the stall timeout.
@@ -279,7 +324,7 @@ fn a_hung_node_ends_the_trial_by_the_stall_timeout_naming_it_and_leaves_no_proce
     let _cleanup = KillOnDrop(slam);
     // SAFETY: SIGSTOP to the test's own grandchild.
     unsafe { libc_kill(slam as i32, 19) };
-    let o = wait_bounded(child, Duration::from_secs(60));
+    let o = child.wait_bounded(Duration::from_secs(60));
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success(), "the trial should fail");
     assert!(
@@ -298,8 +343,7 @@ fn killing_the_launcher_leaves_no_orphans() {
         spawn_deployed("hospital", "closest", "truth", &out, &["--trial", "kill-launcher", "--robot", "r1"]);
     let nodes = node_pids(child.id());
     wait_until_stepping(&endpoint, "kill-launcher", "r1");
-    child.kill().unwrap();
-    child.wait().unwrap();
+    child.kill();
     wait_gone(&nodes.iter().map(|(p, _)| *p).collect::<Vec<_>>(), Duration::from_secs(5));
 }
 
@@ -458,7 +502,7 @@ fn garbage_wrong_versions_kinds_runs_and_bodies_are_rejected_and_counted_exactly
         let _ = session.close().await;
         sent
     });
-    let o = wait_bounded(child, Duration::from_secs(120));
+    let o = child.wait_bounded(Duration::from_secs(120));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(
         sent,

@@ -27,8 +27,14 @@ const EXPLORE: &str = env!("CARGO_BIN_EXE_explore");
 /// The bound on any one phase: starting, bridging, receiving, ending.
 const PATIENCE: Duration = Duration::from_secs(60);
 
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+/// The loopback endpoint a log line names, with the port the system picked (never 0).
+fn endpoint_in(line: &str) -> String {
+    let endpoint = line
+        .split(|c: char| c.is_whitespace() || c == ';' || c == ',')
+        .find(|w| w.starts_with("tcp/127.0.0.1:"))
+        .unwrap_or_else(|| panic!("no endpoint in {line:?}"));
+    assert!(!endpoint.ends_with(":0"), "the bound port: {line}");
+    endpoint.to_string()
 }
 
 /// The cave's first 30 s (301 ticks) with the true pose, seed `seed`.
@@ -87,8 +93,6 @@ fn run_published(config: TrialConfig, setup: TrialSetup, mut publisher: TrialPub
 
 #[test]
 fn the_monitor_bridges_every_published_trial_and_they_run_as_unwatched() {
-    let port = free_port();
-    let endpoint = format!("tcp/127.0.0.1:{port}");
     // The second trial segments its map (closest-rr-seg).
     let trials = [("mon-a", 1u64), ("mon-b", 2u64)];
     let trial_of = |seed: u64| if seed == 2 { short_segmented_cave(seed) } else { short_cave(seed) };
@@ -102,11 +106,15 @@ fn the_monitor_bridges_every_published_trial_and_they_run_as_unwatched() {
     let publisher = |trial: &str, seed: u64, router: RouterEndpoint| {
         let (config, setup) = trial_of(seed);
         let spec = TrialSpec::new(new_run_id(), trial, "robot1", setup.start, &config);
-        let (publisher, _) = TrialPublisher::serve(&router, None, &spec).expect("publishes");
-        (config, setup, publisher)
+        let (publisher, endpoint) = TrialPublisher::serve(&router, None, &spec).expect("publishes");
+        (config, setup, publisher, endpoint)
     };
-    // The first trial hosts the router; the monitor and the second trial join it.
-    let first = publisher(trials[0].0, trials[0].1, RouterEndpoint::Listen(endpoint.clone()));
+    // The first trial hosts the router on a port the system picks; the monitor and the second
+    // trial join it there.
+    let (c, s, p, endpoint) =
+        publisher(trials[0].0, trials[0].1, RouterEndpoint::Listen("tcp/127.0.0.1:0".into()));
+    assert!(endpoint.starts_with("tcp/127.0.0.1:") && !endpoint.ends_with(":0"), "{endpoint}");
+    let first = (c, s, p);
     let (monitor, events_rx, stop) = start_monitor(&endpoint, &[], PATIENCE, false);
     let address = match events_rx.recv_timeout(PATIENCE).expect("the monitor starts") {
         MonitorEvent::Serving { address } => address,
@@ -114,7 +122,8 @@ fn the_monitor_bridges_every_published_trial_and_they_run_as_unwatched() {
     };
     let deadline = Instant::now() + PATIENCE;
     let mut client = FoxgloveClient::connect(address, deadline).expect("connects");
-    let second = publisher(trials[1].0, trials[1].1, RouterEndpoint::Connect(endpoint.clone()));
+    let (c, s, p, _) = publisher(trials[1].0, trials[1].1, RouterEndpoint::Connect(endpoint.clone()));
+    let second = (c, s, p);
     let runs: Vec<_> = [first, second]
         .into_iter()
         .map(|(config, setup, publisher)| {
@@ -233,12 +242,11 @@ fn line_with(lines: &mpsc::Receiver<String>, needle: &str, seen: &mut Vec<String
 
 #[test]
 fn explore_monitor_bridges_explore_run_publish() {
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let out = std::env::temp_dir().join(format!("explore-zenoh-test-{}-monitor-cli", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
     let mut run = Command::new(EXPLORE)
         .args(["run", "--world", "cave", "--localization", "truth", "--sim-time-cap-s", "40"])
-        .args(["--publish", "--listen", &endpoint, "--pace", "10", "--trial", "cli-mon", "--out"])
+        .args(["--publish", "--listen", "tcp/127.0.0.1:0", "--pace", "10", "--trial", "cli-mon", "--out"])
         .arg(&out)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -246,7 +254,8 @@ fn explore_monitor_bridges_explore_run_publish() {
         .expect("explore run starts");
     let run_lines = stderr_lines(&mut run);
     let mut seen = Vec::new();
-    line_with(&run_lines, "zenoh: publishing explore/cli-mon/robot1/", &mut seen);
+    let publishing = line_with(&run_lines, "zenoh: publishing explore/cli-mon/robot1/", &mut seen);
+    let endpoint = endpoint_in(&publishing);
     let mut monitor = Command::new(EXPLORE)
         .args(["monitor", "--connect", &endpoint, "--foxglove", "127.0.0.1:0", "--once", "cli-mon"])
         .stdout(Stdio::piped())
@@ -383,9 +392,8 @@ fn a_remote_worker_s_trials_publish_on_the_network_it_joined() {
     let file = dir.join("remote-published.toml");
     let text = "name = \"remote-published\"\nworlds = [\"hospital\"]\nstrategies = [\"closest\"]\nruns = 2\npublish = true\n\n[config.localization]\nmode = \"truth\"\n";
     std::fs::write(&file, text).expect("writes");
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let mut supervisor = Command::new(EXPLORE)
-        .args(["experiment", "--workers", "0", "--no-report", "--listen", &endpoint, "--out"])
+        .args(["experiment", "--workers", "0", "--no-report", "--listen", "tcp/127.0.0.1:0", "--out"])
         .arg(dir.join("out"))
         .arg(&file)
         .stdout(Stdio::null())
@@ -394,9 +402,9 @@ fn a_remote_worker_s_trials_publish_on_the_network_it_joined() {
         .expect("the supervisor starts");
     let lines = stderr_lines(&mut supervisor);
     let mut seen = Vec::new();
-    let said = line_with(&lines, "zenoh: the trials are published on ", &mut seen);
-    assert!(said.contains(&endpoint), "the supervisor's --listen endpoint: {said}");
-    line_with(&lines, "serving remote workers", &mut seen);
+    line_with(&lines, "zenoh: the trials are published on the workers' network", &mut seen);
+    let serving = line_with(&lines, "serving remote workers on listen tcp/127.0.0.1:", &mut seen);
+    let endpoint = endpoint_in(&serving);
     let (monitor, events_rx, stop) =
         start_monitor(&endpoint, &["remote-published-0", "remote-published-1"], PATIENCE * 2, true);
     let worker = Command::new(EXPLORE)

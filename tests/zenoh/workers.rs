@@ -26,7 +26,9 @@ fn write_experiment_text(dir: &Path, name: &str, body: &str) -> PathBuf {
     path
 }
 
-fn free_port() -> u16 {
+/// A loopback port nobody listens on (for the unreachable-supervisor case only: every listener
+/// of these tests takes a port the system picks and reports it).
+fn unused_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
 }
 
@@ -124,23 +126,29 @@ impl Drop for Proc {
     }
 }
 
-fn supervisor(file: &Path, out: &Path, port: u16, workers: &str) -> Proc {
-    let listen = format!("tcp/127.0.0.1:{port}");
+/// A supervisor listening on a loopback port the system picks; with the endpoint it reports.
+fn supervisor(file: &Path, out: &Path, workers: &str) -> (Proc, String) {
+    let listen = "tcp/127.0.0.1:0";
     let args =
-        ["experiment", file.to_str().unwrap(), "--workers", workers, "--quiet", "--listen", &listen, "--out"];
+        ["experiment", file.to_str().unwrap(), "--workers", workers, "--quiet", "--listen", listen, "--out"];
     let mut args: Vec<&str> = args.to_vec();
     args.push(out.to_str().unwrap());
     let mut p = Proc::spawn("supervisor", &args, &[]);
-    p.wait_line("serving remote workers", Duration::from_secs(60));
-    p
+    let line = p.wait_line("serving remote workers", Duration::from_secs(60));
+    let endpoint = line
+        .split_whitespace()
+        .find(|w| w.starts_with("tcp/127.0.0.1:"))
+        .unwrap_or_else(|| panic!("no endpoint in {line:?}"))
+        .to_string();
+    assert!(!endpoint.ends_with(":0"), "the bound port is reported: {line}");
+    (p, endpoint)
 }
 
-fn worker(name: &str, port: u16, out: &Path, env: &[(&str, &str)]) -> Proc {
-    let connect = format!("tcp/127.0.0.1:{port}");
+fn worker(name: &str, endpoint: &str, out: &Path, env: &[(&str, &str)]) -> Proc {
     let args = [
         "worker",
         "--connect",
-        &connect,
+        endpoint,
         "--slots",
         "1",
         "--id",
@@ -175,11 +183,10 @@ fn two_workers_over_loopback_give_the_results_of_a_local_run() {
     let expected = by_index(&results(&local));
     assert_eq!(expected.len(), 4);
 
-    let port = free_port();
     let out = dir.join("remote");
-    let mut sup = supervisor(&file, &out, port, "0");
-    let mut w1 = worker("w1", port, &dir.join("w1"), &[]);
-    let mut w2 = worker("w2", port, &dir.join("w2"), &[]);
+    let (mut sup, endpoint) = supervisor(&file, &out, "0");
+    let mut w1 = worker("w1", &endpoint, &dir.join("w1"), &[]);
+    let mut w2 = worker("w2", &endpoint, &dir.join("w2"), &[]);
     assert!(sup.wait(LIMIT), "supervisor failed:\n{}", sup.log());
     assert!(w1.wait(Duration::from_secs(30)), "w1:\n{}", w1.log());
     assert!(w2.wait(Duration::from_secs(30)), "w2:\n{}", w2.log());
@@ -205,13 +212,12 @@ fn two_workers_over_loopback_give_the_results_of_a_local_run() {
 fn a_killed_worker_s_trial_is_run_again_elsewhere_and_recorded_once() {
     let dir = scratch_dir("remote", "kill");
     let file = write_experiment(&dir, "kill");
-    let port = free_port();
     let out = dir.join("out");
-    let mut sup = supervisor(&file, &out, port, "0");
+    let (mut sup, endpoint) = supervisor(&file, &out, "0");
     // Trial 1 hangs on its first attempt, on whichever worker gets it.
     let fault = [("EXPLORE_TRIAL_FAULT", "hang:1")];
     let (d1, d2) = (dir.join("w1"), dir.join("w2"));
-    let mut workers = [worker("w1", port, &d1, &fault), worker("w2", port, &d2, &fault)];
+    let mut workers = [worker("w1", &endpoint, &d1, &fault), worker("w2", &endpoint, &d2, &fault)];
     let start = Instant::now();
     let victim = loop {
         if let Some(i) = workers.iter_mut().position(|w| {
@@ -259,10 +265,9 @@ fn a_remote_trial_past_its_time_limit_is_killed_and_run_again() {
     // Past the hung trial's limit only: the healthy ones take a second or two, several when loaded.
     let body = TINY.replace("time_limit_s = 120.0", "time_limit_s = 20.0");
     let file = write_experiment_text(&dir, "limit", &body);
-    let port = free_port();
     let out = dir.join("out");
-    let mut sup = supervisor(&file, &out, port, "0");
-    let mut w = worker("w1", port, &dir.join("w1"), &[("EXPLORE_TRIAL_FAULT", "hang:2")]);
+    let (mut sup, endpoint) = supervisor(&file, &out, "0");
+    let mut w = worker("w1", &endpoint, &dir.join("w1"), &[("EXPLORE_TRIAL_FAULT", "hang:2")]);
     assert!(sup.wait(LIMIT), "supervisor failed:\n{}", sup.log());
     assert!(w.wait(Duration::from_secs(30)), "{}", w.log());
     let log = sup.log();
@@ -282,13 +287,11 @@ fn a_result_for_a_trial_the_worker_was_not_given_is_rejected() {
     use explore::transport::{SessionOptions, open_session};
     let dir = scratch_dir("remote", "foreign");
     let file = write_experiment(&dir, "foreign");
-    let port = free_port();
     let out = dir.join("out");
-    let mut sup = supervisor(&file, &out, port, "0");
+    let (mut sup, endpoint) = supervisor(&file, &out, "0");
     let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
     let reply = runtime.block_on(async {
-        let options =
-            SessionOptions { connect: vec![format!("tcp/127.0.0.1:{port}")], ..SessionOptions::default() };
+        let options = SessionOptions { connect: vec![endpoint.clone()], ..SessionOptions::default() };
         let session = tokio::time::timeout(Duration::from_secs(20), open_session(&options))
             .await
             .expect("bounded")
@@ -319,7 +322,7 @@ fn a_result_for_a_trial_the_worker_was_not_given_is_rejected() {
         other => panic!("expected a rejection, got {other:?}"),
     }
     // The experiment still runs to its end, every trial once.
-    let mut w = worker("w1", port, &dir.join("w1"), &[]);
+    let mut w = worker("w1", &endpoint, &dir.join("w1"), &[]);
     assert!(sup.wait(LIMIT), "supervisor failed:\n{}", sup.log());
     assert!(w.wait(Duration::from_secs(30)), "{}", w.log());
     let log = sup.log();
@@ -336,7 +339,7 @@ fn bad_endpoints_are_clear_errors_at_start_up() {
     let f = file.to_str().unwrap();
     let o = dir.join("o");
     let o = o.to_str().unwrap();
-    let port = free_port();
+    let port = unused_port();
     let unreachable = format!("tcp/127.0.0.1:{port}");
     let cases: [(&[&str], &str); 4] = [
         (&["worker", "--connect", &unreachable, "--patience-s", "1"], "no supervisor"),

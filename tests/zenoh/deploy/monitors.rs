@@ -17,7 +17,7 @@ fn watch_started_mid_trial_gets_the_map_snapshot_and_live_updates() {
         .spawn()
         .unwrap();
     let w = wait_bounded(watch, Duration::from_secs(150));
-    let o = wait_bounded(child, Duration::from_secs(300));
+    let o = child.wait_bounded(Duration::from_secs(300));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stdout = String::from_utf8_lossy(&w.stdout);
     assert!(w.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&w.stderr));
@@ -52,7 +52,7 @@ fn a_monitor_querying_node_stats_during_and_after_the_trial_changes_nothing() {
     let reference = run_in_process("cave", "closest", "truth", "stats-monitor-inproc", &[]);
     let out = out_dir("stats-monitor-proc");
     let (child, endpoint) = spawn_deployed("cave", "closest", "truth", &out, &["--trial", "monitored"]);
-    let trial = std::thread::spawn(move || wait_bounded(child, Duration::from_secs(300)));
+    let trial = std::thread::spawn(move || child.wait_bounded(Duration::from_secs(300)));
     let keys = TrialKeys::new("monitored", "robot1").unwrap();
     let answered = runtime().block_on(async {
         let session = client(&endpoint).await;
@@ -135,7 +135,7 @@ fn a_stopped_watch_neither_stalls_nor_changes_the_trial() {
     rx.recv_timeout(Duration::from_secs(60)).expect("the watch took the map snapshot");
     // SAFETY: SIGSTOP to the test's own child.
     unsafe { super::libc_kill(watch.id() as i32, 19) };
-    let o = wait_bounded(child, Duration::from_secs(300));
+    let o = child.wait_bounded(Duration::from_secs(300));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_same_result(&reference, &summary(&out), "with a stopped watch");
     let _ = watch.kill();
