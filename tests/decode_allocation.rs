@@ -21,19 +21,23 @@ struct Peak;
 static HELD: AtomicUsize = AtomicUsize::new(0);
 static PEAK: AtomicUsize = AtomicUsize::new(0);
 
+// SAFETY: every call is passed on to the system allocator unchanged; the counters only watch.
 unsafe impl GlobalAlloc for Peak {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
         let held = HELD.fetch_add(layout.size(), Ordering::SeqCst) + layout.size();
         PEAK.fetch_max(held, Ordering::SeqCst);
+        // SAFETY: the caller's layout, as GlobalAlloc::alloc requires, passed on.
         unsafe { System.alloc(layout) }
     }
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
         let held = HELD.fetch_add(layout.size(), Ordering::SeqCst) + layout.size();
         PEAK.fetch_max(held, Ordering::SeqCst);
+        // SAFETY: as alloc.
         unsafe { System.alloc_zeroed(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         HELD.fetch_sub(layout.size(), Ordering::SeqCst);
+        // SAFETY: a pointer this allocator (that is, the system's) gave out, with its layout.
         unsafe { System.dealloc(ptr, layout) }
     }
 }

@@ -1,3 +1,7 @@
+//! [`run_kernels`]: the grid kernels timed on a world's own grid, each answer checked first ([`BenchError`]):
+//! distance transform, reachability, frontier extraction, the re-checking test, ray casting (grid traversal
+//! and parry2d) and scan integration; medians in a [`KernelReport`].
+
 use crate::geometry::{LaserConfig, Pose2};
 use crate::grid::{
     CellCounts, DistanceTransform, GridGeometry, ReachabilityMap, ReflectionGrid, TraversabilityMap,

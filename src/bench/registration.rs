@@ -1,3 +1,7 @@
+//! [`register_scan_pairs`]: ICP registration of scans taken at known offsets from a reference pose against
+//! the map of the reference's scan, each a [`PairRegistration`] with its error and time; the offsets of the
+//! accuracy test are [`offsets_up_to_20cm_5deg`].
+
 use crate::geometry::{LaserConfig, Pose2, normalize_angle_rad};
 use crate::message::TruePose;
 use crate::nodes::SensorNode;

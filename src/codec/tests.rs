@@ -1,3 +1,6 @@
+//! Unit tests of the codec: bit-exact round trips, the header layout, body sizes and kind numbers that
+//! `PROTOCOL.md` documents, bad payloads rejected and counted with their reason, and the fuzzer's seeds.
+
 use super::*;
 use crate::geometry::Pose2;
 use crate::message::{ExplorerState, ExplorerStatus, ScanInsertion};

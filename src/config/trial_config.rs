@@ -1,3 +1,7 @@
+//! [`TrialConfig`]: a trial's configuration resolved from a [`TrialFile`] ([`TrialConfig::resolve`]), every
+//! value validated ([`ConfigError`] names the key), and the map geometry, localization and explorer nodes
+//! every runtime builds from it.
+
 use super::TrialFile;
 use super::trial_file::StartValue;
 use crate::geometry::{LaserConfig, Pose2};

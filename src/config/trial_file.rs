@@ -1,3 +1,7 @@
+//! [`TrialFile`]: a trial configuration as written in TOML, one section per table (`[trial]`, `[laser]`,
+//! `[drive]`, `[odometry]`, `[map]`, `[explorer]`, `[dt]`, `[localization]`, `[slam]`), every key optional
+//! and unknown keys rejected.
+
 use serde::Deserialize;
 
 /// The raw trial configuration as written in a TOML file: every key optional.

@@ -1,3 +1,6 @@
+//! [`CoverageReference`]: the world's free cells that the robot's footprint can reach from the start, and a
+//! map's coverage: the fraction of them it has observed (in the world frame or, aligned, in another).
+
 use crate::geometry::WorldPoint;
 use crate::grid::{DistanceTransform, ReflectionGrid};
 use crate::world::{World, clearance_sq_cells};

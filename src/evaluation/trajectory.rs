@@ -1,3 +1,6 @@
+//! [`TrajectoryRecorder`]: the trajectory tick by tick ([`TrajectoryRow`]: true pose and estimate), the
+//! distance travelled by the true pose (the path length of Holz et al. 2010, sec. 3.1) and its SHA-256.
+
 use crate::geometry::Pose2;
 use crate::message::Tick;
 use serde::Serialize;

@@ -1,3 +1,6 @@
+//! [`ExperimentFile`]: an experiment as written in TOML (worlds, strategies as names or [`StrategyEntry`]
+//! tables, seeds, [`SweepEntry`] parameter sweeps, trial-configuration overrides), before it is resolved.
+
 use serde::Deserialize;
 
 /// The raw experiment as written in a TOML file (`config/experiments/*.toml`); unknown keys are

@@ -1,3 +1,6 @@
+//! [`Experiment`]: an [`ExperimentFile`] checked and expanded into its [`PlannedTrial`]s in a stable order
+//! (world, strategy, sweep values, seed), each with its merged overrides and resolved trial configuration.
+
 use super::experiment_file::{ExperimentFile, StrategyEntry, SweepEntry};
 use super::result_line::SweepSetting;
 use crate::config::{ConfigError, TrialConfig, TrialFile};

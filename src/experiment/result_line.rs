@@ -1,3 +1,6 @@
+//! [`TrialResultLine`]: one line of `results.jsonl`, a trial's outcome ([`ResultStatus`], the
+//! [`TrialMetrics`] kept from its `summary.json`) with what reproduces it ([`reproduce_command`]).
+
 use super::plan::{Experiment, PlannedTrial};
 use crate::message::Termination;
 use crate::runtime::TrialSummary;

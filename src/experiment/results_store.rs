@@ -1,3 +1,7 @@
+//! [`ResultsStore`]: an experiment's `results.jsonl`, locked for one writer, each trial's result appended at
+//! most once and synced before it is acknowledged; a torn last line is cut off on opening ([`TornTail`]), and
+//! [`read_results`] reads the file without writing.
+
 use super::result_line::TrialResultLine;
 use std::collections::BTreeMap;
 use std::fs::{self, File, OpenOptions};

@@ -1,3 +1,7 @@
+//! The supervisor's session log, [`SESSIONS_FILE`]: a [`SessionRecord`] at each session's start and end,
+//! appended durably ([`append_session`]) and read back ([`read_sessions`]) for the report's wall time and
+//! throughput.
+
 use super::results_store::ResultsError;
 use serde::{Deserialize, Serialize};
 use std::fs::OpenOptions;

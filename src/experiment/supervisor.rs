@@ -1,3 +1,7 @@
+//! [`supervise`]: runs an experiment's trials that have no result on parallel worker threads through a
+//! [`TrialExecutor`], retries failed attempts up to `max_attempts`, appends each result once to the
+//! [`ResultsStore`] and tells a [`ProgressObserver`] how it goes.
+
 use super::plan::{Experiment, PlannedTrial};
 use super::result_line::{ResultStatus, TrialResultLine};
 use super::results_store::{ResultsError, ResultsStore};

@@ -1,3 +1,6 @@
+//! [`WorkQueue`]: the supervisor's thread-safe queue of trial attempts waiting and under way, each handed
+//! out as a [`Lease`] that only its holder can complete.
+
 use std::collections::{HashMap, VecDeque};
 use std::sync::{Condvar, Mutex};
 

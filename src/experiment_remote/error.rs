@@ -1,3 +1,6 @@
+//! [`RemoteError`]: what goes wrong between the supervisor and its remote workers (the transport, Zenoh
+//! calls, payloads, no supervisor answering, an invalid worker id).
+
 use crate::transport::TransportError;
 
 /// What goes wrong between the supervisor and its remote workers.

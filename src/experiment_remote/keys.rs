@@ -1,3 +1,6 @@
+//! [`RemoteKeys`]: the key expressions of one experiment under `explore/experiment/<id>` (info, lease,
+//! result, liveliness tokens), the id from [`experiment_id`], worker ids checked by [`validate_worker_id`].
+
 use super::RemoteError;
 
 /// The first 16 hex digits of an experiment's SHA-256: its segment in the key space.

@@ -1,3 +1,5 @@
+//! [`WorldPoint`]: a point in the world (map) frame, in metres.
+
 use serde::{Deserialize, Serialize};
 
 /// A point in the world (map) frame, in metres. Distinct from [`crate::grid::CellIndex`] on purpose:

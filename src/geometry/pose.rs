@@ -1,3 +1,6 @@
+//! [`Pose2`]: a planar pose in metres and radians, with composition (`⊕`), the motion between two poses and
+//! point transforms; [`normalize_angle_rad`] wraps angles to `(-pi, pi]`.
+
 use super::WorldPoint;
 use nalgebra::{Isometry2, Vector2};
 use serde::{Deserialize, Serialize};

@@ -1,3 +1,6 @@
+//! [`CellIndex`]: integer cell coordinates on a grid, and [`NEIGHBOURS_8`], the 8-neighbourhood in the
+//! order every grid kernel uses.
+
 use serde::{Deserialize, Serialize};
 
 /// Integer cell coordinates on a [`super::GridGeometry`]: column `x`, row `y` (row 0 at the bottom).

@@ -1,3 +1,6 @@
+//! [`GridGeometry`]: where a grid lies in its frame (origin, cell size, size in cells) and the conversions
+//! between world points, cells and flat indices; the conventions are in [`crate::grid`].
+
 use super::CellIndex;
 use crate::geometry::WorldPoint;
 use serde::{Deserialize, Serialize};

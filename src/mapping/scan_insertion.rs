@@ -1,3 +1,7 @@
+//! The ray model of the reflection grid (Holz et al. 2010, sec. 2.1): [`integrate_scan`] counts a miss in
+//! every cell a beam passes and a hit where it returns, [`retract_scan`] takes that back, and a
+//! [`MapReplica`] follows the map owner's [`MapUpdate`]s, rebases included.
+
 use crate::geometry::{Pose2, WorldPoint};
 use crate::grid::ReflectionGrid;
 use crate::message::{MapUpdate, Scan, ScanInsertion};

@@ -1,3 +1,5 @@
+//! [`VelocityCommand`]: the differential drive's linear and angular velocity in one tick, in the robot frame.
+
 use super::Tick;
 use serde::{Deserialize, Serialize};
 

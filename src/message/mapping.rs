@@ -1,3 +1,7 @@
+//! Localization's messages: the [`PoseEstimate`], and the [`MapUpdate`] by which every replica keeps its
+//! reflection grid identical to the owner's ([`ScanInsertion`]s, [`RebasedInsertion`]s after a loop
+//! closure, [`CellUpdate`]s).
+
 use super::{Scan, Tick};
 use crate::geometry::Pose2;
 use crate::grid::CellCounts;

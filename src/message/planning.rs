@@ -1,3 +1,6 @@
+//! The explorer's messages: the next best view ([`Goal`], with its [`GoalReason`]), the [`Path`] to it,
+//! and the [`ExplorerStatus`] of every tick ([`ExplorerState`]: exploring, no frontier left, stuck).
+
 use super::Tick;
 use crate::geometry::WorldPoint;
 use crate::grid::CellIndex;

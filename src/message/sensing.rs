@@ -1,3 +1,6 @@
+//! What the simulation publishes: the robot's [`TruePose`], one laser [`Scan`] in the robot frame (REP 117
+//! readings) and wheel [`Odometry`].
+
 use super::Tick;
 use crate::geometry::Pose2;
 use serde::{Deserialize, Serialize};

@@ -1,3 +1,6 @@
+//! [`TrialStatus`]: the trial's progress, published once per tick, with its [`TrialState`] and, once it has
+//! ended, its [`Termination`] (`no_frontier` being the paper's criterion, Holz et al. 2010, sec. 3.1).
+
 use super::Tick;
 use serde::{Deserialize, Serialize};
 

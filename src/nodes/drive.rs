@@ -1,3 +1,7 @@
+//! [`DriveNode`]: the simulated differential drive of Holz et al. 2010, sec. 3.1 (path follower, unicycle
+//! kinematics under velocity and acceleration limits, a circular footprint the world stops, noisy wheel
+//! odometry, [`OdometryNoise`]), configured by [`DriveConfig`].
+
 use super::path_follower::{PathFollower, PathFollowerConfig};
 use super::rng_stream;
 use crate::geometry::{Pose2, normalize_angle_rad};

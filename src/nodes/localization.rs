@@ -1,3 +1,7 @@
+//! [`LocalizationNode`]: owns the reflection grid (Holz et al. 2010, sec. 2.1) and publishes each tick's
+//! [`PoseEstimate`] and [`MapUpdate`], the pose passed through from the truth or registered by ICP SLAM
+//! ([`LocalizationMode`]); [`MapConfig`] sizes the map.
+
 use crate::geometry::{Pose2, WorldPoint};
 use crate::grid::{GridGeometry, ReflectionGrid};
 use crate::mapping::MapReplica;

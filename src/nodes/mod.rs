@@ -12,7 +12,7 @@ pub use crate::geometry::LaserConfig;
 pub use drive::{DriveConfig, DriveNode, DriveOutput, OdometryNoise};
 pub use explorer::{
     BUMPED_AHEAD_M, BUMPED_EXPIRY_S, BUMPED_RADIUS_M, ExplorerConfig, ExplorerNode, ExplorerOutput,
-    STUCK_DISTANCE_M, STUCK_TIME_S,
+    MAX_STUCK_ATTEMPTS_DEFAULT, STUCK_DISTANCE_M, STUCK_TIME_S, UNOBSERVABLE_RADIUS_DEFAULT_M,
 };
 pub use localization::{
     LocalizationConfig, LocalizationMode, LocalizationNode, LocalizationOutput, LocalizationStats, MapConfig,

@@ -1,3 +1,6 @@
+//! [`SensorNode`]: the simulated laser scanner (by default the SICK LMS 200 of Holz et al. 2010, sec. 3.1),
+//! one scan per tick cast from the true pose on the world's ground truth, with seeded Gaussian range noise.
+
 use super::rng_stream;
 use crate::geometry::LaserConfig;
 use crate::message::{Scan, TruePose};

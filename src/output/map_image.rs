@@ -1,3 +1,6 @@
+//! [`render_map`]: a trial's map as a [`MapImage`] (`map.png`) like Holz et al. 2010, Figs. 1 and 5:
+//! reflection probability in grey levels, the true trajectory with its start and end, and the goals.
+
 use crate::evaluation::TrajectoryRow;
 use crate::geometry::WorldPoint;
 use crate::grid::{GridGeometry, ReflectionGrid};

@@ -1,3 +1,7 @@
+//! [`write_trial_outputs`]: a trial's files, each written atomically: `summary.json`, `trajectory.csv`, the
+//! TUM trajectories ([`tum_trajectory`]), `goals.csv`, `map.png`, the map_server map and, for
+//! `closest-rr-seg`, `segments.png`.
+
 use super::map_file::{map_pgm, map_yaml};
 use super::map_image::render_map;
 use crate::runtime::TrialResult;

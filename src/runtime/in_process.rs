@@ -1,3 +1,7 @@
+//! The in-process runtime: [`run_trial`] runs a whole trial in one thread, node after node and tick after
+//! tick, without sleeping; a [`TickObserver`] (several through [`ObserverFanOut`]) sees each tick's
+//! [`TickMessages`].
+
 use super::trial_record::{NodeCounters, TrialRecord};
 use super::trial_result::{NodeTiming, TrialResult};
 use crate::config::TrialConfig;

@@ -1,3 +1,7 @@
+//! [`TrialRecord`]: a trial's runtime-independent bookkeeping (trajectory, goals, coverage curve, the status
+//! of each tick) and its final [`TrialResult`]; [`termination_at`] is the one rule for when a trial ends
+//! (no frontier left, Holz et al. 2010, sec. 3.1; stuck; the sim-time cap).
+
 use super::in_process::TrialSetup;
 use super::run_digest::RunDigest;
 use super::trial_result::{CoverageSample, NodeTiming, TrajectoryError, TrialResult, TrialSummary};

@@ -1,3 +1,6 @@
+//! [`TrialResult`]: everything a trial produced, its [`TrialSummary`] (`summary.json`) with the coverage
+//! curve's [`CoverageSample`]s and each node's [`NodeTiming`], and the estimate's [`TrajectoryError`].
+
 use crate::config::TrialConfig;
 use crate::evaluation::{RelativePoseError, TrajectoryRow};
 use crate::geometry::Pose2;

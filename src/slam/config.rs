@@ -1,3 +1,7 @@
+//! [`SlamConfig`]: the parameters of the ICP scan-to-map registration and its point map (Holz et al. 2010,
+//! sec. 2.1), each default a named constant with its reason, and the odometry noise the estimator assumes
+//! ([`OdometryModel`]).
+
 use serde::{Deserialize, Serialize};
 
 /// Minimum distance between two points of the map's point cloud: a new point is stored only when

@@ -1,3 +1,7 @@
+//! Point-to-line ICP of a scan against the point map (Holz et al. 2010, sec. 2.1): [`register`] from the
+//! odometry prediction, [`register_with_prior`] with the prediction's information as a [`PosePrior`]; each
+//! gives an [`IcpOutcome`].
+
 use super::{PointMap, ScanPoints, SlamConfig, Surface};
 use crate::geometry::{Pose2, WorldPoint, normalize_angle_rad};
 use nalgebra::{Matrix3, Vector3};
@@ -145,7 +149,7 @@ fn accumulate(scan: &ScanPoints, map: &PointMap, pose: Pose2, gate_m: f64, beyon
 /// Registers `scan` (robot frame) against `map` by Gauss-Newton ICP from `prediction`: nearest
 /// stored point as correspondence, rejected beyond a gate that halves per iteration from
 /// `correspondence_start_m` to `correspondence_end_m`, directions the scan leaves unconstrained
-/// held at the prediction (see [`solve_nondegenerate`]), converged when a step at the
+/// held at the prediction (see `solve_nondegenerate`), converged when a step at the
 /// final gate moves less than the convergence thresholds.
 pub fn register(scan: &ScanPoints, map: &PointMap, prediction: Pose2, config: &SlamConfig) -> IcpOutcome {
     register_with_prior(scan, map, prediction, None, config)

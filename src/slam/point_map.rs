@@ -1,3 +1,6 @@
+//! [`PointMap`]: the point-cloud map of Holz et al. 2010, sec. 2.1 (a point added only when none lies within
+//! the minimum distance), with each point's [`Surface`] and a nearest-point grid for ICP's correspondences.
+
 use crate::geometry::WorldPoint;
 use crate::grid::GridGeometry;
 

@@ -1,3 +1,6 @@
+//! [`ScanPoints`]: a scan's returns as points in the robot frame, the input of ICP, with its invalid
+//! readings counted.
+
 use crate::geometry::WorldPoint;
 use crate::message::Scan;
 

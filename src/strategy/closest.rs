@@ -1,3 +1,6 @@
+//! [`ClosestFrontier`]: the strategies `closest` and `closest-rr` (Holz et al. 2010, Fig. 3 step 5; with
+//! repetitive re-checking, sec. 2.3), and [`closest_of`], the closest of a set of candidates by path cost.
+
 use super::{ExplorationView, GoalChoice, Strategy, StrategyKind};
 use crate::grid::ReflectionGrid;
 use crate::message::GoalReason;

@@ -1,3 +1,6 @@
+//! [`RandomFrontier`]: the Random Frontier baseline of Holz et al. 2010, sec. 3.2, the next goal drawn
+//! uniformly from the current frontier cells.
+
 use super::{ExplorationView, GoalChoice, Strategy, StrategyKind};
 use crate::message::GoalReason;
 use rand::Rng;

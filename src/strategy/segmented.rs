@@ -1,3 +1,7 @@
+//! [`SegmentedClosestFrontier`]: the strategy `closest-rr-seg` (Holz et al. 2010, sec. 2.4), the closest
+//! frontier with repetitive re-checking, preferring those in the robot's map segment; [`segment_known_space`]
+//! segments the map's known-free space.
+
 use super::{ExplorationView, GoalChoice, Strategy, StrategyKind, closest_candidates, closest_of};
 use crate::grid::{CellIndex, ReflectionGrid};
 use crate::message::{DECISION_CANDIDATES_MAX, Decision, DecisionCandidate, GoalReason, SegmentLabels};

@@ -1,3 +1,5 @@
+//! [`TransportError`]: what ends a node, the launcher or a monitor of the Zenoh deployment.
+
 use super::InvalidKeySegment;
 use crate::codec::CodecError;
 use crate::message::Tick;

@@ -1,3 +1,6 @@
+//! [`TickBuffer`]: a node's inputs buffered by tick, so that it acts on tick `k` only once they are all
+//! there, whatever their arrival order; stale and far-ahead payloads are refused ([`SlotRefusal`]).
+
 use crate::message::Tick;
 use std::collections::BTreeMap;
 

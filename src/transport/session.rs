@@ -1,3 +1,6 @@
+//! Joining the Zenoh network: [`SessionOptions`], [`open_session`] and [`open_session_listening`] (port 0
+//! made a free port); the processes' tokio runtime ([`zenoh_runtime`]) and memory use ([`read_vm_kib`]).
+
 use super::TransportError;
 use std::path::PathBuf;
 

@@ -25,7 +25,7 @@ pub const BUMPED_EXPIRY_S: f64 = 60.0;
 /// new series: the robot got somewhere in between.
 const STUCK_SERIES_RESET_M: f64 = 1.0;
 /// Consecutive stuck events (each after [`STUCK_TIME_S`] without progress, each followed by a
-/// replan around the marked cells) within [`STUCK_SERIES_RESET_M`] and without reaching a goal,
+/// replan around the marked cells) within `STUCK_SERIES_RESET_M` and without reaching a goal,
 /// after which the explorer gives up with termination `stuck`: 12 attempts are at least a minute
 /// of sim time, enough to try every way around a blockage a bumper would find, and the trial
 /// ends well before any time cap instead of staying wedged for an hour.
