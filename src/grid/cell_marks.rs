@@ -51,4 +51,15 @@ mod tests {
         m.mark(5, 2);
         assert!(m.is_marked(5, 2) && !m.is_marked(70, 2) && !m.is_marked(5, 1));
     }
+
+    #[test]
+    fn marking_beyond_the_cells_marks_nothing_even_at_a_word_boundary() {
+        // 128 cells fill two words exactly: cell 128 would index a third.
+        let mut m = CellMarks::new(128);
+        m.mark(128, 1);
+        m.mark(1000, 1);
+        assert!((0..130).all(|i| !m.is_marked(i, 1)), "nothing marked");
+        m.mark(127, 1);
+        assert!(m.is_marked(127, 1) && !m.is_marked(128, 1));
+    }
 }

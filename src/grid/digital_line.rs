@@ -36,4 +36,16 @@ mod tests {
         assert_eq!(cells.len(), 6);
         assert!(cells.windows(2).all(|w| (w[1].0 - w[0].0).abs() <= 1 && (w[1].1 - w[0].1).abs() <= 1));
     }
+
+    #[test]
+    fn away_from_the_origin_each_cell_is_the_ideal_line_rounded() {
+        // Shallow, (3, 7) to (8, 5): y = 7 − 0.4 (x − 3) rounded, one cell per column.
+        let mut shallow = Vec::new();
+        for_each_cell_on_line((3, 7), (8, 5), |x, y| shallow.push((x, y)));
+        assert_eq!(shallow, [(3, 7), (4, 7), (5, 6), (6, 6), (7, 5), (8, 5)]);
+        // Steep, (−4, 2) to (−2, 8): x = −4 + (y − 2) / 3 rounded, one cell per row.
+        let mut steep = Vec::new();
+        for_each_cell_on_line((-4, 2), (-2, 8), |x, y| steep.push((x, y)));
+        assert_eq!(steep, [(-4, 2), (-4, 3), (-3, 4), (-3, 5), (-3, 6), (-2, 7), (-2, 8)]);
+    }
 }

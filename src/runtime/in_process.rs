@@ -9,7 +9,8 @@ use crate::evaluation::CoverageReference;
 use crate::geometry::Pose2;
 use crate::grid::ReflectionGrid;
 use crate::message::{Odometry, Scan, TrialState, TrialStatus, TruePose, VelocityCommand};
-use crate::nodes::{DriveNode, ExplorerOutput, LocalizationOutput, SensorNode};
+use crate::nodes::{DriveNode, ExplorerNode, ExplorerOutput, LocalizationOutput, SensorNode};
+use crate::strategy::Strategy;
 use crate::world::{FootprintCollider, World};
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -139,6 +140,29 @@ pub fn run_trial_observed(
     setup: &TrialSetup,
     observer: &mut dyn TickObserver,
 ) -> TrialResult {
+    let explorer = config.explorer_node(config.map_geometry(&setup.world));
+    run_with_explorer(config, setup, explorer, observer)
+}
+
+/// [`run_trial_observed`] with a strategy of one's own in the explorer instead of the
+/// configured one (which still names the trial in its summary): how a researcher tries a new
+/// strategy on the paper's worlds (`examples/custom_strategy.rs`).
+pub fn run_trial_with_strategy(
+    config: &TrialConfig,
+    setup: &TrialSetup,
+    strategy: Box<dyn Strategy>,
+    observer: &mut dyn TickObserver,
+) -> TrialResult {
+    let explorer = config.explorer_node(config.map_geometry(&setup.world)).with_strategy(strategy);
+    run_with_explorer(config, setup, explorer, observer)
+}
+
+fn run_with_explorer(
+    config: &TrialConfig,
+    setup: &TrialSetup,
+    mut explorer: ExplorerNode,
+    observer: &mut dyn TickObserver,
+) -> TrialResult {
     let wall = Instant::now();
     let world = &setup.world;
     let map_geometry = config.map_geometry(world);
@@ -146,7 +170,6 @@ pub fn run_trial_observed(
     let mut sensor = SensorNode::new(config.laser, world.clone(), seed);
     let mut drive = DriveNode::new(config.drive, config.dt_s, world, setup.start, seed);
     let mut localization = config.localization_node(map_geometry);
-    let mut explorer = config.explorer_node(map_geometry);
 
     let mut watches: [Stopwatch; 4] = Default::default();
     let mut record = TrialRecord::new(config, setup);

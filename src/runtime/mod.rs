@@ -12,6 +12,7 @@ mod trial_result;
 pub use child_process::die_with_parent;
 pub use in_process::{
     ObserverFanOut, TickMessages, TickObserver, TrialError, TrialSetup, run_trial, run_trial_observed,
+    run_trial_with_strategy,
 };
 pub use progress_pace::{LOG_PERIOD_SIM_S, ProgressPace, REDRAW_PERIOD, ShowProgress};
 pub use run_digest::RunDigest;

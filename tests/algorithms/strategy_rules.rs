@@ -155,3 +155,44 @@ fn the_segmented_strategy_prefers_the_frontier_in_the_robot_s_room() {
     assert_eq!(c.x_of(choice.flat), 11, "chose x = {} instead of room A's frontier", c.x_of(choice.flat));
     assert_eq!(c.reachability.cost_cells(choice.flat as usize), 64.0);
 }
+
+/// A strategy of one's own runs in a trial in place of the configured one
+/// (`run_trial_with_strategy`): the paper's closest frontier plugged in that way is the same
+/// trial as configured, and a strategy that takes the frontier cell with the highest flat index
+/// gets exactly that cell as every goal.
+#[test]
+fn a_strategy_of_one_s_own_drives_the_trial() {
+    use explore::runtime::{TickMessages, run_trial, run_trial_with_strategy};
+    use explore::strategy::{ClosestFrontier, GoalChoice, Strategy, StrategyKind};
+    struct HighestIndex;
+    impl Strategy for HighestIndex {
+        fn kind(&self) -> StrategyKind {
+            StrategyKind::Closest
+        }
+        fn select_goal(
+            &mut self,
+            view: &ExplorationView<'_>,
+            reason: GoalReason,
+            _rng: &mut rand_chacha::ChaCha8Rng,
+        ) -> Option<GoalChoice> {
+            view.frontiers.last().map(|&flat| GoalChoice { flat, reason })
+        }
+    }
+    let (config, setup) = crate::common::short_cave("truth", Some(1));
+    let configured = run_trial(&config, &setup, |_| {});
+    let mut nothing = |_: &TickMessages<'_>| {};
+    let plugged =
+        run_trial_with_strategy(&config, &setup, Box::new(ClosestFrontier { recheck: false }), &mut nothing);
+    assert_eq!(plugged.summary.trajectory_sha256, configured.summary.trajectory_sha256);
+
+    let mut goals = 0;
+    let mut check = |t: &TickMessages<'_>| {
+        let (Some(d), Some(goal)) = (&t.explorer.decision, &t.explorer.goal) else { return };
+        let last = d.frontier.last().expect("a frontier when a goal is chosen");
+        let highest = last.first.offset(last.cells as i32 - 1, 0);
+        assert_eq!(goal.goal_cell, highest, "tick {}", goal.tick);
+        goals += 1;
+    };
+    let own = run_trial_with_strategy(&config, &setup, Box::new(HighestIndex), &mut check);
+    assert!(goals > 0 && own.summary.trajectory_sha256 != configured.summary.trajectory_sha256);
+}

@@ -143,6 +143,13 @@ impl ExplorerNode {
 
     /// Keep every insertion, so that the replica can follow the SLAM back end's rebases (see
     /// [`crate::nodes::LocalizationConfig::keeps_scan_history`]).
+    /// The explorer with `strategy` in place of the configured one: a strategy of one's own
+    /// (`examples/custom_strategy.rs`). The configuration's strategy kind still names the trial.
+    pub fn with_strategy(mut self, strategy: Box<dyn Strategy>) -> Self {
+        self.strategy = strategy;
+        self
+    }
+
     pub fn with_scan_history(mut self, keep: bool) -> Self {
         self.replica = MapReplica::new(self.replica.grid().clone(), keep);
         self
