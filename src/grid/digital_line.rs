@@ -47,5 +47,9 @@ mod tests {
         let mut steep = Vec::new();
         for_each_cell_on_line((-4, 2), (-2, 8), |x, y| steep.push((x, y)));
         assert_eq!(steep, [(-4, 2), (-4, 3), (-3, 4), (-3, 5), (-3, 6), (-2, 7), (-2, 8)]);
+        // Leftward, (8, 5) to (3, 7): y = 5 + 0.4 (8 − x) rounded.
+        let mut leftward = Vec::new();
+        for_each_cell_on_line((8, 5), (3, 7), |x, y| leftward.push((x, y)));
+        assert_eq!(leftward, [(8, 5), (7, 5), (6, 6), (5, 6), (4, 7), (3, 7)]);
     }
 }
