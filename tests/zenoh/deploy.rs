@@ -3,7 +3,7 @@
 //! scouting is off in every session), and every wait is bounded.
 #![cfg(feature = "zenoh")]
 
-use crate::common::wait_bounded;
+use crate::common::{loopback_endpoint_in, wait_bounded};
 use explore::codec::{self, Header, MessageKind, SCHEMA_VERSION, TrialSpec};
 use explore::message::TruePose;
 use explore::transport::{Channel, SessionOptions, TrialKeys, open_session};
@@ -114,14 +114,10 @@ fn spawn_deployed(
     let endpoint = loop {
         let left = deadline.saturating_duration_since(Instant::now());
         let line = rx.recv_timeout(left).expect("the launcher reports its endpoint within 60 s");
-        if let Some(e) = line
-            .contains("nodes connect to")
-            .then(|| line.split_whitespace().find(|w| w.starts_with("tcp/127.0.0.1:")).map(str::to_string))
-        {
-            break e.unwrap_or_else(|| panic!("no endpoint in {line:?}"));
+        if line.contains("nodes connect to") {
+            break loopback_endpoint_in(&line);
         }
     };
-    assert!(!endpoint.ends_with(":0"), "the bound port: {endpoint}");
     (Launcher { child, stderr }, endpoint)
 }
 

@@ -4,7 +4,7 @@
 //! every wait bounded.
 #![cfg(feature = "foxglove")]
 
-use crate::common::wait_bounded;
+use crate::common::{loopback_endpoint_in, wait_bounded};
 use crate::foxglove_client::{Event, FoxgloveClient};
 use explore::codec::TrialSpec;
 use explore::config::TrialConfig;
@@ -26,16 +26,6 @@ use tokio_util::sync::CancellationToken;
 const EXPLORE: &str = env!("CARGO_BIN_EXE_explore");
 /// The bound on any one phase: starting, bridging, receiving, ending.
 const PATIENCE: Duration = Duration::from_secs(60);
-
-/// The loopback endpoint a log line names, with the port the system picked (never 0).
-fn endpoint_in(line: &str) -> String {
-    let endpoint = line
-        .split(|c: char| c.is_whitespace() || c == ';' || c == ',')
-        .find(|w| w.starts_with("tcp/127.0.0.1:"))
-        .unwrap_or_else(|| panic!("no endpoint in {line:?}"));
-    assert!(!endpoint.ends_with(":0"), "the bound port: {line}");
-    endpoint.to_string()
-}
 
 /// The cave's first 30 s (301 ticks) with the true pose, seed `seed`.
 fn short_cave(seed: u64) -> (TrialConfig, TrialSetup) {
@@ -255,7 +245,7 @@ fn explore_monitor_bridges_explore_run_publish() {
     let run_lines = stderr_lines(&mut run);
     let mut seen = Vec::new();
     let publishing = line_with(&run_lines, "zenoh: publishing explore/cli-mon/robot1/", &mut seen);
-    let endpoint = endpoint_in(&publishing);
+    let endpoint = loopback_endpoint_in(&publishing);
     let mut monitor = Command::new(EXPLORE)
         .args(["monitor", "--connect", &endpoint, "--foxglove", "127.0.0.1:0", "--once", "cli-mon"])
         .stdout(Stdio::piped())
@@ -404,7 +394,7 @@ fn a_remote_worker_s_trials_publish_on_the_network_it_joined() {
     let mut seen = Vec::new();
     line_with(&lines, "zenoh: the trials are published on the workers' network", &mut seen);
     let serving = line_with(&lines, "serving remote workers on listen tcp/127.0.0.1:", &mut seen);
-    let endpoint = endpoint_in(&serving);
+    let endpoint = loopback_endpoint_in(&serving);
     let (monitor, events_rx, stop) =
         start_monitor(&endpoint, &["remote-published-0", "remote-published-1"], PATIENCE * 2, true);
     let worker = Command::new(EXPLORE)

@@ -3,7 +3,7 @@
 //! every child is killed when a test fails.
 #![cfg(feature = "zenoh")]
 
-use crate::common::{by_index, processes_mentioning, results, scratch_dir};
+use crate::common::{by_index, loopback_endpoint_in, processes_mentioning, results, scratch_dir};
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -135,13 +135,7 @@ fn supervisor(file: &Path, out: &Path, workers: &str) -> (Proc, String) {
     args.push(out.to_str().unwrap());
     let mut p = Proc::spawn("supervisor", &args, &[]);
     let line = p.wait_line("serving remote workers", Duration::from_secs(60));
-    let endpoint = line
-        .split_whitespace()
-        .find(|w| w.starts_with("tcp/127.0.0.1:"))
-        .unwrap_or_else(|| panic!("no endpoint in {line:?}"))
-        .to_string();
-    assert!(!endpoint.ends_with(":0"), "the bound port is reported: {line}");
-    (p, endpoint)
+    (p, loopback_endpoint_in(&line))
 }
 
 fn worker(name: &str, endpoint: &str, out: &Path, env: &[(&str, &str)]) -> Proc {
