@@ -2,16 +2,25 @@
 //! map's coverage: the fraction of them it has observed (in the world frame or, aligned, in another).
 
 use crate::geometry::WorldPoint;
-use crate::grid::{DistanceTransform, ReflectionGrid};
+use crate::grid::{DistanceTransform, GridGeometry, ReflectionGrid};
 use crate::world::{World, clearance_sq_cells};
+use std::sync::OnceLock;
 
 /// The world's free cells that the robot's circular footprint can reach from the start: the
 /// denominator of `coverage`.
 pub struct CoverageReference {
-    /// World-grid flat indices of the reference cells.
+    /// World-grid flat indices of the reference cells, ascending (their centres are computed
+    /// when needed: keeping them cost 16 bytes per cell, 19 MB on a 4.7-million-cell map).
     cells: Vec<u32>,
-    centers: Vec<WorldPoint>,
+    world_geometry: GridGeometry,
+    /// For the map geometry [`Self::coverage`] was first asked about: the map flat index of each
+    /// reference cell's centre ([`OUTSIDE_MAP`] outside the map), so that the coverage sampled
+    /// through a trial costs one lookup per cell. A trial's map geometry is fixed.
+    in_map: OnceLock<(GridGeometry, Vec<u32>)>,
 }
+
+/// `in_map` entry of a reference cell whose centre lies outside the map.
+const OUTSIDE_MAP: u32 = u32::MAX;
 
 impl CoverageReference {
     /// Free cells within `radius_m` of a footprint centre that is reachable from `start` (an
@@ -52,8 +61,7 @@ impl CoverageReference {
         let d = to_centres.squared_distance_cells();
         let cells: Vec<u32> =
             (0..w * h).filter(|&i| world.is_free_flat(i) && d[i] <= r_sq).map(|i| i as u32).collect();
-        let centers = cells.iter().map(|&i| g.center_of(g.cell_at(i as usize))).collect();
-        Self { cells, centers }
+        Self { cells, world_geometry: g, in_map: OnceLock::new() }
     }
 
     pub fn cell_count(&self) -> usize {
@@ -62,7 +70,17 @@ impl CoverageReference {
 
     /// The fraction of reference cells whose centre lies in an observed cell of `map`.
     pub fn coverage(&self, map: &ReflectionGrid) -> f64 {
-        self.coverage_in(map, |p| p)
+        let g = map.geometry();
+        let (cached, in_map) = self.in_map.get_or_init(|| {
+            let world = &self.world_geometry;
+            let flat = |i: u32| g.flat_index(g.cell_of(world.center_of(world.cell_at(i as usize))));
+            (*g, self.cells.iter().map(|&i| flat(i).map_or(OUTSIDE_MAP, |f| f as u32)).collect())
+        });
+        if cached != g || self.cells.is_empty() {
+            return self.coverage_in(map, |p| p);
+        }
+        let observed = in_map.iter().filter(|&&f| f != OUTSIDE_MAP && !map.is_unknown(f as usize)).count();
+        observed as f64 / self.cells.len() as f64
     }
 
     /// [`Self::coverage`] of a map whose frame is not the world's: each reference centre is
@@ -72,11 +90,11 @@ impl CoverageReference {
         if self.cells.is_empty() {
             return 0.0;
         }
-        let g = map.geometry();
+        let (g, world) = (map.geometry(), &self.world_geometry);
         let observed = self
-            .centers
+            .cells
             .iter()
-            .map(|&p| world_to_map(p))
+            .map(|&i| world_to_map(world.center_of(world.cell_at(i as usize))))
             .filter(|&p| g.flat_index(g.cell_of(p)).is_some_and(|i| !map.is_unknown(i)))
             .count();
         observed as f64 / self.cells.len() as f64

@@ -3,17 +3,19 @@
 //! of parabolas, giving for every cell the squared distance (in cells², between cell centres) to
 //! the nearest obstacle cell.
 
-/// Marks "no obstacle in this column" in the first pass.
-const NO_SITE: u32 = u32::MAX;
+/// Marks "no obstacle in this column" in the first pass (`+∞ + 1` stays `+∞`).
+const NO_SITE: f32 = f32::INFINITY;
 
 /// A reusable distance transform: the buffers survive between [`DistanceTransform::compute`]
 /// calls, so replanning on a grid of fixed size allocates nothing.
 #[derive(Debug, Clone, Default)]
 pub struct DistanceTransform {
-    /// Result: squared distance in cells² to the nearest obstacle, by flat index.
+    /// Result: squared distance in cells² to the nearest obstacle, by flat index. The first pass
+    /// leaves in it the distance in cells along the column (`y`) to the nearest obstacle, or
+    /// `NO_SITE` (integers below 2^21, exact in `f32`); the second pass reads a row of them whole
+    /// before it writes the row's squared distances over them, so no second grid-sized buffer is
+    /// needed (4 bytes per cell: 20 MB on a 4.7-million-cell map).
     squared_distance_cells: Vec<f32>,
-    /// First pass: distance in cells along the column (`y`) to the nearest obstacle, or `NO_SITE`.
-    column_distance_cells: Vec<u32>,
     /// Second pass, per row: the parabolas of the lower envelope, left to right.
     envelope: Vec<Parabola>,
 }
@@ -32,6 +34,8 @@ impl DistanceTransform {
         let supported = width <= Self::MAX_SIDE_CELLS && height <= Self::MAX_SIDE_CELLS;
         let n = if supported { width.checked_mul(height).unwrap_or(0) } else { 0 };
         self.squared_distance_cells.clear();
+        // Exactly `n`: `resize` alone may double the buffer of a grid that grew by a row.
+        self.squared_distance_cells.reserve_exact(n);
         self.squared_distance_cells.resize(n, f32::INFINITY);
         if n == 0 {
             return;
@@ -53,25 +57,23 @@ impl DistanceTransform {
     /// nearest obstacle in the column, so this pass reduces to two row-sequential sweeps (up and
     /// down) that keep the distance in cells; cache-friendly and vectorisable.
     fn column_pass(&mut self, width: usize, height: usize, is_obstacle: impl Fn(usize) -> bool) {
-        let column = &mut self.column_distance_cells;
-        column.clear();
-        column.resize(width * height, NO_SITE);
+        let column = &mut self.squared_distance_cells;
         for (x, cell) in column[..width].iter_mut().enumerate() {
-            *cell = if is_obstacle(x) { 0 } else { NO_SITE };
+            *cell = if is_obstacle(x) { 0.0 } else { NO_SITE };
         }
         for y in 1..height {
             let (below, rest) = column.split_at_mut(y * width);
             let below = &below[(y - 1) * width..];
             let row = &mut rest[..width];
             for (x, (cell, &under)) in row.iter_mut().zip(below).enumerate() {
-                *cell = if is_obstacle(y * width + x) { 0 } else { under.saturating_add(1) };
+                *cell = if is_obstacle(y * width + x) { 0.0 } else { under + 1.0 };
             }
         }
         for y in (0..height.saturating_sub(1)).rev() {
             let (head, above) = column.split_at_mut((y + 1) * width);
             let row = &mut head[y * width..];
             for (cell, &over) in row.iter_mut().zip(&above[..width]) {
-                *cell = (*cell).min(over.saturating_add(1));
+                *cell = (*cell).min(over + 1.0);
             }
         }
     }
@@ -82,14 +84,14 @@ impl DistanceTransform {
     /// exact integer fractions and compared by cross-multiplication, so the envelope is exact and
     /// there is no division at all.
     fn row_pass(&mut self, row_start: usize, width: usize) {
-        let f_row = &self.column_distance_cells[row_start..row_start + width];
+        let f_row = &self.squared_distance_cells[row_start..row_start + width];
         let envelope = &mut self.envelope;
         envelope.clear();
         for (q, &g) in f_row.iter().enumerate() {
             if g == NO_SITE {
                 continue;
             }
-            let (q, g) = (q as i64, i64::from(g));
+            let (q, g) = (q as i64, g as i64);
             let height = g * g + q * q;
             let mut start = Fraction { num: i64::MIN, den: 1 };
             while let Some(last) = envelope.last() {

@@ -21,6 +21,7 @@
 
 mod cell;
 mod cell_marks;
+mod chunked_cells;
 mod digital_line;
 mod distance_transform;
 mod frontier;
@@ -28,10 +29,13 @@ mod geometry;
 mod raytrace;
 mod reachability;
 mod reflection;
+#[cfg(test)]
+mod reflection_tests;
 mod traversability;
 
 pub use cell::{CellIndex, NEIGHBOURS_8};
 pub use cell_marks::CellMarks;
+pub use chunked_cells::{CHUNK_CELLS, ChunkedCells};
 pub use digital_line::for_each_cell_on_line;
 pub use distance_transform::{DistanceTransform, brute_force_squared_distance};
 pub use frontier::{extract_frontiers, is_frontier};

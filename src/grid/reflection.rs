@@ -2,7 +2,7 @@
 //! reflected in it (`#hits`) and the beams that passed through it (`#misses`); its reflection
 //! probability is `#hits / (#hits + #misses)`, with the prior 0.5 for cells never observed.
 
-use super::{GridGeometry, NEIGHBOURS_8, traverse_segment};
+use super::{ChunkedCells, GridGeometry, NEIGHBOURS_8, traverse_segment};
 use crate::geometry::WorldPoint;
 use serde::{Deserialize, Serialize};
 use std::ops::ControlFlow;
@@ -40,14 +40,18 @@ impl CellCounts {
     }
 }
 
-/// The reflection grid: dense [`CellCounts`] over a [`GridGeometry`] (flat index `y · width + x`),
+/// The reflection grid: [`CellCounts`] over a [`GridGeometry`] (flat index `y · width + x`), held
+/// in [`ChunkedCells`] so that the cells no beam has reached take no memory,
 /// with an O(1) count of observed cells and a record of the cells changed since the last
 /// [`ReflectionGrid::take_changes`]. Grids are limited to `u32::MAX` cells (flat indices are sent
 /// as `u32`).
 #[derive(Debug, Clone)]
 pub struct ReflectionGrid {
     geometry: GridGeometry,
-    counts: Vec<CellCounts>,
+    counts: ChunkedCells<CellCounts>,
+    /// One bit per cell, set while the cell is observed (not unknown): a dense copy of what
+    /// [`CellCounts::is_unknown`] says, 1 bit instead of 8 bytes, for the neighbour tests.
+    known: Vec<u64>,
     observed_cells: usize,
     changed_mark: Vec<bool>,
     changed: Vec<u32>,
@@ -63,7 +67,8 @@ impl ReflectionGrid {
     pub fn new(geometry: GridGeometry) -> Self {
         Self {
             geometry,
-            counts: vec![CellCounts::default(); geometry.len()],
+            counts: ChunkedCells::new(geometry.len(), CellCounts::default()),
+            known: vec![0; geometry.len().div_ceil(64)],
             observed_cells: 0,
             changed_mark: Vec::new(),
             changed: Vec::new(),
@@ -83,28 +88,33 @@ impl ReflectionGrid {
     }
 
     /// All counts, by flat index.
-    pub fn counts(&self) -> &[CellCounts] {
+    pub fn counts(&self) -> &ChunkedCells<CellCounts> {
         &self.counts
     }
 
     /// The counts of cell `flat` (unknown counts outside the grid).
     pub fn get(&self, flat: usize) -> CellCounts {
-        self.counts.get(flat).copied().unwrap_or_default()
+        self.counts.get(flat).unwrap_or_default()
     }
 
     /// Overwrites the counts of cell `flat` (applying a received map update) and records the cell
     /// as changed if its counts differ. Returns `false`, changing nothing, if `flat` is outside
     /// the grid.
     pub fn set(&mut self, flat: usize, counts: CellCounts) -> bool {
-        let Some(cell) = self.counts.get_mut(flat) else {
+        let Some(old) = self.counts.get(flat) else {
             return false;
         };
-        let old = *cell;
         if old != counts {
-            *cell = counts;
+            self.counts[flat] = counts;
             match (old.is_unknown(), counts.is_unknown()) {
-                (true, false) => self.observed_cells += 1,
-                (false, true) => self.observed_cells -= 1,
+                (true, false) => {
+                    self.observed_cells += 1;
+                    self.mark_known(flat, true);
+                }
+                (false, true) => {
+                    self.observed_cells -= 1;
+                    self.mark_known(flat, false);
+                }
                 _ => {}
             }
             self.record_change(flat);
@@ -119,7 +129,7 @@ impl ReflectionGrid {
 
     /// Whether cell `flat` is unknown (also `true` outside the grid).
     pub fn is_unknown(&self, flat: usize) -> bool {
-        self.get(flat).is_unknown()
+        flat >= self.counts.len() || !self.is_known(flat)
     }
 
     /// The reflection probability of cell `flat` ([`UNKNOWN_PROBABILITY`] outside the grid).
@@ -147,7 +157,7 @@ impl ReflectionGrid {
             let w = width as isize;
             return NEIGHBOURS_8.iter().any(|&(dx, dy)| {
                 let n = (flat as isize + dy as isize * w + dx as isize) as usize;
-                self.counts[n].is_unknown()
+                !self.is_known(n)
             });
         }
         NEIGHBOURS_8.iter().any(|&(dx, dy)| {
@@ -157,8 +167,21 @@ impl ReflectionGrid {
                 && ny >= 0
                 && (nx as usize) < width
                 && (ny as usize) < height
-                && self.counts[ny as usize * width + nx as usize].is_unknown()
+                && !self.is_known(ny as usize * width + nx as usize)
         })
+    }
+
+    /// Whether in-grid cell `flat` has been observed, from the dense bitset (the counts are
+    /// chunked; this is what the frontier test reads eight times per reachable cell).
+    #[inline(always)]
+    fn is_known(&self, flat: usize) -> bool {
+        self.known[flat >> 6] >> (flat & 63) & 1 == 1
+    }
+
+    #[inline(always)]
+    fn mark_known(&mut self, flat: usize, known: bool) {
+        let (word, bit) = (&mut self.known[flat >> 6], 1u64 << (flat & 63));
+        if known { *word |= bit } else { *word &= !bit }
     }
 
     /// Integrates one range beam from the sensor at `origin` to `end`: every cell the segment
@@ -227,7 +250,7 @@ impl ReflectionGrid {
     }
 
     /// [`Self::integrate_beam`] through the generic [`traverse_segment`].
-    fn integrate_beam_generic<const RETRACT: bool>(
+    pub(super) fn integrate_beam_generic<const RETRACT: bool>(
         &mut self,
         origin: WorldPoint,
         end: WorldPoint,
@@ -271,7 +294,7 @@ impl ReflectionGrid {
     }
 
     /// One more hit or miss on an in-grid cell (with `RETRACT`, one fewer).
-    #[inline]
+    #[inline(always)]
     fn add_observation<const RETRACT: bool>(&mut self, flat: usize, hit: bool) {
         let cell = &mut self.counts[flat];
         if RETRACT {
@@ -283,15 +306,18 @@ impl ReflectionGrid {
             }
             if !was_unknown && cell.is_unknown() {
                 self.observed_cells -= 1;
+                self.mark_known(flat, false);
             }
         } else {
-            if cell.is_unknown() {
-                self.observed_cells += 1;
-            }
+            let was_unknown = cell.is_unknown();
             if hit {
                 cell.hits = cell.hits.saturating_add(1);
             } else {
                 cell.misses = cell.misses.saturating_add(1);
+            }
+            if was_unknown {
+                self.observed_cells += 1;
+                self.mark_known(flat, true);
             }
         }
         self.record_change(flat);
@@ -486,51 +512,5 @@ mod tests {
         let column = grid_from_picture(&["?", ".", "."], 1.0);
         assert!(column.has_unknown_neighbour(1));
         assert!(!column.has_unknown_neighbour(0));
-    }
-}
-
-#[cfg(test)]
-mod fast_path_tests {
-    use super::*;
-    use rand::{Rng, SeedableRng};
-
-    /// The specialised traversal counts exactly what the generic one counts.
-    #[test]
-    fn fast_beam_matches_generic_traversal() {
-        let g = GridGeometry::new(WorldPoint::new(-1.0, -2.0), 0.05, 90, 70);
-        let mut fast = ReflectionGrid::new(g);
-        let mut generic = ReflectionGrid::new(g);
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-        for i in 0..5000 {
-            let o = WorldPoint::new(rng.random_range(-1.0..3.5), rng.random_range(-2.0..1.5));
-            let e = WorldPoint::new(rng.random_range(-3.0..6.0), rng.random_range(-4.0..4.0));
-            let ret = i % 3 != 0;
-            fast.integrate_beam(o, e, ret);
-            generic.integrate_beam_generic::<false>(o, e, ret);
-        }
-        assert_eq!(fast.counts(), generic.counts());
-        // Retracting every beam again, in another order, leaves an all-unknown grid.
-        let before = fast.clone();
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-        let beams: Vec<(WorldPoint, WorldPoint, bool)> = (0..5000)
-            .map(|i| {
-                let o = WorldPoint::new(rng.random_range(-1.0..3.5), rng.random_range(-2.0..1.5));
-                let e = WorldPoint::new(rng.random_range(-3.0..6.0), rng.random_range(-4.0..4.0));
-                (o, e, i % 3 != 0)
-            })
-            .collect();
-        let mut retracted = before.clone();
-        for &(o, e, ret) in beams.iter().rev() {
-            retracted.retract_beam(o, e, ret);
-        }
-        assert!(retracted.counts().iter().all(|c| c.is_unknown()), "a retracted beam leaves no trace");
-        assert_eq!(retracted.observed_cells(), 0);
-        let observed: Vec<usize> = (0..g.len()).filter(|&i| !fast.is_unknown(i)).collect();
-        let (x0, y0, x1, y1) = fast.observed_bounds().unwrap();
-        let w = g.width as usize;
-        assert!(observed.iter().all(|&i| (x0..=x1).contains(&(i % w)) && (y0..=y1).contains(&(i / w))));
-        assert_eq!(observed.iter().map(|&i| i % w).min(), Some(x0));
-        assert_eq!(observed.iter().map(|&i| i / w).max(), Some(y1));
-        assert_eq!(fast.observed_cells(), generic.observed_cells());
     }
 }

@@ -88,7 +88,7 @@ impl TraversabilityMap {
             let d_row = &distances[wy * window.width..(wy + 1) * window.width];
             for ((t, c), &d_sq_cells) in self.traversable[row..row + window.width]
                 .iter_mut()
-                .zip(&counts[row..row + window.width])
+                .zip(counts.range(row..row + window.width))
                 .zip(d_row)
             {
                 *t = !c.is_unknown() && c.probability() <= p_free && d_sq_cells >= threshold_sq_cells;

@@ -92,6 +92,15 @@ impl MapReplica {
         Self { grid, history: keep_history.then(Vec::new) }
     }
 
+    /// Starts keeping every insertion from now on (`keep`), or drops the history kept so far.
+    pub fn keep_history(&mut self, keep: bool) {
+        match (keep, self.history.is_some()) {
+            (true, false) => self.history = Some(Vec::new()),
+            (false, true) => self.history = None,
+            _ => {}
+        }
+    }
+
     pub fn grid(&self) -> &ReflectionGrid {
         &self.grid
     }

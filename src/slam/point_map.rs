@@ -2,7 +2,7 @@
 //! the minimum distance), with each point's [`Surface`] and a nearest-point grid for ICP's correspondences.
 
 use crate::geometry::WorldPoint;
-use crate::grid::GridGeometry;
+use crate::grid::{ChunkedCells, GridGeometry};
 
 const NONE: u32 = u32::MAX;
 /// Stored points within this distance of a point estimate its normal.
@@ -46,7 +46,8 @@ pub struct PointMap {
     attributes: Vec<Attributes>,
     min_distance_m: f64,
     buckets: GridGeometry,
-    bucket_head: Vec<u32>,
+    /// Per bucket, its newest point ([`NONE`] for none); chunked, so empty space costs nothing.
+    bucket_head: ChunkedCells<u32>,
     /// Cells of the bucket grid around a query that [`Self::nearest_refined`] searches: the
     /// minimum distance in bucket cells, rounded up.
     refine_reach_cells: i32,
@@ -55,8 +56,17 @@ pub struct PointMap {
     buckets_match_lookup: bool,
     lookup: GridGeometry,
     lookup_radius_m: f64,
-    nearest: Vec<u32>,
-    nearest_d2: Vec<f32>,
+    /// Per lookup cell, the stored point nearest to its centre within the lookup radius;
+    /// chunked, so cells far from every stored point cost nothing.
+    nearest: ChunkedCells<Nearest>,
+}
+
+/// A lookup cell's nearest stored point ([`NONE`] for none) and its squared distance from the
+/// cell's centre (m², `+inf` for none).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Nearest {
+    index: u32,
+    d2: f32,
 }
 
 /// A stored point in the order of insertion, with the link of its bucket's list (newest first).
@@ -118,7 +128,7 @@ impl PointMap {
             stored: Vec::new(),
             attributes: Vec::new(),
             min_distance_m,
-            bucket_head: vec![NONE; buckets.len()],
+            bucket_head: ChunkedCells::new(buckets.len(), NONE),
             buckets,
             refine_reach_cells: (min_distance_m / buckets.resolution_m).ceil() as i32,
             buckets_match_lookup: buckets.origin.x_m.to_bits() == geometry.origin.x_m.to_bits()
@@ -126,8 +136,7 @@ impl PointMap {
                 && buckets.resolution_m.to_bits() == geometry.resolution_m.to_bits(),
             lookup: geometry,
             lookup_radius_m,
-            nearest: vec![NONE; geometry.len()],
-            nearest_d2: vec![f32::INFINITY; geometry.len()],
+            nearest: ChunkedCells::new(geometry.len(), Nearest { index: NONE, d2: f32::INFINITY }),
         }
     }
 
@@ -194,7 +203,7 @@ impl PointMap {
         // Both in [0, width or height), below 2³²: the u32 conversion truncates alike and is
         // cheaper than the usize one.
         let (x, y) = (fx as u32 as usize, fy as u32 as usize);
-        let n = self.nearest[y * g.width as usize + x];
+        let n = self.nearest[y * g.width as usize + x].index;
         (n != NONE).then_some(((x, y), n))
     }
 
@@ -208,7 +217,7 @@ impl PointMap {
         let w = g.width as usize;
         let xs = clipped_span(cx, reach, g.width);
         for y in clipped_span(cy, reach, g.height) {
-            for &head in &self.bucket_head[y * w + xs.start..y * w + xs.end] {
+            for &head in self.bucket_head.range(y * w + xs.start..y * w + xs.end) {
                 let mut j = head;
                 while j != NONE {
                     let s = self.stored[j as usize];
@@ -234,7 +243,7 @@ impl PointMap {
         let w = g.width as usize;
         let xs = clipped_span(cx, reach, g.width);
         for y in clipped_span(cy, reach, g.height) {
-            for &head in &self.bucket_head[y * w + xs.start..y * w + xs.end] {
+            for &head in self.bucket_head.range(y * w + xs.start..y * w + xs.end) {
                 let mut j = head;
                 while j != NONE {
                     let s = self.stored[j as usize];
@@ -350,9 +359,8 @@ impl PointMap {
                 }
                 let i = row + x as usize;
                 let d2 = d2 as f32;
-                if d2 < self.nearest_d2[i] {
-                    self.nearest_d2[i] = d2;
-                    self.nearest[i] = index;
+                if d2 < self.nearest[i].d2 {
+                    self.nearest[i] = Nearest { index, d2 };
                 }
             }
         }

@@ -67,8 +67,8 @@ impl ExplorerNode {
     /// [`ESCAPE_MAX_CELLS`] cells).
     fn fill_passable(&mut self, robot_flat: usize, tick: Tick) {
         self.passable.copy_from_slice(self.traversability.traversable());
-        for (p, &until) in self.passable.iter_mut().zip(self.stuck.bumped_until()) {
-            *p &= u64::from(until) <= tick;
+        for flat in self.stuck.bumped_cells(tick) {
+            self.passable[flat] = false;
         }
         if self.passable[robot_flat] {
             return;

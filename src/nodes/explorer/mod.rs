@@ -130,7 +130,7 @@ impl ExplorerNode {
             unobservable_centres: Vec::new(),
             corridor: CellMarks::new(n),
             path_cells: Vec::new(),
-            stuck: StuckRecovery::new(n),
+            stuck: StuckRecovery::new(),
             path_blocked: false,
             strategy,
             rng: rng_stream::rng(seed, rng_stream::EXPLORER),
@@ -151,7 +151,7 @@ impl ExplorerNode {
     }
 
     pub fn with_scan_history(mut self, keep: bool) -> Self {
-        self.replica = MapReplica::new(self.replica.grid().clone(), keep);
+        self.replica.keep_history(keep);
         self
     }
 

@@ -6,6 +6,7 @@ use super::ExplorerNode;
 use crate::geometry::WorldPoint;
 use crate::grid::GridGeometry;
 use crate::message::Tick;
+use std::collections::BTreeMap;
 
 /// Frontier cells within this distance of a goal that was reached (or given up) while still a
 /// frontier are not chosen again: their unknown neighbours cannot be observed from there.
@@ -36,20 +37,21 @@ pub(super) struct StuckRecovery {
     /// Where and when the robot last made progress along its path.
     progress_anchor: (Tick, WorldPoint),
     /// `bumped_until[i] > tick`: cell `i` is impassable (the path ran through it when the robot
-    /// got stuck). Ticks as `u32` (13 years at 10 Hz; later ones saturate): one per map cell, so
-    /// half the memory of a [`Tick`] (20 MB fewer on a 100 m × 115 m map at 5 cm).
-    bumped_until: Vec<u32>,
+    /// got stuck). Only the marked cells, by flat index (a few hundred at most, against one `u32`
+    /// per map cell when it was dense: 20 MB on a 100 m × 115 m map at 5 cm); marks that have
+    /// expired are dropped when the next are made.
+    bumped_until: BTreeMap<usize, Tick>,
     events: u64,
     /// The current series of stuck events: how many, and where the first was.
     series: (u32, WorldPoint),
 }
 
 impl StuckRecovery {
-    /// No bump marks on a map of `cells` cells, no progress anchor and no series yet.
-    pub(super) fn new(cells: usize) -> Self {
+    /// No bump marks, no progress anchor and no series yet.
+    pub(super) fn new() -> Self {
         Self {
             progress_anchor: (0, WorldPoint::new(f64::NAN, f64::NAN)),
-            bumped_until: vec![0; cells],
+            bumped_until: BTreeMap::new(),
             events: 0,
             series: (0, WorldPoint::new(f64::NAN, f64::NAN)),
         }
@@ -75,24 +77,24 @@ impl StuckRecovery {
         self.progress_anchor = (tick, position);
     }
 
-    /// `bumped_until` per cell (see [`Self::is_bumped`]).
-    pub(super) fn bumped_until(&self) -> &[u32] {
-        &self.bumped_until
+    /// The cells marked impassable at `tick`, in ascending flat order.
+    pub(super) fn bumped_cells(&self, tick: Tick) -> impl Iterator<Item = usize> + '_ {
+        self.bumped_until.iter().filter(move |&(_, &until)| until > tick).map(|(&flat, _)| flat)
     }
 
     /// Whether cell `flat` is marked impassable at `tick`.
     pub(super) fn is_bumped(&self, flat: usize, tick: Tick) -> bool {
-        u64::from(self.bumped_until[flat]) > tick
+        self.bumped_until.get(&flat).is_some_and(|&until| until > tick)
     }
 
     /// Whether any cell is marked impassable at `tick`.
     pub(super) fn any_bumped(&self, tick: Tick) -> bool {
-        self.bumped_until.iter().any(|&until| u64::from(until) > tick)
+        self.bumped_cells(tick).next().is_some()
     }
 
     /// Forgets every bump mark.
     pub(super) fn forget_bumps(&mut self) {
-        self.bumped_until.iter_mut().for_each(|t| *t = 0);
+        self.bumped_until.clear();
     }
 
     /// Whether the robot at `position` has made no progress for [`STUCK_TIME_S`]; if so it is a
@@ -131,7 +133,9 @@ impl StuckRecovery {
         geometry: &GridGeometry,
     ) {
         let robot_cell = geometry.cell_of(position);
-        let until = u32::try_from(tick + (BUMPED_EXPIRY_S / dt_s).ceil() as Tick).unwrap_or(u32::MAX);
+        // Ticks only go forward: a mark expired now stays expired.
+        self.bumped_until.retain(|_, &mut until| until > tick);
+        let until = tick + (BUMPED_EXPIRY_S / dt_s).ceil() as Tick;
         let r = (BUMPED_RADIUS_M / geometry.resolution_m).ceil() as i32;
         let c = geometry.cell_of(ahead);
         for dy in -r..=r {
@@ -141,7 +145,7 @@ impl StuckRecovery {
                     continue;
                 }
                 if let Some(i) = geometry.flat_index(cell) {
-                    self.bumped_until[i] = until;
+                    self.bumped_until.insert(i, until);
                 }
             }
         }

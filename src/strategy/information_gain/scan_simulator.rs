@@ -74,7 +74,7 @@ impl GainScratch {
             let counts = grid.counts();
             let (x1, y1) = (x1.min(w - 1), y1.min(h - 1));
             for y in y0..=y1 {
-                let src = &counts[y * w + x0..=y * w + x1];
+                let src = counts.range(y * w + x0..y * w + x1 + 1);
                 let dst = &mut cells[(y + 1) * pw + x0 + 1..=(y + 1) * pw + x1 + 1];
                 for (d, &c) in dst.iter_mut().zip(src) {
                     *d = class_of(c);
