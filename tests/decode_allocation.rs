@@ -108,7 +108,7 @@ fn length_prefixes_that_claim_more_than_the_payload_holds_allocate_nothing_for_i
     check(&MapUpdate {
         tick: 3,
         rebase: vec![],
-        insertions: vec![ScanInsertion { sensor_pose_in_map: Pose2::default(), scan }],
+        insertions: vec![ScanInsertion { sensor_pose_in_map: Pose2::default(), scan: scan.into() }],
         cells: vec![],
     });
     check(&TrialSpec {

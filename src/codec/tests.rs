@@ -29,7 +29,7 @@ fn every_body_round_trips_bit_exactly() {
             tick: 3,
             sensor_pose_in_map: Pose2::new(0.0, 0.1, 0.2),
         }],
-        insertions: vec![ScanInsertion { sensor_pose_in_map: Pose2::new(0.1, 0.2, 0.3), scan }],
+        insertions: vec![ScanInsertion { sensor_pose_in_map: Pose2::new(0.1, 0.2, 0.3), scan: scan.into() }],
         cells: vec![],
     };
     let bytes = encode(&update, 1).unwrap();

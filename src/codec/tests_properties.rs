@@ -64,8 +64,10 @@ fn map_update() -> impl Strategy<Value = MapUpdate> {
         (any::<u64>(), pose()).prop_map(|(tick, p)| RebasedInsertion { tick, sensor_pose_in_map: p }),
         0..4,
     );
-    let insertions =
-        vec((pose(), scan()).prop_map(|(p, scan)| ScanInsertion { sensor_pose_in_map: p, scan }), 0..3);
+    let insertions = vec(
+        (pose(), scan()).prop_map(|(p, scan)| ScanInsertion { sensor_pose_in_map: p, scan: scan.into() }),
+        0..3,
+    );
     let cells = vec(
         (any::<u32>(), counts()).prop_map(|(flat_index, counts)| CellUpdate { flat_index, counts }),
         0..4,

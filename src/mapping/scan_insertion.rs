@@ -205,7 +205,7 @@ mod tests {
         let g = GridGeometry::new(WorldPoint::new(-5.0, -5.0), 0.05, 200, 200);
         let (a, b) = (Pose2::new(0.0, 0.0, 0.1), Pose2::new(0.5, 0.2, 0.4));
         let a_corrected = Pose2::new(0.07, -0.04, 0.13);
-        let ins = |pose, s: Scan| ScanInsertion { sensor_pose_in_map: pose, scan: s };
+        let ins = |pose, s: Scan| ScanInsertion { sensor_pose_in_map: pose, scan: s.into() };
         let mut replica = MapReplica::new(ReflectionGrid::new(g), true);
         replica.apply(&update(0, vec![], vec![ins(a, scan(0, 2.0))]), |_| {});
         replica.apply(&update(1, vec![], vec![ins(b, scan(1, 3.0))]), |_| {});

@@ -6,6 +6,7 @@ use super::{Scan, Tick};
 use crate::geometry::Pose2;
 use crate::grid::CellCounts;
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// The localization's (or SLAM's) estimate of the robot pose.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -31,7 +32,9 @@ pub struct CellUpdate {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ScanInsertion {
     pub sensor_pose_in_map: Pose2,
-    pub scan: Scan,
+    /// Shared, not copied, by the message and every replica's history in one process (the same
+    /// bytes on the wire as a plain `Scan`): a trial's history is about 0.8 kB per tick.
+    pub scan: Arc<Scan>,
 }
 
 /// A scan inserted at an earlier tick, moved to a corrected pose: after a loop closure the SLAM

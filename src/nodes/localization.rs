@@ -8,6 +8,7 @@ use crate::mapping::MapReplica;
 use crate::message::{MapUpdate, Odometry, PoseEstimate, RebasedInsertion, Scan, ScanInsertion, TruePose};
 use crate::slam::{Registration, Slam, SlamConfig, SlamStats};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// Default cell size of the reflection grid, 5 cm.
 pub const CELL_SIZE_DEFAULT_M: f64 = 0.05;
@@ -167,7 +168,7 @@ impl LocalizationNode {
             },
         };
         let insertions = if insert {
-            vec![ScanInsertion { sensor_pose_in_map: pose_in_map, scan: scan.clone() }]
+            vec![ScanInsertion { sensor_pose_in_map: pose_in_map, scan: Arc::new(scan.clone()) }]
         } else {
             Vec::new()
         };

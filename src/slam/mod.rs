@@ -212,7 +212,6 @@ pub struct Slam {
     stats: SlamStats,
     registration_ms: Vec<f64>,
     back_end: BackEnd,
-    geometry: GridGeometry,
     /// Insertions of earlier ticks moved by the last step's loop closure (ascending ticks).
     rebase: Vec<(Tick, Pose2)>,
     /// The odometry's systematic error, learnt from the registered motion.
@@ -238,7 +237,6 @@ impl Slam {
             stats: SlamStats::default(),
             registration_ms: Vec::new(),
             back_end: BackEnd::new(config.loop_closure, config),
-            geometry,
             rebase: Vec::new(),
             calibration: OdometryCalibration::new(),
             novel_streak: 0,
@@ -492,17 +490,13 @@ impl Slam {
             return pose;
         };
         self.calibration.interrupt();
-        let mut map = PointMap::new(
-            self.geometry,
-            self.config.min_point_distance_m,
-            self.config.correspondence_start_m,
-        );
+        // Rebuilt in place: a second map beside the first would double its memory for the rebuild.
+        self.map.clear();
         for (kf_pose, kf_points) in self.back_end.keyframe_scans() {
             for p in kf_points {
-                map.insert_seen_from(kf_pose.transform_point(*p), kf_pose.position());
+                self.map.insert_seen_from(kf_pose.transform_point(*p), kf_pose.position());
             }
         }
-        self.map = map;
         self.rebase = correction.moved.into_iter().filter(|(t, _)| *t < tick).collect();
         let current = correction.current_pose_in_map;
         self.last = Some((current, odom));

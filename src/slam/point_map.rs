@@ -183,6 +183,14 @@ impl PointMap {
         }
     }
 
+    /// Forgets every point: the map as [`Self::new`] made it (its chunks freed).
+    pub fn clear(&mut self) {
+        self.stored.clear();
+        self.attributes.clear();
+        self.bucket_head.reset();
+        self.nearest.reset();
+    }
+
     /// The stored point nearest to the centre of `query`'s cell, if one lies within the lookup
     /// radius of that centre.
     #[inline]
