@@ -87,3 +87,20 @@ fn the_known_bits_follow_the_counts() {
     }
     assert_eq!(grid.observed_cells(), (0..g.len()).filter(|&i| !grid.get(i).is_unknown()).count());
 }
+
+/// Space no beam reached costs no memory: one scan's worth of beams in a 50 m × 50 m grid at
+/// 5 cm holds the chunks its cells fall in, not the million cells.
+#[test]
+fn only_the_chunks_beams_reached_are_held() {
+    let g = GridGeometry::new(WorldPoint::new(0.0, 0.0), 0.05, 1000, 1000);
+    let mut grid = ReflectionGrid::new(g);
+    let origin = WorldPoint::new(25.0, 25.0);
+    for i in 0..181 {
+        let a = std::f64::consts::PI * f64::from(i) / 180.0;
+        grid.integrate_beam(origin, WorldPoint::new(25.0 + 4.0 * a.cos(), 25.0 + 4.0 * a.sin()), true);
+    }
+    let chunks = grid.counts().allocated_chunks();
+    // A half disc of 4 m radius: 80 rows of at most 160 cells, so at most 80 · (160 / 64 + 2).
+    assert!(chunks > 0 && chunks <= 80 * 5, "{chunks} chunks");
+    assert!(grid.counts().heap_bytes() < g.len() * size_of::<CellCounts>() / 10);
+}
