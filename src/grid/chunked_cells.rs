@@ -25,7 +25,8 @@ pub struct ChunkedCells<T> {
     fill_chunk: Box<[T]>,
     /// Per chunk, its place in `values` (in chunks), or [`UNALLOCATED`].
     chunk_of: Vec<u32>,
-    /// The allocated chunks, [`CHUNK_CELLS`] values each, in the order they were allocated.
+    /// The allocated chunks, [`CHUNK_CELLS`] values each: in flat order as of the buffer's last
+    /// growth, then in the order they were allocated.
     values: Vec<T>,
 }
 
