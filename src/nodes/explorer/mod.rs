@@ -9,7 +9,7 @@ mod recovery;
 use super::rng_stream;
 use crate::geometry::{Pose2, WorldPoint};
 use crate::grid::{
-    CellIndex, CellMarks, GridGeometry, ReachabilityMap, ReflectionGrid, TraversabilityMap,
+    CellIndex, CellMarks, ChunkedCells, GridGeometry, ReachabilityMap, ReflectionGrid, TraversabilityMap,
     TraversabilityParams, extract_frontiers,
 };
 use crate::mapping::MapReplica;
@@ -94,7 +94,8 @@ pub struct ExplorerNode {
     reachability: ReachabilityMap,
     passable: Vec<bool>,
     frontiers: Vec<u32>,
-    unobservable: Vec<bool>,
+    /// Cells marked unobservable (chunked: the marks are a few discs, the map millions of cells).
+    unobservable: ChunkedCells<bool>,
     /// How many of `unobservable` are set.
     unobservable_cells: u32,
     /// The cells `unobservable` discs were marked around, in marking order.
@@ -125,7 +126,7 @@ impl ExplorerNode {
             reachability: ReachabilityMap::default(),
             passable: vec![false; n],
             frontiers: Vec::new(),
-            unobservable: vec![false; n],
+            unobservable: ChunkedCells::new(n, false),
             unobservable_cells: 0,
             unobservable_centres: Vec::new(),
             corridor: CellMarks::new(n),
