@@ -234,9 +234,11 @@ fn line_with(lines: &mpsc::Receiver<String>, needle: &str, seen: &mut Vec<String
 fn explore_monitor_bridges_explore_run_publish() {
     let out = std::env::temp_dir().join(format!("explore-zenoh-test-{}-monitor-cli", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
+    // 10 s of wall time: the monitor must start, find the trial and be subscribed to while it
+    // runs, on a machine busy with the other tests (at 4 s, once, no scan reached it in time).
     let mut run = Command::new(EXPLORE)
         .args(["run", "--world", "cave", "--localization", "truth", "--sim-time-cap-s", "40"])
-        .args(["--publish", "--listen", "tcp/127.0.0.1:0", "--pace", "10", "--trial", "cli-mon", "--out"])
+        .args(["--publish", "--listen", "tcp/127.0.0.1:0", "--pace", "4", "--trial", "cli-mon", "--out"])
         .arg(&out)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
