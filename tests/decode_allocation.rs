@@ -6,7 +6,7 @@
 //!   1 MiB each, two nested at most in these messages).
 //! * Map images whose headers claim up to 2²⁸ pixels over a few bytes of data.
 
-use explore::codec::{HEADER_LEN, NodeReport, TrialSpec, WireMessage, decode, encode};
+use explore::codec::{HEADER_LEN, NodeReport, TrialKey, TrialSpec, Verify, WireMessage, decode, encode};
 #[cfg(feature = "zenoh")]
 use explore::experiment_remote::wire;
 use explore::geometry::Pose2;
@@ -85,8 +85,10 @@ fn check_prefixes<T>(what: &str, valid: &[u8], header_len: usize, decode: impl F
 }
 
 fn check<M: WireMessage>(message: &M) {
-    let valid = encode(message, 1).unwrap();
-    check_prefixes(M::KIND.as_str(), &valid, HEADER_LEN, |b| decode::<M>(b, None));
+    // Unchecked: a changed byte fails the tag before the body is read, and the body decoder is
+    // what is measured here.
+    let valid = encode(message, 1, &TrialKey::from_bytes([3; 32])).unwrap();
+    check_prefixes(M::KIND.as_str(), &valid, HEADER_LEN, |b| decode::<M>(b, None, Verify::Unchecked));
 }
 
 #[cfg(feature = "zenoh")]

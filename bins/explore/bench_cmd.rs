@@ -52,6 +52,8 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         say!("ray casting (grid)       {:>10.3} M rays/s", r.raycast_rays_per_s / 1e6);
         say!("ray casting (parry2d)    {:>10.3} M rays/s", r.raycast_parry_rays_per_s / 1e6);
         say!("scan integration         {:>10.2} us per 181-beam scan", r.scan_integration_us);
+        say!("scan payload seal        {:>10.2} us (bincode + HMAC-SHA256 tag)", r.scan_seal_us);
+        say!("scan payload check       {:>10.2} us (tag + decode)", r.scan_verify_decode_us);
     }
     Ok(())
 }

@@ -42,8 +42,26 @@ pub struct DeployArgs {
     #[arg(long, default_value_t = 30.0)]
     pub stall_timeout_s: f64,
     /// processes: start no node process; wait for nodes started by hand or on other machines
+    /// (needs --trial-key-file, given to those nodes too)
     #[arg(long)]
     pub external_nodes: bool,
+    /// processes and --publish: seal every payload with this trial key (`explore trial-key FILE`
+    /// makes one) [default: a fresh key, handed to the node processes started here]
+    #[arg(long)]
+    pub trial_key_file: Option<PathBuf>,
+}
+
+#[cfg(feature = "zenoh")]
+impl DeployArgs {
+    /// The key of --trial-key-file, if given.
+    pub fn trial_key(&self) -> Result<Option<explore::codec::TrialKey>> {
+        use anyhow::Context;
+        self.trial_key_file
+            .as_deref()
+            .map(explore::codec::TrialKey::read_file)
+            .transpose()
+            .context("--trial-key-file")
+    }
 }
 
 #[cfg(not(feature = "zenoh"))]
@@ -85,6 +103,7 @@ pub fn run_processes(
         robot: args.robot.clone(),
         stall_timeout,
         external_nodes: args.external_nodes,
+        trial_key: args.trial_key()?,
         node_dir,
     };
     let on_ready = |endpoint: &str| {
@@ -138,12 +157,16 @@ pub fn publisher(
     trial: &str,
 ) -> Result<explore::transport::TrialPublisher> {
     use anyhow::Context;
-    use explore::codec::TrialSpec;
+    use explore::codec::{TrialKey, TrialSpec};
     use explore::transport::{TrialPublisher, new_run_id};
 
+    let key = match args.trial_key()? {
+        Some(k) => k,
+        None => TrialKey::generate().context("--publish: making a trial key")?,
+    };
     let spec = TrialSpec::new(new_run_id(), trial, &args.robot, setup.start, config);
     let (publisher, endpoint) =
-        TrialPublisher::serve(&router_endpoint(args), args.zenoh_config.as_deref(), &spec)
+        TrialPublisher::serve(&router_endpoint(args), args.zenoh_config.as_deref(), &spec, key)
             .context("--publish")?;
     tell!(
         "zenoh: publishing explore/{trial}/{}/… (watch with: explore watch --connect {endpoint} {trial}; or explore monitor --connect {endpoint})",

@@ -53,6 +53,22 @@ pub struct ExperimentArgs {
     /// Zenoh configuration file (JSON5) for serving remote workers; --listen overrides its endpoints
     #[arg(long)]
     pub zenoh_config: Option<PathBuf>,
+    /// Seconds of silence after which a remote worker's link counts as lost and its trial is
+    /// leased again (Zenoh's link lease) [default: 10]
+    #[arg(long)]
+    pub link_lease_s: Option<f64>,
+}
+
+impl ExperimentArgs {
+    #[cfg(feature = "zenoh")]
+    fn listen_session(&self) -> Result<explore::transport::SessionOptions> {
+        let mut options =
+            explore::experiment_remote::listen_options(self.listen.as_deref(), self.zenoh_config.as_deref());
+        options.link_lease =
+            self.link_lease_s.map(|s| crate::seconds_flag("--link-lease-s", s)).transpose()?;
+        options.zenoh_config()?;
+        Ok(options)
+    }
 }
 
 /// Runs the experiment on remote workers (and `workers` local ones) over Zenoh.
@@ -66,9 +82,9 @@ fn serve_remote(
     store: &mut ResultsStore,
     ui: &mut Ui,
 ) -> Result<explore::experiment::SessionTotals> {
-    use explore::experiment_remote::{RemoteOptions, RemoteSupervisor, listen_options};
+    use explore::experiment_remote::{RemoteOptions, RemoteSupervisor};
     let file_bytes = fs::read(&args.file).with_context(|| args.file.display().to_string())?;
-    let session = listen_options(args.listen.as_deref(), args.zenoh_config.as_deref());
+    let session = args.listen_session()?;
     let local = (workers > 0).then(|| (Box::new(local) as _, workers));
     let described = session.describe();
     let options = RemoteOptions { session, file_bytes, out: out.to_path_buf() };
@@ -157,9 +173,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<()> {
     };
     #[cfg(feature = "zenoh")]
     if remote {
-        let listen =
-            explore::experiment_remote::listen_options(args.listen.as_deref(), args.zenoh_config.as_deref());
-        listen.zenoh_config()?;
+        args.listen_session()?;
     }
     #[cfg(not(feature = "zenoh"))]
     if args.deploy == DeployMode::Processes {

@@ -36,6 +36,7 @@ mod report_cmd;
 mod run_cmd;
 mod segment_cmd;
 mod trial_cmd;
+mod trial_key_cmd;
 #[cfg(feature = "zenoh")]
 mod watch_cmd;
 #[cfg(feature = "zenoh")]
@@ -98,6 +99,10 @@ enum Command {
     /// it as DIR/gen-KIND-SEED.yaml + .pgm (map_server format); `--world gen:KIND:SEED` uses the
     /// same map without writing it.
     Worldgen(worldgen_cmd::WorldgenArgs),
+    /// Make a trial's authentication key (64 hex digits, mode 0600) for a launcher and nodes
+    /// started apart: `run --deploy processes --external-nodes --trial-key-file FILE`, and
+    /// `explore-<node> --trial-key-file FILE`.
+    TrialKey(trial_key_cmd::TrialKeyArgs),
 }
 
 /// `--start`: `auto` or `x_m,y_m,theta_deg`.
@@ -162,6 +167,7 @@ fn main() -> ExitCode {
         #[cfg(feature = "zenoh")]
         Command::Worker(a) => worker_cmd::worker(a),
         Command::Worldgen(a) => worldgen_cmd::worldgen(a),
+        Command::TrialKey(a) => trial_key_cmd::trial_key(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -19,8 +19,9 @@ use crate::load_world;
 /// Environment variables a batch scheduler sets to the index of an array job's task.
 const ARRAY_INDEX_VARS: [&str; 2] = ["SLURM_ARRAY_TASK_ID", "JOB_COMPLETION_INDEX"];
 
-/// Test hook: `EXPLORE_TRIAL_FAULT="abort:3,hang:5,fail:7"` makes trial 3 abort and trial 5 hang
-/// on their first attempt, and trial 7 fail on every attempt. Tests of the supervisor use it to
+/// Test hook: `EXPLORE_TRIAL_FAULT="abort:3,hang:5,fail:7,slow:2"` makes trial 3 abort and trial
+/// 5 hang on their first attempt, trial 7 fail on every attempt, and trial 2's first attempt wait
+/// 6 s before it runs. Tests of the supervisor use it to
 /// crash workers deterministically; it does nothing unless set.
 const FAULT_VAR: &str = "EXPLORE_TRIAL_FAULT";
 
@@ -91,6 +92,7 @@ fn inject_fault(index: usize, attempt: u32) {
         match kind {
             "abort" if attempt == 1 => std::process::abort(),
             "hang" if attempt == 1 => std::thread::sleep(std::time::Duration::from_secs(3600)),
+            "slow" if attempt == 1 => std::thread::sleep(std::time::Duration::from_secs(6)),
             "fail" => {
                 tell!("error: injected failure ({FAULT_VAR})");
                 std::process::exit(3);

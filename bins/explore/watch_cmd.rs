@@ -1,6 +1,6 @@
 //! `explore watch`: follow a deployed trial from any process or machine on its Zenoh network.
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use clap::Args;
 use explore::transport::{SessionOptions, WatchEnd, WatchEvent, WatchOptions, watch_trial};
 use std::path::PathBuf;
@@ -25,6 +25,10 @@ pub struct WatchArgs {
     /// Seconds between progress lines (0: every tick)
     #[arg(long, default_value_t = 0.5)]
     pub every_s: f64,
+    /// The trial's key: payloads that do not verify under it are rejected [default: read
+    /// unchecked; a watch only shows, it never steers the trial]
+    #[arg(long)]
+    pub trial_key_file: Option<PathBuf>,
 }
 
 pub fn watch(args: WatchArgs) -> Result<()> {
@@ -43,6 +47,12 @@ pub fn watch(args: WatchArgs) -> Result<()> {
         robot: args.robot.clone(),
         timeout: crate::seconds_flag("--timeout-s", args.timeout_s)?,
         every: crate::seconds_flag("--every-s", args.every_s)?,
+        trial_key: args
+            .trial_key_file
+            .as_deref()
+            .map(explore::codec::TrialKey::read_file)
+            .transpose()
+            .context("--trial-key-file")?,
     };
     match watch_trial(&options, &CancellationToken::new(), print_event)? {
         WatchEnd::Finished { trial, termination, tick, live_updates, rejected } => say!(

@@ -31,8 +31,13 @@ pub struct WorkerArgs {
     #[arg(long)]
     pub experiment_sha256: Option<String>,
     /// Seconds to wait for a supervisor, at start and when it stops answering, before giving up
+    /// (also the bound on delivering one result, tried again with growing pauses)
     #[arg(long, default_value_t = 60.0)]
     pub patience_s: f64,
+    /// Seconds of silence after which the link to the supervisor counts as lost (Zenoh's link
+    /// lease) [default: 10]
+    #[arg(long)]
+    pub link_lease_s: Option<f64>,
 }
 
 fn host_name() -> String {
@@ -58,6 +63,7 @@ pub fn worker(args: WorkerArgs) -> Result<()> {
     let options = SessionOptions {
         connect: args.connect.iter().cloned().collect(),
         config_file: args.zenoh_config.clone(),
+        link_lease: args.link_lease_s.map(|s| crate::seconds_flag("--link-lease-s", s)).transpose()?,
         ..SessionOptions::default()
     };
     options.zenoh_config()?;

@@ -5,7 +5,7 @@
 # pointing at the built binaries. zenohd (the router's ExecStart, /usr/bin/zenohd) is not built
 # here: unless it is installed, a stand-in executable takes its place, so for the router unit
 # only the unit itself is verified, not zenohd's flags. (2) Every explore ExecStart, with %i,
-# %S and ${VAR} filled in from the example env files, parses with the real binary
+# %S, %d and ${VAR} filled in from the example env files, parses with the real binary
 # (`... --help` exits 0), so the flags the units pass exist. (3) The four node command lines,
 # so expanded, run a trial with a launcher (`explore run --deploy processes --external-nodes`)
 # on loopback. (4) A unit with a misspelt key and one whose binary is missing must fail the
@@ -107,6 +107,7 @@ for unit in sorted(src.glob("*.service")):
     for line in execs:
         for inst in instances:
             cmd = line.replace("%i", inst or "").replace("%S", "/var/lib").replace("%H", "host")
+            cmd = cmd.replace("%d", str(bin_dir.parent / "credentials"))
             missing = [v for v in re.findall(r"\$\{(\w+)\}", cmd) if v not in envs]
             if missing:
                 problems.append(f"{unit.name}: ExecStart uses ${{{missing[0]}}}, which its env file does not set")
@@ -139,7 +140,11 @@ robot=$(sed -n 's/^EXPLORE_ROBOT=//p' "$src/node.env")
 node_pids=()
 stop_nodes() { for p in "${node_pids[@]}"; do kill "$p" 2>/dev/null || true; done; wait 2>/dev/null || true; }
 trap 'stop_nodes; rm -rf "$tmp"' EXIT
+# The trial key, where systemd puts the unit's credential (%d): the launcher gets the same file.
+mkdir -p "$tmp/credentials"
+"$tmp/bin/explore" trial-key "$tmp/credentials/trial.key" > /dev/null
 "$tmp/bin/explore" run --deploy processes --listen "tcp/127.0.0.1:$port" --external-nodes \
+  --trial-key-file "$tmp/credentials/trial.key" \
   --trial "$trial" --robot "$robot" --world cave --sim-time-cap-s 20 --out "$tmp/trial" --quiet \
   > "$tmp/launcher.log" 2>&1 &
 launcher=$!

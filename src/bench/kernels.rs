@@ -1,7 +1,9 @@
 //! [`run_kernels`]: the grid kernels timed on a world's own grid, each answer checked first ([`BenchError`]):
 //! distance transform, reachability, frontier extraction, the re-checking test, ray casting (grid traversal
-//! and parry2d) and scan integration; medians in a [`KernelReport`].
+//! and parry2d), scan integration and sealing and checking a scan payload; medians in a
+//! [`KernelReport`].
 
+use crate::codec::{TrialAuth, TrialKey};
 use crate::geometry::{LaserConfig, Pose2};
 use crate::grid::{
     CellCounts, DistanceTransform, GridGeometry, ReachabilityMap, ReflectionGrid, TraversabilityMap,
@@ -42,6 +44,11 @@ pub struct KernelReport {
     pub raycast_parry_rays_per_s: f64,
     /// Integrating one 181-beam scan from the start into a 5 cm reflection grid.
     pub scan_integration_us: f64,
+    /// Encoding that scan as a payload sealed with a trial key (bincode body and HMAC-SHA256
+    /// tag), what a sender does once per message.
+    pub scan_seal_us: f64,
+    /// Checking the tag of that payload and decoding it, what each receiver does.
+    pub scan_verify_decode_us: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -184,6 +191,23 @@ pub fn run_kernels(world: &World, start: Pose2, repeats: usize) -> Result<Kernel
         black_box(integrate_scan(&mut map, start, &scan, |_| {}));
     });
 
+    // The scan as a sealed payload, and checked back.
+    let auth = TrialAuth::new(1, TrialKey::from_bytes([7; crate::codec::TRIAL_KEY_LEN]));
+    let mut sealed = Vec::new();
+    let seal_ns = median_ns(repeats * 100, || sealed = auth.encode(black_box(&scan)).unwrap_or_default());
+    let verify_ns = median_ns(repeats * 100, || {
+        black_box(auth.decode::<Scan>(black_box(&sealed)).is_ok());
+    });
+    match auth.decode::<Scan>(&sealed) {
+        Ok((_, back)) if back.ranges_m.len() == scan.ranges_m.len() && back.tick == scan.tick => {}
+        other => return Err(wrong(format!("the sealed scan does not decode back: {other:?}"))),
+    }
+    let mut forged = sealed.clone();
+    forged[40] ^= 1;
+    if auth.decode::<Scan>(&forged).is_ok() {
+        return Err(wrong("a changed byte passed the tag".into()));
+    }
+
     Ok(KernelReport {
         world: world.name().to_string(),
         width: g.width,
@@ -201,5 +225,7 @@ pub fn run_kernels(world: &World, start: Pose2, repeats: usize) -> Result<Kernel
         raycast_rays_per_s: n_rays as f64 / (dda_ns * 1e-9),
         raycast_parry_rays_per_s: n_rays as f64 / (parry_ns * 1e-9),
         scan_integration_us: integrate_ns / 1e3,
+        scan_seal_us: seal_ns / 1e3,
+        scan_verify_decode_us: verify_ns / 1e3,
     })
 }

@@ -1,17 +1,22 @@
 //! The wire format of the Zenoh deployment, in one place: every payload is a fixed 32-byte
-//! [`Header`] (magic, schema version, message kind, run id, tick, send time) followed by the
-//! message body in bincode 2's standard configuration with little-endian, fixed-size integers
-//! ([`bincode_config`]). `PROTOCOL.md` documents the byte layout of every message.
+//! [`Header`] (magic, schema version, message kind, run id, tick, send time), the message body in
+//! bincode 2's standard configuration with little-endian, fixed-size integers
+//! ([`bincode_config`]), and a 32-byte tag: HMAC-SHA256 over header and body under the trial's
+//! [`TrialKey`] (all zeros in a payload nobody sealed: a recording's). `PROTOCOL.md` documents
+//! the byte layout of every message.
 //!
 //! Pure: no zenoh, no tokio, no I/O. Decoding never panics, and a body's decode is bounded by the
 //! body's own size ([`decode_body`]): a string whose length prefix claims more than the body holds
 //! fails before it is allocated, and other sequences are preallocated for at most 1 MiB.
 
 mod payloads;
+mod trial_key;
 
 pub use payloads::{
     ExplorerTick, LatencySummary, MapSnapshot, NodeReport, RejectCounts, StartSignal, StatusJson, TrialSpec,
 };
+
+pub use trial_key::{TRIAL_KEY_ENV, TRIAL_KEY_LEN, TrialKey, TrialKeyError};
 
 use crate::message::{
     Decision, Goal, MapUpdate, Odometry, PoseEstimate, Scan, Tick, TrialStatus, TruePose, VelocityCommand,
@@ -22,9 +27,11 @@ use serde::de::DeserializeOwned;
 /// The first four bytes of every payload.
 pub const MAGIC: [u8; 4] = *b"EXPL";
 /// Bumped whenever the layout of the header or of any body changes.
-pub const SCHEMA_VERSION: u16 = 6;
+pub const SCHEMA_VERSION: u16 = 7;
 /// Size of [`Header`] on the wire.
 pub const HEADER_LEN: usize = 32;
+/// Size of the authentication tag that ends every payload.
+pub const TAG_LEN: usize = TRIAL_KEY_LEN;
 /// The largest body decoded at all (a map snapshot of a 5000 × 5000 grid is 200 MB; every
 /// built-in world is far smaller).
 pub const BODY_LIMIT_BYTES: usize = 256 << 20;
@@ -181,8 +188,14 @@ impl Header {
 /// Why a payload was rejected.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum CodecError {
-    #[error("truncated payload: {len} bytes, shorter than the {HEADER_LEN}-byte header")]
+    #[error(
+        "truncated payload: {len} bytes, shorter than the {HEADER_LEN}-byte header and {TAG_LEN}-byte tag"
+    )]
     Truncated { len: usize },
+    #[error(
+        "{kind} payload whose tag does not verify under this trial's key (forged, altered or of another trial)"
+    )]
+    Unauthenticated { kind: &'static str },
     #[error("not an explore payload (bad magic)")]
     BadMagic,
     #[error("schema version {found}, this build speaks {expected}")]
@@ -251,41 +264,102 @@ pub fn unix_time_ns() -> u64 {
         .map_or(0, |d| d.as_nanos().min(u128::from(u64::MAX)) as u64)
 }
 
-/// Header plus body, stamped with the current wall clock.
-pub fn encode<M: WireMessage>(message: &M, run_id: u64) -> Result<Vec<u8>, CodecError> {
-    encode_with_header(
-        message,
-        Header {
-            schema_version: SCHEMA_VERSION,
-            kind: M::KIND,
-            run_id,
-            tick: message.wire_tick(),
-            sent_unix_ns: unix_time_ns(),
-        },
-    )
+/// Header, body and tag under `key`, stamped with the current wall clock.
+pub fn encode<M: WireMessage>(message: &M, run_id: u64, key: &TrialKey) -> Result<Vec<u8>, CodecError> {
+    let header = Header {
+        schema_version: SCHEMA_VERSION,
+        kind: M::KIND,
+        run_id,
+        tick: message.wire_tick(),
+        sent_unix_ns: unix_time_ns(),
+    };
+    encode_with_header(message, header, Seal::Key(key))
 }
 
-/// Header (as given, except the kind, which is `M`'s) plus body.
-pub fn encode_with_header<M: WireMessage>(message: &M, header: Header) -> Result<Vec<u8>, CodecError> {
+/// Who seals a payload.
+#[derive(Debug, Clone, Copy)]
+pub enum Seal<'a> {
+    /// The tag is HMAC-SHA256 under this key.
+    Key(&'a TrialKey),
+    /// The tag is all zeros: a payload stored in a file (a recording), not sent to nodes.
+    Unsealed,
+}
+
+/// Header (as given, except the kind, which is `M`'s), body and tag.
+pub fn encode_with_header<M: WireMessage>(
+    message: &M,
+    header: Header,
+    seal: Seal<'_>,
+) -> Result<Vec<u8>, CodecError> {
     let header = Header { kind: M::KIND, ..header };
-    let body = bincode::serde::encode_to_vec(message, bincode_config())
-        .map_err(|e| CodecError::Encode { kind: M::KIND.as_str(), message: e.to_string() })?;
-    let mut out = Vec::with_capacity(HEADER_LEN + body.len());
+    let mut out = Vec::with_capacity(HEADER_LEN + 64);
     out.extend_from_slice(&header.to_bytes());
-    out.extend_from_slice(&body);
+    bincode::serde::encode_into_std_write(message, &mut out, bincode_config())
+        .map_err(|e| CodecError::Encode { kind: M::KIND.as_str(), message: e.to_string() })?;
+    let tag = match seal {
+        Seal::Key(key) => key.tag(&[&out]),
+        Seal::Unsealed => [0; TAG_LEN],
+    };
+    out.extend_from_slice(&tag);
     Ok(out)
 }
 
-/// Decodes a payload of kind `M`; `run_id`, if given, must match the header's.
-pub fn decode<M: WireMessage>(bytes: &[u8], run_id: Option<u64>) -> Result<(Header, M), CodecError> {
+/// How a receiver treats the tag.
+#[derive(Debug, Clone, Copy)]
+pub enum Verify<'a> {
+    /// Reject a payload whose tag is not HMAC-SHA256 of its header and body under this key.
+    Key(&'a TrialKey),
+    /// Do not check it: a monitor that was not given the trial's key, or a recording read back.
+    Unchecked,
+}
+
+/// A payload whose header parsed and whose tag passed [`Verify`]; its body is not decoded yet.
+#[derive(Debug, Clone, Copy)]
+pub struct Authenticated<'a> {
+    pub header: Header,
+    body: &'a [u8],
+}
+
+/// Parses the header (magic, schema version, kind) and checks the tag as `verify` says, before
+/// anything of the body is read.
+pub fn authenticate<'a>(bytes: &'a [u8], verify: Verify<'_>) -> Result<Authenticated<'a>, CodecError> {
     let header = Header::parse(bytes)?;
+    if bytes.len() < HEADER_LEN + TAG_LEN {
+        return Err(CodecError::Truncated { len: bytes.len() });
+    }
+    let (signed, tag) = bytes.split_at(bytes.len() - TAG_LEN);
+    if let Verify::Key(key) = verify
+        && !key.verifies(&[signed], tag)
+    {
+        return Err(CodecError::Unauthenticated { kind: header.kind.as_str() });
+    }
+    Ok(Authenticated { header, body: &signed[HEADER_LEN..] })
+}
+
+/// Decodes a payload of kind `M`, checking its tag as `verify` says; `run_id`, if given, must
+/// match the header's.
+pub fn decode<M: WireMessage>(
+    bytes: &[u8],
+    run_id: Option<u64>,
+    verify: Verify<'_>,
+) -> Result<(Header, M), CodecError> {
+    decode_authenticated(&authenticate(bytes, verify)?, run_id)
+}
+
+/// Decodes the body of an authenticated payload as `M`; `run_id`, if given, must match the
+/// header's.
+pub fn decode_authenticated<M: WireMessage>(
+    payload: &Authenticated<'_>,
+    run_id: Option<u64>,
+) -> Result<(Header, M), CodecError> {
+    let header = payload.header;
     if header.kind != M::KIND {
         return Err(CodecError::WrongKind { expected: M::KIND.as_str(), found: header.kind.as_str() });
     }
     if let Some(expected) = run_id.filter(|r| *r != header.run_id) {
         return Err(CodecError::OtherRun { found: header.run_id, expected });
     }
-    let body = &bytes[HEADER_LEN..];
+    let body = payload.body;
     let kind = M::KIND.as_str();
     let (message, used): (M, usize) =
         decode_body(body).map_err(|e| CodecError::Body { kind, message: e.to_string() })?;
@@ -297,6 +371,39 @@ pub fn decode<M: WireMessage>(bytes: &[u8], run_id: Option<u64>) -> Result<(Head
         return Err(CodecError::TickMismatch { header: header.tick, body: body_tick });
     }
     Ok((header, message))
+}
+
+/// A trial run's sender and receiver side of the wire: its run id and its key. What a node and
+/// the launcher seal their payloads with and check others' against.
+#[derive(Debug, Clone)]
+pub struct TrialAuth {
+    pub run_id: u64,
+    key: TrialKey,
+}
+
+impl TrialAuth {
+    pub fn new(run_id: u64, key: TrialKey) -> Self {
+        Self { run_id, key }
+    }
+
+    pub fn key(&self) -> &TrialKey {
+        &self.key
+    }
+
+    /// [`encode`] with this run and key.
+    pub fn encode<M: WireMessage>(&self, message: &M) -> Result<Vec<u8>, CodecError> {
+        encode(message, self.run_id, &self.key)
+    }
+
+    /// [`decode`] checked against this key and run.
+    pub fn decode<M: WireMessage>(&self, bytes: &[u8]) -> Result<(Header, M), CodecError> {
+        decode(bytes, Some(self.run_id), Verify::Key(&self.key))
+    }
+
+    /// [`authenticate`] against this key (the run is not checked).
+    pub fn authenticate<'a>(&self, bytes: &'a [u8]) -> Result<Authenticated<'a>, CodecError> {
+        authenticate(bytes, Verify::Key(&self.key))
+    }
 }
 
 #[cfg(test)]

@@ -74,6 +74,10 @@ pub struct RejectCounts {
     pub duplicate: u64,
     /// A payload for a tick the node already acted on.
     pub stale: u64,
+    /// A payload whose tag does not verify under the trial's key: forged, altered, or sealed with
+    /// another trial's key (checked right after the header, before anything else).
+    #[serde(default)]
+    pub unauthenticated: u64,
 }
 
 impl RejectCounts {
@@ -82,12 +86,19 @@ impl RejectCounts {
             CodecError::WrongVersion { .. } => self.wrong_version += 1,
             CodecError::WrongKind { .. } | CodecError::UnknownKind { .. } => self.wrong_kind += 1,
             CodecError::OtherRun { .. } => self.other_run += 1,
+            CodecError::Unauthenticated { .. } => self.unauthenticated += 1,
             _ => self.undecodable += 1,
         }
     }
 
     pub fn total(&self) -> u64 {
-        self.undecodable + self.wrong_version + self.wrong_kind + self.other_run + self.duplicate + self.stale
+        self.undecodable
+            + self.wrong_version
+            + self.wrong_kind
+            + self.other_run
+            + self.duplicate
+            + self.stale
+            + self.unauthenticated
     }
 
     pub fn add(&mut self, other: &RejectCounts) {
@@ -97,6 +108,7 @@ impl RejectCounts {
         self.other_run += other.other_run;
         self.duplicate += other.duplicate;
         self.stale += other.stale;
+        self.unauthenticated += other.unauthenticated;
     }
 }
 

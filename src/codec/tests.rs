@@ -9,6 +9,44 @@ fn truth(tick: Tick) -> TruePose {
     TruePose { tick, true_pose_in_world: Pose2::new(1.5, -2.0, 0.25) }
 }
 
+fn key_bytes() -> [u8; TRIAL_KEY_LEN] {
+    std::array::from_fn(|i| i as u8 ^ 0x5a)
+}
+
+/// The key of these tests.
+fn key() -> TrialKey {
+    TrialKey::from_bytes(key_bytes())
+}
+
+/// Sealed under [`key`].
+fn enc<M: WireMessage>(message: &M, run_id: u64) -> Vec<u8> {
+    encode(message, run_id, &key()).unwrap()
+}
+
+/// Checked against [`key`].
+fn dec<M: WireMessage>(bytes: &[u8], run_id: Option<u64>) -> Result<(Header, M), CodecError> {
+    decode(bytes, run_id, Verify::Key(&key()))
+}
+
+/// Not checked.
+fn dec_unchecked<M: WireMessage>(bytes: &[u8]) -> Result<(Header, M), CodecError> {
+    decode(bytes, None, Verify::Unchecked)
+}
+
+/// `bytes` with its last [`TAG_LEN`] bytes replaced by the tag of the rest under [`key`]: what a
+/// sender holding the key would send with that header and body.
+fn reseal(mut bytes: Vec<u8>) -> Vec<u8> {
+    let n = bytes.len() - TAG_LEN;
+    let tag = key().tag(&[&bytes[..n]]);
+    bytes[n..].copy_from_slice(&tag);
+    bytes
+}
+
+/// The body of a payload, without header and tag.
+fn body_of(bytes: &[u8]) -> &[u8] {
+    &bytes[HEADER_LEN..bytes.len() - TAG_LEN]
+}
+
 #[test]
 fn every_body_round_trips_bit_exactly() {
     let scan = Scan {
@@ -18,7 +56,7 @@ fn every_body_round_trips_bit_exactly() {
         range_max_m: 8.0,
         ranges_m: vec![1.0, f32::INFINITY, f32::NAN, 0.1 + 0.2],
     };
-    let (h, back) = decode::<Scan>(&encode(&scan, 42).unwrap(), Some(42)).unwrap();
+    let (h, back) = dec::<Scan>(&enc(&scan, 42), Some(42)).unwrap();
     assert_eq!((h.kind, h.run_id, h.tick), (MessageKind::Scan, 42, 7));
     let bits = |s: &Scan| s.ranges_m.iter().map(|r| r.to_bits()).collect::<Vec<_>>();
     assert_eq!(bits(&back), bits(&scan));
@@ -32,9 +70,9 @@ fn every_body_round_trips_bit_exactly() {
         insertions: vec![ScanInsertion { sensor_pose_in_map: Pose2::new(0.1, 0.2, 0.3), scan: scan.into() }],
         cells: vec![],
     };
-    let bytes = encode(&update, 1).unwrap();
-    let back = decode::<MapUpdate>(&bytes, None).unwrap().1;
-    assert_eq!(bytes[HEADER_LEN..], encode(&back, 1).unwrap()[HEADER_LEN..], "NaN-safe comparison");
+    let bytes = enc(&update, 1);
+    let back = dec::<MapUpdate>(&bytes, None).unwrap().1;
+    assert_eq!(body_of(&bytes), body_of(&enc(&back, 1)), "NaN-safe comparison");
     let tick = ExplorerTick {
         status: ExplorerStatus {
             tick: 3,
@@ -45,7 +83,7 @@ fn every_body_round_trips_bit_exactly() {
         goal: None,
         path: None,
     };
-    assert_eq!(decode::<ExplorerTick>(&encode(&tick, 1).unwrap(), None).unwrap().1, tick);
+    assert_eq!(dec::<ExplorerTick>(&enc(&tick, 1), None).unwrap().1, tick);
 }
 
 #[test]
@@ -57,8 +95,8 @@ fn true_pose_layout_is_the_documented_one() {
         tick: 5,
         sent_unix_ns: 9,
     };
-    let bytes = encode_with_header(&truth(5), header).unwrap();
-    assert_eq!(bytes.len(), HEADER_LEN + 8 + 3 * 8);
+    let bytes = encode_with_header(&truth(5), header, Seal::Key(&key())).unwrap();
+    assert_eq!(bytes.len(), HEADER_LEN + 8 + 3 * 8 + TAG_LEN);
     assert_eq!(&bytes[0..4], b"EXPL");
     assert_eq!(&bytes[4..6], &SCHEMA_VERSION.to_le_bytes());
     assert_eq!(&bytes[6..8], &1u16.to_le_bytes());
@@ -69,34 +107,74 @@ fn true_pose_layout_is_the_documented_one() {
     assert_eq!(&bytes[40..48], &1.5f64.to_le_bytes());
     assert_eq!(&bytes[48..56], &(-2.0f64).to_le_bytes());
     assert_eq!(&bytes[56..64], &0.25f64.to_le_bytes());
+    // The tag: HMAC-SHA256 of the 64 bytes before it, under the key.
+    let mut mac = <hmac::Hmac<sha2::Sha256> as hmac::Mac>::new_from_slice(&key_bytes()).unwrap();
+    hmac::Mac::update(&mut mac, &bytes[..64]);
+    assert_eq!(&bytes[64..96], &hmac::Mac::finalize(mac).into_bytes()[..]);
+    let unsealed = encode_with_header(&truth(5), header, Seal::Unsealed).unwrap();
+    assert_eq!((&unsealed[..64], &unsealed[64..]), (&bytes[..64], &[0u8; TAG_LEN][..]));
 }
 
 #[test]
 fn bad_payloads_are_rejected_with_their_reason() {
-    let good = encode(&truth(3), 11).unwrap();
-    assert!(matches!(decode::<TruePose>(&good[..10], None), Err(CodecError::Truncated { len: 10 })));
-    assert!(matches!(decode::<TruePose>(&good[..40], None), Err(CodecError::Body { .. })));
-    // A header and no body: the header is whole, the body is what is short.
-    assert!(matches!(decode::<TruePose>(&good[..HEADER_LEN], None), Err(CodecError::Body { .. })));
-    assert!(matches!(
-        decode::<TruePose>(&good[..HEADER_LEN - 1], None),
-        Err(CodecError::Truncated { len: 31 })
-    ));
+    let good = enc(&truth(3), 11);
+    assert!(matches!(dec::<TruePose>(&good[..10], None), Err(CodecError::Truncated { len: 10 })));
+    assert!(matches!(dec::<TruePose>(&good[..HEADER_LEN - 1], None), Err(CodecError::Truncated { len: 31 })));
+    // A header and no tag: too short to hold one.
+    assert!(matches!(dec::<TruePose>(&good[..HEADER_LEN], None), Err(CodecError::Truncated { len: 32 })));
     let mut garbage = good.clone();
     garbage[0] = b'X';
-    assert_eq!(decode::<TruePose>(&garbage, None).unwrap_err(), CodecError::BadMagic);
+    assert_eq!(dec::<TruePose>(&garbage, None).unwrap_err(), CodecError::BadMagic);
     let mut version = good.clone();
     version[4] = 99;
-    assert!(matches!(decode::<TruePose>(&version, None), Err(CodecError::WrongVersion { found: 99, .. })));
-    assert!(decode::<TruePose>(&good, Some(12)).unwrap_err().is_other_run());
-    assert!(!decode::<TruePose>(&good[..10], Some(12)).unwrap_err().is_other_run());
-    assert!(matches!(decode::<Odometry>(&good, None), Err(CodecError::WrongKind { .. })));
-    let mut trailing = good.clone();
+    assert!(matches!(dec::<TruePose>(&version, None), Err(CodecError::WrongVersion { found: 99, .. })));
+    assert!(dec::<TruePose>(&good, Some(12)).unwrap_err().is_other_run());
+    assert!(!dec::<TruePose>(&good[..10], Some(12)).unwrap_err().is_other_run());
+    assert!(matches!(dec::<Odometry>(&good, None), Err(CodecError::WrongKind { .. })));
+    // Sealed by the key's holder, malformed bodies are rejected for what is wrong with them.
+    let mut short = good[..40].to_vec();
+    short.extend_from_slice(&[0; TAG_LEN]);
+    assert!(matches!(dec::<TruePose>(&reseal(short), None), Err(CodecError::Body { .. })));
+    let mut trailing = good[..good.len() - TAG_LEN].to_vec();
     trailing.extend_from_slice(&[0, 0, 0]);
-    assert!(matches!(decode::<TruePose>(&trailing, None), Err(CodecError::TrailingBytes { extra: 3, .. })));
-    let mut tick = good;
+    trailing.extend_from_slice(&[0; TAG_LEN]);
+    let trailing = reseal(trailing);
+    assert!(matches!(dec::<TruePose>(&trailing, None), Err(CodecError::TrailingBytes { extra: 3, .. })));
+    let mut tick = good.clone();
     tick[16] = 4;
-    assert!(matches!(decode::<TruePose>(&tick, None), Err(CodecError::TickMismatch { header: 4, body: 3 })));
+    assert!(matches!(
+        dec::<TruePose>(&reseal(tick), None),
+        Err(CodecError::TickMismatch { header: 4, body: 3 })
+    ));
+}
+
+/// Every byte of header and body is under the tag: a change anywhere, a payload cut short, one
+/// sealed with another key or not sealed at all is `Unauthenticated` (unless the change breaks
+/// the header first), and is not even decoded; `Verify::Unchecked` takes them all.
+#[test]
+fn a_payload_altered_anywhere_or_sealed_with_another_key_is_unauthenticated() {
+    let good = enc(&truth(3), 11);
+    assert_eq!(dec::<TruePose>(&good, Some(11)).unwrap().1, truth(3));
+    for i in 8..good.len() {
+        let mut altered = good.clone();
+        altered[i] ^= 0x10;
+        let e = dec::<TruePose>(&altered, Some(11)).unwrap_err();
+        assert_eq!(e, CodecError::Unauthenticated { kind: "TruePose" }, "byte {i}");
+    }
+    let cut = &good[..good.len() - 1];
+    assert!(matches!(dec::<TruePose>(cut, None), Err(CodecError::Unauthenticated { .. })));
+    let other_key = encode(&truth(3), 11, &TrialKey::from_bytes([1; TRIAL_KEY_LEN])).unwrap();
+    assert!(matches!(dec::<TruePose>(&other_key, None), Err(CodecError::Unauthenticated { .. })));
+    let header = Header::parse(&good).unwrap();
+    let unsealed = encode_with_header(&truth(3), header, Seal::Unsealed).unwrap();
+    assert!(matches!(dec::<TruePose>(&unsealed, None), Err(CodecError::Unauthenticated { .. })));
+    // Checked before the body: a payload of another kind that does not verify is unauthenticated.
+    assert!(matches!(dec::<Odometry>(&other_key, None), Err(CodecError::Unauthenticated { .. })));
+    for bytes in [&other_key, &unsealed, &good] {
+        assert_eq!(dec_unchecked::<TruePose>(bytes).unwrap().1, truth(3));
+    }
+    let e = CodecError::Unauthenticated { kind: "Scan" }.to_string();
+    assert!(e.contains("Scan") && e.contains("key"), "{e}");
 }
 
 #[test]
@@ -109,14 +187,14 @@ fn random_bytes_behind_a_valid_header_never_panic_or_overallocate() {
                 Header { schema_version: SCHEMA_VERSION, kind, run_id: 0, tick: 0, sent_unix_ns: 0 }
                     .to_bytes()
                     .to_vec();
-            bytes.extend((0..len).map(|_| rng.random::<u8>()));
+            bytes.extend((0..len + TAG_LEN).map(|_| rng.random::<u8>()));
             // A huge length prefix must fail on the limit, not allocate.
-            let _ = decode::<Scan>(&bytes, None);
-            let _ = decode::<MapUpdate>(&bytes, None);
-            let _ = decode::<MapSnapshot>(&bytes, None);
-            let _ = decode::<TrialSpec>(&bytes, None);
-            let _ = decode::<NodeReport>(&bytes, None);
-            let _ = decode::<ExplorerTick>(&bytes, None);
+            let _ = dec_unchecked::<Scan>(&bytes);
+            let _ = dec_unchecked::<MapUpdate>(&bytes);
+            let _ = dec_unchecked::<MapSnapshot>(&bytes);
+            let _ = dec_unchecked::<TrialSpec>(&bytes);
+            let _ = dec_unchecked::<NodeReport>(&bytes);
+            let _ = dec_unchecked::<ExplorerTick>(&bytes);
         }
     }
     let mut huge = Header {
@@ -130,7 +208,8 @@ fn random_bytes_behind_a_valid_header_never_panic_or_overallocate() {
     .to_vec();
     huge.extend_from_slice(&[0u8; 28]);
     huge.extend_from_slice(&u64::MAX.to_le_bytes());
-    assert!(matches!(decode::<Scan>(&huge, None), Err(CodecError::Body { .. })));
+    huge.extend_from_slice(&[0; TAG_LEN]);
+    assert!(matches!(dec::<Scan>(&reseal(huge), None), Err(CodecError::Body { .. })));
 }
 
 #[test]
@@ -144,7 +223,7 @@ fn latency_percentiles_use_nearest_rank() {
 #[test]
 fn body_sizes_are_the_documented_ones() {
     use crate::message::{TrialState, TrialStatus};
-    let body = |bytes: Vec<u8>| bytes.len() - HEADER_LEN;
+    let body = |bytes: Vec<u8>| bytes.len() - HEADER_LEN - TAG_LEN;
     let scan = Scan {
         tick: 1,
         angle_min_rad: 0.0,
@@ -152,7 +231,7 @@ fn body_sizes_are_the_documented_ones() {
         range_max_m: 8.0,
         ranges_m: vec![1.0; 181],
     };
-    assert_eq!(body(encode(&scan, 0).unwrap()), 760);
+    assert_eq!(body(enc(&scan, 0)), 760);
     let status = TrialStatus {
         tick: 1,
         sim_time_s: 0.1,
@@ -162,34 +241,37 @@ fn body_sizes_are_the_documented_ones() {
         registration_failures: 0,
         state: TrialState::Running,
     };
-    assert_eq!(body(encode(&status, 0).unwrap()), 48);
+    assert_eq!(body(enc(&status, 0)), 48);
     let finished =
         TrialStatus { state: TrialState::Finished(crate::message::Termination::TimeCap), ..status };
-    let bytes = encode(&finished, 0).unwrap();
+    let bytes = enc(&finished, 0);
     assert_eq!(body(bytes.clone()), 52);
-    assert_eq!(&bytes[HEADER_LEN + 44..], &[1, 0, 0, 0, 1, 0, 0, 0]);
+    assert_eq!(&body_of(&bytes)[44..], &[1, 0, 0, 0, 1, 0, 0, 0]);
     let estimate = PoseEstimate { tick: 1, pose_in_map: Pose2::default(), registration_failures: 2 };
-    assert_eq!(body(encode(&estimate, 0).unwrap()), 40);
-    assert_eq!(body(encode(&StartSignal { nodes: 4 }, 0).unwrap()), 4);
+    assert_eq!(body(enc(&estimate, 0)), 40);
+    assert_eq!(body(enc(&StartSignal { nodes: 4 }, 0)), 4);
     let status =
         ExplorerStatus { tick: 1, state: ExplorerState::Exploring, goal_revision: 0, frontier_cells: 0 };
     let tick = ExplorerTick { status, goal: None, path: None };
-    assert_eq!(body(encode(&tick, 0).unwrap()), 22);
+    assert_eq!(body(enc(&tick, 0)), 22);
 }
 
 #[test]
 fn rejections_are_counted_under_their_own_reason() {
-    let good = encode(&truth(3), 11).unwrap();
+    let good = enc(&truth(3), 11);
     let mut version = good.clone();
     version[4] = 99;
     let mut unknown = good.clone();
     unknown[6] = 200;
     let mut counts = RejectCounts::default();
     for bytes in [&good[..10], &version[..], &unknown[..]] {
-        counts.count(&decode::<TruePose>(bytes, None).unwrap_err());
+        counts.count(&dec::<TruePose>(bytes, None).unwrap_err());
     }
-    counts.count(&decode::<Odometry>(&good, None).unwrap_err());
-    counts.count(&decode::<TruePose>(&good, Some(12)).unwrap_err());
+    counts.count(&dec::<Odometry>(&good, None).unwrap_err());
+    counts.count(&dec::<TruePose>(&good, Some(12)).unwrap_err());
+    let mut forged = good.clone();
+    forged[16] = 9;
+    counts.count(&dec::<TruePose>(&forged, Some(11)).unwrap_err());
     let expected = RejectCounts {
         undecodable: 1,
         wrong_version: 1,
@@ -197,12 +279,13 @@ fn rejections_are_counted_under_their_own_reason() {
         other_run: 1,
         duplicate: 0,
         stale: 0,
+        unauthenticated: 1,
     };
     assert_eq!(counts, expected);
-    assert_eq!(counts.total(), 5);
+    assert_eq!(counts.total(), 6);
     counts.duplicate = 2;
     counts.stale = 3;
-    assert_eq!(counts.total(), 10);
+    assert_eq!(counts.total(), 11);
     let mut sum = RejectCounts { undecodable: 10, ..RejectCounts::default() };
     sum.add(&counts);
     let total = RejectCounts {
@@ -212,6 +295,7 @@ fn rejections_are_counted_under_their_own_reason() {
         other_run: 1,
         duplicate: 2,
         stale: 3,
+        unauthenticated: 1,
     };
     assert_eq!(sum, total);
 }
@@ -228,8 +312,8 @@ fn kind_numbers_and_names_are_the_documented_ones() {
     }
     assert_eq!(MessageKind::from_u16(0), None);
     assert_eq!(MessageKind::from_u16(15), None);
-    let good = encode(&truth(3), 11).unwrap();
-    let e = decode::<Odometry>(&good, None).unwrap_err();
+    let good = enc(&truth(3), 11);
+    let e = dec::<Odometry>(&good, None).unwrap_err();
     assert_eq!(e.to_string(), "expected a Odometry payload, got TruePose");
 }
 
@@ -239,7 +323,7 @@ fn kind_numbers_and_names_are_the_documented_ones() {
 fn the_send_time_is_the_wall_clock_in_nanoseconds() {
     let before = unix_time_ns();
     assert!(before > 1_600_000_000_000_000_000, "{before}");
-    let bytes = encode(&truth(1), 0).unwrap();
+    let bytes = enc(&truth(1), 0);
     let sent = Header::parse(&bytes).unwrap().sent_unix_ns;
     assert!(sent >= before && sent <= unix_time_ns(), "{before} {sent}");
 }
@@ -254,9 +338,9 @@ fn the_header_carries_the_message_s_own_kind() {
         tick: 4,
         sent_unix_ns: 0,
     };
-    let bytes = encode_with_header(&truth(4), header).unwrap();
+    let bytes = encode_with_header(&truth(4), header, Seal::Key(&key())).unwrap();
     assert_eq!(Header::parse(&bytes).unwrap(), Header { kind: MessageKind::TruePose, ..header });
-    assert_eq!(decode::<TruePose>(&bytes, Some(2)).unwrap().1, truth(4));
+    assert_eq!(dec::<TruePose>(&bytes, Some(2)).unwrap().1, truth(4));
 }
 
 /// The codec fuzzer's seeds (`fuzz/seeds/codec/`) are messages of this schema version that decode
@@ -271,12 +355,12 @@ fn the_fuzzer_s_codec_seeds_are_current_messages() {
         let bytes = std::fs::read(&path).expect("a seed");
         let header = Header::parse(&bytes).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let decoded = match header.kind {
-            MessageKind::TruePose => decode::<TruePose>(&bytes, None).map(|_| ()),
-            MessageKind::Scan => decode::<Scan>(&bytes, None).map(|_| ()),
-            MessageKind::TrialStatus => decode::<TrialStatus>(&bytes, None).map(|_| ()),
-            MessageKind::TrialSpec => decode::<TrialSpec>(&bytes, None).map(|_| ()),
-            MessageKind::StartSignal => decode::<StartSignal>(&bytes, None).map(|_| ()),
-            MessageKind::Decision => decode::<Decision>(&bytes, None).map(|_| ()),
+            MessageKind::TruePose => dec_unchecked::<TruePose>(&bytes).map(|_| ()),
+            MessageKind::Scan => dec_unchecked::<Scan>(&bytes).map(|_| ()),
+            MessageKind::TrialStatus => dec_unchecked::<TrialStatus>(&bytes).map(|_| ()),
+            MessageKind::TrialSpec => dec_unchecked::<TrialSpec>(&bytes).map(|_| ()),
+            MessageKind::StartSignal => dec_unchecked::<StartSignal>(&bytes).map(|_| ()),
+            MessageKind::Decision => dec_unchecked::<Decision>(&bytes).map(|_| ()),
             other => panic!("{}: no check for {other:?}", path.display()),
         };
         decoded.unwrap_or_else(|e| panic!("{}: {e}", path.display()));

@@ -240,13 +240,14 @@ fn node_report() -> impl Strategy<Value = NodeReport> {
         (any::<u64>(), proptest::option::of(slam))
             .prop_map(|(invalid_readings, slam)| LocalizationStats { invalid_readings, slam }),
     );
-    let rejected = vec(any::<u64>(), 6).prop_map(|v| RejectCounts {
+    let rejected = vec(any::<u64>(), 7).prop_map(|v| RejectCounts {
         undecodable: v[0],
         wrong_version: v[1],
         wrong_kind: v[5],
         other_run: v[2],
         duplicate: v[3],
         stale: v[4],
+        unauthenticated: v[6],
     });
     let latency = (any::<u64>(), f64_bits(), f64_bits(), f64_bits())
         .prop_map(|(count, median_us, p99_us, max_us)| LatencySummary { count, median_us, p99_us, max_us });
@@ -289,29 +290,32 @@ fn round_trips<M: WireMessage>(message: &M, run_id: u64, sent_unix_ns: u64) -> R
         tick: message.wire_tick(),
         sent_unix_ns,
     };
-    let bytes = encode_with_header(message, header).map_err(|e| TestCaseError::fail(e.to_string()))?;
-    let (back_header, back) =
-        decode::<M>(&bytes, Some(run_id)).map_err(|e| TestCaseError::fail(e.to_string()))?;
+    let key = TrialKey::from_bytes([run_id as u8; TRIAL_KEY_LEN]);
+    let seal = Seal::Key(&key);
+    let bytes = encode_with_header(message, header, seal).map_err(|e| TestCaseError::fail(e.to_string()))?;
+    let (back_header, back) = decode::<M>(&bytes, Some(run_id), Verify::Key(&key))
+        .map_err(|e| TestCaseError::fail(e.to_string()))?;
     prop_assert_eq!(back_header, header);
-    let again = encode_with_header(&back, header).map_err(|e| TestCaseError::fail(e.to_string()))?;
+    let again = encode_with_header(&back, header, seal).map_err(|e| TestCaseError::fail(e.to_string()))?;
     prop_assert_eq!(again, bytes, "{} does not round-trip bit for bit", M::KIND.as_str());
     Ok(())
 }
 
-/// Whatever `bytes` hold, decoding them as `M` gives an error value or a message that encodes
-/// back to exactly `bytes` (header included).
+/// Whatever `bytes` hold, decoding them as `M` without checking the tag gives an error value or
+/// a message that encodes back to exactly `bytes` (header included; the tag is not the decoder's).
 fn rejected_or_canonical<M: WireMessage>(bytes: &[u8]) -> Result<(), TestCaseError> {
-    match decode::<M>(bytes, None) {
+    match decode::<M>(bytes, None, Verify::Unchecked) {
         Err(e) => {
             // An error value that says what is wrong, not a catch-all.
             prop_assert!(!e.to_string().is_empty());
         }
         Ok((header, message)) => {
-            let again =
-                encode_with_header(&message, header).map_err(|e| TestCaseError::fail(e.to_string()))?;
+            let again = encode_with_header(&message, header, Seal::Unsealed)
+                .map_err(|e| TestCaseError::fail(e.to_string()))?;
+            let n = bytes.len() - TAG_LEN;
             prop_assert_eq!(
-                &again[..],
-                bytes,
+                &again[..n],
+                &bytes[..n],
                 "{} decoded from bytes it does not encode to",
                 M::KIND.as_str()
             );
@@ -323,18 +327,19 @@ fn rejected_or_canonical<M: WireMessage>(bytes: &[u8]) -> Result<(), TestCaseErr
 /// [`rejected_or_canonical`] for the kind in the header of `bytes` (the body decoder of that kind
 /// is the one reached), and a [`CodecError::WrongKind`] for every other kind.
 fn check_every_decoder(bytes: &[u8]) -> Result<(), TestCaseError> {
-    let kind = Header::parse(bytes).map(|h| h.kind).ok();
+    // A payload too short for the tag is truncated whatever its kind.
+    let kind = Header::parse(bytes).ok().filter(|_| bytes.len() >= HEADER_LEN + TAG_LEN).map(|h| h.kind);
     macro_rules! each {
         ($($t:ty),*) => {$(
             if kind == Some(<$t as WireMessage>::KIND) {
                 rejected_or_canonical::<$t>(bytes)?;
             } else if kind.is_some() {
                 prop_assert!(
-                    matches!(decode::<$t>(bytes, None), Err(CodecError::WrongKind { .. })),
+                    matches!(decode::<$t>(bytes, None, Verify::Unchecked), Err(CodecError::WrongKind { .. })),
                     "a {:?} payload decoded as {}", kind, <$t as WireMessage>::KIND.as_str()
                 );
             } else {
-                prop_assert!(decode::<$t>(bytes, None).is_err());
+                prop_assert!(decode::<$t>(bytes, None, Verify::Unchecked).is_err());
             }
         )*};
     }
@@ -369,6 +374,7 @@ fn any_payload() -> impl Strategy<Value = Vec<u8>> {
                 tick: m.wire_tick(),
                 sent_unix_ns: 0,
             },
+            Seal::Key(&TrialKey::from_bytes([7; TRIAL_KEY_LEN])),
         )
         .unwrap_or_default()
     }
@@ -497,6 +503,19 @@ proptest! {
         bytes.extend_from_slice(&body);
         check_every_decoder(&bytes)?;
     }
+
+    #[test]
+    fn a_mutated_payload_never_passes_its_key(
+        payload in any_payload(),
+        mutations in vec(mutation(), 1..4),
+    ) {
+        let key = TrialKey::from_bytes([7; TRIAL_KEY_LEN]);
+        prop_assert!(authenticate(&payload, Verify::Key(&key)).is_ok());
+        let mutated = mutations.iter().fold(payload.clone(), mutate);
+        if mutated != payload {
+            prop_assert!(authenticate(&mutated, Verify::Key(&key)).is_err());
+        }
+    }
 }
 
 /// A body decodes only within its own length: a string whose length prefix claims 128 MiB (under
@@ -511,10 +530,21 @@ fn a_length_prefix_beyond_the_body_is_refused_before_allocating() {
         start_pose_in_world: Pose2::default(),
         config_json: "{}".into(),
     };
-    let mut bytes = encode(&spec, 1).unwrap();
+    let mut bytes = encode_with_header(
+        &spec,
+        Header {
+            schema_version: SCHEMA_VERSION,
+            kind: MessageKind::TrialSpec,
+            run_id: 1,
+            tick: 0,
+            sent_unix_ns: 0,
+        },
+        Seal::Unsealed,
+    )
+    .unwrap();
     // The `trial` string's length prefix follows the run id.
     bytes[HEADER_LEN + 8..HEADER_LEN + 16].copy_from_slice(&(1u64 << 27).to_le_bytes());
-    let err = decode::<TrialSpec>(&bytes, None).unwrap_err();
+    let err = decode::<TrialSpec>(&bytes, None, Verify::Unchecked).unwrap_err();
     assert!(matches!(&err, CodecError::Body { message, .. } if message.contains("LimitExceeded")), "{err}");
     // A body larger than the largest limit is refused whole.
     assert!(decode_body::<Vec<u8>>(&vec![0u8; BODY_LIMIT_BYTES + 1]).is_err());

@@ -37,6 +37,13 @@ pub(super) struct State {
     pub(super) alive: HashSet<String>,
     seen: HashSet<String>,
     pub(super) leases: HashMap<u64, ActiveLease>,
+    /// Leases whose worker was lost: a report that still comes for one is taken as long as its
+    /// trial has not been handed to anyone else ([`Shared::deliver`]).
+    pub(super) orphans: HashMap<u64, ActiveLease>,
+    /// Such late reports, by trial index, for the trial's next attempt to take instead of running.
+    pub(super) late: HashMap<usize, ResultReport>,
+    /// Trials whose attempt runs on a local slot now.
+    pub(super) running_locally: HashSet<usize>,
     pub(super) next_lease: u64,
     pub(super) done: bool,
     pub(super) stats: RemoteStats,
@@ -115,9 +122,14 @@ impl Shared {
         }
     }
 
-    /// A worker's report: accepted only for a lease under way on that worker.
+    /// A worker's report: accepted for a lease under way on that worker, and for a lease of a
+    /// worker since lost whose trial nobody else has been given yet (taken by the trial's next
+    /// attempt, [`State::late`]).
     pub(super) fn deliver(&self, report: ResultReport) -> ResultReply {
         let mut s = self.lock();
+        if !s.leases.contains_key(&report.lease_id) && s.orphans.contains_key(&report.lease_id) {
+            return self.deliver_late(s, report);
+        }
         let reason = match s.leases.get(&report.lease_id) {
             None => Some(format!("lease {} is not under way", report.lease_id)),
             Some(l) if l.worker != report.worker => Some(format!(
@@ -139,17 +151,35 @@ impl Shared {
                 self.changed.notify_all();
                 ResultReply::Accepted
             }
-            Some(reason) => {
-                s.stats.results_rejected += 1;
-                tracing::warn!(
-                    worker = %report.worker,
-                    lease = report.lease_id,
-                    trial = report.index,
-                    attempt = report.attempt,
-                    %reason,
-                    "rejected a result for a trial the worker was not given"
-                );
-                ResultReply::Rejected { reason }
+            Some(reason) => reject(&mut s, &report, reason),
+        }
+    }
+
+    /// A report for the lease of a lost worker (`report.lease_id` is in `orphans`).
+    fn deliver_late(&self, mut s: MutexGuard<'_, State>, report: ResultReport) -> ResultReply {
+        let orphan = &s.orphans[&report.lease_id];
+        let index = orphan.index;
+        let reason = if orphan.worker != report.worker || index as u64 != report.index {
+            Some(format!(
+                "lease {} was trial {index} on worker {}, not trial {} on {}",
+                report.lease_id, orphan.worker, report.index, report.worker
+            ))
+        } else if let Some(l) = s.leases.values().find(|l| l.index == index) {
+            Some(format!("trial {index} was lost with its worker and given to worker {} since", l.worker))
+        } else if s.running_locally.contains(&index) {
+            Some(format!("trial {index} was lost with its worker and runs on a local slot since"))
+        } else {
+            None
+        };
+        match reason {
+            Some(reason) => reject(&mut s, &report, reason),
+            None => {
+                s.orphans.remove(&report.lease_id);
+                s.stats.late_results_accepted += 1;
+                tracing::info!(worker = %report.worker, trial = index, "took a late result of a lost worker");
+                s.late.insert(index, report);
+                self.changed.notify_all();
+                ResultReply::Accepted
             }
         }
     }
@@ -162,12 +192,95 @@ impl Shared {
             }
             s.alive.insert(worker);
         } else if s.alive.remove(&worker) {
-            s.stats.workers_lost += 1;
+            // Lost while it held work; otherwise it left (after the end, or between trials).
+            let held = s.leases.values().any(|l| l.worker == worker && l.delivered.is_none());
+            if held {
+                s.stats.workers_lost += 1;
+            } else {
+                s.stats.workers_left += 1;
+            }
             s.wants.retain(|w| w.worker != worker);
             for l in s.leases.values_mut().filter(|l| l.worker == worker && l.delivered.is_none()) {
                 l.delivered = Some(Delivered::Lost);
             }
         }
         self.changed.notify_all();
+    }
+}
+
+fn reject(s: &mut State, report: &ResultReport, reason: String) -> ResultReply {
+    s.stats.results_rejected += 1;
+    tracing::warn!(
+        worker = %report.worker,
+        lease = report.lease_id,
+        trial = report.index,
+        attempt = report.attempt,
+        %reason,
+        "rejected a result for a trial the worker was not given"
+    );
+    ResultReply::Rejected { reason }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment_remote::wire::ReportedOutcome;
+
+    fn lease(worker: &str, index: usize) -> ActiveLease {
+        ActiveLease { worker: worker.into(), index, attempt: 1, delivered: None }
+    }
+
+    fn report(lease_id: u64, worker: &str, index: u64) -> ResultReport {
+        ResultReport {
+            lease_id,
+            worker: worker.into(),
+            index,
+            attempt: 1,
+            outcome: ReportedOutcome::Failed { reason: "test".into() },
+            files: vec![],
+        }
+    }
+
+    #[test]
+    fn a_worker_that_goes_while_holding_a_lease_is_lost_and_one_holding_none_left() {
+        let shared = Shared::default();
+        for w in ["w1", "w2"] {
+            shared.token(w.into(), true);
+        }
+        shared.lock().leases.insert(0, lease("w1", 0));
+        shared.token("w1".into(), false);
+        shared.token("w2".into(), false);
+        let s = shared.lock();
+        assert_eq!((s.stats.workers_seen, s.stats.workers_lost, s.stats.workers_left), (2, 1, 1));
+        assert!(matches!(s.leases[&0].delivered, Some(Delivered::Lost)));
+    }
+
+    #[test]
+    fn a_lost_worker_s_late_result_is_taken_until_its_trial_is_given_to_anyone_else() {
+        let shared = Shared::default();
+        {
+            let mut s = shared.lock();
+            s.orphans.insert(7, lease("w1", 3));
+            s.orphans.insert(8, lease("w1", 4));
+            s.leases.insert(9, lease("w2", 4));
+            s.orphans.insert(10, lease("w1", 5));
+            s.running_locally.insert(5);
+        }
+        assert_eq!(shared.deliver(report(7, "w1", 3)), ResultReply::Accepted);
+        assert!(shared.lock().late.contains_key(&3), "the trial's next attempt takes it");
+        let rejected = |r: ResultReply| match r {
+            ResultReply::Rejected { reason } => reason,
+            ResultReply::Accepted => panic!("accepted"),
+        };
+        let again = rejected(shared.deliver(report(7, "w1", 3)));
+        assert!(again.contains("not under way"), "{again}");
+        let released = rejected(shared.deliver(report(8, "w1", 4)));
+        assert!(released.contains("given to worker w2"), "{released}");
+        let local = rejected(shared.deliver(report(10, "w1", 5)));
+        assert!(local.contains("local slot"), "{local}");
+        let other = rejected(shared.deliver(report(10, "w9", 5)));
+        assert!(other.contains("on worker w1, not trial 5 on w9"), "{other}");
+        let s = shared.lock();
+        assert_eq!((s.stats.late_results_accepted, s.stats.results_rejected), (1, 4));
     }
 }

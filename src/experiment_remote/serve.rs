@@ -75,12 +75,14 @@ impl fmt::Display for RemoteStats {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(
             f,
-            "{} joined, {} lost; {} leases granted, {} given up; {} results rejected",
+            "{} joined, {} left, {} lost (holding a lease); {} leases granted, {} given up; {} results rejected, {} late results taken",
             self.workers_seen,
+            self.workers_left,
             self.workers_lost,
             self.leases_granted,
             self.leases_lost,
-            self.results_rejected
+            self.results_rejected,
+            self.late_results_accepted
         )
     }
 }

@@ -6,7 +6,7 @@ use super::wire::{ExperimentOffer, LeaseGrant, LeaseReply, ReportedOutcome, Resu
 use super::worker_events::{WorkerError, WorkerEvent};
 use super::{
     RemoteKeys, TRIAL_FILES_LIMIT_BYTES, discover, experiment_id, request_lease, send_result,
-    validate_worker_id,
+    supervisor_alive, validate_worker_id,
 };
 use crate::experiment::{
     AttemptOutcome, ChildTrials, EXPERIMENT_COPY_FILE, Experiment, TrialDeploy, TrialExecutor,
@@ -21,9 +21,14 @@ use std::time::{Duration, Instant};
 use tokio_util::sync::CancellationToken;
 use zenoh::Session;
 
-/// How long a worker waits for the supervisor to acknowledge one result, and how often it tries.
+/// How long a worker waits for the supervisor to acknowledge one try of delivering a result.
 const RESULT_TIMEOUT: Duration = Duration::from_secs(10);
-const RESULT_TRIES: u32 = 5;
+/// The pause after the first failed try of delivering a result; it doubles after each failed
+/// try, up to [`RESULT_BACKOFF_MAX`], and the worker gives up once its patience has passed since
+/// the first try (a link that is down fails a query at once: without the pauses every try would
+/// be spent within milliseconds).
+pub const RESULT_BACKOFF_FIRST: Duration = Duration::from_millis(250);
+pub const RESULT_BACKOFF_MAX: Duration = Duration::from_secs(8);
 
 /// How a worker joins and works.
 #[derive(Debug, Clone)]
@@ -220,7 +225,14 @@ async fn run_slot(w: Arc<Worker>, slot: usize) -> Result<usize, WorkerError> {
                 }
                 let since = *unanswered_since.get_or_insert_with(Instant::now);
                 if since.elapsed() >= w.patience {
-                    return Err(WorkerError::Silent { waited_s: since.elapsed().as_secs_f64() });
+                    let waited_s = since.elapsed().as_secs_f64();
+                    // Its token tells a supervisor that is up but unreachable by queries from
+                    // one that is gone; gone, it may have finished or been stopped: a worker
+                    // that never heard "done" cannot tell which.
+                    return Err(match supervisor_alive(&w.session, &w.keys).await {
+                        Ok(false) => WorkerError::SupervisorGone { key: w.keys.supervisor_token(), waited_s },
+                        _ => WorkerError::Silent { waited_s },
+                    });
                 }
                 Duration::from_millis(500)
             }
@@ -259,7 +271,8 @@ fn collect_trial_files(dir: &Path) -> Vec<TrialFile> {
     files
 }
 
-/// Runs the attempt of `grant` and sends its outcome, trying [`RESULT_TRIES`] times.
+/// Runs the attempt of `grant` and sends its outcome, trying again after pauses from
+/// [`RESULT_BACKOFF_FIRST`] doubling to [`RESULT_BACKOFF_MAX`] for the worker's patience.
 async fn run_lease(w: &Arc<Worker>, slot: usize, grant: LeaseGrant) {
     let index = grant.index as usize;
     (w.observer)(&WorkerEvent::Leased { worker: &w.id, slot, grant: &grant });
@@ -303,7 +316,9 @@ async fn run_lease(w: &Arc<Worker>, slot: usize, grant: LeaseGrant) {
         outcome,
         files,
     };
-    for attempt in 1..=RESULT_TRIES {
+    let first_try = Instant::now();
+    let mut pause = RESULT_BACKOFF_FIRST;
+    for attempt in 1.. {
         match send_result(&w.session, &w.keys, &report, RESULT_TIMEOUT).await {
             Ok(Some(reply)) => {
                 let event = WorkerEvent::Reported {
@@ -319,9 +334,14 @@ async fn run_lease(w: &Arc<Worker>, slot: usize, grant: LeaseGrant) {
             Ok(None) => tracing::warn!(trial = index, attempt, "no acknowledgement of the result"),
             Err(e) => tracing::warn!(trial = index, attempt, error = %e, "sending the result failed"),
         }
-        if w.stop.is_cancelled() {
-            return;
+        if first_try.elapsed() + pause > w.patience {
+            break;
         }
+        tokio::select! {
+            _ = w.stop.cancelled() => return,
+            _ = tokio::time::sleep(pause) => {}
+        }
+        pause = (pause * 2).min(RESULT_BACKOFF_MAX);
     }
     (w.observer)(&WorkerEvent::NotTaken { worker: &w.id, slot, index });
 }

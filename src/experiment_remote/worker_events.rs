@@ -102,8 +102,14 @@ pub enum WorkerError {
     Token { key: String, message: String },
     #[error("the supervisor refused this worker: {reason}")]
     Refused { reason: String },
-    #[error("the supervisor has not answered for {waited_s:.0} s (it stopped, or the network is down)")]
+    #[error(
+        "the supervisor has not answered for {waited_s:.0} s though its liveliness token is there (the network between us is down, or it is overloaded)"
+    )]
     Silent { waited_s: f64 },
+    #[error(
+        "the supervisor is gone (its liveliness token {key} went away) and has not answered for {waited_s:.0} s: it finished the experiment, or it was stopped or cut off; this worker never heard which"
+    )]
+    SupervisorGone { key: String, waited_s: f64 },
     #[error("a slot task failed: {0}")]
     SlotTask(String),
     #[error("interrupted after {attempts} attempts")]

@@ -39,13 +39,28 @@ pub struct RemoteOptions {
 pub struct RemoteStats {
     /// Distinct workers whose liveliness token appeared.
     pub workers_seen: usize,
-    /// Workers whose token went away.
+    /// Workers whose token went away while they held a lease.
     pub workers_lost: usize,
+    /// Workers whose token went away while they held none (after the end, or between trials).
+    pub workers_left: usize,
     pub leases_granted: u64,
     /// Leases given up: their worker was lost or they ran past the time limit.
     pub leases_lost: u64,
     /// Result reports for a lease that was not under way on the sending worker.
     pub results_rejected: u64,
+    /// Reports of a lost worker's lease that came before its trial was handed to anyone else,
+    /// taken as that trial's result.
+    pub late_results_accepted: u64,
+}
+
+/// Where [`RemoteWorkers::grant`] put an attempt.
+enum Placed {
+    /// On a local slot, which is now taken.
+    Local,
+    /// Leased to a remote worker.
+    Remote { lease_id: u64, worker: String },
+    /// Nowhere: a lost worker's late report of the trial came instead.
+    Late(ResultReport),
 }
 
 /// The supervisor's remote workers: a Zenoh session serving the experiment, and a
@@ -186,15 +201,19 @@ impl RemoteWorkers {
         trial: &PlannedTrial,
         attempt: u32,
         cancel: &AtomicBool,
-    ) -> Result<Option<(u64, String)>, AttemptOutcome> {
+    ) -> Result<Placed, AttemptOutcome> {
         let mut s = self.shared.lock();
         loop {
             if cancel.load(Ordering::SeqCst) {
                 return Err(failed("cancelled"));
             }
+            if let Some(report) = s.late.remove(&trial.index) {
+                return Ok(Placed::Late(report));
+            }
             if self.local.is_some() && s.local_free > 0 {
                 s.local_free -= 1;
-                return Ok(None);
+                s.running_locally.insert(trial.index);
+                return Ok(Placed::Local);
             }
             while let Some(want) = s.wants.pop_front() {
                 if !s.alive.contains(&want.worker) {
@@ -215,7 +234,7 @@ impl RemoteWorkers {
                     let active =
                         ActiveLease { worker: worker.clone(), index: trial.index, attempt, delivered: None };
                     s.leases.insert(lease_id, active);
-                    return Ok(Some((lease_id, worker)));
+                    return Ok(Placed::Remote { lease_id, worker });
                 }
             }
             s = self.shared.wait(s);
@@ -244,9 +263,12 @@ impl RemoteWorkers {
                 None => None,
             };
             if let Some(ended) = ended {
-                s.leases.remove(&lease_id);
+                let lease = s.leases.remove(&lease_id);
                 if ended.is_err() {
                     s.stats.leases_lost += 1;
+                }
+                if let (Err(LeaseEnded::WorkerLost { .. }), Some(lease)) = (&ended, lease) {
+                    s.orphans.insert(lease_id, lease);
                 }
                 return ended;
             }
@@ -343,14 +365,19 @@ impl TrialExecutor for RemoteWorkers {
         }
         match self.grant(trial, attempt, cancel) {
             Err(outcome) => outcome,
-            Ok(None) => {
+            Ok(Placed::Local) => {
                 let local = self.local.as_deref().expect("a local slot is only taken with a local executor");
                 let outcome = local.run_attempt(trial, attempt, cancel);
-                self.shared.lock().local_free += 1;
+                {
+                    let mut s = self.shared.lock();
+                    s.local_free += 1;
+                    s.running_locally.remove(&trial.index);
+                }
                 self.shared.changed.notify_all();
                 outcome
             }
-            Ok(Some((lease_id, worker))) => match self.await_lease(lease_id, &worker, cancel) {
+            Ok(Placed::Late(report)) => self.outcome_of(trial, report),
+            Ok(Placed::Remote { lease_id, worker }) => match self.await_lease(lease_id, &worker, cancel) {
                 Ok(report) => self.outcome_of(trial, report),
                 Err(ended) => failed(ended.to_string()),
             },

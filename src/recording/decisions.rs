@@ -53,14 +53,13 @@ pub fn read_decisions(path: &Path) -> Result<DecisionLog, ReplayError> {
         if m.channel.message_encoding != RAW_MESSAGE_ENCODING || !m.channel.topic.ends_with("/decision") {
             continue;
         }
-        let (_, d) = codec::decode::<Decision>(&m.data, Some(RECORDED_RUN_ID)).map_err(|source| {
-            ReplayError::BadMessage {
+        let (_, d) = codec::decode::<Decision>(&m.data, Some(RECORDED_RUN_ID), codec::Verify::Unchecked)
+            .map_err(|source| ReplayError::BadMessage {
                 path: path.to_path_buf(),
                 topic: m.channel.topic.clone(),
                 sequence: m.sequence,
                 source,
-            }
-        })?;
+            })?;
         decisions.push(d);
     }
     Ok(DecisionLog {

@@ -201,7 +201,7 @@ impl McapRecorder {
             tick: message.wire_tick(),
             sent_unix_ns: self.time_ns(tick),
         };
-        match codec::encode_with_header(message, header) {
+        match codec::encode_with_header(message, header, codec::Seal::Unsealed) {
             Ok(bytes) => self.write(channel_id, tick, &bytes),
             Err(source) => {
                 self.error.get_or_insert(RecordingError::Codec { kind: M::KIND.as_str(), source });

@@ -198,7 +198,7 @@ impl Rerun {
 }
 
 fn decode_into<M: WireMessage>(slot: &mut Option<M>, data: &[u8]) -> Result<Tick, CodecError> {
-    let (header, message) = codec::decode::<M>(data, Some(RECORDED_RUN_ID))?;
+    let (header, message) = codec::decode::<M>(data, Some(RECORDED_RUN_ID), codec::Verify::Unchecked)?;
     slot.get_or_insert(message);
     Ok(header.tick)
 }

@@ -3,7 +3,10 @@
 //! [`crate::nodes`]'s, called exactly as [`crate::runtime::run_trial`] calls them.
 
 use super::{Channel, TransportError};
-use crate::codec::{self, CodecError, ExplorerTick, MapSnapshot, NodeReport, TrialSpec, WireMessage};
+use crate::codec::{
+    Authenticated, CodecError, ExplorerTick, MapSnapshot, NodeReport, TrialAuth, TrialKey, TrialSpec,
+    WireMessage, decode_authenticated,
+};
 use crate::config::TrialConfig;
 use crate::message::{MapUpdate, Odometry, PoseEstimate, Scan, Tick, TruePose};
 use crate::nodes::{DriveNode, ExplorerNode, LocalizationNode, SensorNode};
@@ -35,11 +38,20 @@ impl TickInputs {
         }
     }
 
-    /// Decodes `bytes` as `channel`'s message and stores it in its slot. `Ok(false)`: the slot
-    /// was already filled (a duplicate, left unchanged).
-    pub fn fill(&mut self, channel: Channel, bytes: &[u8], run_id: u64) -> Result<bool, CodecError> {
-        fn put<M: WireMessage>(slot: &mut Option<M>, bytes: &[u8], run_id: u64) -> Result<bool, CodecError> {
-            let (_, m) = codec::decode::<M>(bytes, Some(run_id))?;
+    /// Decodes the authenticated `payload` as `channel`'s message of run `run_id` and stores it
+    /// in its slot. `Ok(false)`: the slot was already filled (a duplicate, left unchanged).
+    pub fn fill(
+        &mut self,
+        channel: Channel,
+        payload: &Authenticated<'_>,
+        run_id: u64,
+    ) -> Result<bool, CodecError> {
+        fn put<M: WireMessage>(
+            slot: &mut Option<M>,
+            payload: &Authenticated<'_>,
+            run_id: u64,
+        ) -> Result<bool, CodecError> {
+            let (_, m) = decode_authenticated::<M>(payload, Some(run_id))?;
             if slot.is_some() {
                 return Ok(false);
             }
@@ -47,12 +59,12 @@ impl TickInputs {
             Ok(true)
         }
         match channel {
-            Channel::Truth => put(&mut self.truth, bytes, run_id),
-            Channel::Odometry => put(&mut self.odometry, bytes, run_id),
-            Channel::Scan => put(&mut self.scan, bytes, run_id),
-            Channel::Pose => put(&mut self.estimate, bytes, run_id),
-            Channel::MapUpdate => put(&mut self.map_update, bytes, run_id),
-            Channel::Explorer => put(&mut self.explorer, bytes, run_id),
+            Channel::Truth => put(&mut self.truth, payload, run_id),
+            Channel::Odometry => put(&mut self.odometry, payload, run_id),
+            Channel::Scan => put(&mut self.scan, payload, run_id),
+            Channel::Pose => put(&mut self.estimate, payload, run_id),
+            Channel::MapUpdate => put(&mut self.map_update, payload, run_id),
+            Channel::Explorer => put(&mut self.explorer, payload, run_id),
             _ => Ok(false),
         }
     }
@@ -67,8 +79,8 @@ pub struct StepOutputs {
 }
 
 impl StepOutputs {
-    fn push<M: WireMessage>(&mut self, channel: Channel, m: &M, run_id: u64) -> Result<(), CodecError> {
-        self.messages.push((channel, codec::encode(m, run_id)?));
+    fn push<M: WireMessage>(&mut self, channel: Channel, m: &M, auth: &TrialAuth) -> Result<(), CodecError> {
+        self.messages.push((channel, auth.encode(m)?));
         Ok(())
     }
 }
@@ -88,7 +100,8 @@ pub trait ChainNode {
     /// drive, which starts every tick, needs it.
     const FLOW_WINDOW: Option<u64> = None;
 
-    fn run_id(&self) -> u64;
+    /// The run and key it seals its payloads with and checks its inputs against.
+    fn auth(&self) -> &TrialAuth;
     /// Outputs published on the start signal.
     fn start(&mut self) -> Result<StepOutputs, CodecError> {
         Ok(StepOutputs::default())
@@ -118,14 +131,15 @@ fn load(spec: &TrialSpec, node: &'static str) -> Result<(TrialConfig, Arc<World>
 
 /// `explore-sensor`: truth → scan.
 pub struct SensorChain {
-    run_id: u64,
+    auth: TrialAuth,
     sensor: SensorNode,
 }
 
 impl SensorChain {
-    pub fn new(spec: &TrialSpec) -> Result<Self, TransportError> {
+    pub fn new(spec: &TrialSpec, key: TrialKey) -> Result<Self, TransportError> {
+        let auth = TrialAuth::new(spec.run_id, key);
         let (config, world) = load(spec, Self::NAME)?;
-        Ok(Self { run_id: spec.run_id, sensor: SensorNode::new(config.laser, world, config.seed) })
+        Ok(Self { auth, sensor: SensorNode::new(config.laser, world, config.seed) })
     }
 }
 
@@ -134,32 +148,33 @@ impl ChainNode for SensorChain {
     const INPUTS: &'static [Channel] = &[Channel::Truth];
     const OUTPUTS: &'static [Channel] = &[Channel::Scan];
 
-    fn run_id(&self) -> u64 {
-        self.run_id
+    fn auth(&self) -> &TrialAuth {
+        &self.auth
     }
 
     fn step(&mut self, inputs: TickInputs) -> Result<StepOutputs, CodecError> {
         let truth = inputs.truth.ok_or_else(|| missing(Channel::Truth))?;
         let scan = self.sensor.step(&truth);
         let mut out = StepOutputs::default();
-        out.push(Channel::Scan, &scan, self.run_id)?;
+        out.push(Channel::Scan, &scan, &self.auth)?;
         Ok(out)
     }
 }
 
 /// `explore-slam`: scan, odometry, truth → pose estimate, map update. Owns the map.
 pub struct SlamChain {
-    run_id: u64,
+    auth: TrialAuth,
     localization: LocalizationNode,
     last_tick: Tick,
     updates_applied: u64,
 }
 
 impl SlamChain {
-    pub fn new(spec: &TrialSpec) -> Result<Self, TransportError> {
+    pub fn new(spec: &TrialSpec, key: TrialKey) -> Result<Self, TransportError> {
+        let auth = TrialAuth::new(spec.run_id, key);
         let (config, world) = load(spec, Self::NAME)?;
         let localization = config.localization_node(config.map_geometry(&world));
-        Ok(Self { run_id: spec.run_id, localization, last_tick: 0, updates_applied: 0 })
+        Ok(Self { auth, localization, last_tick: 0, updates_applied: 0 })
     }
 }
 
@@ -169,8 +184,8 @@ impl ChainNode for SlamChain {
     const INPUTS: &'static [Channel] = &[Channel::Scan, Channel::Odometry, Channel::Truth];
     const OUTPUTS: &'static [Channel] = &[Channel::Pose, Channel::MapUpdate];
 
-    fn run_id(&self) -> u64 {
-        self.run_id
+    fn auth(&self) -> &TrialAuth {
+        &self.auth
     }
 
     fn step(&mut self, inputs: TickInputs) -> Result<StepOutputs, CodecError> {
@@ -181,8 +196,8 @@ impl ChainNode for SlamChain {
         self.last_tick = loc.estimate.tick;
         self.updates_applied += 1;
         let mut out = StepOutputs::default();
-        out.push(Channel::Pose, &loc.estimate, self.run_id)?;
-        out.push(Channel::MapUpdate, &loc.map_update, self.run_id)?;
+        out.push(Channel::Pose, &loc.estimate, &self.auth)?;
+        out.push(Channel::MapUpdate, &loc.map_update, &self.auth)?;
         Ok(out)
     }
 
@@ -197,15 +212,16 @@ impl ChainNode for SlamChain {
 
 /// `explore-explorer`: pose estimate, map update → the tick's status, goal and path.
 pub struct ExplorerChain {
-    run_id: u64,
+    auth: TrialAuth,
     explorer: ExplorerNode,
 }
 
 impl ExplorerChain {
-    pub fn new(spec: &TrialSpec) -> Result<Self, TransportError> {
+    pub fn new(spec: &TrialSpec, key: TrialKey) -> Result<Self, TransportError> {
+        let auth = TrialAuth::new(spec.run_id, key);
         let (config, world) = load(spec, Self::NAME)?;
         let explorer = config.explorer_node(config.map_geometry(&world));
-        Ok(Self { run_id: spec.run_id, explorer })
+        Ok(Self { auth, explorer })
     }
 }
 
@@ -214,8 +230,8 @@ impl ChainNode for ExplorerChain {
     const INPUTS: &'static [Channel] = &[Channel::Pose, Channel::MapUpdate];
     const OUTPUTS: &'static [Channel] = &[Channel::Explorer, Channel::Goal, Channel::Decision];
 
-    fn run_id(&self) -> u64 {
-        self.run_id
+    fn auth(&self) -> &TrialAuth {
+        &self.auth
     }
 
     fn step(&mut self, inputs: TickInputs) -> Result<StepOutputs, CodecError> {
@@ -224,12 +240,12 @@ impl ChainNode for ExplorerChain {
         let o = self.explorer.step(&estimate, &update);
         let mut out = StepOutputs::default();
         let tick = ExplorerTick { status: o.status, goal: o.goal, path: o.path };
-        out.push(Channel::Explorer, &tick, self.run_id)?;
+        out.push(Channel::Explorer, &tick, &self.auth)?;
         if let Some(goal) = &tick.goal {
-            out.push(Channel::Goal, goal, self.run_id)?;
+            out.push(Channel::Goal, goal, &self.auth)?;
         }
         if let Some(decision) = &o.decision {
-            out.push(Channel::Decision, decision, self.run_id)?;
+            out.push(Channel::Decision, decision, &self.auth)?;
         }
         Ok(out)
     }
@@ -244,16 +260,17 @@ impl ChainNode for ExplorerChain {
 /// the chain (tick 0's truth and odometry) and ends it: it does not step a tick with which the
 /// trial ends ([`crate::runtime::termination_at`], the rule every runtime applies).
 pub struct DriveChain {
-    run_id: u64,
+    auth: TrialAuth,
     drive: DriveNode,
     config: TrialConfig,
 }
 
 impl DriveChain {
-    pub fn new(spec: &TrialSpec) -> Result<Self, TransportError> {
+    pub fn new(spec: &TrialSpec, key: TrialKey) -> Result<Self, TransportError> {
+        let auth = TrialAuth::new(spec.run_id, key);
         let (config, world) = load(spec, Self::NAME)?;
         let drive = DriveNode::new(config.drive, config.dt_s, &world, spec.start_pose_in_world, config.seed);
-        Ok(Self { run_id: spec.run_id, drive, config })
+        Ok(Self { auth, drive, config })
     }
 }
 
@@ -264,15 +281,15 @@ impl ChainNode for DriveChain {
     const STARTS_CHAIN: bool = true;
     const FLOW_WINDOW: Option<u64> = Some(32);
 
-    fn run_id(&self) -> u64 {
-        self.run_id
+    fn auth(&self) -> &TrialAuth {
+        &self.auth
     }
 
     fn start(&mut self) -> Result<StepOutputs, CodecError> {
         let (truth, odometry) = self.drive.initial_outputs();
         let mut out = StepOutputs::default();
-        out.push(Channel::Truth, &truth, self.run_id)?;
-        out.push(Channel::Odometry, &odometry, self.run_id)?;
+        out.push(Channel::Truth, &truth, &self.auth)?;
+        out.push(Channel::Odometry, &odometry, &self.auth)?;
         Ok(out)
     }
 
@@ -285,9 +302,9 @@ impl ChainNode for DriveChain {
             return Ok(out);
         }
         let moved = self.drive.step(&estimate, &explorer.status, explorer.path.as_ref());
-        out.push(Channel::Cmd, &moved.command, self.run_id)?;
-        out.push(Channel::Truth, &moved.true_pose, self.run_id)?;
-        out.push(Channel::Odometry, &moved.odometry, self.run_id)?;
+        out.push(Channel::Cmd, &moved.command, &self.auth)?;
+        out.push(Channel::Truth, &moved.true_pose, &self.auth)?;
+        out.push(Channel::Odometry, &moved.odometry, &self.auth)?;
         Ok(out)
     }
 

@@ -7,6 +7,7 @@ use super::{
     SessionOptions, TransportError, close_bounded, open_session, open_session_listening, run_launcher,
     spawn_signal_handler, validate_key_segment, zenoh_runtime,
 };
+use crate::codec::TrialKey;
 use crate::config::TrialConfig;
 use crate::message::TrialStatus;
 use crate::output::{OutputError, write_trial_outputs};
@@ -49,6 +50,9 @@ pub struct DeployOptions {
     pub stall_timeout: Duration,
     /// Start no node process: wait for nodes started by hand or on other machines.
     pub external_nodes: bool,
+    /// The key every payload is sealed with. `None`: a fresh one, handed to the node processes
+    /// started here (not allowed with `external_nodes`, whose nodes must be given it).
+    pub trial_key: Option<TrialKey>,
     /// The directory holding the node binaries (`explore-sensor`, …).
     pub node_dir: PathBuf,
 }
@@ -151,7 +155,16 @@ pub fn run_deployed(
     }
     validate_key_segment("--trial", &options.trial)?;
     validate_key_segment("--robot", &options.robot)?;
-    let mut launch = LaunchOptions::new(&options.trial, &options.robot);
+    let key = match (&options.trial_key, options.external_nodes) {
+        (Some(k), _) => k.clone(),
+        (None, false) => TrialKey::generate().map_err(TransportError::TrialKey)?,
+        (None, true) => {
+            return Err(DeployError::Invalid(
+                "nodes started elsewhere need the trial's key: pass --trial-key-file FILE to the launcher and to every node (make one with `explore trial-key FILE`)".into(),
+            ));
+        }
+    };
+    let mut launch = LaunchOptions::new(&options.trial, &options.robot, key.clone());
     launch.stall_timeout = options.stall_timeout;
     let runtime = zenoh_runtime().map_err(DeployError::Runtime)?;
     let outcome = runtime.block_on(async {
@@ -163,7 +176,13 @@ pub fn run_deployed(
         let mut children = if options.external_nodes {
             NodeProcesses::default()
         } else {
-            match NodeProcesses::spawn(&options.node_dir, &options.trial, &options.robot, &node_endpoint) {
+            match NodeProcesses::spawn(
+                &options.node_dir,
+                &options.trial,
+                &options.robot,
+                &node_endpoint,
+                &key,
+            ) {
                 Ok(c) => c,
                 Err(e) => {
                     close_bounded(&session).await;

@@ -17,6 +17,17 @@ pub enum TransportError {
     Publish { key: String, message: String },
     #[error("no trial specification on {key} within {waited_s:.1} s (is the launcher running?)")]
     NoSpec { key: String, waited_s: f64 },
+    #[error(
+        "the {replies} trial specification(s) on {key} do not verify under this node's trial key (a launcher with another key, or a forgery)"
+    )]
+    SpecUnauthenticated { key: String, replies: u64 },
+    #[error(
+        "no trial key: pass --trial-key-file FILE or set {}, holding the launcher's key (made with `explore trial-key FILE`)",
+        crate::codec::TRIAL_KEY_ENV
+    )]
+    NoTrialKey,
+    #[error(transparent)]
+    TrialKey(#[from] crate::codec::TrialKeyError),
     #[error("bad payload on {key}: {source}")]
     Payload { key: String, source: CodecError },
     /// The trial or robot name of the launcher cannot be a key segment.

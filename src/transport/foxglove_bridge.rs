@@ -14,7 +14,7 @@
 mod bridged_trial;
 
 use super::{SessionOptions, TransportError, TrialKeys, open_session, zenoh_runtime};
-use crate::codec::{self, CodecError, ExplorerTick, MapSnapshot, TrialSpec, WireMessage};
+use crate::codec::{self, CodecError, ExplorerTick, MapSnapshot, TrialSpec, Verify, WireMessage};
 use crate::mapping::apply_map_update;
 use crate::message::{
     Decision, MapUpdate, PoseEstimate, Scan, Termination, Tick, TrialState, TrialStatus, TruePose,
@@ -412,7 +412,7 @@ impl Bridge {
                 r
             }
             "explorer" => {
-                let decoded = codec::decode::<ExplorerTick>(&d.bytes, Some(run_id));
+                let decoded = codec::decode::<ExplorerTick>(&d.bytes, Some(run_id), Verify::Unchecked);
                 match decoded {
                     Ok((_, e)) => {
                         let tick = e.status.tick;
@@ -434,7 +434,7 @@ impl Bridge {
                     Err(e) => Err(e),
                 }
             }
-            "decision" => match codec::decode::<Decision>(&d.bytes, Some(run_id)) {
+            "decision" => match codec::decode::<Decision>(&d.bytes, Some(run_id), Verify::Unchecked) {
                 Ok((_, dec)) => {
                     let tick = dec.tick;
                     let messages = self.trials.get_mut(&id).map(|t| t.decision_messages(dec));
@@ -444,7 +444,7 @@ impl Bridge {
                 Err(e) => Err(e),
             },
             "status" => {
-                let decoded = codec::decode::<TrialStatus>(&d.bytes, Some(run_id));
+                let decoded = codec::decode::<TrialStatus>(&d.bytes, Some(run_id), Verify::Unchecked);
                 match decoded {
                     Ok((_, s)) => {
                         let t = &self.trials[&id];
@@ -461,7 +461,7 @@ impl Bridge {
                     Err(e) => Err(e),
                 }
             }
-            "map/update" => match codec::decode::<MapUpdate>(&d.bytes, Some(run_id)) {
+            "map/update" => match codec::decode::<MapUpdate>(&d.bytes, Some(run_id), Verify::Unchecked) {
                 Ok((_, u)) => {
                     let tick = u.tick;
                     self.on_update(&id, u);
@@ -485,7 +485,7 @@ impl Bridge {
         bytes: &[u8],
         view: impl FnOnce(&mut Bridged, &M) -> (ViewTopic, Result<Vec<u8>, serde_json::Error>),
     ) -> Result<Option<Tick>, CodecError> {
-        let (_, message) = codec::decode::<M>(bytes, Some(run_id))?;
+        let (_, message) = codec::decode::<M>(bytes, Some(run_id), Verify::Unchecked)?;
         let tick = message.wire_tick();
         let Some(t) = self.trials.get_mut(id) else { return Ok(None) };
         let (topic, json) = view(t, &message);

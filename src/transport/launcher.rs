@@ -9,8 +9,8 @@ use super::node_loop::{
 };
 use super::{Channel, NODE_NAMES, TransportError, TrialKeys};
 use crate::codec::{
-    self, CodecError, ExplorerTick, Header, LatencySummary, NodeReport, RejectCounts, StartSignal,
-    StatusJson, TrialSpec,
+    self, Authenticated, CodecError, ExplorerTick, LatencySummary, NodeReport, RejectCounts, StartSignal,
+    StatusJson, TrialAuth, TrialKey, TrialSpec, decode_authenticated,
 };
 use crate::config::TrialConfig;
 use crate::grid::ReflectionGrid;
@@ -29,11 +29,13 @@ use tokio_util::sync::CancellationToken;
 use zenoh::Session;
 use zenoh::query::{ConsolidationMode, QueryTarget};
 
-/// Names and bounds of a deployed trial.
+/// Names, key and bounds of a deployed trial.
 #[derive(Debug, Clone)]
 pub struct LaunchOptions {
     pub trial: String,
     pub robot: String,
+    /// What every payload of the trial is sealed with; the nodes must hold the same key.
+    pub key: TrialKey,
     /// How long the nodes may take to join.
     pub start_timeout: Duration,
     /// A chain that records no tick for this long has stalled.
@@ -44,10 +46,11 @@ pub struct LaunchOptions {
 }
 
 impl LaunchOptions {
-    pub fn new(trial: &str, robot: &str) -> Self {
+    pub fn new(trial: &str, robot: &str, key: TrialKey) -> Self {
         Self {
             trial: trial.into(),
             robot: robot.into(),
+            key,
             start_timeout: Duration::from_secs(30),
             stall_timeout: Duration::from_secs(30),
             report_timeout: Duration::from_secs(5),
@@ -137,7 +140,7 @@ impl Pending {
 }
 
 struct Books {
-    run_id: u64,
+    auth: TrialAuth,
     pending: TickBuffer<Pending>,
     scan_sent_ns: HashMap<Tick, u64>,
     cmd_sent_ns: HashMap<Tick, u64>,
@@ -166,20 +169,22 @@ impl Books {
     fn accept(&mut self, keys: &TrialKeys, channel: Channel, bytes: &[u8]) {
         let key = keys.channel(channel);
         *self.bytes.entry(channel.suffix().to_string()).or_default() += bytes.len() as u64;
-        let header = match Header::parse(bytes) {
-            Ok(h) if h.run_id == self.run_id => h,
-            Ok(h) => {
-                return self.reject(&key, &CodecError::OtherRun { found: h.run_id, expected: self.run_id });
+        let run_id = self.auth.run_id;
+        let payload = match self.auth.authenticate(bytes) {
+            Ok(p) if p.header.run_id == run_id => p,
+            Ok(p) => {
+                return self.reject(&key, &CodecError::OtherRun { found: p.header.run_id, expected: run_id });
             }
             Err(e) => return self.reject(&key, &e),
         };
+        let header = payload.header;
         match channel {
             Channel::Scan => {
                 self.scan_sent_ns.entry(header.tick).or_insert(header.sent_unix_ns);
                 return self.pair_latency(header.tick);
             }
             Channel::Cmd => {
-                match codec::decode::<VelocityCommand>(bytes, Some(self.run_id)) {
+                match decode_authenticated::<VelocityCommand>(&payload, Some(run_id)) {
                     Ok((_, command)) => self.commands.push(command),
                     Err(e) => return self.reject(&key, &e),
                 }
@@ -194,10 +199,10 @@ impl Books {
             return;
         };
         let fresh = match channel {
-            Channel::Truth => fill(&mut slot.truth, bytes, self.run_id),
-            Channel::Pose => fill(&mut slot.estimate, bytes, self.run_id),
-            Channel::MapUpdate => fill(&mut slot.map_update, bytes, self.run_id),
-            Channel::Explorer => fill(&mut slot.explorer, bytes, self.run_id),
+            Channel::Truth => fill(&mut slot.truth, &payload, run_id),
+            Channel::Pose => fill(&mut slot.estimate, &payload, run_id),
+            Channel::MapUpdate => fill(&mut slot.map_update, &payload, run_id),
+            Channel::Explorer => fill(&mut slot.explorer, &payload, run_id),
             _ => Ok(true),
         };
         match fresh {
@@ -225,8 +230,12 @@ impl Books {
     }
 }
 
-fn fill<M: codec::WireMessage>(slot: &mut Option<M>, bytes: &[u8], run_id: u64) -> Result<bool, CodecError> {
-    let (_, m) = codec::decode::<M>(bytes, Some(run_id))?;
+fn fill<M: codec::WireMessage>(
+    slot: &mut Option<M>,
+    payload: &Authenticated<'_>,
+    run_id: u64,
+) -> Result<bool, CodecError> {
+    let (_, m) = decode_authenticated::<M>(payload, Some(run_id))?;
     if slot.is_some() {
         return Ok(false);
     }
@@ -250,9 +259,10 @@ pub async fn run_launcher(
 ) -> Result<DeployOutcome, DeployFailure> {
     let keys = TrialKeys::new(&options.trial, &options.robot).map_err(TransportError::Keys)?;
     let run_id = new_run_id();
+    let auth = TrialAuth::new(run_id, options.key.clone());
     let spec = TrialSpec::new(run_id, &options.trial, &options.robot, setup.start, config);
-    let spec_bytes = codec::encode(&spec, run_id)
-        .map_err(|source| TransportError::Payload { key: keys.config(), source })?;
+    let spec_bytes =
+        auth.encode(&spec).map_err(|source| TransportError::Payload { key: keys.config(), source })?;
     let stop = cancel.child_token();
     let mut tasks = JoinSet::new();
 
@@ -300,7 +310,7 @@ pub async fn run_launcher(
         options,
         supervisor,
         &cancel,
-        run_id,
+        &auth,
         &mut rx,
         [&status_pub, &json_pub, &start_pub],
         &mut on_status,
@@ -321,15 +331,16 @@ async fn drive_trial(
     options: &LaunchOptions,
     supervisor: &mut dyn NodeSupervisor,
     cancel: &CancellationToken,
-    run_id: u64,
+    auth: &TrialAuth,
     rx: &mut mpsc::Receiver<Incoming>,
     [status_pub, json_pub, start_pub]: [&zenoh::pubsub::Publisher<'static>; 3],
     on_status: &mut impl FnMut(&TrialStatus),
 ) -> Result<DeployOutcome, DeployFailure> {
     let t_open = Instant::now();
     let mut alive = BTreeSet::new();
+    let run_id = auth.run_id;
     let mut books = Books {
-        run_id,
+        auth: auth.clone(),
         pending: TickBuffer::new(u64::MAX / 2),
         scan_sent_ns: HashMap::new(),
         cmd_sent_ns: HashMap::new(),
@@ -411,7 +422,7 @@ async fn drive_trial(
                             goal_in_map,
                             status,
                         };
-                        let bytes = codec::encode(&status, run_id).map_err(|source| TransportError::Payload {
+                        let bytes = auth.encode(&status).map_err(|source| TransportError::Payload {
                             key: keys.channel(Channel::Status),
                             source,
                         })?;
@@ -429,7 +440,7 @@ async fn drive_trial(
             match started {
                 None if NODE_NAMES.iter().all(|n| alive.contains(*n)) => {
                     let signal = StartSignal { nodes: NODE_NAMES.len() as u32 };
-                    let bytes = codec::encode(&signal, run_id).map_err(|source| TransportError::Payload {
+                    let bytes = auth.encode(&signal).map_err(|source| TransportError::Payload {
                         key: keys.channel(Channel::Start),
                         source,
                     })?;
@@ -472,7 +483,7 @@ async fn drive_trial(
         Ok(t) => t,
         Err(e) => return Err(failed(e, record, replica)),
     };
-    let reports = match collect_reports(session, keys, run_id, options.report_timeout).await {
+    let reports = match collect_reports(session, keys, auth, options.report_timeout).await {
         Ok(r) => r,
         Err(e) => return Err(failed(e, record, replica)),
     };
@@ -518,7 +529,7 @@ async fn drive_trial(
 async fn collect_reports(
     session: &Session,
     keys: &TrialKeys,
-    run_id: u64,
+    auth: &TrialAuth,
     timeout: Duration,
 ) -> Result<BTreeMap<String, NodeReport>, TransportError> {
     let t0 = Instant::now();
@@ -539,7 +550,7 @@ async fn collect_reports(
             .map_err(declare_err("query", &key))?;
         while let Ok(reply) = replies.recv_async().await {
             let Ok(sample) = reply.result() else { continue };
-            match codec::decode::<NodeReport>(&sample.payload().to_bytes(), Some(run_id)) {
+            match auth.decode::<NodeReport>(&sample.payload().to_bytes()) {
                 Ok((_, r)) if NODE_NAMES.contains(&r.node.as_str()) => {
                     reports.insert(r.node.clone(), r);
                 }

@@ -44,7 +44,8 @@ pub use node_loop::{NodeLoopOptions, fetch_spec, run_node};
 pub use node_main::{NodeCli, close_bounded, node_main, spawn_signal_handler};
 pub use node_processes::{NODE_TERM_GRACE, NodeProcessError, NodeProcesses};
 pub use session::{
-    FREE_PORT_TRIES, SessionOptions, open_session, open_session_listening, read_vm_kib, zenoh_runtime,
+    FREE_PORT_TRIES, SessionOptions, ZENOH_LINK_LEASE, open_session, open_session_listening, read_vm_kib,
+    zenoh_runtime,
 };
 pub use trial_monitor::{DEFAULT_WATCH_ROBOT, WatchEnd, WatchError, WatchEvent, WatchOptions, watch_trial};
 pub use trial_publisher::{PUBLISHER_QUERY_QUEUE, PublishSummary, TrialPublisher};

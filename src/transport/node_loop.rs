@@ -6,7 +6,8 @@ use super::lockstep::{SlotRefusal, TickBuffer};
 use super::session::read_vm_kib;
 use super::{Channel, TransportError, TrialKeys};
 use crate::codec::{
-    self, CodecError, Header, LatencySummary, NodeReport, RejectCounts, StartSignal, TrialSpec, unix_time_ns,
+    self, CodecError, LatencySummary, NodeReport, RejectCounts, StartSignal, TrialAuth, TrialSpec,
+    unix_time_ns,
 };
 use crate::message::{TrialState, TrialStatus};
 use crate::trial_keys::FINAL_REPORT_PARAMETER;
@@ -186,30 +187,44 @@ fn forward_queries(
     forward(tasks, q, tx, cancel, move |query| Incoming::Query { map, query });
 }
 
-/// Asks the launcher for the trial specification, retrying until `timeout`.
+/// Asks the launcher for the trial specification, retrying until `timeout`; replies that fail
+/// `verify` are skipped (a node checks against its trial key: a forged specification must not
+/// configure it, nor hide the launcher's).
 pub async fn fetch_spec(
     session: &Session,
     keys: &TrialKeys,
     timeout: Duration,
+    verify: codec::Verify<'_>,
 ) -> Result<TrialSpec, TransportError> {
-    let key = keys.config();
+    let config_key = keys.config();
     let t0 = Instant::now();
+    let mut forged = 0u64;
     loop {
+        // Every reply, not one per key expression: one that does not verify must not hide the
+        // launcher's.
         let replies = session
-            .get(key.clone())
+            .get(config_key.clone())
+            .consolidation(zenoh::query::ConsolidationMode::None)
             .timeout(Duration::from_millis(500))
             .await
-            .map_err(declare_err("query", &key))?;
+            .map_err(declare_err("query", &config_key))?;
         while let Ok(reply) = replies.recv_async().await {
-            if let Ok(sample) = reply.result() {
-                let bytes = sample.payload().to_bytes();
-                return codec::decode::<TrialSpec>(&bytes, None)
-                    .map(|(_, s)| s)
-                    .map_err(|source| TransportError::Payload { key: key.clone(), source });
+            let Ok(sample) = reply.result() else { continue };
+            let bytes = sample.payload().to_bytes();
+            match codec::decode::<TrialSpec>(&bytes, None, verify) {
+                Ok((_, spec)) => return Ok(spec),
+                Err(CodecError::Unauthenticated { .. }) => {
+                    forged += 1;
+                    tracing::warn!(key = %config_key, "ignored a trial specification that does not verify under the trial key");
+                }
+                Err(source) => return Err(TransportError::Payload { key: config_key.clone(), source }),
             }
         }
         if t0.elapsed() >= timeout {
-            return Err(TransportError::NoSpec { key, waited_s: t0.elapsed().as_secs_f64() });
+            if forged > 0 {
+                return Err(TransportError::SpecUnauthenticated { key: config_key, replies: forged });
+            }
+            return Err(TransportError::NoSpec { key: config_key, waited_s: t0.elapsed().as_secs_f64() });
         }
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
@@ -260,7 +275,7 @@ pub async fn run_node<N: ChainNode>(
     cancel: CancellationToken,
     options: &NodeLoopOptions,
 ) -> Result<NodeReport, TransportError> {
-    let run_id = node.run_id();
+    let auth = node.auth().clone();
     let (tx, mut rx) = mpsc::channel(options.queue_capacity.max(1));
     let mut tasks = JoinSet::new();
     let stop = cancel.child_token();
@@ -345,7 +360,7 @@ pub async fn run_node<N: ChainNode>(
         };
         match incoming {
             Incoming::Sample { channel: Channel::Status, bytes } => {
-                match codec::decode::<TrialStatus>(&bytes, Some(run_id)) {
+                match auth.decode::<TrialStatus>(&bytes) {
                     Ok((_, s)) if s.state != TrialState::Running => {
                         finished_at.get_or_insert_with(Instant::now);
                         if report_served {
@@ -359,22 +374,20 @@ pub async fn run_node<N: ChainNode>(
                     Err(e) => reject(&mut st.rejected, &keys.channel(Channel::Status), &e),
                 }
             }
-            Incoming::Sample { channel: Channel::Start, bytes } => {
-                match codec::decode::<StartSignal>(&bytes, Some(run_id)) {
-                    Ok(_) if started => st.rejected.duplicate += 1,
-                    Ok(_) => {
-                        started = true;
-                        let out = node.start().map_err(|source| TransportError::Payload {
-                            key: keys.channel(Channel::Start),
-                            source,
-                        })?;
-                        publish(&publishers, out).await?;
-                    }
-                    Err(e) => reject(&mut st.rejected, &keys.channel(Channel::Start), &e),
+            Incoming::Sample { channel: Channel::Start, bytes } => match auth.decode::<StartSignal>(&bytes) {
+                Ok(_) if started => st.rejected.duplicate += 1,
+                Ok(_) => {
+                    started = true;
+                    let out = node.start().map_err(|source| TransportError::Payload {
+                        key: keys.channel(Channel::Start),
+                        source,
+                    })?;
+                    publish(&publishers, out).await?;
                 }
-            }
+                Err(e) => reject(&mut st.rejected, &keys.channel(Channel::Start), &e),
+            },
             Incoming::Sample { channel, bytes } => {
-                accept_input(&mut node, &mut st, keys, channel, &bytes, run_id, &publishers).await?;
+                accept_input(&mut node, &mut st, keys, channel, &bytes, &auth, &publishers).await?;
             }
             Incoming::Token { key, alive } => {
                 let Some(name) = keys.token_node(&key) else { continue };
@@ -386,11 +399,11 @@ pub async fn run_node<N: ChainNode>(
             }
             Incoming::Query { map: true, query } => {
                 if let Some(snapshot) = node.snapshot() {
-                    reply(&query, keys.map(), codec::encode(&snapshot, run_id)).await;
+                    reply(&query, keys.map(), auth.encode(&snapshot)).await;
                 }
             }
             Incoming::Query { map: false, query } => {
-                reply(&query, stats_key.clone(), codec::encode(&report(&node, &mut st), run_id)).await;
+                reply(&query, stats_key.clone(), auth.encode(&report(&node, &mut st))).await;
                 // Only the launcher's final query lets the node go; a monitor's does not.
                 if query.parameters().contains_key(FINAL_REPORT_PARAMETER) {
                     report_served = true;
@@ -455,21 +468,23 @@ async fn accept_input<N: ChainNode>(
     keys: &TrialKeys,
     channel: Channel,
     bytes: &[u8],
-    run_id: u64,
+    auth: &TrialAuth,
     publishers: &HashMap<Channel, Publisher<'static>>,
 ) -> Result<(), TransportError> {
-    let header = match Header::parse(bytes) {
-        Ok(h) if h.run_id != run_id => {
-            let e = CodecError::OtherRun { found: h.run_id, expected: run_id };
+    // The tag first: nothing that does not verify is filed, or counted as anything but forged.
+    let payload = match auth.authenticate(bytes) {
+        Ok(p) if p.header.run_id != auth.run_id => {
+            let e = CodecError::OtherRun { found: p.header.run_id, expected: auth.run_id };
             reject(&mut st.rejected, &keys.channel(channel), &e);
             return Ok(());
         }
-        Ok(h) => h,
+        Ok(p) => p,
         Err(e) => {
             reject(&mut st.rejected, &keys.channel(channel), &e);
             return Ok(());
         }
     };
+    let header = payload.header;
     let slot = match st.buffer.slot(header.tick) {
         Ok(slot) => slot,
         Err(SlotRefusal::Stale) | Err(SlotRefusal::TooFarAhead) => {
@@ -478,7 +493,7 @@ async fn accept_input<N: ChainNode>(
             return Ok(());
         }
     };
-    match slot.fill(channel, bytes, run_id) {
+    match slot.fill(channel, &payload, auth.run_id) {
         Ok(true) => {}
         Ok(false) => {
             st.rejected.duplicate += 1;

@@ -4,7 +4,7 @@ use super::chain_nodes::ChainNode;
 use super::node_loop::{NodeLoopOptions, fetch_spec, run_node};
 use super::session::{SessionOptions, open_session};
 use super::{TransportError, TrialKeys};
-use crate::codec::TrialSpec;
+use crate::codec::{TrialKey, TrialSpec, Verify};
 use clap::Parser;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -33,11 +33,16 @@ pub struct NodeCli {
     /// queryable; how long to wait for it, seconds
     #[arg(long, default_value_t = 30.0)]
     pub spec_timeout_s: f64,
+    /// The trial's key (64 hex digits; `explore trial-key FILE` makes one): every payload is
+    /// sealed with it and every input checked against it [default: the environment variable
+    /// EXPLORE_TRIAL_KEY, which a launcher sets for the nodes it starts]
+    #[arg(long)]
+    pub trial_key_file: Option<PathBuf>,
 }
 
 /// Parses the command line, joins the trial, runs the node and exits with 0 when the trial ended
 /// normally, 1 with a one-line `error:` otherwise.
-pub fn node_main<N: ChainNode>(build: fn(&TrialSpec) -> Result<N, TransportError>) -> ExitCode {
+pub fn node_main<N: ChainNode>(build: fn(&TrialSpec, TrialKey) -> Result<N, TransportError>) -> ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
@@ -56,7 +61,7 @@ pub fn node_main<N: ChainNode>(build: fn(&TrialSpec) -> Result<N, TransportError
 
 fn run<N: ChainNode>(
     cli: NodeCli,
-    build: fn(&TrialSpec) -> Result<N, TransportError>,
+    build: fn(&TrialSpec, TrialKey) -> Result<N, TransportError>,
 ) -> Result<(), TransportError> {
     let spec_timeout = match Duration::try_from_secs_f64(cli.spec_timeout_s) {
         Ok(d) if !d.is_zero() => d,
@@ -67,6 +72,8 @@ fn run<N: ChainNode>(
             )));
         }
     };
+    let trial_key =
+        TrialKey::from_file_or_env(cli.trial_key_file.as_deref())?.ok_or(TransportError::NoTrialKey)?;
     let keys = TrialKeys::new(&cli.trial, &cli.robot)
         .map_err(|source| TransportError::SetupKeys { node: N::NAME, source })?;
     let options = SessionOptions {
@@ -74,6 +81,7 @@ fn run<N: ChainNode>(
         listen: cli.listen,
         config_file: cli.zenoh_config,
         mode: None,
+        link_lease: None,
     };
     // Validate before starting any thread: a bad endpoint or file is a start-up error.
     options.zenoh_config()?;
@@ -86,10 +94,10 @@ fn run<N: ChainNode>(
         let loop_options = NodeLoopOptions::default();
         let result = async {
             let spec = tokio::select! {
-                s = fetch_spec(&session, &keys, spec_timeout) => s?,
+                s = fetch_spec(&session, &keys, spec_timeout, Verify::Key(&trial_key)) => s?,
                 _ = cancel.cancelled() => return Err(TransportError::Interrupted),
             };
-            let node = build(&spec)?;
+            let node = build(&spec, trial_key)?;
             run_node(&session, &keys, node, cancel.clone(), &loop_options).await
         }
         .await;

@@ -3,6 +3,7 @@
 //! launcher watches them through [`NodeSupervisor`] and reaps them when the trial ends.
 
 use super::{NODE_NAMES, NodeSupervisor};
+use crate::codec::{TRIAL_KEY_ENV, TrialKey};
 use crate::runtime::die_with_parent;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -39,7 +40,8 @@ impl NodeSupervisor for NodeProcesses {
 
 impl NodeProcesses {
     /// Starts `node_dir/explore-<node>` for each of [`NODE_NAMES`], connected to `endpoint`, for
-    /// `trial`/`robot`. Each gets SIGTERM when the calling thread dies, however it dies
+    /// `trial`/`robot`, with the trial's `key` in its environment ([`TRIAL_KEY_ENV`]; not on its
+    /// command line, which every user of the machine can read). Each gets SIGTERM when the calling thread dies, however it dies
     /// (`PR_SET_PDEATHSIG`): call this from a thread that lives as long as the launcher (the main
     /// thread). Nodes already started are reaped if a later one cannot start.
     pub fn spawn(
@@ -47,6 +49,7 @@ impl NodeProcesses {
         trial: &str,
         robot: &str,
         endpoint: &str,
+        key: &TrialKey,
     ) -> Result<Self, NodeProcessError> {
         let mut started = Self::default();
         for name in NODE_NAMES {
@@ -55,7 +58,9 @@ impl NodeProcesses {
                 return Err(NodeProcessError::Missing(exe));
             }
             let mut cmd = Command::new(&exe);
-            cmd.args(["--trial", trial, "--robot", robot, "--connect", endpoint]).stdin(Stdio::null());
+            cmd.args(["--trial", trial, "--robot", robot, "--connect", endpoint])
+                .env(TRIAL_KEY_ENV, key.to_hex())
+                .stdin(Stdio::null());
             die_with_parent(&mut cmd, libc::SIGTERM);
             let child = cmd.spawn().map_err(|source| NodeProcessError::Spawn { exe: exe.clone(), source })?;
             started.running.push((name.to_string(), child));

@@ -16,7 +16,15 @@ pub struct SessionOptions {
     /// `router`, `peer` or `client`; without it: `router` for a process that only listens (the
     /// launcher's embedded default), `peer` for one that listens and connects, `client` otherwise.
     pub mode: Option<String>,
+    /// Zenoh's link lease (`transport/link/tx/lease`; default [`ZENOH_LINK_LEASE`]): a link
+    /// that carries nothing, not even a keep-alive (four per lease), for this long is closed, and
+    /// the liveliness tokens behind it go. So it is how long a cut link, a partition or a frozen
+    /// peer takes to be noticed. It overrides the configuration file's.
+    pub link_lease: Option<std::time::Duration>,
 }
+
+/// Zenoh 1.x's default link lease (`zenoh-config`'s `transport/link/tx/lease`, 10 000 ms).
+pub const ZENOH_LINK_LEASE: std::time::Duration = std::time::Duration::from_secs(10);
 
 fn json_list(items: &[String]) -> String {
     serde_json::to_string(items).unwrap_or_else(|_| "[]".into())
@@ -64,6 +72,18 @@ impl SessionOptions {
             config
                 .insert_json5("listen/endpoints", &json_list(&self.listen))
                 .map_err(|e| cfg_err("listen/endpoints", e))?;
+        }
+        if let Some(lease) = self.link_lease {
+            let ms = lease.as_millis();
+            if ms < 100 {
+                return Err(TransportError::Config(format!(
+                    "the link lease must be at least 0.1 s, got {} s",
+                    lease.as_secs_f64()
+                )));
+            }
+            config
+                .insert_json5("transport/link/tx/lease", &ms.to_string())
+                .map_err(|e| cfg_err("transport/link/tx/lease", e))?;
         }
         Ok(config)
     }

@@ -4,7 +4,7 @@
 //! trial ends, the launcher goes away, the time is up or the caller stops it.
 
 use super::{Channel, SessionOptions, TransportError, TrialKeys, open_session, zenoh_runtime};
-use crate::codec::{self, MapSnapshot};
+use crate::codec::{self, MapSnapshot, TrialKey, Verify};
 use crate::geometry::{Pose2, WorldPoint};
 use crate::grid::ReflectionGrid;
 use crate::mapping::apply_map_update;
@@ -33,6 +33,15 @@ pub struct WatchOptions {
     /// Least wall time between two [`WatchEvent::Progress`] (zero: every status); the trial's last
     /// status is always reported.
     pub every: Duration,
+    /// The trial's key: payloads that do not verify under it are rejected. `None`: they are read
+    /// unchecked (a monitor only shows, it never steers the trial).
+    pub trial_key: Option<TrialKey>,
+}
+
+impl WatchOptions {
+    fn verify(&self) -> Verify<'_> {
+        self.trial_key.as_ref().map_or(Verify::Unchecked, Verify::Key)
+    }
 }
 
 /// What the monitor sees, in order: one of `Snapshot` and `NoSnapshot`, then `Progress` and
@@ -155,6 +164,7 @@ async fn discover(
 async fn fetch_snapshot(
     session: &zenoh::Session,
     keys: &TrialKeys,
+    verify: Verify<'_>,
 ) -> Result<Option<MapSnapshot>, WatchError> {
     let replies = session
         .get(keys.map())
@@ -164,7 +174,7 @@ async fn fetch_snapshot(
     let mut snapshot: Option<MapSnapshot> = None;
     while let Ok(reply) = replies.recv_async().await {
         if let Ok(sample) = reply.result() {
-            match codec::decode::<MapSnapshot>(&sample.payload().to_bytes(), None) {
+            match codec::decode::<MapSnapshot>(&sample.payload().to_bytes(), None, verify) {
                 Ok((_, s)) => snapshot = Some(s),
                 Err(e) => tracing::warn!(key = %sample.key_expr(), error = %e, "rejected map snapshot"),
             }
@@ -180,6 +190,7 @@ async fn follow(
 ) -> Result<WatchEnd, WatchError> {
     let (trial, robot) = discover(session, options.trial.as_deref(), options.robot.as_deref()).await?;
     let keys = TrialKeys::new(&trial, &robot).map_err(WatchError::Keys)?;
+    let verify = options.verify();
     let sub = |ch: Channel| session.declare_subscriber(keys.channel(ch));
     let err =
         |e: zenoh::Error| WatchError::Subscribe { prefix: keys.prefix().to_string(), message: e.to_string() };
@@ -195,7 +206,7 @@ async fn follow(
         .map_err(err)?;
 
     // Subscribed first, so no update between the snapshot and the subscription is lost.
-    let snapshot = fetch_snapshot(session, &keys).await?;
+    let snapshot = fetch_snapshot(session, &keys, verify).await?;
     let (mut grid, mut applied_through): (Option<ReflectionGrid>, Option<Tick>) = match &snapshot {
         Some(s) => {
             let grid = s.to_grid().ok_or(WatchError::BadSnapshot)?;
@@ -217,7 +228,7 @@ async fn follow(
         tokio::select! {
             s = status_sub.recv_async() => {
                 let Ok(s) = s else { return Err(WatchError::SessionClosed) };
-                let Ok((h, status)) = codec::decode::<TrialStatus>(&s.payload().to_bytes(), run_id) else {
+                let Ok((h, status)) = codec::decode::<TrialStatus>(&s.payload().to_bytes(), run_id, verify) else {
                     rejected += 1;
                     continue;
                 };
@@ -234,27 +245,27 @@ async fn follow(
             }
             s = pose_sub.recv_async() => {
                 let Ok(s) = s else { return Err(WatchError::SessionClosed) };
-                match codec::decode::<PoseEstimate>(&s.payload().to_bytes(), run_id) {
+                match codec::decode::<PoseEstimate>(&s.payload().to_bytes(), run_id, verify) {
                     Ok((_, p)) => pose = Some(p.pose_in_map),
                     Err(_) => rejected += 1,
                 }
             }
             s = goal_sub.recv_async() => {
                 let Ok(s) = s else { return Err(WatchError::SessionClosed) };
-                match codec::decode::<Goal>(&s.payload().to_bytes(), run_id) {
+                match codec::decode::<Goal>(&s.payload().to_bytes(), run_id, verify) {
                     Ok((_, g)) => goal = Some(g.goal_in_map),
                     Err(_) => rejected += 1,
                 }
             }
             s = update_sub.recv_async() => {
                 let Ok(s) = s else { return Err(WatchError::SessionClosed) };
-                match codec::decode::<MapUpdate>(&s.payload().to_bytes(), run_id) {
+                match codec::decode::<MapUpdate>(&s.payload().to_bytes(), run_id, verify) {
                     Ok((_, u)) => {
                         let fresh = applied_through.is_none_or(|t| u.tick > t);
                         if !u.rebase.is_empty() && fresh && grid.is_some() {
                             // A loop closure moved past insertions, which this replica (started
                             // from a snapshot) does not hold: take a fresh snapshot instead.
-                            if let Some(s) = fetch_snapshot(session, &keys).await?
+                            if let Some(s) = fetch_snapshot(session, &keys, verify).await?
                                 && let Some(g) = s.to_grid()
                             {
                                 on_event(WatchEvent::Rebased { update_tick: u.tick, snapshot_tick: s.tick });

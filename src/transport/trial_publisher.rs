@@ -13,7 +13,7 @@ use super::node_loop::declare_err;
 use super::{
     Channel, DeployError, RouterEndpoint, TransportError, TrialKeys, open_trial_session, zenoh_runtime,
 };
-use crate::codec::{self, ExplorerTick, MapSnapshot, StatusJson, TrialSpec, WireMessage};
+use crate::codec::{ExplorerTick, MapSnapshot, StatusJson, TrialAuth, TrialKey, TrialSpec, WireMessage};
 use crate::geometry::WorldPoint;
 use crate::runtime::{TickMessages, TickObserver};
 use std::path::Path;
@@ -82,7 +82,7 @@ pub struct TrialPublisher {
     /// The runtime that opened its own session.
     runtime: Option<tokio::runtime::Runtime>,
     keys: TrialKeys,
-    run_id: u64,
+    auth: TrialAuth,
     spec_bytes: Vec<u8>,
     publishers: Vec<KeyPublisher>,
     queries: Receiver<Pending>,
@@ -98,24 +98,31 @@ pub struct TrialPublisher {
 
 impl TrialPublisher {
     /// Opens a session as a launcher does (`router`: join a router, or host one; the
-    /// configuration file `zenoh_config`) and publishes the trial of `spec` on it; returns the
-    /// publisher and the endpoint monitors connect to.
+    /// configuration file `zenoh_config`) and publishes the trial of `spec` on it, every payload
+    /// sealed with `key`; returns the publisher and the endpoint monitors connect to.
     pub fn serve(
         router: &RouterEndpoint,
         zenoh_config: Option<&Path>,
         spec: &TrialSpec,
+        key: TrialKey,
     ) -> Result<(Self, String), DeployError> {
         let runtime = zenoh_runtime().map_err(DeployError::Runtime)?;
         let (session, endpoint) = runtime.block_on(open_trial_session(router, zenoh_config))?;
-        let mut publisher = Self::on_session(&session, spec)?;
+        let mut publisher = Self::on_session(&session, spec, key)?;
         publisher.owns_session = true;
         publisher.runtime = Some(runtime);
         Ok((publisher, endpoint))
     }
 
     /// Publishes the trial of `spec` on an open `session` (shared by the trials of an
-    /// experiment); the session stays open when the publisher finishes.
-    pub fn on_session(session: &zenoh::Session, spec: &TrialSpec) -> Result<Self, TransportError> {
+    /// experiment), every payload sealed with `key`; the session stays open when the publisher
+    /// finishes.
+    pub fn on_session(
+        session: &zenoh::Session,
+        spec: &TrialSpec,
+        key: TrialKey,
+    ) -> Result<Self, TransportError> {
+        let auth = TrialAuth::new(spec.run_id, key);
         let keys = TrialKeys::new(&spec.trial, &spec.robot)
             .map_err(|e| TransportError::Config(format!("trial keys: {e}")))?;
         let mut publishers = Vec::with_capacity(PUBLISHED.len());
@@ -166,14 +173,14 @@ impl TrialPublisher {
             .declare_token(token_key.clone())
             .wait()
             .map_err(declare_err("token", &token_key))?;
-        let spec_bytes = codec::encode(spec, spec.run_id)
-            .map_err(|source| TransportError::Payload { key: keys.config(), source })?;
+        let spec_bytes =
+            auth.encode(spec).map_err(|source| TransportError::Payload { key: keys.config(), source })?;
         Ok(Self {
             session: session.clone(),
             owns_session: false,
             runtime: None,
             keys,
-            run_id: spec.run_id,
+            auth,
             spec_bytes,
             publishers,
             queries,
@@ -219,7 +226,7 @@ impl TrialPublisher {
     }
 
     fn put_wire<M: WireMessage>(&mut self, index: usize, message: &M) {
-        match codec::encode(message, self.run_id) {
+        match self.auth.encode(message) {
             Ok(bytes) => self.put(index, bytes),
             Err(_) => self.summary.errors += 1,
         }
@@ -235,7 +242,7 @@ impl TrialPublisher {
                 Pending::Config(q) => (q, Ok(self.spec_bytes.clone())),
                 Pending::Map(q) => {
                     let snapshot = MapSnapshot::of(t.grid, t.true_pose.tick, self.ticks);
-                    (q, codec::encode(&snapshot, self.run_id))
+                    (q, self.auth.encode(&snapshot))
                 }
             };
             let replied = bytes.ok().map(|b| query.reply(query.key_expr().clone(), b).wait());
@@ -289,7 +296,7 @@ impl TickObserver for TrialPublisher {
                     let json = StatusJson {
                         trial: self.keys.trial.clone(),
                         robot: self.keys.robot.clone(),
-                        run_id: self.run_id,
+                        run_id: self.auth.run_id,
                         pose_in_map: t.localization.estimate.pose_in_map,
                         goal_in_map: self.goal_in_map,
                         status: *t.status,

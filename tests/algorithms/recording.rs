@@ -52,15 +52,31 @@ fn read_back(path: &Path) -> (Vec<u8>, Read) {
             assert_eq!(c.message_encoding, RAW_MESSAGE_ENCODING);
             let data = &m.data[..];
             let ok = match schema.0.as_str() {
-                "explore.TruePose" => codec::decode::<TruePose>(data, Some(0)).is_ok(),
-                "explore.Odometry" => codec::decode::<Odometry>(data, Some(0)).is_ok(),
-                "explore.Scan" => codec::decode::<Scan>(data, Some(0)).is_ok(),
-                "explore.PoseEstimate" => codec::decode::<PoseEstimate>(data, Some(0)).is_ok(),
-                "explore.MapUpdate" => codec::decode::<MapUpdate>(data, Some(0)).is_ok(),
-                "explore.ExplorerTick" => codec::decode::<ExplorerTick>(data, Some(0)).is_ok(),
-                "explore.TrialSpec" => codec::decode::<TrialSpec>(data, Some(0)).is_ok(),
-                "explore.VelocityCommand" => codec::decode::<VelocityCommand>(data, Some(0)).is_ok(),
-                "explore.Decision" => codec::decode::<Decision>(data, Some(0)).is_ok(),
+                "explore.TruePose" => {
+                    codec::decode::<TruePose>(data, Some(0), codec::Verify::Unchecked).is_ok()
+                }
+                "explore.Odometry" => {
+                    codec::decode::<Odometry>(data, Some(0), codec::Verify::Unchecked).is_ok()
+                }
+                "explore.Scan" => codec::decode::<Scan>(data, Some(0), codec::Verify::Unchecked).is_ok(),
+                "explore.PoseEstimate" => {
+                    codec::decode::<PoseEstimate>(data, Some(0), codec::Verify::Unchecked).is_ok()
+                }
+                "explore.MapUpdate" => {
+                    codec::decode::<MapUpdate>(data, Some(0), codec::Verify::Unchecked).is_ok()
+                }
+                "explore.ExplorerTick" => {
+                    codec::decode::<ExplorerTick>(data, Some(0), codec::Verify::Unchecked).is_ok()
+                }
+                "explore.TrialSpec" => {
+                    codec::decode::<TrialSpec>(data, Some(0), codec::Verify::Unchecked).is_ok()
+                }
+                "explore.VelocityCommand" => {
+                    codec::decode::<VelocityCommand>(data, Some(0), codec::Verify::Unchecked).is_ok()
+                }
+                "explore.Decision" => {
+                    codec::decode::<Decision>(data, Some(0), codec::Verify::Unchecked).is_ok()
+                }
                 other => panic!("unexpected raw schema {other}"),
             };
             assert!(ok, "{} decodes as {}", c.topic, schema.0);

@@ -97,11 +97,12 @@ fn a_tampered_scan_is_detected_at_its_tick() {
             return data;
         }
         edited += 1;
-        let (header, mut scan) = codec::decode::<Scan>(&data, Some(0)).expect("a scan");
+        let (header, mut scan) =
+            codec::decode::<Scan>(&data, Some(0), codec::Verify::Unchecked).expect("a scan");
         for r in &mut scan.ranges_m {
             *r *= 0.9;
         }
-        codec::encode_with_header(&scan, header).expect("encode")
+        codec::encode_with_header(&scan, header, codec::Seal::Unsealed).expect("encode")
     });
     assert_eq!(edited, 1);
     let report = replay(&tampered).expect("replays");
@@ -161,9 +162,11 @@ fn a_truncated_foreign_or_corrupt_recording_gets_an_error_naming_what_is_wrong()
     rewrite(&path, &gap, |topic, tick, data| {
         if tick == 20 && topic.ends_with("/scan") {
             // Another tick's scan in its place: out of order.
-            let (mut header, scan) = codec::decode::<Scan>(&data, Some(0)).expect("a scan");
+            let (mut header, scan) =
+                codec::decode::<Scan>(&data, Some(0), codec::Verify::Unchecked).expect("a scan");
             header.tick = 5;
-            return codec::encode_with_header(&Scan { tick: 5, ..scan }, header).expect("encode");
+            return codec::encode_with_header(&Scan { tick: 5, ..scan }, header, codec::Seal::Unsealed)
+                .expect("encode");
         }
         data
     });

@@ -4,8 +4,7 @@
 #![cfg(feature = "zenoh")]
 
 use crate::common::{loopback_endpoint_in, wait_bounded};
-use explore::codec::{self, Header, MessageKind, SCHEMA_VERSION, TrialSpec};
-use explore::message::TruePose;
+use explore::codec::{self, TrialSpec, Verify};
 use explore::transport::{Channel, SessionOptions, TrialKeys, open_session};
 use serde_json::Value;
 use std::io::BufRead;
@@ -15,6 +14,8 @@ use std::time::{Duration, Instant};
 
 const EXPLORE: &str = env!("CARGO_BIN_EXE_explore");
 
+/// Payloads from outside the trial: garbage, other versions, kinds and runs, forgeries.
+mod hostile;
 /// What monitors may do to a running trial: `explore watch`, queries on the node stats.
 mod monitors;
 
@@ -369,7 +370,7 @@ async fn client(endpoint: &str) -> zenoh::Session {
 async fn fetch_spec(session: &zenoh::Session, keys: &TrialKeys) -> TrialSpec {
     tokio::time::timeout(
         Duration::from_secs(20),
-        explore::transport::fetch_spec(session, keys, Duration::from_secs(20)),
+        explore::transport::fetch_spec(session, keys, Duration::from_secs(20), Verify::Unchecked),
     )
     .await
     .expect("spec in time")
@@ -400,8 +401,11 @@ async fn wait_for_tick(session: &zenoh::Session, keys: &TrialKeys, run_id: u64, 
     tokio::time::timeout(Duration::from_secs(60), async {
         loop {
             let s = sub.recv_async().await.unwrap();
-            let decoded =
-                codec::decode::<explore::message::TrialStatus>(&s.payload().to_bytes(), Some(run_id));
+            let decoded = codec::decode::<explore::message::TrialStatus>(
+                &s.payload().to_bytes(),
+                Some(run_id),
+                Verify::Unchecked,
+            );
             if let Ok((_, status)) = decoded {
                 assert_eq!(status.state, explore::message::TrialState::Running, "ended before tick {tick}");
                 if status.tick >= tick {
@@ -412,139 +416,4 @@ async fn wait_for_tick(session: &zenoh::Session, keys: &TrialKeys, run_id: u64, 
     })
     .await
     .expect("the trial should progress")
-}
-
-/// The chain keys some node takes as input (goal and command are outputs only).
-const CHAIN_INPUTS: [Channel; 6] =
-    [Channel::Truth, Channel::Odometry, Channel::Scan, Channel::Pose, Channel::MapUpdate, Channel::Explorer];
-
-#[test]
-fn garbage_wrong_versions_kinds_runs_and_bodies_are_rejected_and_counted_exactly() {
-    let reference = run_in_process("cave", "closest-rr", "truth", "garbage-inproc", &[]);
-    let out = out_dir("garbage-proc");
-    let (child, endpoint) =
-        spawn_deployed("cave", "closest-rr", "truth", &out, &["--trial", "garbage", "--robot", "r1"]);
-    let keys = TrialKeys::new("garbage", "r1").unwrap();
-    let rt = runtime();
-    let sent = rt.block_on(async {
-        let session = client(&endpoint).await;
-        let spec = fetch_spec(&session, &keys).await;
-        wait_for_tick(&session, &keys, spec.run_id, 5).await;
-        // One publisher per chain key a node listens on, plus the status and start keys.
-        let channels: Vec<Channel> =
-            CHAIN_INPUTS.into_iter().chain([Channel::Status, Channel::Start]).collect();
-        let mut sent = 0u64;
-        for round in 0..3u64 {
-            for &ch in &channels {
-                // Block: none of the payloads may be dropped, the counts below are exact.
-                let p = session
-                    .declare_publisher(keys.channel(ch))
-                    .congestion_control(zenoh::qos::CongestionControl::Block)
-                    .await
-                    .unwrap();
-                let garbage: Vec<u8> = (0..100u64).map(|i| (i * 37 + round) as u8).collect();
-                let mut wrong_version = Header {
-                    schema_version: SCHEMA_VERSION,
-                    kind: MessageKind::TruePose,
-                    run_id: spec.run_id,
-                    tick: 1_000 + round,
-                    sent_unix_ns: 0,
-                }
-                .to_bytes()
-                .to_vec();
-                wrong_version[4..6].copy_from_slice(&(SCHEMA_VERSION + 7).to_le_bytes());
-                let other_run = codec::encode(
-                    &TruePose { tick: 2_000, true_pose_in_world: Default::default() },
-                    spec.run_id ^ 1,
-                )
-                .unwrap();
-                let mut payloads =
-                    vec![garbage.clone(), garbage[..5].to_vec(), wrong_version, other_run, Vec::new()];
-                // This run's valid header of the key's own kind over a malformed body, on the keys
-                // decoded whole (a chain key files a payload by its tick before its body is read).
-                let whole_kind = match ch {
-                    Channel::Status => Some(MessageKind::TrialStatus),
-                    Channel::Start => Some(MessageKind::StartSignal),
-                    _ => None,
-                };
-                if let Some(kind) = whole_kind {
-                    let header = Header {
-                        schema_version: SCHEMA_VERSION,
-                        kind,
-                        run_id: spec.run_id,
-                        tick: 0,
-                        sent_unix_ns: 0,
-                    };
-                    let mut malformed = header.to_bytes().to_vec();
-                    malformed.extend_from_slice(&[0xff; 7]);
-                    payloads.push(malformed);
-                }
-                for payload in payloads {
-                    p.put(payload).await.unwrap();
-                    sent += 1;
-                }
-            }
-            // A duplicate: a real truth payload, published a second time. The subscriber is
-            // dropped right after: an undrained subscriber on a congestion-control-Block key
-            // would hold the whole chain back.
-            let truth_sub = session.declare_subscriber(keys.channel(Channel::Truth)).await.unwrap();
-            let got = tokio::time::timeout(Duration::from_secs(5), truth_sub.recv_async()).await;
-            drop(truth_sub);
-            if let Ok(Ok(s)) = got {
-                session.put(keys.channel(Channel::Truth), s.payload().to_bytes().into_owned()).await.unwrap();
-            }
-            tokio::time::sleep(Duration::from_millis(100)).await;
-        }
-        let _ = session.close().await;
-        sent
-    });
-    let o = child.wait_bounded(Duration::from_secs(120));
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(
-        sent,
-        3 * (8 * 5 + 2),
-        "three rounds of five payloads on eight keys, and two malformed bodies"
-    );
-    assert_same_result(&reference, &summary(&out), "with garbage");
-    let deploy: Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("deploy.json")).unwrap()).unwrap();
-    // What each listens on, of the eight keys the test sent to (README, "Message flow"): its
-    // chain inputs, which it files by header (run first); and the status key (every node) and
-    // the start key (the drive, which starts the chain), which it decodes whole (kind first).
-    let listens: [(&str, &[Channel], &[Channel]); 5] = [
-        ("sensor", &[Channel::Truth], &[Channel::Status]),
-        ("slam", &[Channel::Scan, Channel::Odometry, Channel::Truth], &[Channel::Status]),
-        ("explorer", &[Channel::Pose, Channel::MapUpdate], &[Channel::Status]),
-        ("drive", &[Channel::Pose, Channel::Explorer], &[Channel::Status, Channel::Start]),
-        ("launcher", &CHAIN_INPUTS, &[]),
-    ];
-    for (node, by_header, whole) in listens {
-        let counts = if node == "launcher" {
-            &deploy["launcher_rejected"]
-        } else {
-            &deploy["nodes"][node]["rejected"]
-        };
-        let keys = (by_header.len() + whole.len()) as u64;
-        // Per key and round: the garbage (no magic), its first five bytes and the empty payload
-        // are undecodable (and the malformed body on a key decoded whole), the header is of
-        // another version, and the other run's TruePose is another run where the header is
-        // checked first and a wrong kind where the kind is.
-        let expected = [
-            ("undecodable", 3 * (3 * keys + whole.len() as u64)),
-            ("wrong_version", 3 * keys),
-            ("other_run", 3 * by_header.len() as u64),
-            ("wrong_kind", 3 * whole.len() as u64),
-        ];
-        for (reason, n) in expected {
-            assert_eq!(counts[reason].as_u64(), Some(n), "{node} {reason}: {counts}");
-        }
-    }
-    let rejected = |node: &str, field: &str| deploy["nodes"][node]["rejected"][field].as_u64().unwrap();
-    let dup_or_stale = rejected("sensor", "duplicate") + rejected("sensor", "stale");
-    assert!(dup_or_stale >= 1, "the republished truth must be rejected");
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        stderr.contains("rejected payload") && stderr.contains("explore/garbage/r1/"),
-        "logged with the key"
-    );
 }

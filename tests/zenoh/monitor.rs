@@ -96,7 +96,9 @@ fn the_monitor_bridges_every_published_trial_and_they_run_as_unwatched() {
     let publisher = |trial: &str, seed: u64, router: RouterEndpoint| {
         let (config, setup) = trial_of(seed);
         let spec = TrialSpec::new(new_run_id(), trial, "robot1", setup.start, &config);
-        let (publisher, endpoint) = TrialPublisher::serve(&router, None, &spec).expect("publishes");
+        let (publisher, endpoint) =
+            TrialPublisher::serve(&router, None, &spec, explore::codec::TrialKey::generate().unwrap())
+                .expect("publishes");
         (config, setup, publisher, endpoint)
     };
     // The first trial hosts the router on a port the system picks; the monitor and the second

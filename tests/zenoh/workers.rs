@@ -349,3 +349,62 @@ fn bad_endpoints_are_clear_errors_at_start_up() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A worker frozen (SIGSTOP) past a 1 s link lease is lost: the supervisor gives its trial up.
+/// Thawed, it reconnects, delivers the trial's result late (with growing pauses until the
+/// supervisor answers), and since nobody else was given that trial meanwhile, the result is
+/// taken: every trial once, none run twice, and the worker goes on to the next trials.
+#[test]
+fn a_frozen_worker_s_late_result_is_taken_when_nobody_else_was_given_its_trial() {
+    let dir = scratch_dir("remote", "frozen");
+    let file = write_experiment(&dir, "frozen");
+    let out = dir.join("out");
+    let args = ["experiment", file.to_str().unwrap(), "--workers", "0", "--quiet", "--link-lease-s", "1"];
+    let mut args: Vec<&str> = args.to_vec();
+    args.extend(["--listen", "tcp/127.0.0.1:0", "--out", out.to_str().unwrap()]);
+    let mut sup = Proc::spawn("supervisor", &args, &[]);
+    let endpoint = loopback_endpoint_in(&sup.wait_line("serving remote workers", Duration::from_secs(60)));
+    let wdir = dir.join("w1");
+    let w_args = [
+        "worker",
+        "--connect",
+        &endpoint,
+        "--slots",
+        "1",
+        "--id",
+        "w1",
+        "--patience-s",
+        "60",
+        "--link-lease-s",
+        "1",
+        "--out",
+        wdir.to_str().unwrap(),
+    ];
+    // Trial 0's first attempt hangs for a while, so that it is running when the worker freezes.
+    let mut w = Proc::spawn("w1", &w_args, &[("EXPLORE_TRIAL_FAULT", "slow:0")]);
+    w.wait_line("trial 0 (", LIMIT);
+    let needle = wdir.to_str().unwrap().to_string();
+    let start = Instant::now();
+    while processes_mentioning(&needle).len() < 2 {
+        assert!(start.elapsed() < LIMIT, "the trial process never started");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let signal = |sig: &str| {
+        let ok = Command::new("kill").args([sig, &w.child.id().to_string()]).status().unwrap().success();
+        assert!(ok, "kill {sig}");
+    };
+    signal("-STOP");
+    sup.wait_line("was lost", Duration::from_secs(30));
+    signal("-CONT");
+    assert!(sup.wait(LIMIT), "supervisor failed:\n{}", sup.log());
+    assert!(w.wait(Duration::from_secs(60)), "w1:\n{}", w.log());
+    let log = sup.log();
+    assert!(log.contains("1 late results taken") && log.contains("1 lost"), "{log}");
+    let lines = results(&out);
+    let m = by_index(&lines);
+    assert_eq!(m.len(), 4, "every trial once: {log}");
+    assert!(m.values().all(|(s, _)| s == "ok"), "{m:?}");
+    assert!(w.log().contains("trial 0 ok; result accepted"), "{}", w.log());
+    assert_eq!(w.log().matches("trial 0 (").count(), 1, "trial 0 ran once: {}", w.log());
+    let _ = std::fs::remove_dir_all(&dir);
+}

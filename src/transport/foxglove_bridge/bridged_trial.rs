@@ -1,7 +1,7 @@
 //! One trial as the bridge follows it: its view and channels, its map replica, its latest
 //! poses; and the keys and queries the bridge reads it by.
 
-use crate::codec::{self, WireMessage};
+use crate::codec::{self, Verify, WireMessage};
 use crate::geometry::Pose2;
 use crate::grid::ReflectionGrid;
 use crate::message::{Decision, MapUpdate, Tick};
@@ -137,7 +137,7 @@ pub(super) async fn query<M: WireMessage>(session: &zenoh::Session, key: &str) -
     let mut answer = None;
     while let Ok(reply) = replies.recv_async().await {
         if let Ok(sample) = reply.result() {
-            match codec::decode::<M>(&sample.payload().to_bytes(), None) {
+            match codec::decode::<M>(&sample.payload().to_bytes(), None, Verify::Unchecked) {
                 Ok((_, m)) => answer = Some(m),
                 Err(e) => return Err(format!("{key}: {e}")),
             }

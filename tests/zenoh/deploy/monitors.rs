@@ -75,7 +75,9 @@ fn a_monitor_querying_node_stats_during_and_after_the_trial_changes_nothing() {
                 {
                     let Ok(sample) = reply.result() else { continue };
                     let bytes = sample.payload().to_bytes();
-                    if let Ok((_, r)) = codec::decode::<NodeReport>(&bytes, Some(spec.run_id)) {
+                    if let Ok((_, r)) =
+                        codec::decode::<NodeReport>(&bytes, Some(spec.run_id), codec::Verify::Unchecked)
+                    {
                         *answered.entry(r.node).or_default() += 1;
                     }
                 }
