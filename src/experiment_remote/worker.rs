@@ -29,6 +29,9 @@ const RESULT_TIMEOUT: Duration = Duration::from_secs(10);
 /// be spent within milliseconds).
 pub const RESULT_BACKOFF_FIRST: Duration = Duration::from_millis(250);
 pub const RESULT_BACKOFF_MAX: Duration = Duration::from_secs(8);
+/// Where, in the worker's experiment directory, a result waits until the supervisor answers it:
+/// one file per lease, offered again by a worker restarted with the same `--out` and `--id`.
+pub const PENDING_RESULTS_DIR: &str = "pending";
 
 /// How a worker joins and works.
 #[derive(Debug, Clone)]
@@ -60,6 +63,8 @@ type Observer = dyn for<'a> Fn(&WorkerEvent<'a>) + Send + Sync;
 
 struct Worker {
     session: Session,
+    /// [`PENDING_RESULTS_DIR`] of the experiment's directory.
+    pending: PathBuf,
     keys: RemoteKeys,
     id: String,
     experiment: Experiment,
@@ -93,6 +98,7 @@ pub async fn run_worker(
     let id = options.id;
     let slots = options.slots;
     observer(&WorkerEvent::Joined { worker: &id, experiment: &experiment, slots, dir: &dir });
+    let pending = dir.join(PENDING_RESULTS_DIR);
     let mut trials = ChildTrials::new(options.exe, file, &experiment, dir, TrialDeploy::InProcess);
     // `publish = true`: the worker's trials go on the network it joined, where the supervisor is.
     if experiment.publish
@@ -105,6 +111,7 @@ pub async fn run_worker(
     let observer: Arc<Observer> = Arc::new(observer);
     let w = Arc::new(Worker {
         session,
+        pending,
         keys,
         id: id.clone(),
         experiment,
@@ -122,6 +129,7 @@ pub async fn run_worker(
             }
         })
     };
+    offer_pending(&w).await;
     let mut tasks = tokio::task::JoinSet::new();
     for slot in 0..slots {
         tasks.spawn(run_slot(w.clone(), slot));
@@ -316,21 +324,87 @@ async fn run_lease(w: &Arc<Worker>, slot: usize, grant: LeaseGrant) {
         outcome,
         files,
     };
+    let kept = keep_pending(w, &report);
+    match deliver(w, &report).await {
+        Some(reply) => {
+            forget_pending(kept.as_deref());
+            let event =
+                WorkerEvent::Reported { worker: &w.id, slot, index, outcome: &report.outcome, reply: &reply };
+            (w.observer)(&event);
+        }
+        None => (w.observer)(&WorkerEvent::NotTaken { worker: &w.id, slot, index, kept: kept.as_deref() }),
+    }
+}
+
+/// The file a result waits in until the supervisor answers it; `None` if it cannot be written
+/// (the result is still sent).
+fn keep_pending(w: &Worker, report: &ResultReport) -> Option<PathBuf> {
+    let name = format!("lease-{}.result", report.lease_id);
+    let written = std::fs::create_dir_all(&w.pending)
+        .map_err(|source| crate::output::OutputError::Io { path: w.pending.clone(), source })
+        .and_then(|()| crate::output::write_atomically(&w.pending, &name, &super::wire::encode(report)));
+    match written {
+        Ok(path) => Some(path),
+        Err(e) => {
+            tracing::warn!(error = %e, "cannot keep the result on disk until it is acknowledged");
+            None
+        }
+    }
+}
+
+fn forget_pending(path: Option<&Path>) {
+    if let Some(p) = path
+        && let Err(e) = std::fs::remove_file(p)
+    {
+        tracing::warn!(file = %p.display(), error = %e, "cannot remove an acknowledged result");
+    }
+}
+
+/// Offers the results an earlier run of this worker kept ([`PENDING_RESULTS_DIR`]) before it
+/// asks for new trials: a supervisor takes one whose trial it has not handed to anyone else
+/// since ([`ResultReply::Accepted`]); answered either way, the file goes.
+async fn offer_pending(w: &Worker) {
+    let Ok(entries) = std::fs::read_dir(&w.pending) else { return };
+    let mut paths: Vec<PathBuf> = entries
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "result"))
+        .collect();
+    paths.sort();
+    for path in paths {
+        let report = match std::fs::read(&path).map(|b| super::wire::decode::<ResultReport>(&b)) {
+            Ok(Ok(r)) if r.worker == w.id => r,
+            Ok(Ok(r)) => {
+                tracing::warn!(file = %path.display(), worker = %r.worker, "a kept result of another worker id; left alone");
+                continue;
+            }
+            Ok(Err(e)) => {
+                tracing::warn!(file = %path.display(), error = %e, "a kept result that does not decode; left alone");
+                continue;
+            }
+            Err(e) => {
+                tracing::warn!(file = %path.display(), error = %e, "cannot read a kept result");
+                continue;
+            }
+        };
+        let index = report.index as usize;
+        if let Some(reply) = deliver(w, &report).await {
+            forget_pending(Some(&path));
+            (w.observer)(&WorkerEvent::Offered { worker: &w.id, index, path: &path, reply: &reply });
+        }
+    }
+}
+
+/// Sends `report` until the supervisor answers, pausing [`RESULT_BACKOFF_FIRST`] after the first
+/// failed try and twice as long after each next one (at most [`RESULT_BACKOFF_MAX`]), for the
+/// worker's patience in all; `None` if no answer came by then or the worker stopped.
+async fn deliver(w: &Worker, report: &ResultReport) -> Option<super::wire::ResultReply> {
+    let index = report.index;
     let first_try = Instant::now();
     let mut pause = RESULT_BACKOFF_FIRST;
     for attempt in 1.. {
-        match send_result(&w.session, &w.keys, &report, RESULT_TIMEOUT).await {
-            Ok(Some(reply)) => {
-                let event = WorkerEvent::Reported {
-                    worker: &w.id,
-                    slot,
-                    index,
-                    outcome: &report.outcome,
-                    reply: &reply,
-                };
-                (w.observer)(&event);
-                return;
-            }
+        match send_result(&w.session, &w.keys, report, RESULT_TIMEOUT).await {
+            Ok(Some(reply)) => return Some(reply),
             Ok(None) => tracing::warn!(trial = index, attempt, "no acknowledgement of the result"),
             Err(e) => tracing::warn!(trial = index, attempt, error = %e, "sending the result failed"),
         }
@@ -338,10 +412,10 @@ async fn run_lease(w: &Arc<Worker>, slot: usize, grant: LeaseGrant) {
             break;
         }
         tokio::select! {
-            _ = w.stop.cancelled() => return,
+            _ = w.stop.cancelled() => return None,
             _ = tokio::time::sleep(pause) => {}
         }
         pause = (pause * 2).min(RESULT_BACKOFF_MAX);
     }
-    (w.observer)(&WorkerEvent::NotTaken { worker: &w.id, slot, index });
+    None
 }

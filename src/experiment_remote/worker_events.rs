@@ -23,8 +23,11 @@ pub enum WorkerEvent<'a> {
         outcome: &'a ReportedOutcome,
         reply: &'a ResultReply,
     },
-    /// No supervisor acknowledged an attempt's report.
-    NotTaken { worker: &'a str, slot: usize, index: usize },
+    /// No supervisor acknowledged an attempt's report; it is kept in `kept` (if it could be
+    /// written), for a restart of the worker to offer again.
+    NotTaken { worker: &'a str, slot: usize, index: usize, kept: Option<&'a Path> },
+    /// A report an earlier run of the worker kept was offered and answered.
+    Offered { worker: &'a str, index: usize, path: &'a Path, reply: &'a ResultReply },
     /// The supervisor said the experiment is done.
     Done { worker: &'a str, attempts: usize },
 }
@@ -56,11 +59,26 @@ impl fmt::Display for WorkerEvent<'_> {
                     ResultReply::Rejected { reason } => write!(f, "; result rejected: {reason}"),
                 }
             }
-            Self::NotTaken { worker, slot, index } => {
+            Self::NotTaken { worker, slot, index, kept } => {
                 write!(
                     f,
                     "worker {worker}: slot {slot}: trial {index}: the supervisor did not take the result"
-                )
+                )?;
+                match kept {
+                    Some(p) => write!(
+                        f,
+                        "; kept in {} (a worker restarted with this --out offers it again)",
+                        p.display()
+                    ),
+                    None => Ok(()),
+                }
+            }
+            Self::Offered { worker, index, path, reply } => {
+                write!(f, "worker {worker}: trial {index}: the result kept in {} ", path.display())?;
+                match reply {
+                    ResultReply::Accepted => write!(f, "was accepted"),
+                    ResultReply::Rejected { reason } => write!(f, "was rejected: {reason}"),
+                }
             }
             Self::Done { worker, attempts } => {
                 write!(f, "worker {worker}: the experiment is done; ran {attempts} attempts")

@@ -350,6 +350,40 @@ fn bad_endpoints_are_clear_errors_at_start_up() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A supervisor of remote workers only, with a 1 s link lease; with the endpoint it reports.
+fn quick_lease_supervisor(file: &Path, out: &Path) -> (Proc, String) {
+    let args = ["experiment", file.to_str().unwrap(), "--workers", "0", "--quiet", "--link-lease-s", "1"];
+    let mut args: Vec<&str> = args.to_vec();
+    args.extend(["--listen", "tcp/127.0.0.1:0", "--out", out.to_str().unwrap()]);
+    let mut sup = Proc::spawn("supervisor", &args, &[]);
+    let endpoint = loopback_endpoint_in(&sup.wait_line("serving remote workers", Duration::from_secs(60)));
+    (sup, endpoint)
+}
+
+/// A one-slot worker `w1` with a 1 s link lease and `patience_s`, its files in `dir`.
+fn quick_lease_worker(endpoint: &str, dir: &Path, patience_s: &str, env: &[(&str, &str)]) -> Proc {
+    let args = ["worker", "--connect", endpoint, "--slots", "1", "--id", "w1", "--patience-s", patience_s];
+    let mut args: Vec<&str> = args.to_vec();
+    args.extend(["--link-lease-s", "1", "--out", dir.to_str().unwrap()]);
+    Proc::spawn("w1", &args, env)
+}
+
+/// Waits until `w` was leased trial 0 and its trial process runs (under `dir`).
+fn wait_for_trial_0(w: &mut Proc, dir: &Path) {
+    w.wait_line("trial 0 (", LIMIT);
+    let needle = dir.to_str().unwrap().to_string();
+    let start = Instant::now();
+    while processes_mentioning(&needle).len() < 2 {
+        assert!(start.elapsed() < LIMIT, "the trial process never started");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn signal(pid: u32, sig: &str) {
+    let ok = Command::new("kill").args([sig, &pid.to_string()]).status().unwrap().success();
+    assert!(ok, "kill {sig} {pid}");
+}
+
 /// A worker frozen (SIGSTOP) past a 1 s link lease is lost: the supervisor gives its trial up.
 /// Thawed, it reconnects, delivers the trial's result late (with growing pauses until the
 /// supervisor answers), and since nobody else was given that trial meanwhile, the result is
@@ -359,43 +393,14 @@ fn a_frozen_worker_s_late_result_is_taken_when_nobody_else_was_given_its_trial()
     let dir = scratch_dir("remote", "frozen");
     let file = write_experiment(&dir, "frozen");
     let out = dir.join("out");
-    let args = ["experiment", file.to_str().unwrap(), "--workers", "0", "--quiet", "--link-lease-s", "1"];
-    let mut args: Vec<&str> = args.to_vec();
-    args.extend(["--listen", "tcp/127.0.0.1:0", "--out", out.to_str().unwrap()]);
-    let mut sup = Proc::spawn("supervisor", &args, &[]);
-    let endpoint = loopback_endpoint_in(&sup.wait_line("serving remote workers", Duration::from_secs(60)));
+    let (mut sup, endpoint) = quick_lease_supervisor(&file, &out);
     let wdir = dir.join("w1");
-    let w_args = [
-        "worker",
-        "--connect",
-        &endpoint,
-        "--slots",
-        "1",
-        "--id",
-        "w1",
-        "--patience-s",
-        "60",
-        "--link-lease-s",
-        "1",
-        "--out",
-        wdir.to_str().unwrap(),
-    ];
-    // Trial 0's first attempt hangs for a while, so that it is running when the worker freezes.
-    let mut w = Proc::spawn("w1", &w_args, &[("EXPLORE_TRIAL_FAULT", "slow:0")]);
-    w.wait_line("trial 0 (", LIMIT);
-    let needle = wdir.to_str().unwrap().to_string();
-    let start = Instant::now();
-    while processes_mentioning(&needle).len() < 2 {
-        assert!(start.elapsed() < LIMIT, "the trial process never started");
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    let signal = |sig: &str| {
-        let ok = Command::new("kill").args([sig, &w.child.id().to_string()]).status().unwrap().success();
-        assert!(ok, "kill {sig}");
-    };
-    signal("-STOP");
+    // Trial 0's first attempt waits a while, so that it is running when the worker freezes.
+    let mut w = quick_lease_worker(&endpoint, &wdir, "60", &[("EXPLORE_TRIAL_FAULT", "slow:0")]);
+    wait_for_trial_0(&mut w, &wdir);
+    signal(w.child.id(), "-STOP");
     sup.wait_line("was lost", Duration::from_secs(30));
-    signal("-CONT");
+    signal(w.child.id(), "-CONT");
     assert!(sup.wait(LIMIT), "supervisor failed:\n{}", sup.log());
     assert!(w.wait(Duration::from_secs(60)), "w1:\n{}", w.log());
     let log = sup.log();
@@ -406,5 +411,46 @@ fn a_frozen_worker_s_late_result_is_taken_when_nobody_else_was_given_its_trial()
     assert!(m.values().all(|(s, _)| s == "ok"), "{m:?}");
     assert!(w.log().contains("trial 0 ok; result accepted"), "{}", w.log());
     assert_eq!(w.log().matches("trial 0 (").count(), 1, "trial 0 ran once: {}", w.log());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A result the supervisor could not take (it was frozen while the trial ran) stays on the
+/// worker's disk; the worker gives up, and a worker started again with the same `--out` and
+/// `--id` offers it first: the supervisor, which has handed the trial to nobody since, takes it.
+#[test]
+fn a_result_kept_on_disk_is_offered_again_by_a_restarted_worker() {
+    let dir = scratch_dir("remote", "kept");
+    let file = write_experiment(&dir, "kept");
+    let out = dir.join("out");
+    let (mut sup, endpoint) = quick_lease_supervisor(&file, &out);
+    let wdir = dir.join("w1");
+    let mut first = quick_lease_worker(&endpoint, &wdir, "4", &[("EXPLORE_TRIAL_FAULT", "slow:0")]);
+    wait_for_trial_0(&mut first, &wdir);
+    signal(sup.child.id(), "-STOP");
+    let kept = first.wait_line("kept in", Duration::from_secs(90));
+    assert!(
+        !first.wait(Duration::from_secs(60)),
+        "the worker gives up on a silent supervisor: {}",
+        first.log()
+    );
+    assert!(kept.contains("pending/lease-"), "{kept}");
+    signal(sup.child.id(), "-CONT");
+    let mut again = quick_lease_worker(&endpoint, &wdir, "30", &[]);
+    assert!(sup.wait(LIMIT), "supervisor failed:\n{}", sup.log());
+    assert!(again.wait(Duration::from_secs(60)), "{}", again.log());
+    assert!(
+        again.log().contains("trial 0: the result kept in") && again.log().contains("was accepted"),
+        "{}",
+        again.log()
+    );
+    let log = sup.log();
+    assert!(log.contains("1 late results taken"), "{log}");
+    let m = by_index(&results(&out));
+    assert_eq!(m.len(), 4, "every trial once: {log}");
+    assert!(m.values().all(|(s, _)| s == "ok"), "{m:?}");
+    // Answered, the kept result is gone.
+    let kept_path =
+        std::path::PathBuf::from(kept.split("kept in ").nth(1).unwrap().split(' ').next().unwrap());
+    assert!(!kept_path.exists(), "{} is still there", kept_path.display());
     let _ = std::fs::remove_dir_all(&dir);
 }
