@@ -4,7 +4,8 @@
 //! It publishes what the deployed nodes publish (truth, odom, scan, pose, map update, explorer
 //! tick, goal, decision, command, status and its JSON), declares the `node/launcher` token and
 //! serves `config` (the [`TrialSpec`]) and `map` (a [`MapSnapshot`] of the trial's grid). It
-//! never slows or changes the trial: every key drops under congestion, nothing is encoded until
+//! never slows or changes the trial: every key drops under congestion (but for the final status,
+//! sent after the trial ended), nothing is encoded until
 //! a monitor asks for the trial's `config` or `map` or Zenoh reports a subscriber to that key,
 //! and queries wait, in a bounded queue, for the trial's thread to answer
 //! them between two ticks.
@@ -15,6 +16,7 @@ use super::{
 };
 use crate::codec::{ExplorerTick, MapSnapshot, StatusJson, TrialAuth, TrialKey, TrialSpec, WireMessage};
 use crate::geometry::WorldPoint;
+use crate::message::TrialState;
 use crate::runtime::{TickMessages, TickObserver};
 use std::path::Path;
 use std::sync::Arc;
@@ -232,6 +234,23 @@ impl TrialPublisher {
         }
     }
 
+    /// The trial's last status, which says how it ended: under congestion control *block*, not
+    /// dropped like the others (a monitor that misses it never learns the end; the trial is over,
+    /// so waiting for the queue slows nothing of it).
+    fn put_final_status(&mut self, status: &crate::message::TrialStatus) {
+        let sent = self.auth.encode(status).ok().map(|bytes| {
+            self.session
+                .put(self.keys.channel(Channel::Status), bytes)
+                .congestion_control(CongestionControl::Block)
+                .express(true)
+                .wait()
+        });
+        match sent {
+            Some(Ok(())) => self.summary.messages += 1,
+            _ => self.summary.errors += 1,
+        }
+    }
+
     fn answer(&mut self, t: &TickMessages<'_>) {
         while let Ok(pending) = self.queries.try_recv() {
             // A monitor asks before it follows the keys; Zenoh's matching status may say so
@@ -291,6 +310,7 @@ impl TickObserver for TrialPublisher {
                         self.put_wire(index, command)
                     }
                 }
+                Channel::Status if t.status.state != TrialState::Running => self.put_final_status(t.status),
                 Channel::Status => self.put_wire(index, t.status),
                 Channel::StatusJson => {
                     let json = StatusJson {
