@@ -109,6 +109,26 @@ pub enum WatchError {
     SessionClosed,
     #[error("the launcher of trial {trial} went away before the trial ended")]
     LauncherGone { trial: String },
+    #[error(
+        "trial {trial} ended, and not one of its {unauthenticated} payloads seen verified under the given trial key: it is not this trial's key"
+    )]
+    WrongKey { trial: String, unauthenticated: u64 },
+}
+
+/// What a watch rejected.
+#[derive(Default)]
+struct Rejections {
+    all: u64,
+    unauthenticated: u64,
+}
+
+impl Rejections {
+    fn count(&mut self, e: &codec::CodecError) {
+        self.all += 1;
+        if matches!(e, codec::CodecError::Unauthenticated { .. }) {
+            self.unauthenticated += 1;
+        }
+    }
 }
 
 /// Watches a deployed trial as `options` say, calling `on_event` with what it sees, until the
@@ -222,16 +242,21 @@ async fn follow(
     let mut pose: Option<Pose2> = None;
     let mut goal: Option<WorldPoint> = None;
     let mut live_updates = 0u64;
-    let mut rejected = 0u64;
+    let mut rejected = Rejections::default();
+    let mut statuses_accepted = 0u64;
     let mut last_progress: Option<Instant> = None;
     loop {
         tokio::select! {
             s = status_sub.recv_async() => {
                 let Ok(s) = s else { return Err(WatchError::SessionClosed) };
-                let Ok((h, status)) = codec::decode::<TrialStatus>(&s.payload().to_bytes(), run_id, verify) else {
-                    rejected += 1;
-                    continue;
+                let (h, status) = match codec::decode::<TrialStatus>(&s.payload().to_bytes(), run_id, verify) {
+                    Ok(decoded) => decoded,
+                    Err(e) => {
+                        rejected.count(&e);
+                        continue;
+                    }
                 };
+                statuses_accepted += 1;
                 run_id.get_or_insert(h.run_id);
                 let done = status.state != TrialState::Running;
                 if done || last_progress.is_none_or(|t| t.elapsed() >= options.every) {
@@ -240,6 +265,7 @@ async fn follow(
                     last_progress = Some(Instant::now());
                 }
                 if let TrialState::Finished(termination) = status.state {
+                    let rejected = rejected.all;
                     return Ok(WatchEnd::Finished { trial, termination, tick: status.tick, live_updates, rejected });
                 }
             }
@@ -247,14 +273,14 @@ async fn follow(
                 let Ok(s) = s else { return Err(WatchError::SessionClosed) };
                 match codec::decode::<PoseEstimate>(&s.payload().to_bytes(), run_id, verify) {
                     Ok((_, p)) => pose = Some(p.pose_in_map),
-                    Err(_) => rejected += 1,
+                    Err(e) => rejected.count(&e),
                 }
             }
             s = goal_sub.recv_async() => {
                 let Ok(s) = s else { return Err(WatchError::SessionClosed) };
                 match codec::decode::<Goal>(&s.payload().to_bytes(), run_id, verify) {
                     Ok((_, g)) => goal = Some(g.goal_in_map),
-                    Err(_) => rejected += 1,
+                    Err(e) => rejected.count(&e),
                 }
             }
             s = update_sub.recv_async() => {
@@ -280,12 +306,15 @@ async fn follow(
                             live_updates += 1;
                         }
                     }
-                    Err(_) => rejected += 1,
+                    Err(e) => rejected.count(&e),
                 }
             }
             s = launcher_sub.recv_async() => {
                 let Ok(s) = s else { return Err(WatchError::SessionClosed) };
                 if s.kind() == SampleKind::Delete {
+                    if statuses_accepted == 0 && rejected.unauthenticated > 0 {
+                        return Err(WatchError::WrongKey { trial, unauthenticated: rejected.unauthenticated });
+                    }
                     return Err(WatchError::LauncherGone { trial });
                 }
             }

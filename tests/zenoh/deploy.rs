@@ -4,7 +4,7 @@
 #![cfg(feature = "zenoh")]
 
 use crate::common::{loopback_endpoint_in, wait_bounded};
-use explore::codec::{self, TrialSpec, Verify};
+use explore::codec::{self, TrialKey, TrialSpec, Verify};
 use explore::transport::{Channel, SessionOptions, TrialKeys, open_session};
 use serde_json::Value;
 use std::io::BufRead;
@@ -416,4 +416,16 @@ async fn wait_for_tick(session: &zenoh::Session, keys: &TrialKeys, run_id: u64, 
     })
     .await
     .expect("the trial should progress")
+}
+
+/// A fresh key file for a test (`explore trial-key`), and the key it holds.
+fn key_file(name: &str) -> (PathBuf, TrialKey) {
+    let path = out_dir_path(&format!("{name}.key"));
+    let _ = std::fs::remove_file(&path);
+    let o = Command::new(EXPLORE).arg("trial-key").arg(&path).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let again = Command::new(EXPLORE).arg("trial-key").arg(&path).output().unwrap();
+    assert!(!again.status.success(), "an existing key file is not overwritten");
+    let key = TrialKey::read_file(&path).unwrap();
+    (path, key)
 }

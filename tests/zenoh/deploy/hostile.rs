@@ -3,24 +3,12 @@
 //! each rejected and counted under its own reason, the trajectory unchanged.
 
 use super::*;
-use explore::codec::{Header, MessageKind, SCHEMA_VERSION, Seal, TrialKey};
+use explore::codec::{Header, MessageKind, SCHEMA_VERSION, Seal};
 use explore::message::TruePose;
 
 /// The chain keys some node takes as input (goal and command are outputs only).
 const CHAIN_INPUTS: [Channel; 6] =
     [Channel::Truth, Channel::Odometry, Channel::Scan, Channel::Pose, Channel::MapUpdate, Channel::Explorer];
-
-/// A fresh key file for a test (`explore trial-key`), and the key it holds.
-fn key_file(name: &str) -> (PathBuf, TrialKey) {
-    let path = out_dir_path(&format!("{name}.key"));
-    let _ = std::fs::remove_file(&path);
-    let o = Command::new(EXPLORE).arg("trial-key").arg(&path).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let again = Command::new(EXPLORE).arg("trial-key").arg(&path).output().unwrap();
-    assert!(!again.status.success(), "an existing key file is not overwritten");
-    let key = TrialKey::read_file(&path).unwrap();
-    (path, key)
-}
 
 #[test]
 fn garbage_wrong_versions_kinds_runs_keys_and_bodies_are_rejected_and_counted_exactly() {

@@ -143,3 +143,37 @@ fn a_stopped_watch_neither_stalls_nor_changes_the_trial() {
     let _ = watch.kill();
     let _ = watch.wait();
 }
+
+/// `explore watch --trial-key-file` checks what it shows: with the trial's key it follows the
+/// trial and rejects nothing; with another key it rejects everything and says that the key is
+/// not the trial's, instead of an unexplained end.
+#[test]
+fn watch_with_the_trial_key_checks_and_with_another_key_says_so() {
+    let out = out_dir("watch-key");
+    let (key_path, _) = key_file("watch-key");
+    let (other_path, _) = key_file("watch-other-key");
+    let key = key_path.to_str().unwrap();
+    let (child, endpoint) =
+        spawn_deployed("cave", "closest", "truth", &out, &["--trial", "keyed", "--trial-key-file", key]);
+    let watch = |key: &Path| {
+        Command::new(EXPLORE)
+            .args(["watch", "--connect", &endpoint, "--timeout-s", "120", "--every-s", "5", "keyed"])
+            .arg("--trial-key-file")
+            .arg(key)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let (right, wrong) = (watch(&key_path), watch(&other_path));
+    let (r, w) =
+        (wait_bounded(right, Duration::from_secs(150)), wait_bounded(wrong, Duration::from_secs(150)));
+    let o = child.wait_bounded(Duration::from_secs(150));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r_out = String::from_utf8_lossy(&r.stdout);
+    assert!(r.status.success(), "{r_out}\n{}", String::from_utf8_lossy(&r.stderr));
+    assert!(r_out.contains("finished") && r_out.contains(" 0 payloads rejected"), "{r_out}");
+    let w_err = String::from_utf8_lossy(&w.stderr);
+    assert!(!w.status.success(), "{}", String::from_utf8_lossy(&w.stdout));
+    assert!(w_err.contains("not this trial's key"), "{w_err}");
+}
