@@ -32,6 +32,10 @@ pub struct DeployArgs {
     /// processes and --publish: Zenoh configuration file (JSON5) for the launcher's session
     #[arg(long)]
     pub zenoh_config: Option<PathBuf>,
+    /// processes: Zenoh configuration file for the node processes started here (on a secured
+    /// router: deploy/zenoh/client.json5 made out for the node role)
+    #[arg(long)]
+    pub node_zenoh_config: Option<PathBuf>,
     /// trial id, the second segment of every key [default: <world>-<strategy>-seed<seed>]
     #[arg(long)]
     pub trial: Option<String>,
@@ -45,6 +49,10 @@ pub struct DeployArgs {
     /// (needs --trial-key-file, given to those nodes too)
     #[arg(long)]
     pub external_nodes: bool,
+    /// --publish: hold the trial before its first tick until something subscribes to it (explore
+    /// watch, explore monitor), at most S seconds, then start anyway
+    #[arg(long, value_name = "S")]
+    pub wait_for_watcher_s: Option<f64>,
     /// processes and --publish: seal every payload with this trial key (`explore trial-key FILE`
     /// makes one) [default: a fresh key, handed to the node processes started here]
     #[arg(long)]
@@ -99,6 +107,7 @@ pub fn run_processes(
     let options = DeployOptions {
         router,
         zenoh_config: args.zenoh_config.clone(),
+        node_zenoh_config: args.node_zenoh_config.clone(),
         trial: args.trial.clone().unwrap_or_else(|| default_trial_id(config)),
         robot: args.robot.clone(),
         stall_timeout,
@@ -172,5 +181,12 @@ pub fn publisher(
         "zenoh: publishing explore/{trial}/{}/… (watch with: explore watch --connect {endpoint} {trial}; or explore monitor --connect {endpoint})",
         args.robot
     );
+    if let Some(s) = args.wait_for_watcher_s {
+        let limit = crate::seconds_flag("--wait-for-watcher-s", s)?;
+        tell!("zenoh: waiting up to {s} s for a watcher before the first tick");
+        if !publisher.wait_for_watcher(limit) {
+            tell!("zenoh: no watcher within {s} s; starting");
+        }
+    }
     Ok(publisher)
 }

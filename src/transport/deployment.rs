@@ -43,6 +43,9 @@ pub struct DeployOptions {
     pub router: RouterEndpoint,
     /// A Zenoh configuration file (JSON5) for the launcher's session.
     pub zenoh_config: Option<PathBuf>,
+    /// A Zenoh configuration file for the node processes started here (their client certificate
+    /// and password on a secured router, `deploy/zenoh/`); `None`: Zenoh's defaults.
+    pub node_zenoh_config: Option<PathBuf>,
     /// The trial id and robot name: the second and third segments of every key.
     pub trial: String,
     pub robot: String,
@@ -164,6 +167,15 @@ pub fn run_deployed(
             ));
         }
     };
+    if let Some(file) = &options.node_zenoh_config {
+        // The nodes' configuration is checked here, once, before any process starts.
+        let connect = match &options.router {
+            RouterEndpoint::Connect(e) | RouterEndpoint::Listen(e) => vec![e.clone()],
+            RouterEndpoint::EmbeddedLoopback => Vec::new(),
+        };
+        let nodes = SessionOptions { connect, config_file: Some(file.clone()), ..SessionOptions::default() };
+        nodes.zenoh_config()?;
+    }
     let mut launch = LaunchOptions::new(&options.trial, &options.robot, key.clone());
     launch.stall_timeout = options.stall_timeout;
     let runtime = zenoh_runtime().map_err(DeployError::Runtime)?;
@@ -181,6 +193,7 @@ pub fn run_deployed(
                 &options.trial,
                 &options.robot,
                 &node_endpoint,
+                options.node_zenoh_config.as_deref(),
                 &key,
             ) {
                 Ok(c) => c,

@@ -43,6 +43,9 @@ const PENDING_UPDATES_MAX: usize = 4096;
 const RESYNC_INTERVAL: Duration = Duration::from_secs(1);
 /// The keys (after a trial's prefix) the bridge makes its views of.
 const BRIDGED_SUFFIXES: [&str; 7] = ["scan", "truth", "pose", "map/update", "explorer", "decision", "status"];
+/// Every trial's keys (`explore/<trial>/<robot>/…`): what the bridge subscribes to, and what a
+/// monitor may subscribe to on a secured router (`deploy/zenoh/router.json5`).
+const TRIAL_KEYS: &str = "explore/*/*/**";
 /// The key of every trial's launcher token.
 const LAUNCHER_TOKENS: &str = "explore/*/*/node/launcher";
 
@@ -177,7 +180,7 @@ pub fn run_monitor(
         let counter = dropped.clone();
         let wanted = options.trials.clone();
         let samples = session
-            .declare_subscriber("explore/**")
+            .declare_subscriber(TRIAL_KEYS)
             .callback(move |sample| {
                 let Some((trial, robot, suffix)) = split_key(sample.key_expr().as_str()) else { return };
                 // Only what a view is made of, of the trials asked for: the rest (odometry,
@@ -198,7 +201,7 @@ pub fn run_monitor(
                 }
             })
             .await
-            .map_err(|e| MonitorError::Subscribe { key: "explore/**".into(), message: e.to_string() })?;
+            .map_err(|e| MonitorError::Subscribe { key: TRIAL_KEYS.into(), message: e.to_string() })?;
         let tokens_control = control.clone();
         let tokens = session
             .liveliness()

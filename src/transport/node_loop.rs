@@ -265,8 +265,9 @@ fn reject(rejected: &mut RejectCounts, key: &str, e: &CodecError) {
 /// trial finished (the peer then simply exited) before it reports the peer lost.
 pub const PEER_LOSS_GRACE: Duration = Duration::from_millis(1000);
 
-/// Runs `node` until the trial finished and its report was fetched (or `finish_grace` passed),
-/// a peer's or the launcher's liveliness token went away, or `cancel` fired. Returns the final
+/// Runs `node` until the trial finished, its report was fetched and the launcher's token went
+/// away (the launcher holds every report then), or `finish_grace` passed after the finish; or
+/// until a peer's or the launcher's liveliness token went away mid-trial, or `cancel` fired. Returns the final
 /// report.
 pub async fn run_node<N: ChainNode>(
     session: &Session,
@@ -332,6 +333,10 @@ pub async fn run_node<N: ChainNode>(
     let mut started = false;
     let mut finished_at: Option<Instant> = None;
     let mut report_served = false;
+    // The launcher withdraws its token once it holds every node's final report: until then a
+    // node that served its report stays, for a reply lost on the way (a session closed right
+    // after replying can drop it) is asked for again.
+    let mut launcher_gone = false;
     let mut peers = BTreeSet::new();
     // A peer whose token went away before this node saw the trial finish: (name, tick, when).
     // The trial's end races the peers' exits (status and liveliness travel separately), so the
@@ -363,7 +368,7 @@ pub async fn run_node<N: ChainNode>(
                 match auth.decode::<TrialStatus>(&bytes) {
                     Ok((_, s)) if s.state != TrialState::Running => {
                         finished_at.get_or_insert_with(Instant::now);
-                        if report_served {
+                        if report_served && launcher_gone {
                             break Ok(());
                         }
                     }
@@ -393,7 +398,15 @@ pub async fn run_node<N: ChainNode>(
                 let Some(name) = keys.token_node(&key) else { continue };
                 if alive {
                     peers.insert(name.to_string());
-                } else if finished_at.is_none() && name != N::NAME && peer_lost.is_none() {
+                    continue;
+                }
+                if name == "launcher" {
+                    launcher_gone = true;
+                    if finished_at.is_some() && report_served {
+                        break Ok(());
+                    }
+                }
+                if finished_at.is_none() && name != N::NAME && peer_lost.is_none() {
                     peer_lost = Some((name.to_string(), st.buffer.next_tick(), Instant::now()));
                 }
             }
@@ -407,7 +420,7 @@ pub async fn run_node<N: ChainNode>(
                 // Only the launcher's final query lets the node go; a monitor's does not.
                 if query.parameters().contains_key(FINAL_REPORT_PARAMETER) {
                     report_served = true;
-                    if finished_at.is_some() {
+                    if finished_at.is_some() && launcher_gone {
                         break Ok(());
                     }
                 }

@@ -39,7 +39,8 @@ impl NodeSupervisor for NodeProcesses {
 }
 
 impl NodeProcesses {
-    /// Starts `node_dir/explore-<node>` for each of [`NODE_NAMES`], connected to `endpoint`, for
+    /// Starts `node_dir/explore-<node>` for each of [`NODE_NAMES`], connected to `endpoint` (with
+    /// the Zenoh configuration file `zenoh_config`, e.g. a client certificate), for
     /// `trial`/`robot`, with the trial's `key` in its environment ([`TRIAL_KEY_ENV`]; not on its
     /// command line, which every user of the machine can read). Each gets SIGTERM when the calling thread dies, however it dies
     /// (`PR_SET_PDEATHSIG`): call this from a thread that lives as long as the launcher (the main
@@ -49,6 +50,7 @@ impl NodeProcesses {
         trial: &str,
         robot: &str,
         endpoint: &str,
+        zenoh_config: Option<&Path>,
         key: &TrialKey,
     ) -> Result<Self, NodeProcessError> {
         let mut started = Self::default();
@@ -59,6 +61,9 @@ impl NodeProcesses {
             }
             let mut cmd = Command::new(&exe);
             cmd.args(["--trial", trial, "--robot", robot, "--connect", endpoint])
+                .args(
+                    zenoh_config.iter().flat_map(|c| [std::ffi::OsStr::new("--zenoh-config"), c.as_os_str()]),
+                )
                 .env(TRIAL_KEY_ENV, key.to_hex())
                 .stdin(Stdio::null());
             die_with_parent(&mut cmd, libc::SIGTERM);

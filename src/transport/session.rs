@@ -85,6 +85,9 @@ impl SessionOptions {
                 .insert_json5("transport/link/tx/lease", &ms.to_string())
                 .map_err(|e| cfg_err("transport/link/tx/lease", e))?;
         }
+        let origin =
+            self.config_file.as_ref().map_or("the default configuration".into(), |p| p.display().to_string());
+        super::security_config::check_security(&origin, &config, &self.listen, &self.connect)?;
         Ok(config)
     }
 
@@ -121,24 +124,42 @@ pub async fn open_session(options: &SessionOptions) -> Result<zenoh::Session, Tr
 /// taken by another process before Zenoh binds it.
 pub const FREE_PORT_TRIES: u32 = 8;
 
-/// `tcp/HOST:0` as `(HOST, the text before the port)`, the endpoints whose port the system picks.
-fn port_zero(endpoint: &str) -> Option<(String, &str)> {
-    let rest = endpoint.strip_prefix("tcp/")?;
+/// The transport of an endpoint whose port [`open_session_listening`] picks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum PortKind {
+    Tcp,
+    /// QUIC, over UDP.
+    Udp,
+}
+
+/// `tcp/HOST:0` or `quic/HOST:0` as `(HOST, the text before the port, its transport)`, the
+/// endpoints whose port the system picks.
+fn port_zero(endpoint: &str) -> Option<(String, &str, PortKind)> {
+    let (rest, kind) = match endpoint.split_once('/')? {
+        ("tcp", rest) => (rest, PortKind::Tcp),
+        ("quic", rest) => (rest, PortKind::Udp),
+        _ => return None,
+    };
     let (host, port) = rest.rsplit_once(':')?;
     (port == "0").then(|| {
-        (host.trim_start_matches('[').trim_end_matches(']').to_string(), &endpoint[..endpoint.len() - 1])
+        (
+            host.trim_start_matches('[').trim_end_matches(']').to_string(),
+            &endpoint[..endpoint.len() - 1],
+            kind,
+        )
     })
 }
 
-/// A port the system reports free on `host` now.
-fn free_port_on(host: &str) -> Result<u16, TransportError> {
-    std::net::TcpListener::bind((host, 0))
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .map_err(|e| TransportError::Config(format!("finding a free port on {host}: {e}")))
+/// A port the system reports free on `host` now, for `kind`.
+fn free_port_on(host: &str, kind: PortKind) -> Result<u16, TransportError> {
+    let port = match kind {
+        PortKind::Tcp => std::net::TcpListener::bind((host, 0)).and_then(|l| l.local_addr()),
+        PortKind::Udp => std::net::UdpSocket::bind((host, 0)).and_then(|s| s.local_addr()),
+    };
+    port.map(|a| a.port()).map_err(|e| TransportError::Config(format!("finding a free port on {host}: {e}")))
 }
 
-/// [`open_session`], where each listen endpoint `tcp/HOST:0` listens on a port the system reports
+/// [`open_session`], where each listen endpoint `tcp/HOST:0` (or `quic/HOST:0`) listens on a port the system reports
 /// free, and on another one if that was taken before Zenoh bound it (at most [`FREE_PORT_TRIES`]
 /// tries; Zenoh 1.x tells a listener's bound port only through its unstable API). Returns the
 /// session and its listen endpoints with the ports bound, to tell others.
@@ -149,8 +170,8 @@ pub async fn open_session_listening(
     loop {
         let mut resolved = options.clone();
         for endpoint in &mut resolved.listen {
-            if let Some((host, prefix)) = port_zero(endpoint) {
-                *endpoint = format!("{prefix}{}", free_port_on(&host)?);
+            if let Some((host, prefix, kind)) = port_zero(endpoint) {
+                *endpoint = format!("{prefix}{}", free_port_on(&host, kind)?);
             }
         }
         let picked = resolved.listen != options.listen;
@@ -181,9 +202,16 @@ mod tests {
 
     #[test]
     fn only_tcp_endpoints_with_port_0_are_picked() {
-        assert_eq!(port_zero("tcp/127.0.0.1:0"), Some(("127.0.0.1".into(), "tcp/127.0.0.1:")));
-        assert_eq!(port_zero("tcp/[::1]:0"), Some(("::1".into(), "tcp/[::1]:")));
-        for kept in ["tcp/127.0.0.1:7447", "tcp/127.0.0.1:10", "udp/127.0.0.1:0", "nonsense"] {
+        let tcp = PortKind::Tcp;
+        assert_eq!(port_zero("tcp/127.0.0.1:0"), Some(("127.0.0.1".into(), "tcp/127.0.0.1:", tcp)));
+        assert_eq!(port_zero("tcp/[::1]:0"), Some(("::1".into(), "tcp/[::1]:", tcp)));
+        assert_eq!(
+            port_zero("quic/localhost:0"),
+            Some(("localhost".into(), "quic/localhost:", PortKind::Udp))
+        );
+        for kept in
+            ["tcp/127.0.0.1:7447", "tcp/127.0.0.1:10", "udp/127.0.0.1:0", "tls/127.0.0.1:0", "nonsense"]
+        {
             assert_eq!(port_zero(kept), None, "{kept}");
         }
     }

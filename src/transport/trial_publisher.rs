@@ -196,6 +196,24 @@ impl TrialPublisher {
         })
     }
 
+    /// Blocks until something subscribes to the trial's status (`explore watch`, `explore
+    /// monitor`, any subscriber of its keys), at most `limit`; whether one did. Called before
+    /// the first tick, it lets a watcher see a trial from its start, whatever the time each takes
+    /// to come up.
+    pub fn wait_for_watcher(&self, limit: std::time::Duration) -> bool {
+        let t0 = std::time::Instant::now();
+        let watched = || {
+            self.publishers.iter().any(|p| p.channel == Channel::Status && p.matching.load(Ordering::Relaxed))
+        };
+        while !watched() {
+            if t0.elapsed() >= limit {
+                return false;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        true
+    }
+
     /// The trial's keys.
     pub fn keys(&self) -> &TrialKeys {
         &self.keys

@@ -123,12 +123,12 @@ pub fn short_cave(
     (config, setup)
 }
 
-/// The loopback endpoint a process's log line names (`tcp/127.0.0.1:PORT`), with the port the
-/// system picked for its `tcp/127.0.0.1:0` (never 0).
+/// The loopback endpoint a process's log line names (`tcp/127.0.0.1:PORT` or `quic/…`), with the
+/// port the system picked for its `…/127.0.0.1:0` (never 0).
 pub fn loopback_endpoint_in(line: &str) -> String {
     let endpoint = line
         .split(|c: char| c.is_whitespace() || c == ';' || c == ',')
-        .find(|w| w.starts_with("tcp/127.0.0.1:"))
+        .find(|w| w.starts_with("tcp/127.0.0.1:") || w.starts_with("quic/127.0.0.1:"))
         .unwrap_or_else(|| panic!("no endpoint in {line:?}"));
     assert!(!endpoint.ends_with(":0"), "the bound port: {line}");
     endpoint.to_string()

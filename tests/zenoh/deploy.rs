@@ -18,6 +18,8 @@ const EXPLORE: &str = env!("CARGO_BIN_EXE_explore");
 mod hostile;
 /// What monitors may do to a running trial: `explore watch`, queries on the node stats.
 mod monitors;
+/// A secured router (`deploy/zenoh/`): mutual TLS, user/password, access control.
+pub(crate) mod secured;
 
 fn out_dir_path(name: &str) -> PathBuf {
     std::env::temp_dir().join(format!("explore-zenoh-test-{}-{name}", std::process::id()))
@@ -91,9 +93,15 @@ fn spawn_deployed(
 ) -> (Launcher, String) {
     let stall_timeout: &[&str] =
         if extra.contains(&"--stall-timeout-s") { &[] } else { &["--stall-timeout-s", "20"] };
+    let router: &[&str] = if extra.contains(&"--listen") || extra.contains(&"--connect") {
+        &[]
+    } else {
+        &["--listen", "tcp/127.0.0.1:0"]
+    };
     let mut child = Command::new(EXPLORE)
         .args(run_args(world, strategy, localization, out))
-        .args(["--deploy", "processes", "--listen", "tcp/127.0.0.1:0"])
+        .args(["--deploy", "processes"])
+        .args(router)
         .args(stall_timeout)
         .args(extra)
         .stdout(Stdio::piped())
@@ -354,7 +362,16 @@ fn runtime() -> tokio::runtime::Runtime {
 }
 
 async fn client(endpoint: &str) -> zenoh::Session {
-    let options = SessionOptions { connect: vec![endpoint.to_string()], ..SessionOptions::default() };
+    client_with(endpoint, None).await
+}
+
+/// [`client`], with a Zenoh configuration file (a secured router's client certificate).
+async fn client_with(endpoint: &str, config_file: Option<&Path>) -> zenoh::Session {
+    let options = SessionOptions {
+        connect: vec![endpoint.to_string()],
+        config_file: config_file.map(Path::to_path_buf),
+        ..SessionOptions::default()
+    };
     let t0 = Instant::now();
     loop {
         match open_session(&options).await {

@@ -236,11 +236,13 @@ fn line_with(lines: &mpsc::Receiver<String>, needle: &str, seen: &mut Vec<String
 fn explore_monitor_bridges_explore_run_publish() {
     let out = std::env::temp_dir().join(format!("explore-zenoh-test-{}-monitor-cli", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
-    // 10 s of wall time: the monitor must start, find the trial and be subscribed to while it
-    // runs, on a machine busy with the other tests (at 4 s, once, no scan reached it in time).
+    // The trial waits for the monitor's subscription before its first tick (the monitor's start
+    // under the other tests' load took longer than a trial paced to a few seconds, twice in
+    // CI), then runs 10 s of wall time for the Foxglove client to subscribe to its channels.
     let mut run = Command::new(EXPLORE)
         .args(["run", "--world", "cave", "--localization", "truth", "--sim-time-cap-s", "40"])
-        .args(["--publish", "--listen", "tcp/127.0.0.1:0", "--pace", "4", "--trial", "cli-mon", "--out"])
+        .args(["--publish", "--listen", "tcp/127.0.0.1:0", "--pace", "4", "--trial", "cli-mon"])
+        .args(["--wait-for-watcher-s", "120", "--out"])
         .arg(&out)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -262,26 +264,42 @@ fn explore_monitor_bridges_explore_run_publish() {
     let deadline = Instant::now() + PATIENCE;
     let mut client = FoxgloveClient::connect(address, deadline).expect("connects");
     let mut scans = 0;
+    let mut events: Vec<String> = Vec::new();
+    let t0 = Instant::now();
     while client.unadvertised.is_empty() {
         match client.next(deadline).expect("reads") {
             Some(Event::Data(m)) => {
-                scans += usize::from(client.subscribed[&m.subscription].ends_with("/scan"))
+                let topic = &client.subscribed[&m.subscription];
+                scans += usize::from(topic.ends_with("/scan"));
+                if events.len() < 40 {
+                    events.push(format!("{:.2} s data {topic}", t0.elapsed().as_secs_f64()));
+                }
             }
-            Some(Event::Json(_)) => {
-                client.subscribe_new().expect("subscribes");
+            Some(Event::Json(j)) => {
+                let n = client.subscribe_new().expect("subscribes");
+                events.push(format!(
+                    "{:.2} s json {} (+{n} subscriptions)",
+                    t0.elapsed().as_secs_f64(),
+                    j["op"]
+                ));
             }
             Some(Event::Closed) => break,
             None => panic!("the trial was not unadvertised within {PATIENCE:?}"),
         }
     }
-    assert!(scans > 0, "scans of the published trial reach Foxglove");
+    let said: Vec<String> = monitor_lines.try_iter().collect();
+    let ran: Vec<String> = run_lines.try_iter().collect();
+    assert!(
+        scans > 0,
+        "scans of the published trial reach Foxglove: {events:#?}\nmonitor: {said:#?}\nrun: {ran:#?}"
+    );
     let monitor_out = wait_bounded(monitor, PATIENCE);
     let run_out = wait_bounded(run, PATIENCE);
     assert!(
         run_out.status.success() && monitor_out.status.success(),
         "--once ends the monitor with the trial"
     );
-    let said: Vec<String> = monitor_lines.try_iter().collect();
+    let said: Vec<String> = said.into_iter().chain(monitor_lines.try_iter()).collect();
     for needle in ["cli-mon robot robot1: bridged", "finished, time_cap at tick 400", "gone, unadvertised"] {
         assert!(said.iter().any(|l| l.contains(needle)), "{needle}: {said:#?}");
     }
@@ -292,6 +310,36 @@ fn explore_monitor_bridges_explore_run_publish() {
     );
     let published = String::from_utf8_lossy(&run_out.stdout);
     assert!(published.contains("termination      time_cap"), "{published}");
+}
+
+/// `--wait-for-watcher-s` with nobody watching: the trial starts after the time given, says so,
+/// and gives the trajectory it gives unpublished.
+#[test]
+fn a_published_trial_without_a_watcher_starts_after_the_wait_given() {
+    let dir = std::env::temp_dir().join(format!("explore-zenoh-test-{}-no-watcher", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let trial = ["run", "--world", "cave", "--localization", "truth", "--sim-time-cap-s", "5"];
+    let plain = Command::new(EXPLORE).args(trial).arg("--out").arg(dir.join("plain")).output().unwrap();
+    assert!(plain.status.success(), "{}", String::from_utf8_lossy(&plain.stderr));
+    let t0 = Instant::now();
+    let waited = Command::new(EXPLORE)
+        .args(trial)
+        .args(["--publish", "--listen", "tcp/127.0.0.1:0", "--wait-for-watcher-s", "1", "--out"])
+        .arg(dir.join("waited"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&waited.stderr);
+    assert!(waited.status.success(), "{stderr}");
+    assert!(stderr.contains("no watcher within 1 s; starting"), "{stderr}");
+    assert!(t0.elapsed() >= Duration::from_secs(1), "it waited");
+    let sha = |d: &str| {
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join(d).join("summary.json")).unwrap())
+                .unwrap();
+        s["trajectory_sha256"].clone()
+    };
+    assert_eq!(sha("plain"), sha("waited"));
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

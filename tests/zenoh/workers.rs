@@ -139,19 +139,15 @@ fn supervisor(file: &Path, out: &Path, workers: &str) -> (Proc, String) {
 }
 
 fn worker(name: &str, endpoint: &str, out: &Path, env: &[(&str, &str)]) -> Proc {
-    let args = [
-        "worker",
-        "--connect",
-        endpoint,
-        "--slots",
-        "1",
-        "--id",
-        name,
-        "--patience-s",
-        "30",
-        "--out",
-        out.to_str().unwrap(),
-    ];
+    worker_with(name, endpoint, out, &[], env)
+}
+
+/// [`worker`] with `extra` flags.
+fn worker_with(name: &str, endpoint: &str, out: &Path, extra: &[&str], env: &[(&str, &str)]) -> Proc {
+    let mut args =
+        vec!["worker", "--connect", endpoint, "--slots", "1", "--id", name, "--patience-s", "30", "--out"];
+    args.push(out.to_str().unwrap());
+    args.extend_from_slice(extra);
     Proc::spawn(name, &args, env)
 }
 
@@ -452,5 +448,57 @@ fn a_result_kept_on_disk_is_offered_again_by_a_restarted_worker() {
     let kept_path =
         std::path::PathBuf::from(kept.split("kept in ").nth(1).unwrap().split(' ').next().unwrap());
     assert!(!kept_path.exists(), "{} is still there", kept_path.display());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The experiment of the first test through the secured router of `deploy/zenoh/` (mutual TLS
+/// over QUIC, passwords, access control): the supervisor and two workers are clients with their
+/// roles' certificates, and the results are the local run's, trial for trial.
+#[test]
+fn a_remote_experiment_through_the_secured_router_gives_the_results_of_a_local_run() {
+    use crate::deploy::secured::{TestRouter, client_config_at, make_certs};
+    let Some(certs) = make_certs("workers") else { return };
+    let router = TestRouter::open(&certs);
+    let dir = scratch_dir("remote", "secured");
+    let file = write_experiment(&dir, "secured");
+    let local = dir.join("local");
+    let file_arg = file.to_str().unwrap();
+    let mut p = Proc::spawn(
+        "local supervisor",
+        &["experiment", file_arg, "--workers", "2", "--quiet", "--out", local.to_str().unwrap()],
+        &[],
+    );
+    assert!(p.wait(LIMIT), "{}", p.log());
+    let expected = by_index(&results(&local));
+    assert_eq!(expected.len(), 4);
+
+    let out = dir.join("remote");
+    let sup_cfg = client_config_at(&certs, "supervisor", &router.endpoint);
+    let mut sup = Proc::spawn(
+        "supervisor",
+        &[
+            "experiment",
+            file_arg,
+            "--workers",
+            "0",
+            "--quiet",
+            "--zenoh-config",
+            sup_cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &[],
+    );
+    sup.wait_line("serving remote workers", Duration::from_secs(60));
+    let worker_cfg = certs.join("worker.json5");
+    let config = ["--zenoh-config", worker_cfg.to_str().unwrap()];
+    let spawn_worker = |name: &str| worker_with(name, &router.endpoint, &dir.join(name), &config, &[]);
+    let (mut w1, mut w2) = (spawn_worker("w1"), spawn_worker("w2"));
+    assert!(sup.wait(LIMIT), "supervisor failed:\n{}", sup.log());
+    assert!(w1.wait(Duration::from_secs(30)), "w1:\n{}", w1.log());
+    assert!(w2.wait(Duration::from_secs(30)), "w2:\n{}", w2.log());
+    assert_eq!(by_index(&results(&out)), expected, "trial for trial the results of the local run");
+    let ran = |log: &str| log.matches("result accepted").count();
+    assert_eq!(ran(&w1.log()) + ran(&w2.log()), 4, "{}\n{}", w1.log(), w2.log());
     let _ = std::fs::remove_dir_all(&dir);
 }
