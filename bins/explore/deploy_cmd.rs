@@ -49,6 +49,11 @@ pub struct DeployArgs {
     /// (needs --trial-key-file, given to those nodes too)
     #[arg(long)]
     pub external_nodes: bool,
+    /// processes: seconds a link may carry nothing before it counts as lost (Zenoh's link lease),
+    /// for the launcher and the nodes it starts: how long a cut network takes to end the trial
+    /// [default: 10]
+    #[arg(long, value_name = "S")]
+    pub link_lease_s: Option<f64>,
     /// --publish: hold the trial before its first tick until something subscribes to it (explore
     /// watch, explore monitor), at most S seconds, then start anyway
     #[arg(long, value_name = "S")]
@@ -108,6 +113,7 @@ pub fn run_processes(
         router,
         zenoh_config: args.zenoh_config.clone(),
         node_zenoh_config: args.node_zenoh_config.clone(),
+        link_lease: args.link_lease_s.map(|s| crate::seconds_flag("--link-lease-s", s)).transpose()?,
         trial: args.trial.clone().unwrap_or_else(|| default_trial_id(config)),
         robot: args.robot.clone(),
         stall_timeout,

@@ -130,7 +130,7 @@ fn publish_router(
     }
     let runtime = zenoh_runtime().context("starting the tokio runtime")?;
     let (session, endpoint) = runtime
-        .block_on(open_trial_session(&RouterEndpoint::EmbeddedLoopback, None))
+        .block_on(open_trial_session(&RouterEndpoint::EmbeddedLoopback, None, None))
         .context("publish = true: hosting the trials' Zenoh router")?;
     Ok((Some((runtime, session)), endpoint))
 }

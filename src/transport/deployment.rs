@@ -43,6 +43,9 @@ pub struct DeployOptions {
     pub router: RouterEndpoint,
     /// A Zenoh configuration file (JSON5) for the launcher's session.
     pub zenoh_config: Option<PathBuf>,
+    /// The link lease of the launcher's session and of the node processes started here
+    /// ([`SessionOptions::link_lease`]: how long a cut link takes to be noticed); `None`: Zenoh's.
+    pub link_lease: Option<Duration>,
     /// A Zenoh configuration file for the node processes started here (their client certificate
     /// and password on a secured router, `deploy/zenoh/`); `None`: Zenoh's defaults.
     pub node_zenoh_config: Option<PathBuf>,
@@ -89,34 +92,42 @@ fn loopback_endpoint(port: u16) -> String {
     format!("tcp/127.0.0.1:{port}")
 }
 
-fn router_options(zenoh_config: Option<&Path>, listen: String) -> SessionOptions {
+fn router_options(
+    zenoh_config: Option<&Path>,
+    link_lease: Option<Duration>,
+    listen: String,
+) -> SessionOptions {
     SessionOptions {
         listen: vec![listen],
         config_file: zenoh_config.map(Path::to_path_buf),
         mode: Some("router".into()),
+        link_lease,
         ..SessionOptions::default()
     }
 }
 
 /// Opens the session of a process that hosts a trial (the launcher, or an in-process trial that
-/// publishes) as `router` says, with the configuration file `zenoh_config`; returns it with the
-/// endpoint that nodes and monitors connect to.
+/// publishes) as `router` says, with the configuration file `zenoh_config` and the link lease
+/// `link_lease` ([`SessionOptions::link_lease`]); returns it with the endpoint that nodes and
+/// monitors connect to.
 pub async fn open_trial_session(
     router: &RouterEndpoint,
     zenoh_config: Option<&Path>,
+    link_lease: Option<Duration>,
 ) -> Result<(zenoh::Session, String), DeployError> {
     match router {
         RouterEndpoint::Connect(c) => {
             let session_options = SessionOptions {
                 connect: vec![c.clone()],
                 config_file: zenoh_config.map(Path::to_path_buf),
+                link_lease,
                 ..SessionOptions::default()
             };
             Ok((open_session(&session_options).await?, c.clone()))
         }
         RouterEndpoint::Listen(l) => {
             let (session, mut bound) =
-                open_session_listening(&router_options(zenoh_config, l.clone())).await?;
+                open_session_listening(&router_options(zenoh_config, link_lease, l.clone())).await?;
             Ok((session, bound.remove(0)))
         }
         RouterEndpoint::EmbeddedLoopback => {
@@ -125,11 +136,13 @@ pub async fn open_trial_session(
             } else {
                 0
             };
-            match open_session_listening(&router_options(zenoh_config, loopback_endpoint(port))).await {
+            match open_session_listening(&router_options(zenoh_config, link_lease, loopback_endpoint(port)))
+                .await
+            {
                 Ok((session, mut bound)) => Ok((session, bound.remove(0))),
                 // Zenoh's default port was taken between the check and the bind: a free one.
                 Err(_) if port != 0 => {
-                    let options = router_options(zenoh_config, loopback_endpoint(0));
+                    let options = router_options(zenoh_config, link_lease, loopback_endpoint(0));
                     let (session, mut bound) = open_session_listening(&options).await?;
                     Ok((session, bound.remove(0)))
                 }
@@ -183,7 +196,7 @@ pub fn run_deployed(
         let cancel = CancellationToken::new();
         spawn_signal_handler(cancel.clone());
         let (session, node_endpoint) =
-            open_trial_session(&options.router, options.zenoh_config.as_deref()).await?;
+            open_trial_session(&options.router, options.zenoh_config.as_deref(), options.link_lease).await?;
         on_ready(&node_endpoint);
         let mut children = if options.external_nodes {
             NodeProcesses::default()
@@ -194,6 +207,7 @@ pub fn run_deployed(
                 &options.robot,
                 &node_endpoint,
                 options.node_zenoh_config.as_deref(),
+                options.link_lease,
                 &key,
             ) {
                 Ok(c) => c,

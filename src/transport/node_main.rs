@@ -38,6 +38,10 @@ pub struct NodeCli {
     /// EXPLORE_TRIAL_KEY, which a launcher sets for the nodes it starts]
     #[arg(long)]
     pub trial_key_file: Option<PathBuf>,
+    /// Seconds a link may carry nothing before it counts as lost (Zenoh's link lease,
+    /// transport/link/tx/lease): how long a cut network takes to end the node [default: 10]
+    #[arg(long)]
+    pub link_lease_s: Option<f64>,
 }
 
 /// Parses the command line, joins the trial, runs the node and exits with 0 when the trial ended
@@ -81,7 +85,12 @@ fn run<N: ChainNode>(
         listen: cli.listen,
         config_file: cli.zenoh_config,
         mode: None,
-        link_lease: None,
+        link_lease: match cli.link_lease_s {
+            None => None,
+            Some(s) => Some(Duration::try_from_secs_f64(s).map_err(|_| {
+                TransportError::Config(format!("--link-lease-s must be a number of seconds, got {s}"))
+            })?),
+        },
     };
     // Validate before starting any thread: a bad endpoint or file is a start-up error.
     options.zenoh_config()?;

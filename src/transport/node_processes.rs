@@ -40,7 +40,8 @@ impl NodeSupervisor for NodeProcesses {
 
 impl NodeProcesses {
     /// Starts `node_dir/explore-<node>` for each of [`NODE_NAMES`], connected to `endpoint` (with
-    /// the Zenoh configuration file `zenoh_config`, e.g. a client certificate), for
+    /// the Zenoh configuration file `zenoh_config`, e.g. a client certificate, and the link lease
+    /// `link_lease`), for
     /// `trial`/`robot`, with the trial's `key` in its environment ([`TRIAL_KEY_ENV`]; not on its
     /// command line, which every user of the machine can read). Each gets SIGTERM when the calling thread dies, however it dies
     /// (`PR_SET_PDEATHSIG`): call this from a thread that lives as long as the launcher (the main
@@ -51,6 +52,7 @@ impl NodeProcesses {
         robot: &str,
         endpoint: &str,
         zenoh_config: Option<&Path>,
+        link_lease: Option<Duration>,
         key: &TrialKey,
     ) -> Result<Self, NodeProcessError> {
         let mut started = Self::default();
@@ -63,6 +65,11 @@ impl NodeProcesses {
             cmd.args(["--trial", trial, "--robot", robot, "--connect", endpoint])
                 .args(
                     zenoh_config.iter().flat_map(|c| [std::ffi::OsStr::new("--zenoh-config"), c.as_os_str()]),
+                )
+                .args(
+                    link_lease
+                        .iter()
+                        .flat_map(|l| ["--link-lease-s".to_string(), l.as_secs_f64().to_string()]),
                 )
                 .env(TRIAL_KEY_ENV, key.to_hex())
                 .stdin(Stdio::null());

@@ -109,7 +109,7 @@ impl TrialPublisher {
         key: TrialKey,
     ) -> Result<(Self, String), DeployError> {
         let runtime = zenoh_runtime().map_err(DeployError::Runtime)?;
-        let (session, endpoint) = runtime.block_on(open_trial_session(router, zenoh_config))?;
+        let (session, endpoint) = runtime.block_on(open_trial_session(router, zenoh_config, None))?;
         let mut publisher = Self::on_session(&session, spec, key)?;
         publisher.owns_session = true;
         publisher.runtime = Some(runtime);

@@ -33,16 +33,20 @@ fn unused_port() -> u16 {
 }
 
 /// A child process whose stderr lines arrive on a channel (and are kept); killed on drop.
-struct Proc {
+pub(crate) struct Proc {
     name: String,
-    child: Child,
+    pub(crate) child: Child,
     lines: mpsc::Receiver<String>,
     seen: Vec<String>,
 }
 
 impl Proc {
-    fn spawn(name: &str, args: &[&str], env: &[(&str, &str)]) -> Self {
-        let mut cmd = Command::new(EXE);
+    pub(crate) fn spawn(name: &str, args: &[&str], env: &[(&str, &str)]) -> Self {
+        Self::spawn_command(name, Command::new(EXE), args, env)
+    }
+
+    /// `program` (`explore`, or `ip netns exec NS explore`) with `args`, then as [`Self::spawn`].
+    pub(crate) fn spawn_command(name: &str, mut cmd: Command, args: &[&str], env: &[(&str, &str)]) -> Self {
         cmd.args(args).stdin(Stdio::null()).stdout(Stdio::null()).stderr(Stdio::piped());
         for (k, v) in env {
             cmd.env(k, v);
@@ -61,13 +65,17 @@ impl Proc {
         Self { name: name.to_string(), child, lines, seen: Vec::new() }
     }
 
+    pub(crate) fn name(&self) -> &str {
+        &self.name
+    }
+
     fn drain(&mut self) {
         while let Ok(l) = self.lines.try_recv() {
             self.seen.push(l);
         }
     }
 
-    fn log(&mut self) -> String {
+    pub(crate) fn log(&mut self) -> String {
         self.drain();
         self.seen.join("\n")
     }
@@ -78,7 +86,7 @@ impl Proc {
     }
 
     /// Waits for a stderr line containing `needle`.
-    fn wait_line(&mut self, needle: &str, limit: Duration) -> String {
+    pub(crate) fn wait_line(&mut self, needle: &str, limit: Duration) -> String {
         let start = Instant::now();
         loop {
             if let Some(l) = self.seen.iter().find(|l| l.contains(needle)) {
@@ -98,7 +106,7 @@ impl Proc {
     }
 
     /// Waits for the process to exit (at most `limit`); its exit status's success.
-    fn wait(&mut self, limit: Duration) -> bool {
+    pub(crate) fn wait(&mut self, limit: Duration) -> bool {
         let start = Instant::now();
         loop {
             if let Some(status) = self.child.try_wait().unwrap() {
@@ -114,7 +122,7 @@ impl Proc {
         }
     }
 
-    fn kill(&mut self) {
+    pub(crate) fn kill(&mut self) {
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
