@@ -119,8 +119,8 @@ impl Forger {
 
 /// A whole trial with `--deploy processes` through the secured router: the launcher and the
 /// nodes as their roles, over mutual TLS with passwords, under the access control. A monitor
-/// identity forges `explorer` and `scan` messages; the router drops them (the drive and the slam
-/// count no unauthenticated payload), while a launcher identity's forged map updates, which the
+/// identity forges `explorer`, `pose` and `scan` messages; the router drops them (the drive and
+/// the slam node count no unauthenticated payload), while a launcher identity's forged map updates, which the
 /// access control allows, reach the explorer and are rejected there as unauthenticated. The
 /// trajectory is the in-process one.
 #[test]
@@ -157,9 +157,11 @@ fn a_trial_through_the_secured_router_gives_the_in_process_result_and_a_monitor_
         let (explorer, scan, map, status) =
             (sub(Channel::Explorer).await.unwrap(), sub(Channel::Scan).await.unwrap(),
              sub(Channel::MapUpdate).await.unwrap(), sub(Channel::Status).await.unwrap());
+        let pose = sub(Channel::Pose).await.unwrap();
         let own_key = TrialKey::generate().unwrap();
         let mut on_explorer = Forger::new(&monitor, keys.channel(Channel::Explorer)).await;
         let mut on_scan = Forger::new(&monitor, keys.channel(Channel::Scan)).await;
+        let mut on_pose = Forger::new(&monitor, keys.channel(Channel::Pose)).await;
         let mut on_map = Forger::new(&host, keys.channel(Channel::MapUpdate)).await;
         let deadline = tokio::time::Instant::now() + Duration::from_secs(240);
         let run = spec.run_id;
@@ -175,6 +177,10 @@ fn a_trial_through_the_secured_router_gives_the_in_process_result_and_a_monitor_
                 s = scan.recv_async() => {
                     let b = s.unwrap().payload().to_bytes().into_owned();
                     on_scan.forge(&b, run, &own_key, |t: &mut explore::message::Scan| { t.tick += 3; t.tick }).await;
+                }
+                s = pose.recv_async() => {
+                    let b = s.unwrap().payload().to_bytes().into_owned();
+                    on_pose.forge(&b, run, &own_key, |t: &mut explore::message::PoseEstimate| { t.tick += 3; t.tick }).await;
                 }
                 s = map.recv_async() => {
                     let b = s.unwrap().payload().to_bytes().into_owned();
@@ -192,7 +198,7 @@ fn a_trial_through_the_secured_router_gives_the_in_process_result_and_a_monitor_
         }
         let _ = monitor.close().await;
         let _ = host.close().await;
-        (on_explorer.count + on_scan.count, on_map.count)
+        (on_explorer.count + on_scan.count + on_pose.count, on_map.count)
     });
     let o = child.wait_bounded(Duration::from_secs(120));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -203,7 +209,7 @@ fn a_trial_through_the_secured_router_gives_the_in_process_result_and_a_monitor_
     let deploy: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("deploy.json")).unwrap()).unwrap();
     let unauthenticated = |node: &str| deploy["nodes"][node]["rejected"]["unauthenticated"].as_u64().unwrap();
-    assert_eq!(unauthenticated("drive"), 0, "no forged explorer message reached the drive");
+    assert_eq!(unauthenticated("drive"), 0, "no forged explorer or pose message reached the drive");
     assert_eq!(unauthenticated("slam"), 0, "no forged scan reached the slam node");
     let seen = unauthenticated("explorer");
     assert!(
@@ -293,6 +299,37 @@ fn clients_without_a_valid_certificate_or_password_are_refused() {
     });
 }
 
+/// `explore run --deploy processes --listen quic/127.0.0.1:0` with `zenoh_args`, which must
+/// fail at start-up: its one `error:` line (nothing written in its output directory).
+fn start_up_error(name: &str, zenoh_args: &[&str]) -> String {
+    let out = out_dir(name);
+    let o = Command::new(EXPLORE)
+        .args(run_args("cave", "closest", "truth", &out))
+        .args(["--deploy", "processes", "--listen", "quic/127.0.0.1:0"])
+        .args(zenoh_args)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(!out.join("summary.json").exists());
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    stderr.lines().find(|l| l.starts_with("error:")).unwrap_or_else(|| panic!("{stderr}")).to_string()
+}
+
+/// A router configuration whose access control names a subject it does not define ends
+/// `explore run` at start-up with one `error:` line naming the file and the key.
+#[test]
+fn an_unknown_acl_subject_is_named_at_start_up() {
+    let Some(certs) = make_certs("acl") else { return };
+    let text = std::fs::read_to_string(certs.join("router.json5")).unwrap();
+    let bad = certs.join("bad-router.json5");
+    std::fs::write(&bad, text.replacen("subjects: [\"monitors\"]", "subjects: [\"watchers\"]", 1)).unwrap();
+    let line = start_up_error("unknown-acl", &["--zenoh-config", bad.to_str().unwrap()]);
+    assert!(
+        line.contains("bad-router.json5: access_control/policies/subjects:") && line.contains("\"watchers\""),
+        "{line}"
+    );
+}
+
 /// A configuration naming a certificate that is not there ends with an error naming the file and
 /// the key, at start-up, before any node starts.
 #[test]
@@ -301,20 +338,13 @@ fn a_missing_certificate_is_named_at_start_up() {
     let text = std::fs::read_to_string(certs.join("node.json5")).unwrap().replace("/node.pem", "/gone.pem");
     let bad = certs.join("bad-node.json5");
     std::fs::write(&bad, text).unwrap();
-    let out = out_dir("missing-cert");
-    let o = Command::new(EXPLORE)
-        .args(run_args("cave", "closest", "truth", &out))
-        .args(["--deploy", "processes", "--listen", "quic/127.0.0.1:0"])
-        .args(["--zenoh-config", certs.join("router.json5").to_str().unwrap()])
-        .args(["--node-zenoh-config", bad.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert!(!o.status.success());
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    let line = stderr.lines().find(|l| l.starts_with("error:")).unwrap_or_else(|| panic!("{stderr}"));
+    let router = certs.join("router.json5");
+    let line = start_up_error(
+        "missing-cert",
+        &["--zenoh-config", router.to_str().unwrap(), "--node-zenoh-config", bad.to_str().unwrap()],
+    );
     assert!(
         line.contains("bad-node.json5: transport/link/tls/connect_certificate:") && line.contains("gone.pem"),
-        "{stderr}"
+        "{line}"
     );
-    assert!(!out.join("summary.json").exists());
 }
