@@ -77,10 +77,10 @@ pub fn check_security(
             )));
         }
     }
-    let tls = |e: &String| e.starts_with("quic/");
+    let quic = |e: &String| e.starts_with("quic/");
     let present = |key: &str| !value(config, key).is_null();
     let mtls = value(config, "transport/link/tls/enable_mtls") == Value::Bool(true);
-    if endpoints("listen/endpoints", listen).iter().any(tls) {
+    if endpoints("listen/endpoints", listen).iter().any(quic) {
         for key in ["transport/link/tls/listen_certificate", "transport/link/tls/listen_private_key"] {
             if !present(key) {
                 return Err(error(origin, key, "missing: a quic/ listen endpoint needs it"));
@@ -94,7 +94,7 @@ pub fn check_security(
             ));
         }
     }
-    if endpoints("connect/endpoints", connect).iter().any(tls) {
+    if endpoints("connect/endpoints", connect).iter().any(quic) {
         if !present("transport/link/tls/root_ca_certificate") {
             return Err(error(
                 origin,
