@@ -41,11 +41,11 @@ impl NodeSupervisor for NodeProcesses {
 impl NodeProcesses {
     /// Starts `node_dir/explore-<node>` for each of [`NODE_NAMES`], connected to `endpoint` (with
     /// the Zenoh configuration file `zenoh_config`, e.g. a client certificate, and the link lease
-    /// `link_lease`), for
-    /// `trial`/`robot`, with the trial's `key` in its environment ([`TRIAL_KEY_ENV`]; not on its
-    /// command line, which every user of the machine can read). Each gets SIGTERM when the calling thread dies, however it dies
-    /// (`PR_SET_PDEATHSIG`): call this from a thread that lives as long as the launcher (the main
-    /// thread). Nodes already started are reaped if a later one cannot start.
+    /// `link_lease`), for `trial`/`robot`, with the trial's `key` in its environment
+    /// ([`TRIAL_KEY_ENV`]; not on its command line, which every user of the machine can read).
+    /// Each gets SIGTERM when the calling thread dies, however it dies (`PR_SET_PDEATHSIG`): call
+    /// this from a thread that lives as long as the launcher (the main thread). Nodes already
+    /// started are reaped if a later one cannot start.
     pub fn spawn(
         node_dir: &Path,
         trial: &str,
