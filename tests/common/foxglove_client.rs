@@ -109,6 +109,19 @@ impl FoxgloveClient {
 
     /// Keeps the channels of an `advertise` message, forgets those of an `unadvertise`.
     fn note(&mut self, v: &serde_json::Value) {
+        // The Foxglove SDK (0.30) sends a channel's advertisement before it records the channel
+        // as advertised to this client, so a subscription sent at once can be refused as
+        // "Unknown channel ID: N" (seen in CI under load). Such a subscription did not happen:
+        // forget it, and the next subscribe_new asks again.
+        if v["op"] == "status" {
+            let message = v["message"].as_str().unwrap_or_default();
+            if let Some(id) =
+                message.strip_prefix("Unknown channel ID: ").and_then(|n| n.trim().parse::<u32>().ok())
+            {
+                self.subscribed.remove(&id);
+            }
+            return;
+        }
         if v["op"] == "unadvertise" {
             for id in v["channelIds"].as_array().into_iter().flatten().filter_map(|i| i.as_u64()) {
                 let gone: Vec<String> =
