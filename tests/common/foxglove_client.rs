@@ -53,6 +53,9 @@ pub struct FoxgloveClient {
     pub unadvertised: Vec<String>,
     /// The topics of [`Self::subscribe_new`]'s subscriptions, by subscription id (the channel id).
     pub subscribed: BTreeMap<u32, String>,
+    /// Every subscription sent, by channel id: its subscription id, and whether it was sent again
+    /// after a refusal.
+    sent: BTreeMap<u64, (u64, bool)>,
 }
 
 fn timed_out(e: &tungstenite::Error) -> bool {
@@ -92,6 +95,7 @@ impl FoxgloveClient {
             channels: BTreeMap::new(),
             unadvertised: Vec::new(),
             subscribed: BTreeMap::new(),
+            sent: BTreeMap::new(),
         };
         loop {
             match client.next(deadline)? {
@@ -111,14 +115,19 @@ impl FoxgloveClient {
     fn note(&mut self, v: &serde_json::Value) {
         // The Foxglove SDK (0.30) sends a channel's advertisement before it records the channel
         // as advertised to this client, so a subscription sent at once can be refused as
-        // "Unknown channel ID: N" (seen in CI under load). Such a subscription did not happen:
-        // forget it, and the next subscribe_new asks again.
+        // "Unknown channel ID: N" (seen in CI under load): it is sent again, once.
         if v["op"] == "status" {
             let message = v["message"].as_str().unwrap_or_default();
-            if let Some(id) =
-                message.strip_prefix("Unknown channel ID: ").and_then(|n| n.trim().parse::<u32>().ok())
-            {
-                self.subscribed.remove(&id);
+            let refused =
+                message.strip_prefix("Unknown channel ID: ").and_then(|n| n.trim().parse::<u64>().ok());
+            let retry = refused.and_then(|channel| {
+                let (id, resent) = self.sent.get_mut(&channel).filter(|s| !s.1)?;
+                *resent = true;
+                Some((channel, *id))
+            });
+            if let Some((channel, id)) = retry {
+                let again = serde_json::json!({"op": "subscribe", "subscriptions": [{"id": id, "channelId": channel}]});
+                let _ = self.socket.send(Message::text(again.to_string()));
             }
             return;
         }
@@ -215,6 +224,11 @@ impl FoxgloveClient {
                 Ok(serde_json::json!({"id": i, "channelId": id}))
             })
             .collect::<Result<_, String>>()?;
+        for s in &subscriptions {
+            let (channel, id) =
+                (s["channelId"].as_u64().unwrap_or_default(), s["id"].as_u64().unwrap_or_default());
+            self.sent.insert(channel, (id, false));
+        }
         let text = serde_json::json!({"op": "subscribe", "subscriptions": subscriptions}).to_string();
         self.socket.send(Message::text(text)).map_err(|e| format!("subscribe: {e}"))
     }
@@ -236,6 +250,7 @@ impl FoxgloveClient {
         let text = serde_json::json!({"op": "subscribe", "subscriptions": subscriptions}).to_string();
         self.socket.send(Message::text(text)).map_err(|e| format!("subscribe: {e}"))?;
         let n = new.len();
+        self.sent.extend(new.iter().map(|(id, _)| (u64::from(*id), (u64::from(*id), false))));
         self.subscribed.extend(new);
         Ok(n)
     }

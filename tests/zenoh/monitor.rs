@@ -276,7 +276,6 @@ fn explore_monitor_bridges_explore_run_publish() {
                 }
             }
             Some(Event::Json(j)) => {
-                // Also after a refused subscription (the client forgot it): it asks again.
                 let n = client.subscribe_new().expect("subscribes");
                 events.push(format!(
                     "{:.2} s json {} (+{n} subscriptions)",
