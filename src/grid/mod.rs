@@ -22,23 +22,31 @@
 mod cell;
 mod cell_marks;
 mod chunked_cells;
+mod class_journal;
+mod connected_cells;
 mod digital_line;
 mod distance_transform;
 mod frontier;
+mod frontier_candidates;
 mod geometry;
+mod obstacle_counts;
 mod raytrace;
 mod reachability;
 mod reflection;
 #[cfg(test)]
 mod reflection_tests;
 mod traversability;
+#[cfg(test)]
+mod traversability_update_tests;
 
 pub use cell::{CellIndex, NEIGHBOURS_8};
 pub use cell_marks::CellMarks;
 pub use chunked_cells::{CHUNK_CELLS, ChunkedCells};
+pub use connected_cells::ConnectedCells;
 pub use digital_line::for_each_cell_on_line;
 pub use distance_transform::{DistanceTransform, brute_force_squared_distance};
 pub use frontier::{extract_frontiers, is_frontier};
+pub use frontier_candidates::FrontierCandidates;
 pub use geometry::GridGeometry;
 pub use raytrace::{CellCrossing, traverse_segment};
 pub use reachability::ReachabilityMap;

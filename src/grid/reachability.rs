@@ -58,6 +58,9 @@ pub struct ReachabilityMap {
     predecessor: Vec<u8>,
     /// Settled cells in settling order.
     reached: Vec<u32>,
+    /// Every cell with a path cost below this is settled (`f32::INFINITY`: the search ran to the
+    /// end); see [`ReachabilityMap::compute_until`].
+    settled_below_cells: f32,
     /// Cells by `floor(cost) mod 3` (see the module docs).
     buckets: [Vec<u32>; 3],
 }
@@ -69,6 +72,25 @@ impl ReachabilityMap {
     /// cells it cuts past are passable (no corner cutting). If `passable.len() != width · height`
     /// or `start` is outside the grid, nothing is reachable.
     pub fn compute(&mut self, width: usize, height: usize, passable: &[bool], start: usize) {
+        self.compute_until(width, height, passable, start, |_| false, usize::MAX);
+    }
+
+    /// [`Self::compute`], stopped once `targets` cells with `is_target` are settled and every
+    /// cell as close as the last of them: what a strategy that wants only the closest targets
+    /// needs (issue 16: a search that stops when the answer is known). Every settled cell has
+    /// the cost and predecessor the whole search gives it, since the search settles cells in the
+    /// same order up to the stop; the cells not settled read as unreached. With fewer targets
+    /// than asked for, the search runs to the end; with `targets == 0` it settles nothing.
+    /// [`Self::settled_below_cells`] says how far it went.
+    pub fn compute_until(
+        &mut self,
+        width: usize,
+        height: usize,
+        passable: &[bool],
+        start: usize,
+        mut is_target: impl FnMut(u32) -> bool,
+        targets: usize,
+    ) {
         self.reset(width, height);
         self.start = start;
         let n = self.cost_cells.len();
@@ -86,7 +108,23 @@ impl ReachabilityMap {
         buckets[0].push(start as u32);
         let mut bucket: u32 = 0;
         let mut empty_in_a_row = 0;
+        let mut targets_settled = 0;
         while empty_in_a_row < 3 {
+            if targets_settled >= targets {
+                // Bucket `bucket − 1` held the last target asked for and is finished: every cell
+                // of cost below `bucket` is settled. The entries left are in the next two buckets;
+                // those whose cell has a tentative cost (not stale entries of settled cells) are
+                // made unreached again.
+                for entry in buckets.iter_mut().flat_map(|b| b.drain(..)) {
+                    let cell = entry as usize;
+                    if cost_cells[cell] >= bucket as f32 {
+                        cost_cells[cell] = f32::INFINITY;
+                        predecessor[cell] = NO_PREDECESSOR;
+                    }
+                }
+                self.settled_below_cells = bucket as f32;
+                return;
+            }
             let slot = (bucket % 3) as usize;
             if buckets[slot].is_empty() {
                 empty_in_a_row += 1;
@@ -101,6 +139,9 @@ impl ReachabilityMap {
                     continue; // stale: the cell moved to an earlier bucket and was settled there
                 }
                 reached.push(flat);
+                if targets_settled < targets && is_target(flat) {
+                    targets_settled += 1;
+                }
                 let (x, y) = (flat % w, flat / w);
                 // Wrapping: a neighbour index is only used once its bounds test has passed.
                 let (east, north) = (flat.wrapping_add(1), flat.wrapping_add(w));
@@ -142,8 +183,14 @@ impl ReachabilityMap {
         }
     }
 
+    /// How far the last search went: every cell with a path cost below this many cells is
+    /// settled; `f32::INFINITY` if the search ran to the end (see [`Self::compute_until`]).
+    pub fn settled_below_cells(&self) -> f32 {
+        self.settled_below_cells
+    }
+
     /// Shortest path cost from the start to `flat` in cells (`f32::INFINITY` if unreachable or
-    /// outside the grid).
+    /// outside the grid, or not settled by a [`Self::compute_until`]).
     pub fn cost_cells(&self, flat: usize) -> f32 {
         self.cost_cells.get(flat).copied().unwrap_or(f32::INFINITY)
     }
@@ -209,6 +256,7 @@ impl ReachabilityMap {
             self.predecessor.resize(n, NO_PREDECESSOR);
         }
         self.reached.clear();
+        self.settled_below_cells = f32::INFINITY;
         for bucket in &mut self.buckets {
             bucket.clear();
         }
@@ -429,5 +477,57 @@ mod tests {
             assert_eq!(other.reached(), map.reached());
             assert!((0..w * h).all(|f| other.predecessor(f) == map.predecessor(f)));
         }
+    }
+    /// A search stopped at the k-th target settles what the whole search settles below its bound,
+    /// with the same costs, predecessors and order, and nothing else; the k closest targets are
+    /// the whole search's.
+    #[test]
+    fn a_stopped_search_is_the_whole_search_below_its_bound() {
+        let mut rng = ChaCha8Rng::seed_from_u64(0x16d);
+        let (mut whole, mut stopped) = (ReachabilityMap::default(), ReachabilityMap::default());
+        let mut stops = 0;
+        for round in 0..80 {
+            let (w, h) = (rng.random_range(1..40), rng.random_range(1..40));
+            let density = [0.0, 0.15, 0.35][round % 3];
+            let passable: Vec<bool> = (0..w * h).map(|_| !rng.random_bool(density)).collect();
+            let target: Vec<bool> = (0..w * h).map(|_| rng.random_bool(0.03)).collect();
+            let start = rng.random_range(0..w * h);
+            let k = rng.random_range(0..12);
+            whole.compute(w, h, &passable, start);
+            stopped.compute_until(w, h, &passable, start, |f| target[f as usize], k);
+            let bound = stopped.settled_below_cells();
+            let reached_targets = whole.reached().iter().filter(|&&f| target[f as usize]).count();
+            if reached_targets >= k {
+                stops += usize::from(bound.is_finite());
+            } else {
+                assert!(bound.is_infinite(), "round {round}: fewer targets than asked, the search ends");
+            }
+            assert_eq!(stopped.reached(), &whole.reached()[..stopped.reached().len()], "round {round}");
+            for flat in 0..w * h {
+                let (a, b) = (whole.cost_cells(flat), stopped.cost_cells(flat));
+                if a < bound {
+                    assert_eq!(a, b, "round {round} cell {flat}");
+                    assert_eq!(whole.predecessor(flat), stopped.predecessor(flat));
+                    assert_eq!(whole.path_to(flat), stopped.path_to(flat));
+                } else {
+                    assert!(b.is_infinite() && !stopped.is_reachable(flat), "round {round} cell {flat}: {b}");
+                }
+            }
+            let closest = |m: &ReachabilityMap| {
+                let mut t: Vec<(f32, usize)> = (0..w * h)
+                    .filter(|&f| target[f] && m.is_reachable(f))
+                    .map(|f| (m.cost_cells(f), f))
+                    .collect();
+                t.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                t.truncate(k);
+                t
+            };
+            assert_eq!(closest(&stopped), closest(&whole), "round {round}");
+            // Reused after a stop, the map computes a whole search again.
+            stopped.compute(w, h, &passable, start);
+            assert_eq!(stopped.reached(), whole.reached());
+            assert!((0..w * h).all(|f| stopped.cost_cells(f) == whole.cost_cells(f)));
+        }
+        assert!(stops > 20, "only {stops} searches stopped early");
     }
 }

@@ -2,6 +2,7 @@
 //! reflected in it (`#hits`) and the beams that passed through it (`#misses`); its reflection
 //! probability is `#hits / (#hits + #misses)`, with the prior 0.5 for cells never observed.
 
+use super::class_journal::ClassJournal;
 use super::{ChunkedCells, GridGeometry, NEIGHBOURS_8, traverse_segment};
 use crate::geometry::WorldPoint;
 use serde::{Deserialize, Serialize};
@@ -56,6 +57,8 @@ pub struct ReflectionGrid {
     changed_mark: Vec<bool>,
     changed: Vec<u32>,
     track_changes: bool,
+    /// The cells whose class may have changed, when enabled ([`Self::enable_class_journal`]).
+    class_journal: Option<ClassJournal>,
     /// Inclusive `(min_x, min_y, max_x, max_y)` of every cell ever observed (a superset where
     /// cells were set back to unknown).
     observed_bounds: Option<(i64, i64, i64, i64)>,
@@ -73,6 +76,7 @@ impl ReflectionGrid {
             changed_mark: Vec::new(),
             changed: Vec::new(),
             track_changes: false,
+            class_journal: None,
             observed_bounds: None,
         }
     }
@@ -80,6 +84,31 @@ impl ReflectionGrid {
     /// An all-unknown grid that records every changed cell for [`Self::take_changes`].
     pub fn with_change_tracking(geometry: GridGeometry) -> Self {
         Self { changed_mark: vec![false; geometry.len()], track_changes: true, ..Self::new(geometry) }
+    }
+
+    /// From now on, notes every cell whose class (unknown, or its reflection probability against
+    /// any threshold) may change, for [`Self::take_class_changes`]: what incremental map products
+    /// follow. Costs one test per traversed cell.
+    pub fn enable_class_journal(&mut self) {
+        if self.class_journal.is_none() {
+            self.class_journal = Some(ClassJournal::new(self.counts.len()));
+        }
+    }
+
+    /// Moves into `out` the cells noted since the previous call (each once, in no particular
+    /// order) and empties the journal. Returns `false`, leaving `out` empty, if the journal is not
+    /// enabled.
+    pub fn take_class_changes(&mut self, out: &mut Vec<u32>) -> bool {
+        match &mut self.class_journal {
+            Some(journal) => {
+                journal.take(out);
+                true
+            }
+            None => {
+                out.clear();
+                false
+            }
+        }
     }
 
     /// Where the grid lies in the map frame.
@@ -118,6 +147,9 @@ impl ReflectionGrid {
                 _ => {}
             }
             self.record_change(flat);
+            if let Some(journal) = &mut self.class_journal {
+                journal.note(flat);
+            }
             if !counts.is_unknown() {
                 let w = self.geometry.width as usize;
                 let (x, y) = ((flat % w) as i64, (flat / w) as i64);
@@ -304,9 +336,13 @@ impl ReflectionGrid {
             } else {
                 cell.misses = cell.misses.saturating_sub(1);
             }
+            let class_may_change = hit || cell.hits > 0 || cell.is_unknown();
             if !was_unknown && cell.is_unknown() {
                 self.observed_cells -= 1;
                 self.mark_known(flat, false);
+            }
+            if class_may_change && let Some(journal) = &mut self.class_journal {
+                journal.note(flat);
             }
         } else {
             let was_unknown = cell.is_unknown();
@@ -315,9 +351,14 @@ impl ReflectionGrid {
             } else {
                 cell.misses = cell.misses.saturating_add(1);
             }
+            // A miss on a known cell without hits keeps its probability at 0: no class change.
+            let class_may_change = was_unknown || cell.hits > 0;
             if was_unknown {
                 self.observed_cells += 1;
                 self.mark_known(flat, true);
+            }
+            if class_may_change && let Some(journal) = &mut self.class_journal {
+                journal.note(flat);
             }
         }
         self.record_change(flat);

@@ -2,7 +2,8 @@
 //! if its reflection probability is at most `p_free` and its distance to the nearest obstacle cell
 //! is at least `d_max`.
 
-use super::{DistanceTransform, ReflectionGrid};
+use super::obstacle_counts::ObstacleCounts;
+use super::{CellCounts, DistanceTransform, ReflectionGrid};
 use serde::{Deserialize, Serialize};
 
 /// The largest reflection probability of a traversable cell: `p_free = 0.25` in Holz et al. 2010,
@@ -40,14 +41,26 @@ impl Default for TraversabilityParams {
 /// Obstacle cells are the observed cells with `p > p_free`. Unknown cells are *not* obstacles for
 /// the distance transform (otherwise no cell next to unknown space, i.e. no frontier, could ever
 /// be traversable), but they are never traversable themselves.
+///
+/// Two ways to keep it: [`Self::compute`] recomputes everything from the grid;
+/// [`Self::update`] changes only what the cells a grid's class journal noted
+/// ([`ReflectionGrid::take_class_changes`]) can change, through per-cell counts of the obstacles
+/// within `d_max`, and gives the same map bit for bit. After an update the distance transform
+/// (for [`Self::clearance_m`]) is recomputed only when [`Self::refresh_clearance`] asks for it.
 #[derive(Debug, Clone, Default)]
 pub struct TraversabilityMap {
     distance_transform: DistanceTransform,
+    /// Whether `distance_transform` and `window` describe the current map.
+    distance_transform_fresh: bool,
     traversable: Vec<bool>,
     resolution_m: f64,
     window: Window,
     grid_width: usize,
     p_free: f32,
+    params: Option<TraversabilityParams>,
+    /// The obstacles within `d_max` of every cell, for [`Self::update`] (`None` if the clearance
+    /// is too large for them: then every update is a full computation).
+    obstacle_counts: Option<ObstacleCounts>,
 }
 
 impl TraversabilityMap {
@@ -60,27 +73,13 @@ impl TraversabilityMap {
         self.resolution_m = geometry.resolution_m;
         self.grid_width = width;
         self.p_free = params.p_free;
+        self.params = Some(*params);
         let counts = grid.counts();
         let p_free = params.p_free;
-        let window = grid.observed_bounds().map_or(Window::default(), |(x0, y0, x1, y1)| Window {
-            x0,
-            y0,
-            width: x1 + 1 - x0,
-            height: y1 + 1 - y0,
-        });
-        // Cells outside the new window must read false: clear all unless the old window lies
-        // inside the new one (then every cell set before is rewritten below).
-        if self.traversable.len() != counts.len() || !self.window.inside(&window) {
-            self.traversable.clear();
-            self.traversable.resize(counts.len(), false);
-        }
-        self.window = window;
-        let to_flat =
-            |i: usize| (window.y0 + i / window.width.max(1)) * width + window.x0 + i % window.width.max(1);
-        self.distance_transform.compute(window.width, window.height, |i| {
-            let c = counts[to_flat(i)];
-            !c.is_unknown() && c.probability() > p_free
-        });
+        let window = self.compute_distance_transform(grid);
+        // Cells outside the new window must read false.
+        self.traversable.clear();
+        self.traversable.resize(counts.len(), false);
         let threshold_sq_cells = clearance_threshold_sq_cells(params.clearance_m, self.resolution_m);
         let distances = self.distance_transform.squared_distance_cells();
         for wy in 0..window.height {
@@ -94,6 +93,108 @@ impl TraversabilityMap {
                 *t = !c.is_unknown() && c.probability() <= p_free && d_sq_cells >= threshold_sq_cells;
             }
         }
+        self.rebuild_obstacle_counts(grid, threshold_sq_cells as u32);
+    }
+
+    /// Brings the map up to date with `grid` after the cells in `changed` (and no others) changed
+    /// since the last [`Self::compute`] or [`Self::update`] with the same grid size and `params`:
+    /// the cells a [`ReflectionGrid::take_class_changes`] reported. Anything else (the first call,
+    /// other parameters or grid size, or more changes than an update is worth) is a full
+    /// [`Self::compute`]. Costs O(changes · disc) where obstacles appear or disappear.
+    ///
+    /// Returns `true` if it was a full computation; otherwise `traversable_changed` holds every
+    /// cell whose traversability may have changed (and maybe others).
+    pub fn update(
+        &mut self,
+        grid: &ReflectionGrid,
+        params: &TraversabilityParams,
+        changed: &[u32],
+        traversable_changed: &mut Vec<u32>,
+    ) -> bool {
+        traversable_changed.clear();
+        let geometry = grid.geometry();
+        let (width, height) = (geometry.width as usize, geometry.height as usize);
+        let threshold = clearance_threshold_sq_cells(params.clearance_m, geometry.resolution_m) as u32;
+        let ready = self.params == Some(*params)
+            && self.traversable.len() == grid.counts().len()
+            && self.obstacle_counts.as_ref().is_some_and(|c| c.fits(width, height, threshold));
+        if !ready || changed.len() > grid.counts().len() / FULL_COMPUTE_DIVISOR {
+            self.compute(grid, params);
+            return true;
+        }
+        self.distance_transform_fresh = false;
+        let p_free = params.p_free;
+        let Self { traversable, obstacle_counts, .. } = self;
+        let Some(obstacle_counts) = obstacle_counts.as_mut() else { return true };
+        for &flat in changed {
+            let flat = flat as usize;
+            let Some(c) = grid.counts().get(flat) else { continue };
+            let obstacle = is_obstacle(c, p_free);
+            // A new obstacle makes its disc's cells unclear; a removed one clears some of them.
+            obstacle_counts.set_obstacle(flat, obstacle, |n| {
+                let now = !obstacle && is_free(grid.get(n), p_free);
+                if traversable[n] != now {
+                    traversable[n] = now;
+                    traversable_changed.push(n as u32);
+                }
+            });
+            let now = is_free(c, p_free) && obstacle_counts.is_clear(flat);
+            if traversable[flat] != now {
+                traversable[flat] = now;
+                traversable_changed.push(flat as u32);
+            }
+        }
+        false
+    }
+
+    /// Makes [`Self::clearance_m`] and [`Self::distance_transform`] describe the current map
+    /// after [`Self::update`]s (a distance transform over the observed box); nothing to do after a
+    /// [`Self::compute`].
+    pub fn refresh_clearance(&mut self, grid: &ReflectionGrid) {
+        if !self.distance_transform_fresh {
+            self.compute_distance_transform(grid);
+        }
+    }
+
+    /// The distance transform over the observed box of `grid`, with the box as `window`.
+    fn compute_distance_transform(&mut self, grid: &ReflectionGrid) -> Window {
+        let width = grid.geometry().width as usize;
+        let p_free = self.p_free;
+        let counts = grid.counts();
+        let window = grid.observed_bounds().map_or(Window::default(), |(x0, y0, x1, y1)| Window {
+            x0,
+            y0,
+            width: x1 + 1 - x0,
+            height: y1 + 1 - y0,
+        });
+        self.window = window;
+        let to_flat =
+            |i: usize| (window.y0 + i / window.width.max(1)) * width + window.x0 + i % window.width.max(1);
+        self.distance_transform
+            .compute(window.width, window.height, |i| is_obstacle(counts[to_flat(i)], p_free));
+        self.distance_transform_fresh = true;
+        window
+    }
+
+    /// Counts, from scratch, the obstacles within the clearance of every cell.
+    fn rebuild_obstacle_counts(&mut self, grid: &ReflectionGrid, threshold_sq_cells: u32) {
+        let geometry = grid.geometry();
+        let (width, height) = (geometry.width as usize, geometry.height as usize);
+        if !ObstacleCounts::supports(threshold_sq_cells) {
+            self.obstacle_counts = None;
+            return;
+        }
+        let mut counts = ObstacleCounts::new(width, height, threshold_sq_cells);
+        let (window, p_free) = (self.window, self.p_free);
+        for wy in 0..window.height {
+            let row = (window.y0 + wy) * width + window.x0;
+            for (i, &c) in grid.counts().range(row..row + window.width).enumerate() {
+                if is_obstacle(c, p_free) {
+                    counts.set_obstacle(row + i, true, |_| {});
+                }
+            }
+        }
+        self.obstacle_counts = Some(counts);
     }
 
     /// Traversability of every cell, by flat index.
@@ -108,8 +209,10 @@ impl TraversabilityMap {
 
     /// Distance in metres from the centre of cell `flat` to the centre of the nearest obstacle
     /// cell: `f64::INFINITY` if there is none or if `flat` lies outside the observed box (where
-    /// every cell is unknown), 0 outside the grid.
+    /// every cell is unknown), 0 outside the grid. After an [`Self::update`], call
+    /// [`Self::refresh_clearance`] first.
     pub fn clearance_m(&self, flat: usize) -> f64 {
+        debug_assert!(self.distance_transform_fresh, "refresh_clearance after update");
         if flat >= self.traversable.len() {
             return 0.0;
         }
@@ -129,8 +232,8 @@ impl TraversabilityMap {
         self.window
     }
 
-    /// The distance transform over obstacle cells from the last [`TraversabilityMap::compute`],
-    /// over [`Self::window`] (indexed `wy · window.width + wx`).
+    /// The distance transform over obstacle cells from the last [`TraversabilityMap::compute`]
+    /// or [`Self::refresh_clearance`], over [`Self::window`] (indexed `wy · window.width + wx`).
     pub fn distance_transform(&self) -> &DistanceTransform {
         &self.distance_transform
     }
@@ -150,16 +253,6 @@ pub struct Window {
 }
 
 impl Window {
-    /// Whether `self` lies inside `other` (an empty box lies inside anything).
-    fn inside(&self, other: &Window) -> bool {
-        self.width == 0
-            || self.height == 0
-            || (self.x0 >= other.x0
-                && self.y0 >= other.y0
-                && self.x0 + self.width <= other.x0 + other.width
-                && self.y0 + self.height <= other.y0 + other.height)
-    }
-
     /// The index of grid cell `flat` inside the box, if it lies there.
     fn local_index(&self, flat: usize, len: usize, grid_width: usize) -> Option<usize> {
         if grid_width == 0 || flat >= len {
@@ -169,6 +262,22 @@ impl Window {
         (x >= self.x0 && y >= self.y0 && x < self.x0 + self.width && y < self.y0 + self.height)
             .then(|| (y - self.y0) * self.width + (x - self.x0))
     }
+}
+
+/// Above this fraction of the grid's cells changed, [`TraversabilityMap::update`] computes the
+/// whole map instead (a rebase after a loop closure moves most of the map).
+const FULL_COMPUTE_DIVISOR: usize = 8;
+
+/// An obstacle cell: observed, with a reflection probability above `p_free`.
+#[inline]
+fn is_obstacle(c: CellCounts, p_free: f32) -> bool {
+    !c.is_unknown() && c.probability() > p_free
+}
+
+/// A free cell: observed, with a reflection probability of at most `p_free`.
+#[inline]
+fn is_free(c: CellCounts, p_free: f32) -> bool {
+    !c.is_unknown() && c.probability() <= p_free
 }
 
 /// The smallest integer squared distance in cells² that satisfies `clearance_m`: squared distances

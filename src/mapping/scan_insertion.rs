@@ -105,6 +105,11 @@ impl MapReplica {
         &self.grid
     }
 
+    /// The grid's class journal: see [`ReflectionGrid::take_class_changes`].
+    pub fn take_class_changes(&mut self, out: &mut Vec<u32>) -> bool {
+        self.grid.take_class_changes(out)
+    }
+
     pub fn into_grid(self) -> ReflectionGrid {
         self.grid
     }

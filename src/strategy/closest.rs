@@ -1,9 +1,9 @@
 //! [`ClosestFrontier`]: the strategies `closest` and `closest-rr` (Holz et al. 2010, Fig. 3 step 5; with
 //! repetitive re-checking, sec. 2.3), and [`closest_of`], the closest of a set of candidates by path cost.
 
-use super::{ExplorationView, GoalChoice, Strategy, StrategyKind};
+use super::{ExplorationView, GoalChoice, ReachNeeded, Strategy, StrategyKind};
 use crate::grid::ReflectionGrid;
-use crate::message::GoalReason;
+use crate::message::{DECISION_CANDIDATES_MAX, GoalReason};
 use rand_chacha::ChaCha8Rng;
 
 /// The frontier cell with the shortest path from the robot (Holz et al. 2010, Fig. 3, eq. 3);
@@ -43,6 +43,12 @@ impl Strategy for ClosestFrontier {
         _rng: &mut ChaCha8Rng,
     ) -> Option<GoalChoice> {
         closest_of(view, view.frontiers.iter().copied()).map(|flat| GoalChoice { flat, reason })
+    }
+
+    /// The choice is the closest frontier cell and the description lists the
+    /// [`DECISION_CANDIDATES_MAX`] closest: nothing farther is read.
+    fn reach_needed(&self) -> ReachNeeded {
+        ReachNeeded::ClosestFrontiers(DECISION_CANDIDATES_MAX)
     }
 
     fn keep_goal(&mut self, grid: &ReflectionGrid, goal_flat: usize) -> bool {

@@ -32,8 +32,11 @@ use std::str::FromStr;
 pub struct ExplorationView<'a> {
     pub grid: &'a ReflectionGrid,
     pub traversability: &'a TraversabilityMap,
+    /// Path costs from the robot: to every reachable cell, or as far as
+    /// [`Strategy::reach_needed`] asked for.
     pub reachability: &'a ReachabilityMap,
-    /// Reachable, traversable cells with an unknown neighbour, ascending flat index; never empty.
+    /// Reachable, traversable cells with an unknown neighbour, ascending flat index; never empty
+    /// (all of them, whatever [`Strategy::reach_needed`] says).
     pub frontiers: &'a [u32],
     pub robot_flat: usize,
     pub pose_in_map: Pose2,
@@ -73,6 +76,17 @@ pub fn closest_candidates(
     costed.into_iter().map(|(_, flat)| decision_candidate(view, flat)).collect()
 }
 
+/// How much of the reachability map a strategy reads ([`Strategy::reach_needed`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ReachNeeded {
+    /// Path costs to every reachable cell.
+    All,
+    /// Path costs to the `n` frontier cells closest by path cost (ties to the lowest flat index)
+    /// and to every cell at most as far: the other frontier cells read as unreached, though they
+    /// are still in [`ExplorationView::frontiers`].
+    ClosestFrontiers(usize),
+}
+
 /// A chosen goal cell and why.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct GoalChoice {
@@ -100,6 +114,13 @@ pub trait Strategy: Send {
     fn describe(&self, view: &ExplorationView<'_>, decision: &mut Decision) {
         decision.candidates =
             closest_candidates(view, view.frontiers.iter().copied(), DECISION_CANDIDATES_MAX);
+    }
+
+    /// How much of `view.reachability` [`Self::select_goal`] and [`Self::describe`] read: the
+    /// explorer's search stops once it has settled that much (issue 16). The default, the whole
+    /// map, is always right; a strategy that reads less may say so to plan faster.
+    fn reach_needed(&self) -> ReachNeeded {
+        ReachNeeded::All
     }
 
     /// Called on every tick while a goal is active; returning false abandons the goal and asks for

@@ -99,6 +99,9 @@ impl ExplorerNode {
         stop_at_traversable: bool,
         tick: Tick,
     ) -> bool {
+        if min_clearance_m > 0.0 {
+            self.traversability.refresh_clearance(self.replica.grid());
+        }
         let geometry = *self.replica.grid().geometry();
         let p_free = self.config.traversability.p_free;
         let mut visited = vec![false; geometry.len()];
@@ -121,7 +124,7 @@ impl ExplorerNode {
                     && !self.stuck.is_bumped(n, tick)
                     && !counts.is_unknown()
                     && counts.probability() <= p_free
-                    && self.traversability.clearance_m(n) >= min_clearance_m
+                    && (min_clearance_m <= 0.0 || self.traversability.clearance_m(n) >= min_clearance_m)
                 {
                     visited[n] = true;
                     self.passable[n] = true;

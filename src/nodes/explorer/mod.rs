@@ -9,14 +9,14 @@ mod recovery;
 use super::rng_stream;
 use crate::geometry::{Pose2, WorldPoint};
 use crate::grid::{
-    CellIndex, CellMarks, ChunkedCells, GridGeometry, ReachabilityMap, ReflectionGrid, TraversabilityMap,
-    TraversabilityParams, extract_frontiers,
+    CellIndex, CellMarks, ChunkedCells, ConnectedCells, FrontierCandidates, GridGeometry, ReachabilityMap,
+    ReflectionGrid, TraversabilityMap, TraversabilityParams,
 };
 use crate::mapping::MapReplica;
 use crate::message::{
     CellRun, Decision, ExplorerState, ExplorerStatus, Goal, GoalReason, MapUpdate, Path, PoseEstimate, Tick,
 };
-use crate::strategy::{ExplorationView, Strategy, StrategyConfig, decision_candidate};
+use crate::strategy::{ExplorationView, ReachNeeded, Strategy, StrategyConfig, decision_candidate};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
@@ -92,8 +92,20 @@ pub struct ExplorerNode {
     replica: MapReplica,
     traversability: TraversabilityMap,
     reachability: ReachabilityMap,
+    /// The cells the robot reaches (without path costs): what makes the frontier set exact when
+    /// the path search stops early.
+    connected: ConnectedCells,
+    /// The cells the replica's class journal noted since the last plan.
+    class_changes: Vec<u32>,
+    /// The cells whose traversability the last update may have changed.
+    traversable_changes: Vec<u32>,
+    /// Traversable cells with an unknown neighbour, reachable or not.
+    candidates: FrontierCandidates,
     passable: Vec<bool>,
     frontiers: Vec<u32>,
+    /// `frontiers` as marks, for the search that stops at the closest of them (for `marks_revision`).
+    frontier_marks: CellMarks,
+    marks_revision: u32,
     /// Cells marked unobservable (chunked: the marks are a few discs, the map millions of cells).
     unobservable: ChunkedCells<bool>,
     /// How many of `unobservable` are set.
@@ -121,11 +133,17 @@ impl ExplorerNode {
         Self {
             config,
             dt_s,
-            replica: MapReplica::new(ReflectionGrid::new(geometry), false),
+            replica: MapReplica::new(Self::journaled_grid(geometry), false),
             traversability: TraversabilityMap::default(),
             reachability: ReachabilityMap::default(),
+            connected: ConnectedCells::default(),
+            class_changes: Vec::new(),
+            traversable_changes: Vec::new(),
+            candidates: FrontierCandidates::default(),
             passable: vec![false; n],
             frontiers: Vec::new(),
+            frontier_marks: CellMarks::new(n),
+            marks_revision: 0,
             unobservable: ChunkedCells::new(n, false),
             unobservable_cells: 0,
             unobservable_centres: Vec::new(),
@@ -140,6 +158,13 @@ impl ExplorerNode {
             state: ExplorerState::Exploring,
             plans: 0,
         }
+    }
+
+    /// An empty replica grid whose class journal feeds the incremental traversability map.
+    fn journaled_grid(geometry: GridGeometry) -> ReflectionGrid {
+        let mut grid = ReflectionGrid::new(geometry);
+        grid.enable_class_journal();
+        grid
     }
 
     /// Keep every insertion, so that the replica can follow the SLAM back end's rebases (see
@@ -283,7 +308,7 @@ impl ExplorerNode {
         output: &mut ExplorerOutput,
     ) {
         self.plans += 1;
-        self.traversability.compute(self.replica.grid(), &self.config.traversability);
+        self.update_map_products();
         self.reach_frontiers_or_escape(robot_flat, tick);
         let geometry = *self.replica.grid().geometry();
         self.goal = None;
@@ -359,23 +384,64 @@ impl ExplorerNode {
         self.path_cells = cells;
     }
 
-    /// Dijkstra from the robot over the passable cells, then the frontiers it reaches.
-    fn reach_frontiers(&mut self, robot_flat: usize) {
-        let geometry = *self.replica.grid().geometry();
-        self.reachability.compute(
-            geometry.width as usize,
-            geometry.height as usize,
-            &self.passable,
-            robot_flat,
+    /// Brings traversability and the frontier candidates up to date with the replica, where it
+    /// changed since the last plan (or from scratch, see [`TraversabilityMap::update`]).
+    fn update_map_products(&mut self) {
+        self.replica.take_class_changes(&mut self.class_changes);
+        let grid = self.replica.grid();
+        let whole = self.traversability.update(
+            grid,
+            &self.config.traversability,
+            &self.class_changes,
+            &mut self.traversable_changes,
         );
-        self.find_frontiers();
+        if whole {
+            self.candidates.compute(grid, &self.traversability);
+        } else {
+            self.candidates.update(
+                grid,
+                &self.traversability,
+                &self.class_changes,
+                &self.traversable_changes,
+            );
+        }
     }
 
-    /// Extracts the frontier cells of the current reachability map, less the unobservable ones.
-    fn find_frontiers(&mut self) {
-        extract_frontiers(self.replica.grid(), &self.traversability, &self.reachability, &mut self.frontiers);
-        let unobservable = &self.unobservable;
-        self.frontiers.retain(|&f| !unobservable[f as usize]);
+    /// The frontier cells the robot reaches over the passable cells (Holz et al. 2010, Fig. 3,
+    /// steps 2–4, less the unobservable ones), then Dijkstra from the robot as far as the
+    /// strategy reads it.
+    fn reach_frontiers(&mut self, robot_flat: usize) {
+        let geometry = *self.replica.grid().geometry();
+        let (width, height) = (geometry.width as usize, geometry.height as usize);
+        self.connected.compute(width, height, &self.passable, robot_flat);
+        let (connected, unobservable) = (&self.connected, &self.unobservable);
+        self.frontiers.clear();
+        self.frontiers.extend(
+            self.candidates
+                .iter()
+                .filter(|&flat| connected.contains(flat as usize) && !unobservable[flat as usize]),
+        );
+        self.frontiers.sort_unstable();
+        match self.strategy.reach_needed() {
+            ReachNeeded::All => self.reachability.compute(width, height, &self.passable, robot_flat),
+            ReachNeeded::ClosestFrontiers(n) => {
+                // A fresh revision empties the marks of the previous search.
+                self.marks_revision = self.marks_revision.wrapping_add(1);
+                let revision = self.marks_revision;
+                for &flat in &self.frontiers {
+                    self.frontier_marks.mark(flat as usize, revision);
+                }
+                let marks = &self.frontier_marks;
+                self.reachability.compute_until(
+                    width,
+                    height,
+                    &self.passable,
+                    robot_flat,
+                    |flat| marks.is_marked(flat as usize, revision),
+                    n.min(self.frontiers.len()),
+                );
+            }
+        }
     }
 
     /// Marks the cells within footprint radius plus margin of the path.

@@ -1,0 +1,151 @@
+//! [`TraversabilityMap::update`] against [`TraversabilityMap::compute`] on random scan sequences,
+//! with the frontier candidates that follow them, and the grid's class journal against the classes
+//! it must report.
+
+use super::{
+    CellCounts, FrontierCandidates, GridGeometry, ReflectionGrid, TraversabilityMap, TraversabilityParams,
+};
+use crate::geometry::WorldPoint;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// What the planner reads of a cell: unknown, free or obstacle at `p_free`.
+fn class(c: CellCounts, p_free: f32) -> u8 {
+    if c.is_unknown() {
+        0
+    } else if c.probability() <= p_free {
+        1
+    } else {
+        2
+    }
+}
+
+#[test]
+fn updates_equal_full_computation_on_random_scans_retractions_and_overrides() {
+    let mut rng = ChaCha8Rng::seed_from_u64(0x16);
+    let params_list = [
+        TraversabilityParams::default(),
+        TraversabilityParams { p_free: 0.25, clearance_m: 0.15 },
+        TraversabilityParams { p_free: 0.4, clearance_m: 0.0 },
+        TraversabilityParams { p_free: 0.1, clearance_m: 0.42 },
+    ];
+    for (case, params) in params_list.iter().enumerate() {
+        let geometry = GridGeometry::new(WorldPoint::new(-1.0, -2.0), 0.05, 90, 70);
+        let mut grid = ReflectionGrid::new(geometry);
+        grid.enable_class_journal();
+        let mut incremental = TraversabilityMap::default();
+        let mut full = TraversabilityMap::default();
+        let mut candidates = FrontierCandidates::default();
+        let mut changed = Vec::new();
+        let mut beams: Vec<(WorldPoint, WorldPoint, bool)> = Vec::new();
+        let mut full_computations = 0;
+        for round in 0..40 {
+            let before: Vec<u8> = grid.counts().iter().map(|&c| class(c, params.p_free)).collect();
+            // A scan of 30 beams from somewhere in the grid, some retractions, some overrides.
+            let origin = WorldPoint::new(rng.random_range(-0.9..3.4), rng.random_range(-1.9..1.4));
+            for _ in 0..30 {
+                let angle = rng.random_range(0.0..std::f64::consts::TAU);
+                let range = rng.random_range(0.05..2.5);
+                let end = WorldPoint::new(origin.x_m + range * angle.cos(), origin.y_m + range * angle.sin());
+                let is_return = rng.random_bool(0.7);
+                grid.integrate_beam(origin, end, is_return);
+                beams.push((origin, end, is_return));
+            }
+            for _ in 0..rng.random_range(0..12) {
+                if beams.is_empty() {
+                    break;
+                }
+                let (o, e, r) = beams.swap_remove(rng.random_range(0..beams.len()));
+                grid.retract_beam(o, e, r);
+            }
+            for _ in 0..rng.random_range(0..4) {
+                let flat = rng.random_range(0..geometry.len());
+                let counts = CellCounts { hits: rng.random_range(0..3), misses: rng.random_range(0..3) };
+                grid.set(flat, counts);
+            }
+            assert!(grid.take_class_changes(&mut changed));
+            for (flat, &was) in before.iter().enumerate() {
+                if class(grid.get(flat), params.p_free) != was {
+                    assert!(
+                        changed.contains(&(flat as u32)),
+                        "case {case} round {round}: cell {flat} not noted"
+                    );
+                }
+            }
+            let was: Vec<bool> = incremental.traversable().to_vec();
+            let mut traversable_changed = Vec::new();
+            let whole = if round == 0 {
+                incremental.compute(&grid, params);
+                true
+            } else {
+                incremental.update(&grid, params, &changed, &mut traversable_changed)
+            };
+            full.compute(&grid, params);
+            assert_eq!(incremental.traversable(), full.traversable(), "case {case} round {round}");
+            if !whole {
+                for (flat, &t) in was.iter().enumerate() {
+                    if incremental.is_traversable(flat) != t {
+                        assert!(
+                            traversable_changed.contains(&(flat as u32)),
+                            "case {case}: {flat} not reported"
+                        );
+                    }
+                }
+            }
+            if whole {
+                candidates.compute(&grid, &incremental);
+            } else {
+                candidates.update(&grid, &incremental, &changed, &traversable_changed);
+            }
+            let mut got: Vec<u32> = candidates.iter().collect();
+            got.sort_unstable();
+            let want: Vec<u32> = (0..geometry.len() as u32)
+                .filter(|&f| full.is_traversable(f as usize) && grid.has_unknown_neighbour(f as usize))
+                .collect();
+            assert_eq!(got, want, "case {case} round {round}: frontier candidates");
+            assert_eq!(candidates.len(), want.len());
+            if round % 5 == 0 {
+                incremental.refresh_clearance(&grid);
+                for flat in 0..geometry.len() {
+                    assert_eq!(incremental.clearance_m(flat), full.clearance_m(flat), "cell {flat}");
+                }
+                assert_eq!(incremental.window(), full.window());
+            }
+            full_computations += usize::from(changed.len() > geometry.len() / 8);
+        }
+        assert!(full_computations < 40, "case {case}: the updates were never incremental");
+    }
+}
+
+#[test]
+fn a_grid_without_a_journal_reports_none() {
+    let mut grid = ReflectionGrid::new(GridGeometry::new(WorldPoint::new(0.0, 0.0), 1.0, 4, 4));
+    grid.integrate_beam(WorldPoint::new(0.5, 0.5), WorldPoint::new(3.5, 0.5), true);
+    let mut out = vec![1];
+    assert!(!grid.take_class_changes(&mut out));
+    assert!(out.is_empty());
+}
+
+/// A miss on a known cell without hits is the one event the journal skips; hits, misses on cells
+/// with hits, and turning known are noted.
+#[test]
+fn the_journal_skips_only_misses_on_cells_without_hits() {
+    let mut grid = ReflectionGrid::new(GridGeometry::new(WorldPoint::new(0.0, 0.0), 1.0, 6, 1));
+    grid.enable_class_journal();
+    let mut out = Vec::new();
+    grid.integrate_beam(WorldPoint::new(0.5, 0.5), WorldPoint::new(3.5, 0.5), true);
+    grid.take_class_changes(&mut out);
+    out.sort_unstable();
+    assert_eq!(out, vec![0, 1, 2, 3], "three cells turned known, one was hit");
+    grid.integrate_beam(WorldPoint::new(0.5, 0.5), WorldPoint::new(2.5, 0.5), false);
+    grid.take_class_changes(&mut out);
+    assert!(out.is_empty(), "misses on free cells change no class");
+    grid.integrate_beam(WorldPoint::new(0.5, 0.5), WorldPoint::new(4.5, 0.5), false);
+    grid.take_class_changes(&mut out);
+    out.sort_unstable();
+    assert_eq!(out, vec![3, 4], "a miss on the hit cell, and a cell turned known");
+    grid.retract_beam(WorldPoint::new(0.5, 0.5), WorldPoint::new(4.5, 0.5), false);
+    grid.take_class_changes(&mut out);
+    out.sort_unstable();
+    assert_eq!(out, vec![3, 4], "the hit cell's miss taken back, and a cell turned unknown");
+}
