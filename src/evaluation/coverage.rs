@@ -14,8 +14,10 @@ pub struct CoverageReference {
     cells: Vec<u32>,
     world_geometry: GridGeometry,
     /// For the map geometry [`Self::coverage`] was first asked about: the map flat index of each
-    /// reference cell's centre ([`OUTSIDE_MAP`] outside the map), so that the coverage sampled
-    /// through a trial costs one lookup per cell. A trial's map geometry is fixed.
+    /// reference cell's centre ([`OUTSIDE_MAP`] outside the map), ascending, so that the coverage
+    /// sampled through a trial costs one lookup per reference cell in the map's observed box
+    /// (each of its rows is one range of this list), not per reference cell. A trial's map
+    /// geometry is fixed.
     in_map: OnceLock<(GridGeometry, Vec<u32>)>,
 }
 
@@ -64,6 +66,12 @@ impl CoverageReference {
         Self { cells, world_geometry: g, in_map: OnceLock::new() }
     }
 
+    /// The reference cells without the cached map lookup (for tests).
+    #[cfg(test)]
+    fn clone_cells(&self) -> Self {
+        Self { cells: self.cells.clone(), world_geometry: self.world_geometry, in_map: OnceLock::new() }
+    }
+
     pub fn cell_count(&self) -> usize {
         self.cells.len()
     }
@@ -74,12 +82,24 @@ impl CoverageReference {
         let (cached, in_map) = self.in_map.get_or_init(|| {
             let world = &self.world_geometry;
             let flat = |i: u32| g.flat_index(g.cell_of(world.center_of(world.cell_at(i as usize))));
-            (*g, self.cells.iter().map(|&i| flat(i).map_or(OUTSIDE_MAP, |f| f as u32)).collect())
+            let mut in_map: Vec<u32> =
+                self.cells.iter().map(|&i| flat(i).map_or(OUTSIDE_MAP, |f| f as u32)).collect();
+            in_map.sort_unstable();
+            (*g, in_map)
         });
         if cached != g || self.cells.is_empty() {
             return self.coverage_in(map, |p| p);
         }
-        let observed = in_map.iter().filter(|&&f| f != OUTSIDE_MAP && !map.is_unknown(f as usize)).count();
+        // Only cells in the observed box can be observed.
+        let Some((x0, y0, x1, y1)) = map.observed_bounds() else { return 0.0 };
+        let width = g.width as usize;
+        let mut observed = 0;
+        for y in y0..=y1 {
+            let (first, last) = ((y * width + x0) as u32, (y * width + x1) as u32);
+            let from = in_map.partition_point(|&f| f < first);
+            let to = in_map.partition_point(|&f| f <= last);
+            observed += in_map[from..to].iter().filter(|&&f| !map.is_unknown(f as usize)).count();
+        }
         observed as f64 / self.cells.len() as f64
     }
 
@@ -144,5 +164,27 @@ mod tests {
         // A start in the wall reaches nothing: no reference, coverage 0 rather than NaN.
         let walled = CoverageReference::new(&world, WorldPoint::new(0.05, 0.05), 0.15);
         assert_eq!((walled.cell_count(), walled.coverage(&map)), (0, 0.0));
+    }
+    /// The coverage counted in the observed box is the coverage counted over every reference
+    /// cell, on maps coarser than the world, shifted against it, and observed in patches.
+    #[test]
+    fn counting_in_the_observed_box_counts_every_observed_reference_cell() {
+        use rand::{Rng, SeedableRng};
+        let world = room();
+        let reference = CoverageReference::new(&world, WorldPoint::new(0.55, 0.55), 0.15);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(16);
+        for (origin, resolution_m, side) in
+            [((0.0, 0.0), 0.1, 10), ((-0.33, 0.07), 0.2, 7), ((0.21, -0.4), 0.05, 30)]
+        {
+            let geometry = GridGeometry::new(WorldPoint::new(origin.0, origin.1), resolution_m, side, side);
+            let mut map = ReflectionGrid::new(geometry);
+            for _ in 0..12 {
+                for _ in 0..rng.random_range(1..6) {
+                    map.set(rng.random_range(0..geometry.len()), CellCounts { hits: 0, misses: 1 });
+                }
+                let fresh = reference.clone_cells();
+                assert_eq!(fresh.coverage(&map), reference.coverage_in(&map, |p| p), "{geometry:?}");
+            }
+        }
     }
 }

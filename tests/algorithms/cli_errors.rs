@@ -140,3 +140,19 @@ fn help_lists_every_flag_with_its_default() {
     let (ok, out, _) = explore(&["bench", "--help"]);
     assert!(ok && out.contains("--json") && out.contains("--world"));
 }
+
+/// `explore bench --scaling` runs the office floors it is given and prints one checked point
+/// each; bad sizes and worlds are errors naming the flag.
+#[test]
+fn scaling_benchmark_runs_and_refuses_bad_flags() {
+    let (ok, out, err) = explore(&["bench", "--scaling", "--blocks", "2", "--ticks", "150", "--json"]);
+    assert!(ok, "{err}");
+    let points: serde_json::Value = serde_json::from_str(&out).expect("JSON");
+    let point = &points[0];
+    assert_eq!(point["world"], "office-blocks-2x2");
+    assert!(point["ticks"].as_u64().unwrap() >= 150, "{point}");
+    assert!(point["plans"].as_u64().unwrap() > 0 && point["free_cells"].as_u64().unwrap() > 100_000);
+    assert_fails_with(&["bench", "--scaling", "--blocks", "0"], &["--blocks", "0"]);
+    assert_fails_with(&["bench", "--scaling", "--ticks", "0"], &["--ticks"]);
+    assert_fails_with(&["bench", "--scaling", "--blocks", "2", "--also", "moon"], &["--world moon"]);
+}

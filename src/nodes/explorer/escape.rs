@@ -65,10 +65,27 @@ impl ExplorerNode {
     /// (closer than d_max to an obstacle), an escape region: known-free cells where its footprint
     /// fits, grown breadth-first from the robot until it meets traversable space (at most
     /// [`ESCAPE_MAX_CELLS`] cells).
+    ///
+    /// Only the cells that differ from the last fill are written: those whose traversability
+    /// changed and those the last fill's bump marks and escape region set (`passable_overlay`),
+    /// so a plan does not copy the whole map (issue 16).
     fn fill_passable(&mut self, robot_flat: usize, tick: Tick) {
-        self.passable.copy_from_slice(self.traversability.traversable());
+        let traversable = self.traversability.traversable();
+        if std::mem::take(&mut self.passable_whole) {
+            self.passable.copy_from_slice(traversable);
+        } else {
+            for &flat in &self.traversable_changes {
+                self.passable[flat as usize] = traversable[flat as usize];
+            }
+        }
+        for &flat in &self.passable_overlay {
+            self.passable[flat as usize] = traversable[flat as usize];
+        }
+        self.passable_overlay.clear();
+        debug_assert!(self.passable == traversable, "passable cells out of step with traversability");
         for flat in self.stuck.bumped_cells(tick) {
             self.passable[flat] = false;
+            self.passable_overlay.push(flat as u32);
         }
         if self.passable[robot_flat] {
             return;
@@ -107,6 +124,7 @@ impl ExplorerNode {
         let mut visited = vec![false; geometry.len()];
         visited[robot_flat] = true;
         self.passable[robot_flat] = true;
+        self.passable_overlay.push(robot_flat as u32);
         let mut queue = std::collections::VecDeque::from([robot_flat]);
         let mut grown = 1;
         while let Some(i) = queue.pop_front() {
@@ -128,6 +146,7 @@ impl ExplorerNode {
                 {
                     visited[n] = true;
                     self.passable[n] = true;
+                    self.passable_overlay.push(n as u32);
                     grown += 1;
                     queue.push_back(n);
                 }

@@ -101,7 +101,12 @@ pub struct ExplorerNode {
     traversable_changes: Vec<u32>,
     /// Traversable cells with an unknown neighbour, reachable or not.
     candidates: FrontierCandidates,
+    /// Traversable cells, less the bump marks, plus an escape region: where the path search goes.
     passable: Vec<bool>,
+    /// The cells where `passable` differs from traversability (bump marks, escape region).
+    passable_overlay: Vec<u32>,
+    /// `passable` must be copied whole from traversability (which was computed whole).
+    passable_whole: bool,
     frontiers: Vec<u32>,
     /// `frontiers` as marks, for the search that stops at the closest of them (for `marks_revision`).
     frontier_marks: CellMarks,
@@ -141,6 +146,8 @@ impl ExplorerNode {
             traversable_changes: Vec::new(),
             candidates: FrontierCandidates::default(),
             passable: vec![false; n],
+            passable_overlay: Vec::new(),
+            passable_whole: true,
             frontiers: Vec::new(),
             frontier_marks: CellMarks::new(n),
             marks_revision: 0,
@@ -396,6 +403,7 @@ impl ExplorerNode {
             &mut self.traversable_changes,
         );
         if whole {
+            self.passable_whole = true;
             self.candidates.compute(grid, &self.traversability);
         } else {
             self.candidates.update(
