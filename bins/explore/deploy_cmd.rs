@@ -133,11 +133,12 @@ pub fn run_processes(
         run_deployed(&options, config, setup, out, on_ready, on_status).context("--deploy processes")?;
     let r = &outcome.report;
     tell!(
-        "deploy: {:.0} ticks/s, {:.0} payload bytes/tick, scan→cmd latency median {:.3} ms, p99 {:.3} ms; wrote {}",
+        "deploy: {:.0} ticks/s, {:.0} payload bytes/tick, scan→cmd latency median {:.3} ms, p99 {:.3} ms (ticks without a plan: p99 {:.3} ms); wrote {}",
         r.ticks_per_s,
         r.payload_bytes_per_tick,
         r.scan_to_cmd_latency.median_us / 1e3,
         r.scan_to_cmd_latency.p99_us / 1e3,
+        r.scan_to_cmd_latency_no_plan.p99_us / 1e3,
         out.join(explore::transport::DEPLOY_REPORT_FILE).display()
     );
     for (name, n) in &r.nodes {

@@ -42,7 +42,7 @@ mod traversability_update_tests;
 pub use cell::{CellIndex, NEIGHBOURS_8};
 pub use cell_marks::CellMarks;
 pub use chunked_cells::{CHUNK_CELLS, ChunkedCells};
-pub use connected_cells::ConnectedCells;
+pub use connected_cells::{ConnectedCells, ConnectedUpdate};
 pub use digital_line::for_each_cell_on_line;
 pub use distance_transform::{DistanceTransform, brute_force_squared_distance};
 pub use frontier::{extract_frontiers, is_frontier};

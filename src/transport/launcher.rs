@@ -79,6 +79,9 @@ pub struct DeployReport {
     pub payload_bytes_by_key: BTreeMap<String, u64>,
     /// From a scan's send time to the send time of the drive command of the same tick.
     pub scan_to_cmd_latency: LatencySummary,
+    /// The same over the ticks in which the explorer did not plan (chose no new goal): the
+    /// chain's own latency, without a plan's time on the critical path.
+    pub scan_to_cmd_latency_no_plan: LatencySummary,
     /// Payloads the launcher rejected.
     pub launcher_rejected: RejectCounts,
     pub nodes: BTreeMap<String, NodeReport>,
@@ -144,7 +147,10 @@ struct Books {
     pending: TickBuffer<Pending>,
     scan_sent_ns: HashMap<Tick, u64>,
     cmd_sent_ns: HashMap<Tick, u64>,
-    latencies_us: Vec<f64>,
+    /// Scan → command latency by tick.
+    latencies_us: Vec<(Tick, f64)>,
+    /// The ticks in which the explorer chose a new goal (planned).
+    plan_ticks: std::collections::HashSet<Tick>,
     bytes: BTreeMap<String, u64>,
     rejected: RejectCounts,
     /// The drive's commands received and not yet fed to the run digest.
@@ -159,7 +165,7 @@ impl Books {
 
     fn pair_latency(&mut self, tick: Tick) {
         if let (Some(s), Some(c)) = (self.scan_sent_ns.get(&tick), self.cmd_sent_ns.get(&tick)) {
-            self.latencies_us.push(c.saturating_sub(*s) as f64 / 1e3);
+            self.latencies_us.push((tick, c.saturating_sub(*s) as f64 / 1e3));
             self.scan_sent_ns.remove(&tick);
             self.cmd_sent_ns.remove(&tick);
         }
@@ -345,6 +351,7 @@ async fn drive_trial(
         scan_sent_ns: HashMap::new(),
         cmd_sent_ns: HashMap::new(),
         latencies_us: Vec::new(),
+        plan_ticks: Default::default(),
         bytes: BTreeMap::new(),
         rejected: RejectCounts::default(),
         commands: Vec::new(),
@@ -398,6 +405,7 @@ async fn drive_trial(
                         replica.apply(&update, |_| {});
                         if let Some(g) = &explorer.goal {
                             goal_in_map = Some(g.goal_in_map);
+                            books.plan_ticks.insert(truth.tick);
                         }
                         let status = record.record_tick(
                             &truth,
@@ -518,7 +526,17 @@ async fn drive_trial(
         ticks_per_s: ticks as f64 / wall_time_s.max(1e-9),
         payload_bytes_per_tick: total_bytes as f64 / ticks.max(1) as f64,
         payload_bytes_by_key: books.bytes,
-        scan_to_cmd_latency: LatencySummary::of(&mut books.latencies_us),
+        scan_to_cmd_latency: LatencySummary::of(
+            &mut books.latencies_us.iter().map(|&(_, us)| us).collect::<Vec<_>>(),
+        ),
+        scan_to_cmd_latency_no_plan: LatencySummary::of(
+            &mut books
+                .latencies_us
+                .iter()
+                .filter(|(tick, _)| !books.plan_ticks.contains(tick))
+                .map(|&(_, us)| us)
+                .collect::<Vec<_>>(),
+        ),
         launcher_rejected: books.rejected,
         nodes: reports,
     };

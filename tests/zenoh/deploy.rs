@@ -161,6 +161,18 @@ fn deployed_matches_in_process(world: &str, strategy: &str, localization: &str, 
     for node in ["sensor", "drive", "slam", "explorer"] {
         assert!(deploy["nodes"][node].is_object(), "no report from {node}");
     }
+    // Every tick but the last has a scan → command latency; the ticks with a new goal (one per
+    // line of goals.csv after its header) are left out of the no-plan figure.
+    let ticks = deploy["ticks"].as_u64().unwrap();
+    let all = deploy["scan_to_cmd_latency"]["count"].as_u64().unwrap();
+    let no_plan = deploy["scan_to_cmd_latency_no_plan"]["count"].as_u64().unwrap();
+    let plans_with_goal = goals(&format!("{name}-proc")).lines().count() as u64 - 1;
+    assert!(all + 1 >= ticks && all <= ticks, "{all} latencies for {ticks} ticks");
+    let planned = all - no_plan;
+    assert!(
+        planned <= plans_with_goal && planned + (ticks - all) >= plans_with_goal && plans_with_goal > 1,
+        "{name}: {planned} of {all} latencies on plan ticks, {plans_with_goal} goals"
+    );
     for f in ["trajectory.csv", "goals.csv", "map.png", "trajectory_tum.txt", "groundtruth_tum.txt"] {
         assert!(out.join(f).is_file(), "{f} missing");
     }

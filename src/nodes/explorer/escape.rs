@@ -70,21 +70,28 @@ impl ExplorerNode {
     /// changed and those the last fill's bump marks and escape region set (`passable_overlay`),
     /// so a plan does not copy the whole map (issue 16).
     fn fill_passable(&mut self, robot_flat: usize, tick: Tick) {
-        let traversable = self.traversability.traversable();
         if std::mem::take(&mut self.passable_whole) {
-            self.passable.copy_from_slice(traversable);
+            self.passable.copy_from_slice(self.traversability.traversable());
+            self.connected_stale = true;
         } else {
-            for &flat in &self.traversable_changes {
-                self.passable[flat as usize] = traversable[flat as usize];
+            for i in 0..self.traversable_changes.len() {
+                let flat = self.traversable_changes[i] as usize;
+                self.set_passable(flat, self.traversability.is_traversable(flat));
             }
         }
-        for &flat in &self.passable_overlay {
-            self.passable[flat as usize] = traversable[flat as usize];
+        let mut overlay = std::mem::take(&mut self.passable_overlay);
+        for &flat in &overlay {
+            self.set_passable(flat as usize, self.traversability.is_traversable(flat as usize));
         }
-        self.passable_overlay.clear();
-        debug_assert!(self.passable == traversable, "passable cells out of step with traversability");
-        for flat in self.stuck.bumped_cells(tick) {
-            self.passable[flat] = false;
+        overlay.clear();
+        self.passable_overlay = overlay;
+        debug_assert!(
+            self.passable == self.traversability.traversable(),
+            "passable cells out of step with traversability"
+        );
+        let bumped: Vec<usize> = self.stuck.bumped_cells(tick).collect();
+        for flat in bumped {
+            self.set_passable(flat, false);
             self.passable_overlay.push(flat as u32);
         }
         if self.passable[robot_flat] {
@@ -96,6 +103,14 @@ impl ExplorerNode {
             if self.grow_escape_region(robot_flat, min_clearance_m, true, tick) {
                 return;
             }
+        }
+    }
+
+    /// Writes one passable cell, noting it for the reachable set's update if it changed.
+    fn set_passable(&mut self, flat: usize, passable: bool) {
+        if self.passable[flat] != passable {
+            self.passable[flat] = passable;
+            self.passable_changed.push(flat as u32);
         }
     }
 
@@ -121,9 +136,12 @@ impl ExplorerNode {
         }
         let geometry = *self.replica.grid().geometry();
         let p_free = self.config.traversability.p_free;
-        let mut visited = vec![false; geometry.len()];
-        visited[robot_flat] = true;
-        self.passable[robot_flat] = true;
+        // A fresh revision empties the marks of the last region (one bit per cell, not a new
+        // grid-sized array per call).
+        self.escape_revision = self.escape_revision.wrapping_add(1);
+        let revision = self.escape_revision;
+        self.escape_visited.mark(robot_flat, revision);
+        self.set_passable(robot_flat, true);
         self.passable_overlay.push(robot_flat as u32);
         let mut queue = std::collections::VecDeque::from([robot_flat]);
         let mut grown = 1;
@@ -138,14 +156,14 @@ impl ExplorerNode {
             for (dx, dy) in crate::grid::NEIGHBOURS_8 {
                 let Some(n) = geometry.flat_index(c.offset(dx, dy)) else { continue };
                 let counts = self.replica.grid().get(n);
-                if !visited[n]
+                if !self.escape_visited.is_marked(n, revision)
                     && !self.stuck.is_bumped(n, tick)
                     && !counts.is_unknown()
                     && counts.probability() <= p_free
                     && (min_clearance_m <= 0.0 || self.traversability.clearance_m(n) >= min_clearance_m)
                 {
-                    visited[n] = true;
-                    self.passable[n] = true;
+                    self.escape_visited.mark(n, revision);
+                    self.set_passable(n, true);
                     self.passable_overlay.push(n as u32);
                     grown += 1;
                     queue.push_back(n);

@@ -107,10 +107,17 @@ pub struct ExplorerNode {
     passable_overlay: Vec<u32>,
     /// `passable` must be copied whole from traversability (which was computed whole).
     passable_whole: bool,
+    /// The cells whose passability changed since the reachable set was last found.
+    passable_changed: Vec<u32>,
+    /// The reachable set must be found from scratch (`passable` was copied whole).
+    connected_stale: bool,
     frontiers: Vec<u32>,
     /// `frontiers` as marks, for the search that stops at the closest of them (for `marks_revision`).
     frontier_marks: CellMarks,
     marks_revision: u32,
+    /// The cells an escape region visited (for `escape_revision`).
+    escape_visited: CellMarks,
+    escape_revision: u32,
     /// Cells marked unobservable (chunked: the marks are a few discs, the map millions of cells).
     unobservable: ChunkedCells<bool>,
     /// How many of `unobservable` are set.
@@ -148,9 +155,13 @@ impl ExplorerNode {
             passable: vec![false; n],
             passable_overlay: Vec::new(),
             passable_whole: true,
+            passable_changed: Vec::new(),
+            connected_stale: true,
             frontiers: Vec::new(),
             frontier_marks: CellMarks::new(n),
             marks_revision: 0,
+            escape_visited: CellMarks::new(n),
+            escape_revision: 0,
             unobservable: ChunkedCells::new(n, false),
             unobservable_cells: 0,
             unobservable_centres: Vec::new(),
@@ -421,7 +432,12 @@ impl ExplorerNode {
     fn reach_frontiers(&mut self, robot_flat: usize) {
         let geometry = *self.replica.grid().geometry();
         let (width, height) = (geometry.width as usize, geometry.height as usize);
-        self.connected.compute(width, height, &self.passable, robot_flat);
+        if std::mem::take(&mut self.connected_stale) {
+            self.connected.compute(width, height, &self.passable, robot_flat);
+        } else {
+            self.connected.update(width, height, &self.passable, robot_flat, &self.passable_changed);
+        }
+        self.passable_changed.clear();
         let (connected, unobservable) = (&self.connected, &self.unobservable);
         self.frontiers.clear();
         self.frontiers.extend(
