@@ -58,7 +58,7 @@ fn scaling(args: &BenchArgs) -> Result<()> {
         return Ok(());
     }
     say!(
-        "{:<22} {:>10} {:>10} {:>6} {:>10} {:>12} {:>12} {:>9} {:>10}",
+        "{:<22} {:>10} {:>10} {:>6} {:>10} {:>12} {:>12} {:>12} {:>9} {:>10}",
         "world",
         "free cells",
         "grid cells",
@@ -66,12 +66,13 @@ fn scaling(args: &BenchArgs) -> Result<()> {
         "us/tick",
         "explorer us",
         "ms per plan",
+        "plan p99 ms",
         "x real",
         "peak MiB"
     );
     for p in &points {
         say!(
-            "{:<22} {:>10} {:>10} {:>6} {:>10.1} {:>12.1} {:>12.3} {:>9.0} {:>10.1}",
+            "{:<22} {:>10} {:>10} {:>6} {:>10.1} {:>12.1} {:>12.3} {:>12.3} {:>9.0} {:>10.1}",
             p.world,
             p.free_cells,
             p.grid_cells,
@@ -79,6 +80,7 @@ fn scaling(args: &BenchArgs) -> Result<()> {
             p.us_per_tick,
             p.explorer_us_per_tick,
             p.explorer_ms_per_plan,
+            p.plan_ms_p99,
             p.times_real_time,
             p.peak_rss_kib as f64 / 1024.0
         );

@@ -94,6 +94,9 @@ pub struct ScalingPoint {
     pub explorer_us_per_tick: f64,
     /// The explorer node's time divided by its plans: an upper bound on one plan's cost.
     pub explorer_ms_per_plan: f64,
+    /// The explorer's step in the ticks it planned: median and p99.
+    pub plan_ms_median: f64,
+    pub plan_ms_p99: f64,
     pub times_real_time: f64,
     /// This process's peak resident memory after the point (`VmHWM`); points run smallest first,
     /// so it is the largest point's so far. 0 where /proc is not available.
@@ -122,7 +125,8 @@ pub fn run_scaling(worlds: &[(Arc<World>, Pose2)], ticks: u64) -> Result<Vec<Sca
                 s.world, s.ticks, s.plans, s.path_length_m, s.termination_detail
             )));
         }
-        let explorer_ms = result.summary.timing_ms.get("explorer").map_or(0.0, |t| t.total_ms);
+        let explorer = result.summary.timing_ms.get("explorer").copied().unwrap_or_default();
+        let (explorer_ms, plan_ms) = (explorer.total_ms, explorer.plan_ms.unwrap_or_default());
         points.push(ScalingPoint {
             world: s.world.clone(),
             free_cells: world.free_cell_count(),
@@ -132,6 +136,8 @@ pub fn run_scaling(worlds: &[(Arc<World>, Pose2)], ticks: u64) -> Result<Vec<Sca
             us_per_tick: s.wall_time_s * 1e6 / s.ticks as f64,
             explorer_us_per_tick: explorer_ms * 1e3 / s.ticks as f64,
             explorer_ms_per_plan: explorer_ms / s.plans as f64,
+            plan_ms_median: plan_ms.median_ms,
+            plan_ms_p99: plan_ms.p99_ms,
             times_real_time: s.sim_time_s / s.wall_time_s,
             peak_rss_kib: peak_rss_kib(),
             path_length_m: s.path_length_m,

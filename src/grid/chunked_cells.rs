@@ -85,6 +85,12 @@ impl<T: Copy> ChunkedCells<T> {
         self[flat] = value;
     }
 
+    /// Every cell back to the fill value, the chunks kept (for cells about to be written again).
+    pub fn fill_allocated(&mut self) {
+        let fill = self.fill;
+        self.values.fill(fill);
+    }
+
     /// Every cell back to the fill value, every chunk freed.
     pub fn reset(&mut self) {
         self.chunk_of.fill(UNALLOCATED);

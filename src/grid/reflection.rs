@@ -159,6 +159,26 @@ impl ReflectionGrid {
         true
     }
 
+    /// Every cell back to unknown, the observed bounds kept (a superset, as after retractions):
+    /// the start of a rebuild. The class journal and the change record note every cell that was
+    /// observed (the cells the rebuild does not observe again change class).
+    pub fn clear_observations(&mut self) {
+        for i in 0..self.known.len() {
+            let mut bits = self.known[i];
+            while bits != 0 {
+                let flat = i * 64 + bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                if let Some(journal) = &mut self.class_journal {
+                    journal.note(flat);
+                }
+                self.record_change(flat);
+            }
+        }
+        self.known.fill(0);
+        self.counts.fill_allocated();
+        self.observed_cells = 0;
+    }
+
     /// Whether cell `flat` is unknown (also `true` outside the grid).
     pub fn is_unknown(&self, flat: usize) -> bool {
         flat >= self.counts.len() || !self.is_known(flat)

@@ -4,7 +4,7 @@
 
 use crate::geometry::{Pose2, WorldPoint};
 use crate::grid::ReflectionGrid;
-use crate::message::{MapUpdate, Scan, ScanInsertion};
+use crate::message::{MapUpdate, RebasedInsertion, Scan, ScanInsertion};
 
 /// What inserting scans did.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -18,6 +18,8 @@ pub struct InsertionStats {
     /// Rebase entries for a tick this replica holds no insertion of (it joined late, or keeps no
     /// history): skipped.
     pub rebase_unknown: u64,
+    /// Rebases followed by building the grid again from the whole history.
+    pub rebuilds: u64,
 }
 
 /// Integrates `scan`, taken at `sensor_pose_in_map`, into `grid` by ray traversal: one miss in each
@@ -85,17 +87,24 @@ pub struct MapReplica {
     grid: ReflectionGrid,
     /// Every insertion applied, in ascending tick order, with its current pose.
     history: Option<Vec<ScanInsertion>>,
+    /// The grid is exactly the history's insertions (it started empty, every insertion is in
+    /// the history, no cell was set by an override): a rebase may build it again from them.
+    grid_is_history: bool,
 }
 
 impl MapReplica {
     pub fn new(grid: ReflectionGrid, keep_history: bool) -> Self {
-        Self { grid, history: keep_history.then(Vec::new) }
+        let grid_is_history = keep_history && grid.observed_cells() == 0;
+        Self { grid, history: keep_history.then(Vec::new), grid_is_history }
     }
 
     /// Starts keeping every insertion from now on (`keep`), or drops the history kept so far.
     pub fn keep_history(&mut self, keep: bool) {
         match (keep, self.history.is_some()) {
-            (true, false) => self.history = Some(Vec::new()),
+            (true, false) => {
+                self.history = Some(Vec::new());
+                self.grid_is_history = self.grid.observed_cells() == 0;
+            }
             (false, true) => self.history = None,
             _ => {}
         }
@@ -124,35 +133,65 @@ impl MapReplica {
     /// tick's insertions (not by rebased ones).
     pub fn apply(&mut self, update: &MapUpdate, on_hit: impl FnMut(usize)) -> InsertionStats {
         let mut stats = InsertionStats::default();
-        for moved in &update.rebase {
-            let found = self
-                .history
-                .as_mut()
-                .and_then(|h| h.binary_search_by_key(&moved.tick, |i| i.scan.tick).ok().map(|at| &mut h[at]));
-            match found {
-                Some(entry) => {
-                    retract_scan(&mut self.grid, entry.sensor_pose_in_map, &entry.scan);
-                    entry.sensor_pose_in_map = moved.sensor_pose_in_map;
-                    integrate_scan(&mut self.grid, entry.sensor_pose_in_map, &entry.scan, |_| {});
-                    stats.rebased += 1;
-                }
-                None => stats.rebase_unknown += 1,
-            }
+        if !update.rebase.is_empty() {
+            self.rebase(&update.rebase, &mut stats);
         }
         let s = apply_map_update(&mut self.grid, update, on_hit);
         stats.invalid_readings += s.invalid_readings;
         stats.beams += s.beams;
+        self.grid_is_history &= update.cells.is_empty();
         if let Some(history) = &mut self.history {
             for insertion in &update.insertions {
                 // Ticks only grow; an out-of-order insertion could not be found by a rebase.
                 if history.last().is_none_or(|last| last.scan.tick < insertion.scan.tick) {
                     history.push(insertion.clone());
+                } else {
+                    self.grid_is_history = false;
                 }
             }
         }
         stats
     }
+
+    /// Moves past insertions to their corrected poses. Each moved scan is taken back at its old
+    /// pose and integrated at its new one; when more than half the history moves (a loop
+    /// closure's optimisation moves nearly every pose), the grid is built again from the history
+    /// instead, one integration per scan instead of two. Counts are sums of integers, so both
+    /// give the same grid (and the same observed bounds: a rebuild keeps them, as retractions do).
+    fn rebase(&mut self, moves: &[RebasedInsertion], stats: &mut InsertionStats) {
+        let Some(history) = &mut self.history else {
+            stats.rebase_unknown += moves.len() as u64;
+            return;
+        };
+        let rebuild = self.grid_is_history && moves.len() * REBUILD_WHEN_MOVED_OVER > history.len();
+        for moved in moves {
+            match history.binary_search_by_key(&moved.tick, |i| i.scan.tick) {
+                Ok(at) => {
+                    let entry = &mut history[at];
+                    if !rebuild {
+                        retract_scan(&mut self.grid, entry.sensor_pose_in_map, &entry.scan);
+                        integrate_scan(&mut self.grid, moved.sensor_pose_in_map, &entry.scan, |_| {});
+                    }
+                    entry.sensor_pose_in_map = moved.sensor_pose_in_map;
+                    stats.rebased += 1;
+                }
+                Err(_) => stats.rebase_unknown += 1,
+            }
+        }
+        if rebuild {
+            self.grid.clear_observations();
+            for entry in history.iter() {
+                integrate_scan(&mut self.grid, entry.sensor_pose_in_map, &entry.scan, |_| {});
+            }
+            stats.rebuilds += 1;
+        }
+    }
 }
+
+/// A rebase that moves more than 1 / this of the history rebuilds the grid
+/// ([`MapReplica::rebase`]): a retraction and an integration per moved scan cost as much as one
+/// integration of twice as many.
+const REBUILD_WHEN_MOVED_OVER: usize = 2;
 
 /// Applies a map update's scan insertions and cell overrides (not its rebase: see
 /// [`MapReplica`]) to a grid. Cell indices outside the grid are skipped and counted as invalid.
@@ -184,7 +223,6 @@ mod tests {
     use super::*;
     use crate::geometry::{Pose2, WorldPoint};
     use crate::grid::GridGeometry;
-    use crate::message::RebasedInsertion;
 
     fn scan(tick: u64, range_m: f32) -> Scan {
         let n = 181;
@@ -227,5 +265,93 @@ mod tests {
 
         let stats = fresh.apply(&update(3, vec![moved], vec![]), |_| {});
         assert_eq!((stats.rebased, stats.rebase_unknown), (0, 1));
+    }
+
+    /// A rebase that moves most of the history (built again from it) and one that moves a few
+    /// scans (taken back and integrated again) both end where scans inserted at the corrected
+    /// poses in the first place do; and the rebuilt grid's class journal notes every cell whose
+    /// class changed.
+    #[test]
+    fn a_rebuild_and_single_moves_give_the_grid_of_the_corrected_poses() {
+        let g = GridGeometry::new(WorldPoint::new(-8.0, -8.0), 0.05, 320, 320);
+        let ins = |pose, s: Scan| ScanInsertion { sensor_pose_in_map: pose, scan: s.into() };
+        let poses: Vec<Pose2> =
+            (0..6).map(|i| Pose2::new(0.4 * i as f64, 0.1 * i as f64, 0.3 * i as f64)).collect();
+        let corrected: Vec<Pose2> =
+            poses.iter().map(|p| Pose2::new(p.x_m + 0.03, p.y_m - 0.11, p.theta_rad + 0.05)).collect();
+        let inserted = |at: &[Pose2]| {
+            let mut grid = ReflectionGrid::new(g);
+            grid.enable_class_journal();
+            let mut replica = MapReplica::new(grid, true);
+            for (t, &pose) in at.iter().enumerate() {
+                replica.apply(
+                    &update(t as u64, vec![], vec![ins(pose, scan(t as u64, 1.5 + t as f32))]),
+                    |_| {},
+                );
+            }
+            replica
+        };
+        let moves = |ticks: std::ops::Range<usize>| -> Vec<RebasedInsertion> {
+            ticks.map(|t| RebasedInsertion { tick: t as u64, sensor_pose_in_map: corrected[t] }).collect()
+        };
+        // The last two stay where they were.
+        let target: Vec<Pose2> = (0..6).map(|t| if t < 4 { corrected[t] } else { poses[t] }).collect();
+        let fresh = inserted(&target);
+
+        let mut rebuilt = inserted(&poses);
+        let before: Vec<_> = (0..g.len()).map(|f| rebuilt.grid().get(f)).collect();
+        rebuilt.take_class_changes(&mut Vec::new());
+        let stats = rebuilt.apply(&update(6, moves(0..4), vec![]), |_| {});
+        assert_eq!((stats.rebased, stats.rebase_unknown, stats.rebuilds), (4, 0, 1));
+        let mut noted = Vec::new();
+        rebuilt.take_class_changes(&mut noted);
+        let noted: std::collections::HashSet<u32> = noted.into_iter().collect();
+        for (f, old) in before.iter().enumerate() {
+            let new = rebuilt.grid().get(f);
+            if old.is_unknown() != new.is_unknown() || (old.hits > 0 || new.hits > 0) && *old != new {
+                assert!(noted.contains(&(f as u32)), "cell {f} changed class unnoted: {old:?} -> {new:?}");
+            }
+        }
+
+        let mut one_by_one = inserted(&poses);
+        for t in 0..4 {
+            let stats = one_by_one.apply(&update(6 + t as u64, moves(t..t + 1), vec![]), |_| {});
+            assert_eq!((stats.rebased, stats.rebuilds), (1, 0));
+        }
+        for replica in [&rebuilt, &one_by_one] {
+            assert!(replica.grid().counts() == fresh.grid().counts(), "the rebased replica differs");
+            assert_eq!(replica.grid().observed_cells(), fresh.grid().observed_cells());
+            for f in 0..g.len() {
+                assert_eq!(replica.grid().is_unknown(f), fresh.grid().is_unknown(f), "known bit of {f}");
+            }
+        }
+        // Both keep the bounds of everything ever observed, old poses included.
+        assert_eq!(rebuilt.grid().observed_bounds(), one_by_one.grid().observed_bounds());
+        let old_bounds = inserted(&poses).grid().observed_bounds().unwrap();
+        let kept = rebuilt.grid().observed_bounds().unwrap();
+        assert!(
+            kept.0 <= old_bounds.0
+                && kept.1 <= old_bounds.1
+                && kept.2 >= old_bounds.2
+                && kept.3 >= old_bounds.3
+        );
+    }
+
+    /// A replica whose grid holds more than its history (a cell override) never rebuilds.
+    #[test]
+    fn a_replica_with_an_override_moves_scans_one_by_one() {
+        let g = GridGeometry::new(WorldPoint::new(-5.0, -5.0), 0.05, 200, 200);
+        let ins = |pose, s: Scan| ScanInsertion { sensor_pose_in_map: pose, scan: s.into() };
+        let mut replica = MapReplica::new(ReflectionGrid::new(g), true);
+        let mut first = update(0, vec![], vec![ins(Pose2::new(0.0, 0.0, 0.0), scan(0, 2.0))]);
+        first.cells.push(crate::message::CellUpdate {
+            flat_index: 7,
+            counts: crate::grid::CellCounts { hits: 3, misses: 0 },
+        });
+        replica.apply(&first, |_| {});
+        let moved = RebasedInsertion { tick: 0, sensor_pose_in_map: Pose2::new(0.1, 0.0, 0.0) };
+        let stats = replica.apply(&update(1, vec![moved], vec![]), |_| {});
+        assert_eq!((stats.rebased, stats.rebuilds), (1, 0));
+        assert_eq!(replica.grid().get(7).hits, 3, "the override survives");
     }
 }

@@ -10,6 +10,7 @@ use crate::geometry::Pose2;
 use crate::grid::ReflectionGrid;
 use crate::message::{Odometry, Scan, TrialState, TrialStatus, TruePose, VelocityCommand};
 use crate::nodes::{DriveNode, ExplorerNode, ExplorerOutput, LocalizationOutput, SensorNode};
+use crate::slam::DurationSummary;
 use crate::strategy::Strategy;
 use crate::world::{FootprintCollider, World};
 use std::collections::BTreeMap;
@@ -51,6 +52,10 @@ impl TrialSetup {
 struct Stopwatch {
     total_s: f64,
     max_s: f64,
+    /// The last step's duration.
+    last_s: f64,
+    /// The durations of the steps marked as plans, in ms (the explorer's).
+    plans_ms: Vec<f64>,
 }
 
 impl Stopwatch {
@@ -60,7 +65,13 @@ impl Stopwatch {
         let dt = t0.elapsed().as_secs_f64();
         self.total_s += dt;
         self.max_s = self.max_s.max(dt);
+        self.last_s = dt;
         out
+    }
+
+    /// Counts the last step as a plan.
+    fn last_was_plan(&mut self) {
+        self.plans_ms.push(self.last_s * 1e3);
     }
 
     fn timing(&self, ticks: u64) -> NodeTiming {
@@ -68,6 +79,7 @@ impl Stopwatch {
             total_ms: self.total_s * 1e3,
             mean_per_tick_ms: if ticks > 0 { self.total_s * 1e3 / ticks as f64 } else { 0.0 },
             max_ms: self.max_s * 1e3,
+            plan_ms: (!self.plans_ms.is_empty()).then(|| DurationSummary::of(&self.plans_ms)),
         }
     }
 }
@@ -178,6 +190,9 @@ fn run_with_explorer(
         let scan = watches[0].time(|| sensor.step(&true_pose));
         let loc = watches[1].time(|| localization.step(&scan, &odometry, &true_pose));
         let out = watches[2].time(|| explorer.step(&loc.estimate, &loc.map_update));
+        if out.decision.is_some() {
+            watches[2].last_was_plan();
+        }
         let status = record.record_tick(
             &true_pose,
             &loc.estimate,

@@ -16,6 +16,10 @@ pub struct NodeTiming {
     pub total_ms: f64,
     pub mean_per_tick_ms: f64,
     pub max_ms: f64,
+    /// The explorer's steps in which it planned (median, p99, max): what a plan costs on the
+    /// chain's critical path. In-process runs only; the deployed explorer reports its totals.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub plan_ms: Option<DurationSummary>,
 }
 
 /// `summary.json`.

@@ -501,6 +501,7 @@ async fn drive_trial(
             total_ms: r.step_total_ms,
             mean_per_tick_ms: if ticks > 0 { r.step_total_ms / ticks as f64 } else { 0.0 },
             max_ms: r.step_max_ms,
+            plan_ms: None,
         })
     };
     let timing_ms =

@@ -46,7 +46,19 @@ fn run_writes_summary_trajectory_goals_and_map() {
     assert_eq!(s["termination"], "no_frontier");
     for node in ["sensor", "localization", "explorer", "drive"] {
         assert!(s["timing_ms"][node]["total_ms"].as_f64().unwrap() > 0.0, "timing of {node}");
+        // Only the explorer plans; its plan steps are some of its steps, so their maximum is at
+        // most that of all its steps.
+        assert_eq!(s["timing_ms"][node].get("plan_ms").is_some(), node == "explorer", "plan_ms of {node}");
     }
+    let (explorer, plan) = (&s["timing_ms"]["explorer"], &s["timing_ms"]["explorer"]["plan_ms"]);
+    let ms = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap();
+    assert!(
+        0.0 < ms(plan, "median_ms")
+            && ms(plan, "median_ms") <= ms(plan, "p99_ms")
+            && ms(plan, "p99_ms") <= ms(plan, "max_ms")
+            && ms(plan, "max_ms") <= ms(explorer, "max_ms"),
+        "plan_ms {plan} of explorer {explorer}"
+    );
     let goals = std::fs::read_to_string(dir.join("goals.csv")).unwrap();
     assert!(goals.starts_with("tick,revision,cell_x,cell_y,x_m,y_m,path_cost_m,reason\n"));
     assert!(goals.lines().skip(1).any(|l| l.ends_with(",recheck")), "re-checking never fired");
