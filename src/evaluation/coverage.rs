@@ -76,17 +76,28 @@ impl CoverageReference {
         self.cells.len()
     }
 
-    /// The fraction of reference cells whose centre lies in an observed cell of `map`.
-    pub fn coverage(&self, map: &ReflectionGrid) -> f64 {
-        let g = map.geometry();
-        let (cached, in_map) = self.in_map.get_or_init(|| {
+    /// Maps the reference cells onto the cells of a map with geometry `g`, once (the first
+    /// geometry asked for is kept): a trial's setup does it, so that the first coverage sample
+    /// does not pay for it inside the trial.
+    pub fn prepare_for(&self, g: &GridGeometry) {
+        self.in_map_of(g);
+    }
+
+    fn in_map_of(&self, g: &GridGeometry) -> &(GridGeometry, Vec<u32>) {
+        self.in_map.get_or_init(|| {
             let world = &self.world_geometry;
             let flat = |i: u32| g.flat_index(g.cell_of(world.center_of(world.cell_at(i as usize))));
             let mut in_map: Vec<u32> =
                 self.cells.iter().map(|&i| flat(i).map_or(OUTSIDE_MAP, |f| f as u32)).collect();
             in_map.sort_unstable();
             (*g, in_map)
-        });
+        })
+    }
+
+    /// The fraction of reference cells whose centre lies in an observed cell of `map`.
+    pub fn coverage(&self, map: &ReflectionGrid) -> f64 {
+        let g = map.geometry();
+        let (cached, in_map) = self.in_map_of(g);
         if cached != g || self.cells.is_empty() {
             return self.coverage_in(map, |p| p);
         }
@@ -184,6 +195,17 @@ mod tests {
                 }
                 let fresh = reference.clone_cells();
                 assert_eq!(fresh.coverage(&map), reference.coverage_in(&map, |p| p), "{geometry:?}");
+                // Prepared for this map's geometry (as a trial's setup does), or for another one
+                // (the map's is then counted without the cache): the same count.
+                for prepared_for in [geometry, GridGeometry::new(WorldPoint::new(-1.0, 0.0), 0.3, 4, 4)] {
+                    let prepared = reference.clone_cells();
+                    prepared.prepare_for(&prepared_for);
+                    assert_eq!(
+                        prepared.coverage(&map),
+                        reference.coverage_in(&map, |p| p),
+                        "{prepared_for:?}"
+                    );
+                }
             }
         }
     }

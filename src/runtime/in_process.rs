@@ -44,6 +44,7 @@ impl TrialSetup {
             return Err(TrialError::StartInObstacle { x, y, radius });
         }
         let coverage_reference = CoverageReference::new(&world, start.position(), radius);
+        coverage_reference.prepare_for(&config.map_geometry(&world));
         Ok(Self { world, start, coverage_reference })
     }
 }
