@@ -39,7 +39,8 @@ pub fn register_scan_pairs(
     let mut sensor = SensorNode::new(laser, world.clone(), seed);
     let map_geometry = crate::nodes::MapConfig::default()
         .geometry_for(world.geometry().origin, world.geometry().max_corner());
-    let mut map = PointMap::new(map_geometry, config.min_point_distance_m, config.correspondence_start_m);
+    let mut map = PointMap::new(map_geometry, config.min_point_distance_m, config.correspondence_start_m)
+        .with_normal_radius(config.normal_radius_m);
     let first = ScanPoints::from_scan(&sensor.step(&TruePose { tick: 0, true_pose_in_world: reference }));
     for p in &first.points_in_robot {
         map.insert(reference.transform_point(*p));

@@ -2,16 +2,17 @@
 
 use super::trial_config::{non_negative, positive};
 use super::{ConfigError, TrialFile};
-use crate::nodes::{LocalizationConfig, LocalizationMode, OdometryNoise};
-use crate::slam::{OdometryModel, SlamConfig};
+use crate::nodes::{LaserConfig, LocalizationConfig, LocalizationMode, OdometryNoise};
+use crate::slam::{OdometryModel, SlamConfig, normal_radius_for_range_noise};
 
 /// The `[localization]` and `[slam]` sections, resolved; the estimator's odometry model is the
 /// drive's `[odometry]` noise with its bias counted as noise (the robot does not know the bias).
 pub(super) fn resolve_localization(
     file: &TrialFile,
-    beam_count: usize,
+    laser: &LaserConfig,
     odometry: &OdometryNoise,
 ) -> Result<LocalizationConfig, ConfigError> {
+    let beam_count = laser.beam_count;
     let mode = match &file.localization.mode {
         Some(m) => m.parse::<LocalizationMode>().map_err(|_| ConfigError::Invalid {
             key: "localization.mode",
@@ -85,6 +86,12 @@ pub(super) fn resolve_localization(
     if let Some(v) = s.scan_sigma_m {
         slam.scan_sigma_m = positive("slam.scan_sigma_m", v)?;
     }
+    // Unset: sized for the laser's range noise (a normal fitted over the neighbourhood tilts by
+    // about noise / radius; `slam::NORMAL_RADIUS_NOISE_REFERENCE_M` has the measurements).
+    slam.normal_radius_m = match s.normal_radius_m {
+        Some(v) => positive("slam.normal_radius_m", v)?,
+        None => normal_radius_for_range_noise(laser.range_noise_sigma_m),
+    };
     if let Some(v) = s.pose_sigma_floor_m {
         slam.pose_sigma_floor_m = positive("slam.pose_sigma_floor_m", v)?;
     }

@@ -227,7 +227,7 @@ impl TrialConfig {
         }
 
         let localization =
-            super::localization_section::resolve_localization(file, laser.beam_count, &drive.odometry_noise)?;
+            super::localization_section::resolve_localization(file, &laser, &drive.odometry_noise)?;
 
         Ok(Self {
             world: t.world.clone().unwrap_or_else(|| WORLD_DEFAULT.to_string()),
@@ -293,6 +293,28 @@ mod tests {
         let f = TrialFile::from_toml("[trial]\nstrategy = \"nope\"\n").unwrap();
         assert!(TrialConfig::resolve(&f).unwrap_err().to_string().contains("unknown strategy 'nope'"));
         assert!(TrialFile::from_toml("[laser]\nbeams = 3\n").is_err());
+    }
+
+    #[test]
+    fn the_normal_radius_follows_the_laser_noise_unless_set() {
+        let radius = |toml: &str| {
+            TrialConfig::resolve(&TrialFile::from_toml(toml).unwrap())
+                .map(|c| c.localization.slam.normal_radius_m)
+        };
+        // 15 cm for the default 1 cm laser and anything quieter; 15 cm per centimetre above.
+        assert_eq!(radius("").unwrap(), 0.15);
+        assert_eq!(radius("[laser]\nrange_noise_sigma_m = 0.0\n").unwrap(), 0.15);
+        assert_eq!(radius("[laser]\nrange_noise_sigma_m = 0.005\n").unwrap(), 0.15);
+        assert!((radius("[laser]\nrange_noise_sigma_m = 0.03\n").unwrap() - 0.45).abs() < 1e-12);
+        // Set, it is taken as it is, whatever the laser.
+        assert_eq!(
+            radius("[laser]\nrange_noise_sigma_m = 0.03\n[slam]\nnormal_radius_m = 0.2\n").unwrap(),
+            0.2
+        );
+        for bad in ["0.0", "-0.1", "nan"] {
+            let e = radius(&format!("[slam]\nnormal_radius_m = {bad}\n")).unwrap_err().to_string();
+            assert!(e.contains("slam.normal_radius_m"), "{bad}: {e}");
+        }
     }
 
     #[test]

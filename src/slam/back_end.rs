@@ -345,7 +345,8 @@ impl BackEnd {
             self.correlative.resolution_m,
         );
         let mut map =
-            PointMap::new(geometry, self.slam.min_point_distance_m, self.slam.correspondence_start_m);
+            PointMap::new(geometry, self.slam.min_point_distance_m, self.slam.correspondence_start_m)
+                .with_normal_radius(self.slam.normal_radius_m);
         for k in submap {
             for p in &k.points_in_robot {
                 map.insert_seen_from(k.pose_in_map.transform_point(*p), k.pose_in_map.position());

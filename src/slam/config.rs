@@ -37,6 +37,30 @@ pub const MAX_CORRECTION_DEFAULT_DEG: f64 = 10.0;
 /// about 0.003; any wall across the view gives far more than 0.02.
 pub const DEGENERATE_INFORMATION_DEFAULT: f64 = 0.02;
 
+/// Radius of the neighbourhood of stored points that estimates a point's normal (and the anchor
+/// its point-to-line residual passes through), for a laser with [`NORMAL_RADIUS_NOISE_REFERENCE_M`]
+/// of range noise or less: three points at the 5 cm spacing either side.
+pub const NORMAL_RADIUS_DEFAULT_M: f64 = 0.15;
+/// ... and the range noise it is sized for (the LMS 200's 1 cm). A line fitted over a
+/// neighbourhood tilts by about σ / radius, so a noisier laser gets a proportionally wider one
+/// (`slam.normal_radius_m` unset: 0.15 m × max(1, `laser.range_noise_sigma_m` / 0.01 m)): with
+/// 2 cm of range noise and the 15 cm radius the front end shortened a straight 100 m corridor
+/// with a door recess every 7 m by 2.4–6.2 m within 80 m (five seeds, `closest`); with 30 cm it
+/// erred by +0.15 to +0.64 m (three seeds), odometry-like. At 1 cm the 30 cm radius drifted the
+/// heading more (0.25° against 0.18° at 80 m), so the radius is not widened for the default laser.
+pub const NORMAL_RADIUS_NOISE_REFERENCE_M: f64 = 0.01;
+
+/// The normal radius for a laser with `range_noise_sigma_m` of range noise (see
+/// [`NORMAL_RADIUS_NOISE_REFERENCE_M`]).
+pub fn normal_radius_for_range_noise(range_noise_sigma_m: f64) -> f64 {
+    let ratio = range_noise_sigma_m / NORMAL_RADIUS_NOISE_REFERENCE_M;
+    if ratio > 1.0 { NORMAL_RADIUS_DEFAULT_M * ratio } else { NORMAL_RADIUS_DEFAULT_M }
+}
+
+fn normal_radius_default() -> f64 {
+    NORMAL_RADIUS_DEFAULT_M
+}
+
 /// Effective σ of one scan-to-map residual in the ICP solve with the odometry prior: the laser's
 /// 1 cm noise, the map points' own noise and the correlation between successive scans matched
 /// against the same stored points (each scan is not independent evidence), hence three times the
@@ -89,6 +113,9 @@ impl Default for OdometryModel {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SlamConfig {
     pub min_point_distance_m: f64,
+    /// Neighbourhood radius of a stored point's normal (see [`NORMAL_RADIUS_DEFAULT_M`]).
+    #[serde(default = "normal_radius_default")]
+    pub normal_radius_m: f64,
     pub max_iterations: u32,
     pub correspondence_start_m: f64,
     pub correspondence_end_m: f64,
@@ -118,6 +145,7 @@ impl Default for SlamConfig {
     fn default() -> Self {
         Self {
             min_point_distance_m: MIN_POINT_DISTANCE_DEFAULT_M,
+            normal_radius_m: NORMAL_RADIUS_DEFAULT_M,
             max_iterations: MAX_ITERATIONS_DEFAULT,
             correspondence_start_m: CORRESPONDENCE_START_DEFAULT_M,
             correspondence_end_m: CORRESPONDENCE_END_DEFAULT_M,

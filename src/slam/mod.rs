@@ -229,7 +229,8 @@ impl Slam {
     /// SLAM for scans of `beam_count` beams over a map covering `geometry`.
     pub fn new(config: SlamConfig, beam_count: usize, geometry: GridGeometry) -> Self {
         Self {
-            map: PointMap::new(geometry, config.min_point_distance_m, config.correspondence_start_m),
+            map: PointMap::new(geometry, config.min_point_distance_m, config.correspondence_start_m)
+                .with_normal_radius(config.normal_radius_m),
             config,
             beam_count,
             last: None,

@@ -5,8 +5,6 @@ use crate::geometry::WorldPoint;
 use crate::grid::{ChunkedCells, GridGeometry};
 
 const NONE: u32 = u32::MAX;
-/// Stored points within this distance of a point estimate its normal.
-const NORMAL_RADIUS_M: f64 = 0.15;
 /// A neighbourhood is line-like, and its normal trusted, when the smaller covariance eigenvalue is
 /// at most this fraction of the larger.
 const LINE_EIGEN_RATIO_MAX: f64 = 0.05;
@@ -59,6 +57,8 @@ pub struct PointMap {
     /// Per lookup cell, the stored point nearest to its centre within the lookup radius;
     /// chunked, so cells far from every stored point cost nothing.
     nearest: ChunkedCells<Nearest>,
+    /// Stored points within this distance of a point estimate its normal.
+    normal_radius_m: f64,
 }
 
 /// A lookup cell's nearest stored point ([`NONE`] for none) and its squared distance from the
@@ -137,7 +137,15 @@ impl PointMap {
             lookup: geometry,
             lookup_radius_m,
             nearest: ChunkedCells::new(geometry.len(), Nearest { index: NONE, d2: f32::INFINITY }),
+            normal_radius_m: super::NORMAL_RADIUS_DEFAULT_M,
         }
+    }
+
+    /// The map with normals estimated over `radius_m` instead of
+    /// [`super::NORMAL_RADIUS_DEFAULT_M`] (see `SlamConfig::normal_radius_m`).
+    pub fn with_normal_radius(mut self, radius_m: f64) -> Self {
+        self.normal_radius_m = radius_m;
+        self
     }
 
     pub fn len(&self) -> usize {
@@ -297,7 +305,7 @@ impl PointMap {
         let p = self.stored[j as usize].point_in_map;
         let mut near = [WorldPoint::new(0.0, 0.0); 32];
         let mut n = 0usize;
-        self.any_within(p, NORMAL_RADIUS_M, |k, _| {
+        self.any_within(p, self.normal_radius_m, |k, _| {
             near[n] = self.stored[k as usize].point_in_map;
             n += 1;
             n == near.len()
@@ -334,7 +342,7 @@ impl PointMap {
         self.bucket_head[bucket] = index;
         self.stamp(index, p);
         let mut stale = Vec::new();
-        self.any_within(p, NORMAL_RADIUS_M, |k, _| {
+        self.any_within(p, self.normal_radius_m, |k, _| {
             if self.attributes[k as usize].normal_support < NORMAL_SUPPORT_FINAL {
                 stale.push(k);
             }

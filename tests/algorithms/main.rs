@@ -27,6 +27,7 @@ mod replay;
 mod run_outputs;
 mod segmentation;
 mod slam;
+mod slam_corridor;
 mod slam_robustness;
 mod strategies_cave;
 mod strategy_rules;

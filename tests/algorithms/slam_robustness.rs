@@ -11,8 +11,8 @@ use explore::message::{
     CellUpdate, ExplorerState, ExplorerStatus, MapUpdate, Path, PoseEstimate, Termination, TrialState,
 };
 use explore::nodes::{
-    DriveConfig, DriveNode, ExplorerConfig, ExplorerNode, LocalizationConfig, LocalizationNode, MapConfig,
-    OdometryNoise, STUCK_TIME_S, SensorNode,
+    DriveConfig, DriveNode, ExplorerConfig, ExplorerNode, LaserConfig, LocalizationConfig, LocalizationNode,
+    MapConfig, OdometryNoise, STUCK_TIME_S, SensorNode,
 };
 use explore::runtime::{NodeCounters, TrialRecord, TrialSetup, run_trial};
 use explore::slam::{OdometryModel, SlamConfig, SlamStats};
@@ -22,14 +22,14 @@ use std::sync::Arc;
 const DT_S: f64 = 0.1;
 const SEED: u64 = 3;
 
-fn generated(name: &str) -> (Arc<World>, Pose2) {
+pub(super) fn generated(name: &str) -> (Arc<World>, Pose2) {
     let spec = resolve_world(name, FreeRule::MapServer).expect("generated world");
     (Arc::new(spec.world), spec.start.expect("start pose"))
 }
 
 /// The free run of cells through `from` along +`step` / -`step` (cell offsets): its two ends'
 /// centres, walking from `from` while the world stays free.
-fn free_run(world: &World, from: WorldPoint, (dx, dy): (i32, i32)) -> (WorldPoint, WorldPoint) {
+pub(super) fn free_run(world: &World, from: WorldPoint, (dx, dy): (i32, i32)) -> (WorldPoint, WorldPoint) {
     let g = world.geometry();
     let start = g.cell_of(from);
     let walk = |sign: i32| {
@@ -61,7 +61,7 @@ fn midpoint(a: WorldPoint, b: WorldPoint) -> WorldPoint {
 
 /// The localization config of a trial on `noise`: the estimator's odometry model counts the bias
 /// as noise, as `[odometry]` resolves it.
-fn localization_config(noise: &OdometryNoise, loop_closure: bool) -> LocalizationConfig {
+pub(super) fn localization_config(noise: &OdometryNoise, loop_closure: bool) -> LocalizationConfig {
     let mut slam = SlamConfig {
         odometry_model: OdometryModel {
             translation_sigma_frac: noise.translation_sigma_frac.hypot(noise.translation_bias_frac),
@@ -76,11 +76,11 @@ fn localization_config(noise: &OdometryNoise, loop_closure: bool) -> Localizatio
 
 /// What a drive along a fixed path left: per tick the truth, the estimate and odometry, and the
 /// localization node's end state.
-struct Drive {
-    truth: Vec<Pose2>,
-    estimate: Vec<Pose2>,
-    odometry: Vec<Pose2>,
-    stats: SlamStats,
+pub(super) struct Drive {
+    pub(super) truth: Vec<Pose2>,
+    pub(super) estimate: Vec<Pose2>,
+    pub(super) odometry: Vec<Pose2>,
+    pub(super) stats: SlamStats,
     node_grid: ReflectionGrid,
     replica_grid: ReflectionGrid,
     rebased_insertions: u64,
@@ -90,7 +90,7 @@ struct Drive {
 /// the path follower steering on the SLAM estimate, for at most `max_ticks` or until the follower
 /// has stood still for 2 s at the end of the path. A `MapReplica` with history follows every
 /// `MapUpdate` the localization node published.
-fn drive_path(
+pub(super) fn drive_path(
     world: &Arc<World>,
     start: Pose2,
     legs: &[Vec<WorldPoint>],
@@ -98,9 +98,22 @@ fn drive_path(
     localization: &LocalizationConfig,
     max_ticks: u64,
 ) -> Drive {
+    drive_path_with_laser(world, start, legs, drive_config, LaserConfig::default(), localization, max_ticks)
+}
+
+/// [`drive_path`] with another laser than the default.
+pub(super) fn drive_path_with_laser(
+    world: &Arc<World>,
+    start: Pose2,
+    legs: &[Vec<WorldPoint>],
+    drive_config: DriveConfig,
+    laser: LaserConfig,
+    localization: &LocalizationConfig,
+    max_ticks: u64,
+) -> Drive {
     let g = world.geometry();
     let geometry = MapConfig::default().geometry_for(g.origin, g.max_corner());
-    let mut sensor = SensorNode::new(Default::default(), world.clone(), SEED);
+    let mut sensor = SensorNode::new(laser, world.clone(), SEED);
     let mut drive = DriveNode::new(drive_config, DT_S, world, start, SEED);
     let mut node = LocalizationNode::new(localization, geometry);
     let mut replica = MapReplica::new(ReflectionGrid::new(geometry), true);
@@ -178,59 +191,6 @@ fn position_error_m(a: Pose2, b: Pose2) -> f64 {
 fn rmse_m(errors_m: impl Iterator<Item = f64>) -> f64 {
     let (sum_sq, n) = errors_m.fold((0.0, 0usize), |(s, n), e| (s + e * e, n + 1));
     if n == 0 { f64::NAN } else { (sum_sq / n as f64).sqrt() }
-}
-
-/// 35 m down the 2 m corridor of `gen:corridor:1` (door frames and niches the only features along
-/// it): the SLAM's distance along the corridor is within 0.2 m of the true one and closer than
-/// odometry's (1 % scale bias and 2 % noise by default). With the odometry calibration on (the
-/// default, see README "SLAM"; set here so that the test keeps testing it): without it the SLAM
-/// ends 0.203 m off (true 34.748 m, slam 34.951 m, odometry 35.014 m), with it 0.08 m; with the
-/// pose floor of 0.5 cm / 0.3°, 0.10 m (true 34.848 m, slam 34.951 m, odometry 35.116 m).
-#[test]
-fn long_corridor_distance_is_better_than_odometry() {
-    let (world, _) = generated("gen:corridor:1");
-    let g = *world.geometry();
-    let probe = WorldPoint::new(g.max_corner().x_m / 2.0, g.max_corner().y_m / 2.0);
-    let (low, high) = free_run(&world, probe, (0, 1));
-    let centre_y_m = (low.y_m + high.y_m) / 2.0;
-    let (west, _) = free_run(&world, WorldPoint::new(probe.x_m, centre_y_m), (1, 0));
-    let start = Pose2::new(west.x_m + 1.5, centre_y_m, 0.0);
-    let length_m = 35.0;
-    let end = WorldPoint::new(start.x_m + length_m, centre_y_m);
-    let noise = OdometryNoise::default();
-    let run = drive_path(
-        &world,
-        start,
-        &[vec![start.position(), end]],
-        DriveConfig::default(),
-        &LocalizationConfig {
-            slam: SlamConfig { odometry_calibration: true, ..localization_config(&noise, true).slam },
-            ..localization_config(&noise, true)
-        },
-        1500,
-    );
-    let (truth, estimate, odometry) = (
-        run.truth.last().expect("ticks"),
-        run.estimate.last().expect("ticks"),
-        run.odometry.last().expect("ticks"),
-    );
-    let true_distance_m = truth.x_m - start.x_m;
-    let slam_distance_m = estimate.x_m - start.x_m;
-    let odometry_distance_m = odometry.x_m - start.x_m;
-    println!(
-        "corridor: true {true_distance_m:.3} m, slam {slam_distance_m:.3} m, odometry {odometry_distance_m:.3} m \
-         ({} ticks, {} degenerate registrations)",
-        run.truth.len(),
-        run.stats.degenerate_registrations
-    );
-    assert!(true_distance_m > length_m - 1.0, "the robot drove only {true_distance_m:.2} m");
-    let slam_error_m = (slam_distance_m - true_distance_m).abs();
-    let odometry_error_m = (odometry_distance_m - true_distance_m).abs();
-    assert!(slam_error_m <= 0.2, "slam is {slam_error_m:.3} m off along the corridor");
-    assert!(
-        slam_error_m < odometry_error_m,
-        "slam ({slam_error_m:.3} m off) is no better than odometry ({odometry_error_m:.3} m off)"
-    );
 }
 
 /// The ring of `gen:loop:1`: the centre lines of its four corridors, from the solid core at the
