@@ -2,16 +2,18 @@
 //! map's coverage: the fraction of them it has observed (in the world frame or, aligned, in another).
 
 use crate::geometry::WorldPoint;
-use crate::grid::{DistanceTransform, GridGeometry, ReflectionGrid};
+use crate::grid::{DistanceTransform, GridGeometry, ReflectionGrid, set_bits};
 use crate::world::{World, clearance_sq_cells};
 use std::sync::OnceLock;
 
 /// The world's free cells that the robot's circular footprint can reach from the start: the
 /// denominator of `coverage`.
 pub struct CoverageReference {
-    /// World-grid flat indices of the reference cells, ascending (their centres are computed
-    /// when needed: keeping them cost 16 bytes per cell, 19 MB on a 4.7-million-cell map).
-    cells: Vec<u32>,
+    /// The reference cells, one bit per world-grid cell by flat index (their centres are
+    /// computed when needed: keeping them cost 16 bytes per cell, 19 MB on a 4.7-million-cell
+    /// map; their indices 4 bytes, 4.7 MB there; the bits 0.6 MB).
+    cells: Vec<u64>,
+    cell_count: usize,
     world_geometry: GridGeometry,
     /// For the map geometry [`Self::coverage`] was first asked about: the map flat index of each
     /// reference cell's centre ([`OUTSIDE_MAP`] outside the map), ascending, so that the coverage
@@ -61,19 +63,33 @@ impl CoverageReference {
         let mut to_centres = DistanceTransform::default();
         to_centres.compute(w, h, |i| reached[i]);
         let d = to_centres.squared_distance_cells();
-        let cells: Vec<u32> =
-            (0..w * h).filter(|&i| world.is_free_flat(i) && d[i] <= r_sq).map(|i| i as u32).collect();
-        Self { cells, world_geometry: g, in_map: OnceLock::new() }
+        let mut cells = vec![0u64; (w * h).div_ceil(64)];
+        let mut cell_count = 0;
+        for i in (0..w * h).filter(|&i| world.is_free_flat(i) && d[i] <= r_sq) {
+            cells[i >> 6] |= 1 << (i & 63);
+            cell_count += 1;
+        }
+        Self { cells, cell_count, world_geometry: g, in_map: OnceLock::new() }
     }
 
     /// The reference cells without the cached map lookup (for tests).
     #[cfg(test)]
     fn clone_cells(&self) -> Self {
-        Self { cells: self.cells.clone(), world_geometry: self.world_geometry, in_map: OnceLock::new() }
+        Self {
+            cells: self.cells.clone(),
+            cell_count: self.cell_count,
+            world_geometry: self.world_geometry,
+            in_map: OnceLock::new(),
+        }
     }
 
     pub fn cell_count(&self) -> usize {
-        self.cells.len()
+        self.cell_count
+    }
+
+    /// The world-grid flat indices of the reference cells, ascending.
+    fn reference_cells(&self) -> impl Iterator<Item = u32> + '_ {
+        set_bits(&self.cells)
     }
 
     /// Maps the reference cells onto the cells of a map with geometry `g`, once (the first
@@ -87,8 +103,8 @@ impl CoverageReference {
         self.in_map.get_or_init(|| {
             let world = &self.world_geometry;
             let flat = |i: u32| g.flat_index(g.cell_of(world.center_of(world.cell_at(i as usize))));
-            let mut in_map: Vec<u32> =
-                self.cells.iter().map(|&i| flat(i).map_or(OUTSIDE_MAP, |f| f as u32)).collect();
+            let mut in_map: Vec<u32> = Vec::with_capacity(self.cell_count);
+            in_map.extend(self.reference_cells().map(|i| flat(i).map_or(OUTSIDE_MAP, |f| f as u32)));
             in_map.sort_unstable();
             (*g, in_map)
         })
@@ -98,7 +114,7 @@ impl CoverageReference {
     pub fn coverage(&self, map: &ReflectionGrid) -> f64 {
         let g = map.geometry();
         let (cached, in_map) = self.in_map_of(g);
-        if cached != g || self.cells.is_empty() {
+        if cached != g || self.cell_count == 0 {
             return self.coverage_in(map, |p| p);
         }
         // Only cells in the observed box can be observed.
@@ -111,24 +127,23 @@ impl CoverageReference {
             let to = in_map.partition_point(|&f| f <= last);
             observed += in_map[from..to].iter().filter(|&&f| !map.is_unknown(f as usize)).count();
         }
-        observed as f64 / self.cells.len() as f64
+        observed as f64 / self.cell_count as f64
     }
 
     /// [`Self::coverage`] of a map whose frame is not the world's: each reference centre is
     /// taken into the map frame by `world_to_map` first (for example by the inverse of the
     /// trajectory's best alignment, [`super::TrajectoryAlignment::world_to_map`]).
     pub fn coverage_in(&self, map: &ReflectionGrid, world_to_map: impl Fn(WorldPoint) -> WorldPoint) -> f64 {
-        if self.cells.is_empty() {
+        if self.cell_count == 0 {
             return 0.0;
         }
         let (g, world) = (map.geometry(), &self.world_geometry);
         let observed = self
-            .cells
-            .iter()
-            .map(|&i| world_to_map(world.center_of(world.cell_at(i as usize))))
+            .reference_cells()
+            .map(|i| world_to_map(world.center_of(world.cell_at(i as usize))))
             .filter(|&p| g.flat_index(g.cell_of(p)).is_some_and(|i| !map.is_unknown(i)))
             .count();
-        observed as f64 / self.cells.len() as f64
+        observed as f64 / self.cell_count as f64
     }
 }
 

@@ -13,6 +13,8 @@ use std::ops::{Index, IndexMut, Range};
 pub const CHUNK_CELLS: usize = 1 << CHUNK_SHIFT;
 const CHUNK_SHIFT: u32 = 6;
 const CHUNK_MASK: usize = CHUNK_CELLS - 1;
+/// The chunks of the first allocation.
+const MIN_CHUNKS_ALLOCATED: usize = 16;
 /// `chunk_of` entry of a chunk not allocated.
 const UNALLOCATED: u32 = u32::MAX;
 
@@ -181,16 +183,42 @@ impl<T: Copy> IndexMut<usize> for ChunkedCells<T> {
     }
 }
 
+impl<T: Copy + PartialOrd> ChunkedCells<T> {
+    /// Sets cell `flat` to `value` if that is less than its value, with one chunk lookup (what a
+    /// shortest-path relaxation does); returns the value it replaced, or `None` if it kept its
+    /// own (then nothing is allocated). Panics outside the cells, as slice indexing does.
+    #[inline]
+    pub fn lower_to(&mut self, flat: usize, value: T) -> Option<T> {
+        if flat >= self.len {
+            outside(flat, self.len);
+        }
+        let mut at = self.chunk_of[flat >> CHUNK_SHIFT];
+        if at == UNALLOCATED {
+            // Not less than the fill (also incomparable, a NaN): nothing to write.
+            if value.partial_cmp(&self.fill) != Some(std::cmp::Ordering::Less) {
+                return None;
+            }
+            at = self.allocate(flat >> CHUNK_SHIFT);
+        }
+        let slot = &mut self.values[(at as usize) << CHUNK_SHIFT | (flat & CHUNK_MASK)];
+        (value < *slot).then(|| std::mem::replace(slot, value))
+    }
+}
+
 impl<T: Copy> ChunkedCells<T> {
     /// Gives chunk `chunk` its own values (all fill), at the end of `values`; returns its place.
-    /// When `values` is full, the chunks are first copied into a buffer twice as large in flat
-    /// order (as the buffer would be copied anyway), so that scans in flat order mostly read
-    /// memory in order and the prefetcher keeps up, as with a dense array.
+    /// When `values` is full, the chunks are first copied into a buffer half as large again in
+    /// flat order (as the buffer would be copied anyway), so that scans in flat order mostly read
+    /// memory in order and the prefetcher keeps up, as with a dense array. Growing by half, not
+    /// by doubling, leaves at most a third of the buffer unused (on the grids of `ipa_office_g`,
+    /// 8 bytes per cell: up to 8 MB each), for a third more copying.
     #[cold]
     #[inline(never)]
     fn allocate(&mut self, chunk: usize) -> u32 {
         if self.values.len() == self.values.capacity() {
-            let mut values = Vec::with_capacity((self.values.len() * 2).max(16 * CHUNK_CELLS));
+            let chunks = self.values.len() / CHUNK_CELLS;
+            let grown = (chunks + chunks / 2).max(MIN_CHUNKS_ALLOCATED).min(self.chunk_of.len());
+            let mut values = Vec::with_capacity(grown * CHUNK_CELLS);
             for at in self.chunk_of.iter_mut().filter(|at| **at != UNALLOCATED) {
                 let from = *at as usize * CHUNK_CELLS;
                 *at = (values.len() / CHUNK_CELLS) as u32;
@@ -292,5 +320,19 @@ mod tests {
     fn an_index_outside_the_cells_panics_as_a_slice_does() {
         let cells = ChunkedCells::new(70, 0u8);
         let _ = cells[70];
+    }
+
+    #[test]
+    fn lowering_writes_only_smaller_values_and_allocates_only_then() {
+        let mut cells = ChunkedCells::new(3 * CHUNK_CELLS, f32::INFINITY);
+        assert_eq!(cells.lower_to(5, f32::INFINITY), None, "not less than the fill");
+        assert_eq!(cells.allocated_chunks(), 0);
+        assert_eq!(cells.lower_to(5, 2.0), Some(f32::INFINITY));
+        assert_eq!(cells.lower_to(5, 3.0), None);
+        assert_eq!(cells.lower_to(5, 2.0), None, "equal is not less");
+        assert_eq!(cells.lower_to(5, 1.5), Some(2.0));
+        assert_eq!((cells[5], cells[6], cells.allocated_chunks()), (1.5, f32::INFINITY, 1));
+        assert_eq!(cells.lower_to(2 * CHUNK_CELLS, 0.0), Some(f32::INFINITY));
+        assert_eq!(cells.allocated_chunks(), 2);
     }
 }

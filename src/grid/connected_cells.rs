@@ -115,16 +115,7 @@ impl ConnectedCells {
 
     /// The found cells, ascending.
     pub fn iter(&self) -> impl Iterator<Item = u32> + '_ {
-        self.found.iter().enumerate().flat_map(|(i, &word)| {
-            let mut bits = word;
-            std::iter::from_fn(move || {
-                (bits != 0).then(|| {
-                    let b = bits.trailing_zeros();
-                    bits &= bits - 1;
-                    (i as u32) * 64 + b
-                })
-            })
-        })
+        super::set_bits(&self.found)
     }
 
     /// Takes every passable cell 4-connected to the queued cells that is not found yet.

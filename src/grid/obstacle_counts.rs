@@ -4,6 +4,8 @@
 //! the distance transform decides over the whole map; the counts decide it where the map changed
 //! (issue 16: map products whose cost does not grow with the map).
 
+use super::ChunkedCells;
+
 /// The offsets `(dx, dy)` in cells with `dx² + dy² < threshold_sq_cells`: the cells an obstacle
 /// keeps from being traversable (its own cell among them when the threshold is positive).
 pub(crate) fn disc_offsets(threshold_sq_cells: u32) -> Vec<(i32, i32)> {
@@ -22,7 +24,7 @@ pub(crate) fn disc_offsets(threshold_sq_cells: u32) -> Vec<(i32, i32)> {
 
 /// Obstacle cells and, for every cell, the number of obstacle cells within the disc of
 /// [`disc_offsets`] around it, over a `width × height` grid (flat index `y · width + x`).
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub(crate) struct ObstacleCounts {
     width: usize,
     height: usize,
@@ -30,8 +32,9 @@ pub(crate) struct ObstacleCounts {
     disc: Vec<(i32, i32)>,
     /// One bit per cell: counted as an obstacle.
     obstacle: Vec<u64>,
-    /// Obstacle cells within the disc, by flat index.
-    near: Vec<u16>,
+    /// Obstacle cells within the disc, by flat index; chunked, since only cells near an obstacle
+    /// hold a count (2 bytes per cell of the whole grid otherwise: 9.8 MB on `ipa_office_g`).
+    near: ChunkedCells<u16>,
 }
 
 impl ObstacleCounts {
@@ -52,7 +55,7 @@ impl ObstacleCounts {
             threshold_sq_cells,
             disc: disc_offsets(threshold_sq_cells),
             obstacle: vec![0; n.div_ceil(64)],
-            near: vec![0; n],
+            near: ChunkedCells::new(n, 0),
         }
     }
 

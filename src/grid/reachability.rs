@@ -22,7 +22,7 @@
 //! relaxed in [`NEIGHBOURS_8`] order, and an equal cost never replaces a predecessor, so ties are
 //! broken the same way on every run.
 
-use super::NEIGHBOURS_8;
+use super::{ChunkedCells, NEIGHBOURS_8};
 
 /// Predecessor code of the start cell and of unreached cells.
 const NO_PREDECESSOR: u8 = u8::MAX;
@@ -46,16 +46,18 @@ const _: () = {
 /// Shortest path costs and predecessors from a start cell over the passable cells of a grid.
 /// Reusable: a new [`ReachabilityMap::compute`] on a grid of the same size resets only the cells
 /// the previous call reached.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct ReachabilityMap {
     width: usize,
     height: usize,
     start: usize,
-    /// Path cost in cells by flat index; `f32::INFINITY` if unreached.
-    cost_cells: Vec<f32>,
+    /// Path cost in cells by flat index; `f32::INFINITY` if unreached. Chunked: a search reaches
+    /// the known free space, a fraction of the grid (5 bytes per grid cell with the predecessors
+    /// otherwise: 24.6 MB on `ipa_office_g`).
+    cost_cells: ChunkedCells<f32>,
     /// The step that led into each cell, as an index into [`NEIGHBOURS_8`] (the predecessor is
     /// `cell − NEIGHBOURS_8[code]`), or `NO_PREDECESSOR`.
-    predecessor: Vec<u8>,
+    predecessor: ChunkedCells<u8>,
     /// Settled cells in settling order.
     reached: Vec<u32>,
     /// Every cell with a path cost below this is settled (`f32::INFINITY`: the search ran to the
@@ -63,6 +65,21 @@ pub struct ReachabilityMap {
     settled_below_cells: f32,
     /// Cells by `floor(cost) mod 3` (see the module docs).
     buckets: [Vec<u32>; 3],
+}
+
+impl Default for ReachabilityMap {
+    fn default() -> Self {
+        Self {
+            width: 0,
+            height: 0,
+            start: 0,
+            cost_cells: ChunkedCells::new(0, f32::INFINITY),
+            predecessor: ChunkedCells::new(0, NO_PREDECESSOR),
+            reached: Vec::new(),
+            settled_below_cells: 0.0,
+            buckets: Default::default(),
+        }
+    }
 }
 
 impl ReachabilityMap {
@@ -98,8 +115,6 @@ impl ReachabilityMap {
             return;
         }
         let Self { cost_cells, predecessor, reached, buckets, .. } = self;
-        let cost_cells = &mut cost_cells[..n];
-        let predecessor = &mut predecessor[..n];
         let passable = &passable[..n];
         // u32 arithmetic: the grid has fewer than 2^32 cells (checked in `reset`).
         let (w, h) = (width as u32, height as u32);
@@ -192,7 +207,7 @@ impl ReachabilityMap {
     /// Shortest path cost from the start to `flat` in cells (`f32::INFINITY` if unreachable or
     /// outside the grid, or not settled by a [`Self::compute_until`]).
     pub fn cost_cells(&self, flat: usize) -> f32 {
-        self.cost_cells.get(flat).copied().unwrap_or(f32::INFINITY)
+        self.cost_cells.get(flat).unwrap_or(f32::INFINITY)
     }
 
     /// Whether `flat` was reached (the start cell always is, for valid input).
@@ -213,7 +228,7 @@ impl ReachabilityMap {
 
     /// The cell before `flat` on its shortest path (`None` for the start cell and unreached cells).
     pub fn predecessor(&self, flat: usize) -> Option<usize> {
-        let code = *self.predecessor.get(flat)?;
+        let code = self.predecessor.get(flat)?;
         let &(dx, dy) = NEIGHBOURS_8.get(code as usize)?;
         let prev = flat as isize - (dy as isize * self.width as isize + dx as isize);
         usize::try_from(prev).ok()
@@ -250,10 +265,8 @@ impl ReachabilityMap {
         } else {
             self.width = width;
             self.height = height;
-            self.cost_cells.clear();
-            self.cost_cells.resize(n, f32::INFINITY);
-            self.predecessor.clear();
-            self.predecessor.resize(n, NO_PREDECESSOR);
+            self.cost_cells = ChunkedCells::new(n, f32::INFINITY);
+            self.predecessor = ChunkedCells::new(n, NO_PREDECESSOR);
         }
         self.reached.clear();
         self.settled_below_cells = f32::INFINITY;
@@ -266,8 +279,8 @@ impl ReachabilityMap {
 /// Relaxes the step `dir` into cell `next` from a settled cell of cost `cost` in bucket `bucket`.
 #[inline(always)]
 fn relax(
-    cost_cells: &mut [f32],
-    predecessor: &mut [u8],
+    cost_cells: &mut ChunkedCells<f32>,
+    predecessor: &mut ChunkedCells<u8>,
     buckets: &mut [Vec<u32>; 3],
     bucket: u32,
     cost: f32,
@@ -275,11 +288,10 @@ fn relax(
     dir: u8,
 ) {
     let next_cost = cost + STEP_COST_CELLS[dir as usize];
-    let old = &mut cost_cells[next as usize];
-    if next_cost < *old {
+    // A cell only looked at allocates no chunk.
+    if let Some(old) = cost_cells.lower_to(next as usize, next_cost) {
         // `as u32` floors; infinity saturates to `u32::MAX`, which is never a live bucket.
-        let (target, previous) = (next_cost as u32, *old as u32);
-        *old = next_cost;
+        let (target, previous) = (next_cost as u32, old as u32);
         predecessor[next as usize] = dir;
         debug_assert!(target == bucket + 1 || target == bucket + 2, "see the module docs");
         if target != previous {

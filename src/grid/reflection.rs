@@ -2,7 +2,7 @@
 //! reflected in it (`#hits`) and the beams that passed through it (`#misses`); its reflection
 //! probability is `#hits / (#hits + #misses)`, with the prior 0.5 for cells never observed.
 
-use super::class_journal::ClassJournal;
+use super::class_journal::{ClassChanges, ClassJournal};
 use super::{ChunkedCells, GridGeometry, NEIGHBOURS_8, traverse_segment};
 use crate::geometry::WorldPoint;
 use serde::{Deserialize, Serialize};
@@ -88,25 +88,23 @@ impl ReflectionGrid {
 
     /// From now on, notes every cell whose class (unknown, or its reflection probability against
     /// any threshold) may change, for [`Self::take_class_changes`]: what incremental map products
-    /// follow. Costs one test per traversed cell.
-    pub fn enable_class_journal(&mut self) {
+    /// follow. Costs one test per traversed cell. Past `limit_cells` noted cells the journal
+    /// overflows (see [`ClassChanges::Overflowed`]); the limit is kept from the first call.
+    pub fn enable_class_journal(&mut self, limit_cells: usize) {
         if self.class_journal.is_none() {
-            self.class_journal = Some(ClassJournal::new(self.counts.len()));
+            self.class_journal = Some(ClassJournal::new(self.counts.len(), limit_cells));
         }
     }
 
     /// Moves into `out` the cells noted since the previous call (each once, in no particular
-    /// order) and empties the journal. Returns `false`, leaving `out` empty, if the journal is not
-    /// enabled.
-    pub fn take_class_changes(&mut self, out: &mut Vec<u32>) -> bool {
+    /// order) and empties the journal; see [`ClassChanges`] for what it says. `out` is empty
+    /// unless the cells are [`ClassChanges::Listed`].
+    pub fn take_class_changes(&mut self, out: &mut Vec<u32>) -> ClassChanges {
         match &mut self.class_journal {
-            Some(journal) => {
-                journal.take(out);
-                true
-            }
+            Some(journal) => journal.take(out),
             None => {
                 out.clear();
-                false
+                ClassChanges::NotJournaled
             }
         }
     }

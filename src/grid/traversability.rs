@@ -60,7 +60,7 @@ pub struct TraversabilityMap {
     params: Option<TraversabilityParams>,
     /// The obstacles within `d_max` of every cell, for [`Self::update`] (`None` if the clearance
     /// is too large for them: then every update is a full computation).
-    obstacle_counts: Option<ObstacleCounts>,
+    pub(super) obstacle_counts: Option<ObstacleCounts>,
 }
 
 impl TraversabilityMap {
@@ -76,11 +76,39 @@ impl TraversabilityMap {
         self.params = Some(*params);
         let counts = grid.counts();
         let p_free = params.p_free;
-        let window = self.compute_distance_transform(grid);
-        // Cells outside the new window must read false.
+        let threshold_sq_cells = clearance_threshold_sq_cells(params.clearance_m, self.resolution_m);
+        self.window = observed_window(grid);
+        let window = self.window;
+        // Cells outside the window must read false.
         self.traversable.clear();
         self.traversable.resize(counts.len(), false);
-        let threshold_sq_cells = clearance_threshold_sq_cells(params.clearance_m, self.resolution_m);
+        self.rebuild_obstacle_counts(grid, threshold_sq_cells as u32);
+        if self.obstacle_counts.is_some() {
+            // Free with no obstacle within d_max: exactly what the distance transform decides,
+            // without its buffer of 4 bytes per observed-box cell (the escape region asks for it
+            // through `refresh_clearance`).
+            self.release_distance_transform();
+        }
+        if let Self { obstacle_counts: Some(near), traversable, .. } = self {
+            for wy in 0..window.height {
+                let row = (window.y0 + wy) * width + window.x0;
+                let cells = traversable[row..row + window.width].iter_mut();
+                for ((flat, t), c) in (row..).zip(cells).zip(counts.range(row..row + window.width)) {
+                    *t = is_free(*c, p_free) && near.is_clear(flat);
+                }
+            }
+            return;
+        }
+        self.traversable_from_distance_transform(grid, threshold_sq_cells);
+    }
+
+    /// Traversability over the window from a distance transform of the observed box: the free
+    /// cells with no obstacle cell closer than `threshold_sq_cells`.
+    fn traversable_from_distance_transform(&mut self, grid: &ReflectionGrid, threshold_sq_cells: f32) {
+        let (width, p_free) = (self.grid_width, self.p_free);
+        let counts = grid.counts();
+        self.compute_distance_transform(grid);
+        let window = self.window;
         let distances = self.distance_transform.squared_distance_cells();
         for wy in 0..window.height {
             let row = (window.y0 + wy) * width + window.x0;
@@ -90,10 +118,22 @@ impl TraversabilityMap {
                 .zip(counts.range(row..row + window.width))
                 .zip(d_row)
             {
-                *t = !c.is_unknown() && c.probability() <= p_free && d_sq_cells >= threshold_sq_cells;
+                *t = is_free(*c, p_free) && d_sq_cells >= threshold_sq_cells;
             }
         }
-        self.rebuild_obstacle_counts(grid, threshold_sq_cells as u32);
+    }
+
+    /// Frees the distance transform's buffer; [`Self::refresh_clearance`] computes it again.
+    fn release_distance_transform(&mut self) {
+        self.distance_transform = DistanceTransform::default();
+        self.distance_transform_fresh = false;
+    }
+
+    /// The most changed cells [`Self::update`] follows on a grid of `cells` cells; past it, it
+    /// computes the whole map. A class journal need list no more
+    /// ([`ReflectionGrid::enable_class_journal`]).
+    pub fn most_changes_updated(cells: usize) -> usize {
+        cells / FULL_COMPUTE_DIVISOR
     }
 
     /// Brings the map up to date with `grid` after the cells in `changed` (and no others) changed
@@ -118,11 +158,12 @@ impl TraversabilityMap {
         let ready = self.params == Some(*params)
             && self.traversable.len() == grid.counts().len()
             && self.obstacle_counts.as_ref().is_some_and(|c| c.fits(width, height, threshold));
-        if !ready || changed.len() > grid.counts().len() / FULL_COMPUTE_DIVISOR {
+        if !ready || changed.len() > Self::most_changes_updated(grid.counts().len()) {
             self.compute(grid, params);
             return true;
         }
-        self.distance_transform_fresh = false;
+        // Stale from here on: its buffer is not kept for a later refresh.
+        self.release_distance_transform();
         let p_free = params.p_free;
         let Self { traversable, obstacle_counts, .. } = self;
         let Some(obstacle_counts) = obstacle_counts.as_mut() else { return true };
@@ -147,9 +188,9 @@ impl TraversabilityMap {
         false
     }
 
-    /// Makes [`Self::clearance_m`] and [`Self::distance_transform`] describe the current map
-    /// after [`Self::update`]s (a distance transform over the observed box); nothing to do after a
-    /// [`Self::compute`].
+    /// Makes [`Self::clearance_m`] and [`Self::distance_transform`] describe the current map (a
+    /// distance transform over the observed box), if no call since the last [`Self::compute`] or
+    /// [`Self::update`] did; neither keeps one, since planning reads traversability only.
     pub fn refresh_clearance(&mut self, grid: &ReflectionGrid) {
         if !self.distance_transform_fresh {
             self.compute_distance_transform(grid);
@@ -157,23 +198,17 @@ impl TraversabilityMap {
     }
 
     /// The distance transform over the observed box of `grid`, with the box as `window`.
-    fn compute_distance_transform(&mut self, grid: &ReflectionGrid) -> Window {
+    fn compute_distance_transform(&mut self, grid: &ReflectionGrid) {
         let width = grid.geometry().width as usize;
         let p_free = self.p_free;
         let counts = grid.counts();
-        let window = grid.observed_bounds().map_or(Window::default(), |(x0, y0, x1, y1)| Window {
-            x0,
-            y0,
-            width: x1 + 1 - x0,
-            height: y1 + 1 - y0,
-        });
+        let window = observed_window(grid);
         self.window = window;
         let to_flat =
             |i: usize| (window.y0 + i / window.width.max(1)) * width + window.x0 + i % window.width.max(1);
         self.distance_transform
             .compute(window.width, window.height, |i| is_obstacle(counts[to_flat(i)], p_free));
         self.distance_transform_fresh = true;
-        window
     }
 
     /// Counts, from scratch, the obstacles within the clearance of every cell.
@@ -238,7 +273,7 @@ impl TraversabilityMap {
         &self.distance_transform
     }
 
-    fn grid_width(&self) -> usize {
+    pub(super) fn grid_width(&self) -> usize {
         self.grid_width
     }
 }
@@ -267,6 +302,16 @@ impl Window {
 /// Above this fraction of the grid's cells changed, [`TraversabilityMap::update`] computes the
 /// whole map instead (a rebase after a loop closure moves most of the map).
 const FULL_COMPUTE_DIVISOR: usize = 8;
+
+/// The box of every observed cell of `grid` ([`ReflectionGrid::observed_bounds`]), empty if none.
+fn observed_window(grid: &ReflectionGrid) -> Window {
+    grid.observed_bounds().map_or(Window::default(), |(x0, y0, x1, y1)| Window {
+        x0,
+        y0,
+        width: x1 + 1 - x0,
+        height: y1 + 1 - y0,
+    })
+}
 
 /// An obstacle cell: observed, with a reflection probability above `p_free`.
 #[inline]
@@ -345,6 +390,7 @@ mod tests {
         ];
         assert_eq!(picture_of(&map, 10, 6), expected);
         // The wall is at y = 3; cell (4, 1) is two rows below it.
+        map.refresh_clearance(&grid);
         assert!((map.clearance_m(14) - 2.0).abs() < 1e-12);
         assert_eq!(map.clearance_m(3 * 10 + 4), 0.0);
         assert_eq!(map.clearance_m(1000), 0.0);
@@ -382,6 +428,7 @@ mod tests {
         let t: Vec<bool> = map.traversable().to_vec();
         // Exactly 6 cells (0.30 m) from the obstacle is enough.
         assert_eq!(t, [false, false, false, false, false, false, true, true, true, true]);
+        map.refresh_clearance(&grid);
         assert!((map.clearance_m(6) - 0.30).abs() < 1e-12);
         assert_eq!(map.window(), Window { x0: 0, y0: 0, width: 10, height: 1 });
         assert_eq!(map.distance_transform().squared_distance_cells()[6], 36.0);
@@ -417,12 +464,20 @@ mod window_tests {
                 grid.set(y * 60 + x, counts);
             }
             map.compute(&grid, &params);
+            let by_counts = map.traversable().to_vec();
+            // The path a clearance too large for the obstacle counts takes.
+            map.traversable_from_distance_transform(&grid, 9.0);
             let obstacle: Vec<bool> =
                 grid.counts().iter().map(|c| !c.is_unknown() && c.probability() > 0.25).collect();
             let full = brute_force_squared_distance(60, 45, &obstacle);
             for (i, c) in grid.counts().iter().enumerate() {
                 let expected = !c.is_unknown() && c.probability() <= 0.25 && full[i] >= 9.0;
-                assert_eq!(map.is_traversable(i), expected, "round {round} cell {i}");
+                assert_eq!(by_counts[i], expected, "round {round} cell {i}, by the obstacle counts");
+                assert_eq!(
+                    map.is_traversable(i),
+                    expected,
+                    "round {round} cell {i}, by the distance transform"
+                );
                 if !c.is_unknown() {
                     assert!((map.clearance_m(i) - f64::from(full[i]).sqrt() * 0.05).abs() < 1e-9, "cell {i}");
                 }

@@ -3,7 +3,8 @@
 //! it must report.
 
 use super::{
-    CellCounts, FrontierCandidates, GridGeometry, ReflectionGrid, TraversabilityMap, TraversabilityParams,
+    CellCounts, ClassChanges, FrontierCandidates, GridGeometry, ReflectionGrid, TraversabilityMap,
+    TraversabilityParams,
 };
 use crate::geometry::WorldPoint;
 use rand::{Rng, SeedableRng};
@@ -29,10 +30,12 @@ fn updates_equal_full_computation_on_random_scans_retractions_and_overrides() {
         TraversabilityParams { p_free: 0.4, clearance_m: 0.0 },
         TraversabilityParams { p_free: 0.1, clearance_m: 0.42 },
     ];
+    let mut overflows = 0;
     for (case, params) in params_list.iter().enumerate() {
         let geometry = GridGeometry::new(WorldPoint::new(-1.0, -2.0), 0.05, 90, 70);
         let mut grid = ReflectionGrid::new(geometry);
-        grid.enable_class_journal();
+        // The explorer's limit: past it the journal overflows, and the map is computed whole.
+        grid.enable_class_journal(TraversabilityMap::most_changes_updated(geometry.len()));
         let mut incremental = TraversabilityMap::default();
         let mut full = TraversabilityMap::default();
         let mut candidates = FrontierCandidates::default();
@@ -41,6 +44,12 @@ fn updates_equal_full_computation_on_random_scans_retractions_and_overrides() {
         let mut full_computations = 0;
         for round in 0..40 {
             let before: Vec<u8> = grid.counts().iter().map(|&c| class(c, params.p_free)).collect();
+            if round % 13 == 12 {
+                // As a rebase starts: every observed cell back to unknown, more than the journal
+                // lists.
+                grid.clear_observations();
+                beams.clear();
+            }
             // A scan of 30 beams from somewhere in the grid, some retractions, some overrides.
             let origin = WorldPoint::new(rng.random_range(-0.9..3.4), rng.random_range(-1.9..1.4));
             for _ in 0..30 {
@@ -63,8 +72,9 @@ fn updates_equal_full_computation_on_random_scans_retractions_and_overrides() {
                 let counts = CellCounts { hits: rng.random_range(0..3), misses: rng.random_range(0..3) };
                 grid.set(flat, counts);
             }
-            assert!(grid.take_class_changes(&mut changed));
-            for (flat, &was) in before.iter().enumerate() {
+            let listed = grid.take_class_changes(&mut changed) == ClassChanges::Listed;
+            overflows += usize::from(!listed);
+            for (flat, &was) in before.iter().enumerate().filter(|_| listed) {
                 if class(grid.get(flat), params.p_free) != was {
                     assert!(
                         changed.contains(&(flat as u32)),
@@ -74,7 +84,7 @@ fn updates_equal_full_computation_on_random_scans_retractions_and_overrides() {
             }
             let was: Vec<bool> = incremental.traversable().to_vec();
             let mut traversable_changed = Vec::new();
-            let whole = if round == 0 {
+            let whole = if round == 0 || !listed {
                 incremental.compute(&grid, params);
                 true
             } else {
@@ -106,15 +116,17 @@ fn updates_equal_full_computation_on_random_scans_retractions_and_overrides() {
             assert_eq!(candidates.len(), want.len());
             if round % 5 == 0 {
                 incremental.refresh_clearance(&grid);
+                full.refresh_clearance(&grid);
                 for flat in 0..geometry.len() {
                     assert_eq!(incremental.clearance_m(flat), full.clearance_m(flat), "cell {flat}");
                 }
                 assert_eq!(incremental.window(), full.window());
             }
-            full_computations += usize::from(changed.len() > geometry.len() / 8);
+            full_computations += usize::from(whole);
         }
         assert!(full_computations < 40, "case {case}: the updates were never incremental");
     }
+    assert!(overflows > 0, "no scan changed enough cells to overflow the journal");
 }
 
 #[test]
@@ -122,7 +134,7 @@ fn a_grid_without_a_journal_reports_none() {
     let mut grid = ReflectionGrid::new(GridGeometry::new(WorldPoint::new(0.0, 0.0), 1.0, 4, 4));
     grid.integrate_beam(WorldPoint::new(0.5, 0.5), WorldPoint::new(3.5, 0.5), true);
     let mut out = vec![1];
-    assert!(!grid.take_class_changes(&mut out));
+    assert_eq!(grid.take_class_changes(&mut out), ClassChanges::NotJournaled);
     assert!(out.is_empty());
 }
 
@@ -131,21 +143,21 @@ fn a_grid_without_a_journal_reports_none() {
 #[test]
 fn the_journal_skips_only_misses_on_cells_without_hits() {
     let mut grid = ReflectionGrid::new(GridGeometry::new(WorldPoint::new(0.0, 0.0), 1.0, 6, 1));
-    grid.enable_class_journal();
+    grid.enable_class_journal(6);
     let mut out = Vec::new();
     grid.integrate_beam(WorldPoint::new(0.5, 0.5), WorldPoint::new(3.5, 0.5), true);
-    grid.take_class_changes(&mut out);
+    assert_eq!(grid.take_class_changes(&mut out), ClassChanges::Listed);
     out.sort_unstable();
     assert_eq!(out, vec![0, 1, 2, 3], "three cells turned known, one was hit");
     grid.integrate_beam(WorldPoint::new(0.5, 0.5), WorldPoint::new(2.5, 0.5), false);
-    grid.take_class_changes(&mut out);
+    assert_eq!(grid.take_class_changes(&mut out), ClassChanges::Listed);
     assert!(out.is_empty(), "misses on free cells change no class");
     grid.integrate_beam(WorldPoint::new(0.5, 0.5), WorldPoint::new(4.5, 0.5), false);
-    grid.take_class_changes(&mut out);
+    assert_eq!(grid.take_class_changes(&mut out), ClassChanges::Listed);
     out.sort_unstable();
     assert_eq!(out, vec![3, 4], "a miss on the hit cell, and a cell turned known");
     grid.retract_beam(WorldPoint::new(0.5, 0.5), WorldPoint::new(4.5, 0.5), false);
-    grid.take_class_changes(&mut out);
+    assert_eq!(grid.take_class_changes(&mut out), ClassChanges::Listed);
     out.sort_unstable();
     assert_eq!(out, vec![3, 4], "the hit cell's miss taken back, and a cell turned unknown");
 }

@@ -3,7 +3,7 @@
 //! [`MapReplica`] follows the map owner's [`MapUpdate`]s, rebases included.
 
 use crate::geometry::{Pose2, WorldPoint};
-use crate::grid::ReflectionGrid;
+use crate::grid::{ClassChanges, ReflectionGrid};
 use crate::message::{MapUpdate, RebasedInsertion, Scan, ScanInsertion};
 
 /// What inserting scans did.
@@ -115,7 +115,7 @@ impl MapReplica {
     }
 
     /// The grid's class journal: see [`ReflectionGrid::take_class_changes`].
-    pub fn take_class_changes(&mut self, out: &mut Vec<u32>) -> bool {
+    pub fn take_class_changes(&mut self, out: &mut Vec<u32>) -> ClassChanges {
         self.grid.take_class_changes(out)
     }
 
@@ -281,7 +281,7 @@ mod tests {
             poses.iter().map(|p| Pose2::new(p.x_m + 0.03, p.y_m - 0.11, p.theta_rad + 0.05)).collect();
         let inserted = |at: &[Pose2]| {
             let mut grid = ReflectionGrid::new(g);
-            grid.enable_class_journal();
+            grid.enable_class_journal(g.len());
             let mut replica = MapReplica::new(grid, true);
             for (t, &pose) in at.iter().enumerate() {
                 replica.apply(
@@ -300,11 +300,11 @@ mod tests {
 
         let mut rebuilt = inserted(&poses);
         let before: Vec<_> = (0..g.len()).map(|f| rebuilt.grid().get(f)).collect();
-        rebuilt.take_class_changes(&mut Vec::new());
+        let _ = rebuilt.take_class_changes(&mut Vec::new());
         let stats = rebuilt.apply(&update(6, moves(0..4), vec![]), |_| {});
         assert_eq!((stats.rebased, stats.rebase_unknown, stats.rebuilds), (4, 0, 1));
         let mut noted = Vec::new();
-        rebuilt.take_class_changes(&mut noted);
+        assert_eq!(rebuilt.take_class_changes(&mut noted), ClassChanges::Listed);
         let noted: std::collections::HashSet<u32> = noted.into_iter().collect();
         for (f, old) in before.iter().enumerate() {
             let new = rebuilt.grid().get(f);

@@ -159,16 +159,18 @@ impl LocalizationNode {
 
     /// `truth` is read only in [`LocalizationMode::Truth`].
     pub fn step(&mut self, scan: &Scan, odometry: &Odometry, truth: &TruePose) -> LocalizationOutput {
+        // One copy of the scan, shared by the insertion history and the SLAM's keyframes.
+        let shared = Arc::new(scan.clone());
         let (pose_in_map, insert): (Pose2, bool) = match self.slam.as_mut() {
             None => (truth.true_pose_in_world, scan.has_usable_header()),
-            Some(slam) => match slam.step(scan, odometry) {
+            Some(slam) => match slam.step_shared(&shared, odometry) {
                 Registration::Accepted(p) => (p, true),
                 Registration::Rejected(p) => (p, false),
                 Registration::NoReturns(p) => (p, true),
             },
         };
         let insertions = if insert {
-            vec![ScanInsertion { sensor_pose_in_map: pose_in_map, scan: Arc::new(scan.clone()) }]
+            vec![ScanInsertion { sensor_pose_in_map: pose_in_map, scan: shared }]
         } else {
             Vec::new()
         };

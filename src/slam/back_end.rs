@@ -25,9 +25,10 @@ use super::{
 };
 use crate::geometry::{Pose2, WorldPoint, normalize_angle_rad};
 use crate::grid::GridGeometry;
-use crate::message::Tick;
+use crate::message::{Scan, Tick};
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// A new keyframe after this much travel since the last one (a fifth of the laser's 181-beam
@@ -139,8 +140,18 @@ pub struct LoopClosureStats {
 
 struct Keyframe {
     pose_in_map: Pose2,
-    points_in_robot: Vec<WorldPoint>,
+    /// The scan, shared with the map's insertion history: its points are derived again when
+    /// needed (at closures and rebuilds), rather than kept (16 bytes a point, 11 MB over the
+    /// 4,600 keyframes of a trial on `ipa_office_g`).
+    scan: Arc<Scan>,
     travelled_m: f64,
+}
+
+impl Keyframe {
+    /// The scan's points in the robot frame, as the front end derived them.
+    fn points_in_robot(&self) -> Vec<WorldPoint> {
+        ScanPoints::from_scan(&self.scan).points_in_robot
+    }
 }
 
 /// An insertion the front end made: its tick, its keyframe and its pose relative to it.
@@ -207,18 +218,13 @@ impl BackEnd {
 
     /// The keyframes' scans at their current poses, in order: what the point cloud is rebuilt
     /// from after a correction.
-    pub fn keyframe_scans(&self) -> impl Iterator<Item = (Pose2, &[WorldPoint])> {
-        self.keyframes.iter().map(|k| (k.pose_in_map, k.points_in_robot.as_slice()))
+    pub fn keyframe_scans(&self) -> impl Iterator<Item = (Pose2, Vec<WorldPoint>)> + '_ {
+        self.keyframes.iter().map(|k| (k.pose_in_map, k.points_in_robot()))
     }
 
-    /// Records the insertion of `points` at `pose_in_map` at `tick`; may add a keyframe, look
-    /// for a loop closure and optimise. Returns the correction when poses moved.
-    pub fn on_insertion(
-        &mut self,
-        tick: Tick,
-        pose_in_map: Pose2,
-        points: &ScanPoints,
-    ) -> Option<Correction> {
+    /// Records the insertion of `scan` at `pose_in_map` at `tick`; may add a keyframe, look for
+    /// a loop closure and optimise. Returns the correction when poses moved.
+    pub fn on_insertion(&mut self, tick: Tick, pose_in_map: Pose2, scan: &Arc<Scan>) -> Option<Correction> {
         if let Some(last) = self.last_pose {
             self.travelled_m += last.position().distance_m(pose_in_map.position());
         }
@@ -232,7 +238,7 @@ impl BackEnd {
             }
         };
         if new_keyframe {
-            self.add_keyframe(pose_in_map, points);
+            self.add_keyframe(pose_in_map, scan);
         }
         let keyframe = self.keyframes.len() - 1;
         let pose_in_keyframe = self.keyframes[keyframe].pose_in_map.between(pose_in_map);
@@ -245,7 +251,7 @@ impl BackEnd {
         self.close_loop(candidate, keyframe, measurement, information)
     }
 
-    fn add_keyframe(&mut self, pose_in_map: Pose2, points: &ScanPoints) {
+    fn add_keyframe(&mut self, pose_in_map: Pose2, scan: &Arc<Scan>) {
         let index = self.graph.add_node(pose_in_map);
         if let Some(prev) = self.keyframes.last() {
             let measurement = prev.pose_in_map.between(pose_in_map);
@@ -262,11 +268,7 @@ impl BackEnd {
             // Consecutive nodes with a finite measurement and a diagonal information: valid.
             let _ = self.graph.add_edge(edge);
         }
-        self.keyframes.push(Keyframe {
-            pose_in_map,
-            points_in_robot: points.points_in_robot.clone(),
-            travelled_m: self.travelled_m,
-        });
+        self.keyframes.push(Keyframe { pose_in_map, scan: Arc::clone(scan), travelled_m: self.travelled_m });
     }
 
     /// The nearest keyframe far enough behind, verified against keyframe `current`'s scan: the
@@ -285,22 +287,23 @@ impl BackEnd {
         self.stats.proposed += 1;
         let lo = candidate.saturating_sub(SUBMAP_HALF_KEYFRAMES);
         let hi = (candidate + SUBMAP_HALF_KEYFRAMES).min(current - 1);
-        let submap: Vec<&Keyframe> = self.keyframes[lo..=hi]
+        let submap: Vec<(Pose2, Vec<WorldPoint>)> = self.keyframes[lo..=hi]
             .iter()
             .filter(|k| now.travelled_m - k.travelled_m >= self.config.min_travel_m)
+            .map(|k| (k.pose_in_map, k.points_in_robot()))
             .collect();
         let reference: Vec<WorldPoint> = submap
             .iter()
-            .flat_map(|k| k.points_in_robot.iter().map(|p| k.pose_in_map.transform_point(*p)))
+            .flat_map(|(pose, points)| points.iter().map(|p| pose.transform_point(*p)))
             .collect();
+        let now_points = now.points_in_robot();
         let grid = CorrelativeGrid::new(&reference, &self.correlative).ok()?;
         let window = SearchWindow {
             half_x_m: self.config.search_half_width_m,
             half_y_m: self.config.search_half_width_m,
             half_theta_rad: self.config.search_half_angle_rad,
         };
-        let Some(found) = match_scan(&now.points_in_robot, &grid, now.pose_in_map, window, &self.correlative)
-        else {
+        let Some(found) = match_scan(&now_points, &grid, now.pose_in_map, window, &self.correlative) else {
             self.stats.rejected_low_score += 1;
             return None;
         };
@@ -313,8 +316,7 @@ impl BackEnd {
             return None;
         }
         // Refine by ICP against the submap's points, with the strict quality test.
-        let Some((refined, scan_information)) = self.refine(&submap, &now.points_in_robot, found.pose_in_map)
-        else {
+        let Some((refined, scan_information)) = self.refine(&submap, &now_points, found.pose_in_map) else {
             self.stats.rejected_registration += 1;
             return None;
         };
@@ -326,14 +328,14 @@ impl BackEnd {
     /// (`Σ j jᵀ`, map frame), if it passes the strict quality test.
     fn refine(
         &self,
-        submap: &[&Keyframe],
+        submap: &[(Pose2, Vec<WorldPoint>)],
         scan: &[WorldPoint],
         guess: Pose2,
     ) -> Option<(Pose2, Matrix3<f64>)> {
         let (mut lo, mut hi) = (guess.position(), guess.position());
-        for k in submap {
-            for p in &k.points_in_robot {
-                let q = k.pose_in_map.transform_point(*p);
+        for (pose, points) in submap {
+            for p in points {
+                let q = pose.transform_point(*p);
                 lo = WorldPoint::new(lo.x_m.min(q.x_m), lo.y_m.min(q.y_m));
                 hi = WorldPoint::new(hi.x_m.max(q.x_m), hi.y_m.max(q.y_m));
             }
@@ -347,9 +349,9 @@ impl BackEnd {
         let mut map =
             PointMap::new(geometry, self.slam.min_point_distance_m, self.slam.correspondence_start_m)
                 .with_normal_radius(self.slam.normal_radius_m);
-        for k in submap {
-            for p in &k.points_in_robot {
-                map.insert_seen_from(k.pose_in_map.transform_point(*p), k.pose_in_map.position());
+        for (pose, points) in submap {
+            for p in points {
+                map.insert_seen_from(pose.transform_point(*p), pose.position());
             }
         }
         let points = ScanPoints { points_in_robot: scan.to_vec(), invalid_readings: 0 };

@@ -53,6 +53,7 @@ use crate::geometry::{Pose2, normalize_angle_rad};
 use crate::grid::GridGeometry;
 use crate::message::{Odometry, Scan, Tick};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// A scan whose registration found too few correspondences is new ground, mapped at the
@@ -278,6 +279,12 @@ impl Slam {
 
     /// The estimate for `scan`'s tick. The first tick's odometry pose defines the map frame.
     pub fn step(&mut self, scan: &Scan, odometry: &Odometry) -> Registration {
+        self.step_shared(&Arc::new(scan.clone()), odometry)
+    }
+
+    /// [`Self::step`] with a scan that is also kept elsewhere (the map's insertion history): the
+    /// back end's keyframes keep it too, not a copy of its points.
+    pub fn step_shared(&mut self, scan: &Arc<Scan>, odometry: &Odometry) -> Registration {
         let fed = self.calibration.window_ticks();
         let travelled_m = self.last.map_or(0.0, |(_, last_odom)| {
             let u = last_odom.between(odometry.pose_in_odom);
@@ -305,7 +312,7 @@ impl Slam {
         self.stats.registrations - self.stats.registration_failures - self.stats.novel_scans
     }
 
-    fn estimate(&mut self, scan: &Scan, odometry: &Odometry) -> Registration {
+    fn estimate(&mut self, scan: &Arc<Scan>, odometry: &Odometry) -> Registration {
         // A streak of disagreements counts consecutive registrations only.
         let disagreement = self.disagreement.take();
         let odom = odometry.pose_in_odom;
@@ -337,7 +344,7 @@ impl Slam {
         }
         if self.map.is_empty() {
             self.insert(&points, prediction);
-            return Registration::Accepted(self.after_insertion(scan.tick, prediction, odom, &points));
+            return Registration::Accepted(self.after_insertion(scan, prediction, odom));
         }
         let prior = self.prior(prediction, &predicted);
         let t0 = Instant::now();
@@ -385,7 +392,7 @@ impl Slam {
                 }
                 self.last = Some((pose, odom));
                 self.insert(&points, pose);
-                Registration::Accepted(self.after_insertion(scan.tick, pose, odom, &points))
+                Registration::Accepted(self.after_insertion(scan, pose, odom))
             }
             Err(RegistrationFailure::TooFewCorrespondences) if self.is_new_ground(&points, prediction) => {
                 // The map is still a handful of points (the first returns were few, as at a start
@@ -410,7 +417,7 @@ impl Slam {
                     self.last = Some((at, odom));
                 }
                 self.insert(&points, at);
-                Registration::Accepted(self.after_insertion(scan.tick, at, odom, &points))
+                Registration::Accepted(self.after_insertion(scan, at, odom))
             }
             Err(reason) => {
                 if reason != RegistrationFailure::TooFewCorrespondences {
@@ -486,15 +493,16 @@ impl Slam {
     /// Hands the insertion to the back end. After a loop closure that moved poses, rebuilds the
     /// point cloud from the keyframes at their corrected poses, keeps the moves of earlier ticks
     /// for [`Self::take_rebase`] and returns this tick's corrected pose (else `pose`).
-    fn after_insertion(&mut self, tick: Tick, pose: Pose2, odom: Pose2, points: &ScanPoints) -> Pose2 {
-        let Some(correction) = self.back_end.on_insertion(tick, pose, points) else {
+    fn after_insertion(&mut self, scan: &Arc<Scan>, pose: Pose2, odom: Pose2) -> Pose2 {
+        let tick = scan.tick;
+        let Some(correction) = self.back_end.on_insertion(tick, pose, scan) else {
             return pose;
         };
         self.calibration.interrupt();
         // Rebuilt in place: a second map beside the first would double its memory for the rebuild.
         self.map.clear();
         for (kf_pose, kf_points) in self.back_end.keyframe_scans() {
-            for p in kf_points {
+            for p in &kf_points {
                 self.map.insert_seen_from(kf_pose.transform_point(*p), kf_pose.position());
             }
         }

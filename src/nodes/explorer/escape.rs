@@ -131,9 +131,8 @@ impl ExplorerNode {
         stop_at_traversable: bool,
         tick: Tick,
     ) -> bool {
-        if min_clearance_m > 0.0 {
-            self.traversability.refresh_clearance(self.replica.grid());
-        }
+        let probe = (min_clearance_m > 0.0)
+            .then(|| self.traversability.clearance_probe(self.replica.grid(), min_clearance_m));
         let geometry = *self.replica.grid().geometry();
         let p_free = self.config.traversability.p_free;
         // A fresh revision empties the marks of the last region (one bit per cell, not a new
@@ -160,7 +159,7 @@ impl ExplorerNode {
                     && !self.stuck.is_bumped(n, tick)
                     && !counts.is_unknown()
                     && counts.probability() <= p_free
-                    && (min_clearance_m <= 0.0 || self.traversability.clearance_m(n) >= min_clearance_m)
+                    && probe.as_ref().is_none_or(|probe| self.traversability.has_clearance(probe, n))
                 {
                     self.escape_visited.mark(n, revision);
                     self.set_passable(n, true);

@@ -9,8 +9,8 @@ mod recovery;
 use super::rng_stream;
 use crate::geometry::{Pose2, WorldPoint};
 use crate::grid::{
-    CellIndex, CellMarks, ChunkedCells, ConnectedCells, FrontierCandidates, GridGeometry, ReachabilityMap,
-    ReflectionGrid, TraversabilityMap, TraversabilityParams,
+    CellIndex, CellMarks, ChunkedCells, ClassChanges, ConnectedCells, FrontierCandidates, GridGeometry,
+    ReachabilityMap, ReflectionGrid, TraversabilityMap, TraversabilityParams,
 };
 use crate::mapping::MapReplica;
 use crate::message::{
@@ -181,7 +181,7 @@ impl ExplorerNode {
     /// An empty replica grid whose class journal feeds the incremental traversability map.
     fn journaled_grid(geometry: GridGeometry) -> ReflectionGrid {
         let mut grid = ReflectionGrid::new(geometry);
-        grid.enable_class_journal();
+        grid.enable_class_journal(TraversabilityMap::most_changes_updated(geometry.len()));
         grid
     }
 
@@ -405,14 +405,20 @@ impl ExplorerNode {
     /// Brings traversability and the frontier candidates up to date with the replica, where it
     /// changed since the last plan (or from scratch, see [`TraversabilityMap::update`]).
     fn update_map_products(&mut self) {
-        self.replica.take_class_changes(&mut self.class_changes);
+        let listed = self.replica.take_class_changes(&mut self.class_changes) == ClassChanges::Listed;
         let grid = self.replica.grid();
-        let whole = self.traversability.update(
-            grid,
-            &self.config.traversability,
-            &self.class_changes,
-            &mut self.traversable_changes,
-        );
+        let whole = if listed {
+            self.traversability.update(
+                grid,
+                &self.config.traversability,
+                &self.class_changes,
+                &mut self.traversable_changes,
+            )
+        } else {
+            // Too many changes to list: the journal overflowed, and everything is recomputed.
+            self.traversability.compute(grid, &self.config.traversability);
+            true
+        };
         if whole {
             self.passable_whole = true;
             self.candidates.compute(grid, &self.traversability);
