@@ -19,6 +19,8 @@
 //! any path that crossed a blob can go around it, so every remaining cell is still reached. If
 //! a check fails (the set may have split), it fills again from the start.
 
+use super::CellSet;
+
 /// How far beyond a closed blob's bounding box the local connectivity check may go.
 pub const WINDOW_MARGIN_CELLS: usize = 4;
 
@@ -51,20 +53,20 @@ pub enum ConnectedUpdate {
 
 impl ConnectedCells {
     /// Fills from `start`. The start cell is always found, even if it is not passable itself; if
-    /// `passable.len() != width · height` or `start` is outside the grid, nothing is.
-    pub fn compute(&mut self, width: usize, height: usize, passable: &[bool], start: usize) {
+    /// `passable` is not over `width · height` cells or `start` is outside the grid, nothing is.
+    pub fn compute<P: CellSet + ?Sized>(&mut self, width: usize, height: usize, passable: &P, start: usize) {
         self.pure_component = false;
         let n = width.checked_mul(height).filter(|&n| u32::try_from(n).is_ok()).unwrap_or(0);
         self.found.clear();
         self.found.resize(n.div_ceil(64), 0);
-        if passable.len() != n || start >= n {
+        if passable.cell_count() != n || start >= n {
             return;
         }
         self.marks.clear();
         self.marks.resize(n.div_ceil(64), 0);
         self.width = width;
         self.height = height;
-        self.pure_component = passable[start];
+        self.pure_component = passable.includes(start);
         set(&mut self.found, start as u32);
         self.queue.clear();
         self.queue.push(start as u32);
@@ -74,11 +76,11 @@ impl ConnectedCells {
     /// [`Self::compute`] for the same grid after the cells in `changed` (and no others) changed
     /// their passability since the last compute or update (see the module docs). Gives the same
     /// set as [`Self::compute`]; a start that is not passable, or not found, is a compute.
-    pub fn update(
+    pub fn update<P: CellSet + ?Sized>(
         &mut self,
         width: usize,
         height: usize,
-        passable: &[bool],
+        passable: &P,
         start: usize,
         changed: &[u32],
     ) -> ConnectedUpdate {
@@ -86,9 +88,9 @@ impl ConnectedCells {
         let follows = self.pure_component
             && self.width == width
             && self.height == height
-            && passable.len() == n
+            && passable.cell_count() == n
             && start < n
-            && passable[start];
+            && passable.includes(start);
         if !follows || !self.trim(passable, changed) || !self.contains(start) {
             self.compute(width, height, passable, start);
             return ConnectedUpdate::Filled;
@@ -96,7 +98,7 @@ impl ConnectedCells {
         let (w, h) = (width as u32, height as u32);
         self.queue.clear();
         for &c in changed {
-            if !passable[c as usize] || bit(&self.found, c) {
+            if !passable.includes(c as usize) || bit(&self.found, c) {
                 continue;
             }
             if neighbours_4(c, w, h).any(|n| bit(&self.found, n)) {
@@ -119,11 +121,11 @@ impl ConnectedCells {
     }
 
     /// Takes every passable cell 4-connected to the queued cells that is not found yet.
-    fn grow(&mut self, passable: &[bool]) {
+    fn grow<P: CellSet + ?Sized>(&mut self, passable: &P) {
         let (w, h) = (self.width as u32, self.height as u32);
         let Self { found, queue, .. } = self;
         let mut take = |flat: u32, queue: &mut Vec<u32>| {
-            if !bit(found, flat) && passable[flat as usize] {
+            if !bit(found, flat) && passable.includes(flat as usize) {
                 set(found, flat);
                 queue.push(flat);
             }
@@ -147,9 +149,12 @@ impl ConnectedCells {
 
     /// Drops the found cells that closed and checks, blob by blob, that the rest is still one
     /// piece (module docs); `false` if a check fails.
-    fn trim(&mut self, passable: &[bool], changed: &[u32]) -> bool {
-        let closed: Vec<u32> =
-            changed.iter().copied().filter(|&c| bit(&self.found, c) && !passable[c as usize]).collect();
+    fn trim<P: CellSet + ?Sized>(&mut self, passable: &P, changed: &[u32]) -> bool {
+        let closed: Vec<u32> = changed
+            .iter()
+            .copied()
+            .filter(|&c| bit(&self.found, c) && !passable.includes(c as usize))
+            .collect();
         if closed.is_empty() {
             return true;
         }
@@ -193,7 +198,7 @@ impl ConnectedCells {
 
     /// Whether the found cells around `blob` are connected to each other within the blob's
     /// window.
-    fn blob_is_bypassed(&mut self, passable: &[bool], blob: &[u32]) -> bool {
+    fn blob_is_bypassed<P: CellSet + ?Sized>(&mut self, passable: &P, blob: &[u32]) -> bool {
         let (w, h) = (self.width as u32, self.height as u32);
         let m = WINDOW_MARGIN_CELLS as u32;
         let (mut x0, mut y0, mut x1, mut y1) = (u32::MAX, u32::MAX, 0, 0);
@@ -226,7 +231,7 @@ impl ConnectedCells {
         while let Some(&c) = marked.get(next) {
             next += 1;
             for n in neighbours_4(c, w, h) {
-                if inside(n) && !bit(marks, n) && bit(found, n) && passable[n as usize] {
+                if inside(n) && !bit(marks, n) && bit(found, n) && passable.includes(n as usize) {
                     set(marks, n);
                     marked.push(n);
                 }

@@ -20,6 +20,7 @@
 //!   types; the geometry converts between them.
 
 mod cell;
+mod cell_bits;
 mod cell_marks;
 mod chunked_cells;
 mod class_journal;
@@ -42,6 +43,7 @@ mod traversability;
 mod traversability_update_tests;
 
 pub use cell::{CellIndex, NEIGHBOURS_8};
+pub use cell_bits::{CellBits, CellSet};
 pub use cell_marks::CellMarks;
 pub use chunked_cells::{CHUNK_CELLS, ChunkedCells};
 pub use class_journal::ClassChanges;

@@ -22,7 +22,7 @@
 //! relaxed in [`NEIGHBOURS_8`] order, and an equal cost never replaces a predecessor, so ties are
 //! broken the same way on every run.
 
-use super::{ChunkedCells, NEIGHBOURS_8};
+use super::{CellSet, ChunkedCells, NEIGHBOURS_8};
 
 /// Predecessor code of the start cell and of unreached cells.
 const NO_PREDECESSOR: u8 = u8::MAX;
@@ -86,9 +86,9 @@ impl ReachabilityMap {
     /// Runs the goal-less search on a `width × height` grid (flat index `y · width + x`) from
     /// `start`. The start cell is always settled with cost 0, even if it is not passable itself;
     /// other cells are entered only if `passable`. A diagonal step is allowed only if both axis
-    /// cells it cuts past are passable (no corner cutting). If `passable.len() != width · height`
+    /// cells it cuts past are passable (no corner cutting). If `passable` is not over `width · height` cells
     /// or `start` is outside the grid, nothing is reachable.
-    pub fn compute(&mut self, width: usize, height: usize, passable: &[bool], start: usize) {
+    pub fn compute<P: CellSet + ?Sized>(&mut self, width: usize, height: usize, passable: &P, start: usize) {
         self.compute_until(width, height, passable, start, |_| false, usize::MAX);
     }
 
@@ -99,11 +99,11 @@ impl ReachabilityMap {
     /// same order up to the stop; the cells not settled read as unreached. With fewer targets
     /// than asked for, the search runs to the end; with `targets == 0` it settles nothing.
     /// [`Self::settled_below_cells`] says how far it went.
-    pub fn compute_until(
+    pub fn compute_until<P: CellSet + ?Sized>(
         &mut self,
         width: usize,
         height: usize,
-        passable: &[bool],
+        passable: &P,
         start: usize,
         mut is_target: impl FnMut(u32) -> bool,
         targets: usize,
@@ -111,11 +111,10 @@ impl ReachabilityMap {
         self.reset(width, height);
         self.start = start;
         let n = self.cost_cells.len();
-        if passable.len() != n || start >= n {
+        if passable.cell_count() != n || start >= n {
             return;
         }
         let Self { cost_cells, predecessor, reached, buckets, .. } = self;
-        let passable = &passable[..n];
         // u32 arithmetic: the grid has fewer than 2^32 cells (checked in `reset`).
         let (w, h) = (width as u32, height as u32);
 
@@ -162,10 +161,10 @@ impl ReachabilityMap {
                 let (east, north) = (flat.wrapping_add(1), flat.wrapping_add(w));
                 let (west, south) = (flat.wrapping_sub(1), flat.wrapping_sub(w));
                 // Axis neighbours that exist and are passable; a diagonal needs both its sides.
-                let e = x + 1 < w && passable[east as usize];
-                let nn = y + 1 < h && passable[north as usize];
-                let ww = x > 0 && passable[west as usize];
-                let ss = y > 0 && passable[south as usize];
+                let e = x + 1 < w && passable.includes(east as usize);
+                let nn = y + 1 < h && passable.includes(north as usize);
+                let ww = x > 0 && passable.includes(west as usize);
+                let ss = y > 0 && passable.includes(south as usize);
                 let mut step = |next: u32, dir: u8| {
                     relax(cost_cells, predecessor, buckets, bucket, cost, next, dir);
                 };
@@ -181,16 +180,16 @@ impl ReachabilityMap {
                 if ss {
                     step(south, 3);
                 }
-                if e && nn && passable[(north + 1) as usize] {
+                if e && nn && passable.includes((north + 1) as usize) {
                     step(north + 1, 4);
                 }
-                if ww && nn && passable[(north - 1) as usize] {
+                if ww && nn && passable.includes((north - 1) as usize) {
                     step(north - 1, 5);
                 }
-                if ww && ss && passable[(south - 1) as usize] {
+                if ww && ss && passable.includes((south - 1) as usize) {
                     step(south - 1, 6);
                 }
-                if e && ss && passable[(south + 1) as usize] {
+                if e && ss && passable.includes((south + 1) as usize) {
                     step(south + 1, 7);
                 }
             }

@@ -3,7 +3,7 @@
 //! is at least `d_max`.
 
 use super::obstacle_counts::ObstacleCounts;
-use super::{CellCounts, DistanceTransform, ReflectionGrid};
+use super::{CellBits, CellCounts, DistanceTransform, ReflectionGrid};
 use serde::{Deserialize, Serialize};
 
 /// The largest reflection probability of a traversable cell: `p_free = 0.25` in Holz et al. 2010,
@@ -52,7 +52,7 @@ pub struct TraversabilityMap {
     distance_transform: DistanceTransform,
     /// Whether `distance_transform` and `window` describe the current map.
     distance_transform_fresh: bool,
-    traversable: Vec<bool>,
+    traversable: CellBits,
     resolution_m: f64,
     window: Window,
     grid_width: usize,
@@ -80,8 +80,7 @@ impl TraversabilityMap {
         self.window = observed_window(grid);
         let window = self.window;
         // Cells outside the window must read false.
-        self.traversable.clear();
-        self.traversable.resize(counts.len(), false);
+        self.traversable.reset(counts.len());
         self.rebuild_obstacle_counts(grid, threshold_sq_cells as u32);
         if self.obstacle_counts.is_some() {
             // Free with no obstacle within d_max: exactly what the distance transform decides,
@@ -92,9 +91,8 @@ impl TraversabilityMap {
         if let Self { obstacle_counts: Some(near), traversable, .. } = self {
             for wy in 0..window.height {
                 let row = (window.y0 + wy) * width + window.x0;
-                let cells = traversable[row..row + window.width].iter_mut();
-                for ((flat, t), c) in (row..).zip(cells).zip(counts.range(row..row + window.width)) {
-                    *t = is_free(*c, p_free) && near.is_clear(flat);
+                for (flat, c) in (row..).zip(counts.range(row..row + window.width)) {
+                    traversable.set(flat, is_free(*c, p_free) && near.is_clear(flat));
                 }
             }
             return;
@@ -113,12 +111,8 @@ impl TraversabilityMap {
         for wy in 0..window.height {
             let row = (window.y0 + wy) * width + window.x0;
             let d_row = &distances[wy * window.width..(wy + 1) * window.width];
-            for ((t, c), &d_sq_cells) in self.traversable[row..row + window.width]
-                .iter_mut()
-                .zip(counts.range(row..row + window.width))
-                .zip(d_row)
-            {
-                *t = is_free(*c, p_free) && d_sq_cells >= threshold_sq_cells;
+            for ((flat, c), &d_sq_cells) in (row..).zip(counts.range(row..row + window.width)).zip(d_row) {
+                self.traversable.set(flat, is_free(*c, p_free) && d_sq_cells >= threshold_sq_cells);
             }
         }
     }
@@ -174,14 +168,14 @@ impl TraversabilityMap {
             // A new obstacle makes its disc's cells unclear; a removed one clears some of them.
             obstacle_counts.set_obstacle(flat, obstacle, |n| {
                 let now = !obstacle && is_free(grid.get(n), p_free);
-                if traversable[n] != now {
-                    traversable[n] = now;
+                if traversable.get(n) != now {
+                    traversable.set(n, now);
                     traversable_changed.push(n as u32);
                 }
             });
             let now = is_free(c, p_free) && obstacle_counts.is_clear(flat);
-            if traversable[flat] != now {
-                traversable[flat] = now;
+            if traversable.get(flat) != now {
+                traversable.set(flat, now);
                 traversable_changed.push(flat as u32);
             }
         }
@@ -233,13 +227,13 @@ impl TraversabilityMap {
     }
 
     /// Traversability of every cell, by flat index.
-    pub fn traversable(&self) -> &[bool] {
+    pub fn traversable(&self) -> &CellBits {
         &self.traversable
     }
 
     /// Whether cell `flat` is traversable (`false` outside the grid).
     pub fn is_traversable(&self, flat: usize) -> bool {
-        self.traversable.get(flat).copied().unwrap_or(false)
+        self.traversable.get(flat)
     }
 
     /// Distance in metres from the centre of cell `flat` to the centre of the nearest obstacle
@@ -425,7 +419,7 @@ mod tests {
         }
         let mut map = TraversabilityMap::default();
         map.compute(&grid, &TraversabilityParams::default());
-        let t: Vec<bool> = map.traversable().to_vec();
+        let t: Vec<bool> = map.traversable().to_bools();
         // Exactly 6 cells (0.30 m) from the obstacle is enough.
         assert_eq!(t, [false, false, false, false, false, false, true, true, true, true]);
         map.refresh_clearance(&grid);
@@ -464,7 +458,7 @@ mod window_tests {
                 grid.set(y * 60 + x, counts);
             }
             map.compute(&grid, &params);
-            let by_counts = map.traversable().to_vec();
+            let by_counts = map.traversable().to_bools();
             // The path a clearance too large for the obstacle counts takes.
             map.traversable_from_distance_transform(&grid, 9.0);
             let obstacle: Vec<bool> =

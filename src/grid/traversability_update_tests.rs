@@ -82,7 +82,7 @@ fn updates_equal_full_computation_on_random_scans_retractions_and_overrides() {
                     );
                 }
             }
-            let was: Vec<bool> = incremental.traversable().to_vec();
+            let was: Vec<bool> = incremental.traversable().to_bools();
             let mut traversable_changed = Vec::new();
             let whole = if round == 0 || !listed {
                 incremental.compute(&grid, params);

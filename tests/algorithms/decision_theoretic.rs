@@ -241,7 +241,7 @@ fn pruning_never_changes_the_choice_on_partial_cave_maps() {
         let robot_flat = g.flat_index(g.cell_of(pose.position())).expect("robot in the map");
         let mut traversability = TraversabilityMap::default();
         traversability.compute(&grid, &TraversabilityParams::default());
-        let mut passable = traversability.traversable().to_vec();
+        let mut passable = traversability.traversable().to_bools();
         passable[robot_flat] = true;
         let mut reachability = ReachabilityMap::default();
         reachability.compute(g.width as usize, g.height as usize, &passable, robot_flat);

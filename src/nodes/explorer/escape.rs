@@ -71,7 +71,7 @@ impl ExplorerNode {
     /// so a plan does not copy the whole map (issue 16).
     fn fill_passable(&mut self, robot_flat: usize, tick: Tick) {
         if std::mem::take(&mut self.passable_whole) {
-            self.passable.copy_from_slice(self.traversability.traversable());
+            self.passable.copy_from(self.traversability.traversable());
             self.connected_stale = true;
         } else {
             for i in 0..self.traversable_changes.len() {
@@ -86,7 +86,7 @@ impl ExplorerNode {
         overlay.clear();
         self.passable_overlay = overlay;
         debug_assert!(
-            self.passable == self.traversability.traversable(),
+            self.passable == *self.traversability.traversable(),
             "passable cells out of step with traversability"
         );
         let bumped: Vec<usize> = self.stuck.bumped_cells(tick).collect();
@@ -94,7 +94,7 @@ impl ExplorerNode {
             self.set_passable(flat, false);
             self.passable_overlay.push(flat as u32);
         }
-        if self.passable[robot_flat] {
+        if self.passable.get(robot_flat) {
             return;
         }
         // First where the footprint fits; if that region never meets traversable space, any
@@ -108,8 +108,8 @@ impl ExplorerNode {
 
     /// Writes one passable cell, noting it for the reachable set's update if it changed.
     fn set_passable(&mut self, flat: usize, passable: bool) {
-        if self.passable[flat] != passable {
-            self.passable[flat] = passable;
+        if self.passable.get(flat) != passable {
+            self.passable.set(flat, passable);
             self.passable_changed.push(flat as u32);
         }
     }

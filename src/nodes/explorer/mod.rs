@@ -9,8 +9,8 @@ mod recovery;
 use super::rng_stream;
 use crate::geometry::{Pose2, WorldPoint};
 use crate::grid::{
-    CellIndex, CellMarks, ChunkedCells, ClassChanges, ConnectedCells, FrontierCandidates, GridGeometry,
-    ReachabilityMap, ReflectionGrid, TraversabilityMap, TraversabilityParams,
+    CellBits, CellIndex, CellMarks, ChunkedCells, ClassChanges, ConnectedCells, FrontierCandidates,
+    GridGeometry, ReachabilityMap, ReflectionGrid, TraversabilityMap, TraversabilityParams,
 };
 use crate::mapping::MapReplica;
 use crate::message::{
@@ -102,7 +102,7 @@ pub struct ExplorerNode {
     /// Traversable cells with an unknown neighbour, reachable or not.
     candidates: FrontierCandidates,
     /// Traversable cells, less the bump marks, plus an escape region: where the path search goes.
-    passable: Vec<bool>,
+    passable: CellBits,
     /// The cells where `passable` differs from traversability (bump marks, escape region).
     passable_overlay: Vec<u32>,
     /// `passable` must be copied whole from traversability (which was computed whole).
@@ -152,7 +152,7 @@ impl ExplorerNode {
             class_changes: Vec::new(),
             traversable_changes: Vec::new(),
             candidates: FrontierCandidates::default(),
-            passable: vec![false; n],
+            passable: CellBits::new(n),
             passable_overlay: Vec::new(),
             passable_whole: true,
             passable_changed: Vec::new(),
