@@ -21,6 +21,7 @@
 
 mod cell;
 mod cell_bits;
+mod cell_counts;
 mod cell_marks;
 mod chunked_cells;
 mod class_journal;
@@ -44,6 +45,7 @@ mod traversability_update_tests;
 
 pub use cell::{CellIndex, NEIGHBOURS_8};
 pub use cell_bits::{CellBits, CellSet};
+pub use cell_counts::{CellCounts, CountCells};
 pub use cell_marks::CellMarks;
 pub use chunked_cells::{CHUNK_CELLS, ChunkedCells};
 pub use class_journal::ClassChanges;
@@ -56,6 +58,6 @@ pub use frontier_candidates::FrontierCandidates;
 pub use geometry::GridGeometry;
 pub use raytrace::{CellCrossing, traverse_segment};
 pub use reachability::ReachabilityMap;
-pub use reflection::{CellCounts, ReflectionGrid, UNKNOWN_PROBABILITY};
+pub use reflection::{ReflectionGrid, UNKNOWN_PROBABILITY};
 pub use set_bits::set_bits;
 pub use traversability::{D_MAX_DEFAULT_M, P_FREE_DEFAULT, TraversabilityMap, TraversabilityParams, Window};

@@ -2,10 +2,10 @@
 //! reflected in it (`#hits`) and the beams that passed through it (`#misses`); its reflection
 //! probability is `#hits / (#hits + #misses)`, with the prior 0.5 for cells never observed.
 
+use super::cell_counts::{CellCounts, CountCells};
 use super::class_journal::{ClassChanges, ClassJournal};
-use super::{ChunkedCells, GridGeometry, NEIGHBOURS_8, traverse_segment};
+use super::{GridGeometry, NEIGHBOURS_8, traverse_segment};
 use crate::geometry::WorldPoint;
-use serde::{Deserialize, Serialize};
 use std::ops::ControlFlow;
 
 /// The reflection probability of a cell that no beam has touched (the paper's prior, sec. 2.1).
@@ -15,41 +15,15 @@ pub const UNKNOWN_PROBABILITY: f32 = 0.5;
 /// (already in order) instead of sorting the change list.
 const SCAN_INSTEAD_OF_SORT_DIVISOR: usize = 16;
 
-/// Beam counts of one cell. Both counts saturate at `u32::MAX`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-pub struct CellCounts {
-    /// Beams reflected in this cell.
-    pub hits: u32,
-    /// Beams that passed through this cell without being reflected.
-    pub misses: u32,
-}
-
-impl CellCounts {
-    /// No beam has touched the cell.
-    pub fn is_unknown(self) -> bool {
-        self.hits == 0 && self.misses == 0
-    }
-
-    /// `hits / (hits + misses)`, or [`UNKNOWN_PROBABILITY`] when the cell is unknown.
-    pub fn probability(self) -> f32 {
-        if self.is_unknown() {
-            UNKNOWN_PROBABILITY
-        } else {
-            let hits = f64::from(self.hits);
-            (hits / (hits + f64::from(self.misses))) as f32
-        }
-    }
-}
-
 /// The reflection grid: [`CellCounts`] over a [`GridGeometry`] (flat index `y · width + x`), held
-/// in [`ChunkedCells`] so that the cells no beam has reached take no memory,
+/// in [`CountCells`] so that the cells no beam has reached take no memory,
 /// with an O(1) count of observed cells and a record of the cells changed since the last
 /// [`ReflectionGrid::take_changes`]. Grids are limited to `u32::MAX` cells (flat indices are sent
 /// as `u32`).
 #[derive(Debug, Clone)]
 pub struct ReflectionGrid {
     geometry: GridGeometry,
-    counts: ChunkedCells<CellCounts>,
+    counts: CountCells,
     /// One bit per cell, set while the cell is observed (not unknown): a dense copy of what
     /// [`CellCounts::is_unknown`] says, 1 bit instead of 8 bytes, for the neighbour tests.
     known: Vec<u64>,
@@ -70,7 +44,7 @@ impl ReflectionGrid {
     pub fn new(geometry: GridGeometry) -> Self {
         Self {
             geometry,
-            counts: ChunkedCells::new(geometry.len(), CellCounts::default()),
+            counts: CountCells::new(geometry.len()),
             known: vec![0; geometry.len().div_ceil(64)],
             observed_cells: 0,
             changed_mark: Vec::new(),
@@ -115,7 +89,7 @@ impl ReflectionGrid {
     }
 
     /// All counts, by flat index.
-    pub fn counts(&self) -> &ChunkedCells<CellCounts> {
+    pub fn counts(&self) -> &CountCells {
         &self.counts
     }
 
@@ -132,7 +106,7 @@ impl ReflectionGrid {
             return false;
         };
         if old != counts {
-            self.counts[flat] = counts;
+            self.counts.set(flat, counts);
             match (old.is_unknown(), counts.is_unknown()) {
                 (true, false) => {
                     self.observed_cells += 1;
@@ -346,38 +320,27 @@ impl ReflectionGrid {
     /// One more hit or miss on an in-grid cell (with `RETRACT`, one fewer).
     #[inline(always)]
     fn add_observation<const RETRACT: bool>(&mut self, flat: usize, hit: bool) {
-        let cell = &mut self.counts[flat];
-        if RETRACT {
-            let was_unknown = cell.is_unknown();
-            if hit {
-                cell.hits = cell.hits.saturating_sub(1);
-            } else {
-                cell.misses = cell.misses.saturating_sub(1);
-            }
-            let class_may_change = hit || cell.hits > 0 || cell.is_unknown();
+        let (old, cell) = self.counts.update(flat, |cell| {
+            let count = if hit { &mut cell.hits } else { &mut cell.misses };
+            *count = if RETRACT { count.saturating_sub(1) } else { count.saturating_add(1) };
+        });
+        let was_unknown = old.is_unknown();
+        let class_may_change = if RETRACT {
             if !was_unknown && cell.is_unknown() {
                 self.observed_cells -= 1;
                 self.mark_known(flat, false);
             }
-            if class_may_change && let Some(journal) = &mut self.class_journal {
-                journal.note(flat);
-            }
+            hit || cell.hits > 0 || cell.is_unknown()
         } else {
-            let was_unknown = cell.is_unknown();
-            if hit {
-                cell.hits = cell.hits.saturating_add(1);
-            } else {
-                cell.misses = cell.misses.saturating_add(1);
-            }
-            // A miss on a known cell without hits keeps its probability at 0: no class change.
-            let class_may_change = was_unknown || cell.hits > 0;
             if was_unknown {
                 self.observed_cells += 1;
                 self.mark_known(flat, true);
             }
-            if class_may_change && let Some(journal) = &mut self.class_journal {
-                journal.note(flat);
-            }
+            // A miss on a known cell without hits keeps its probability at 0: no class change.
+            was_unknown || cell.hits > 0
+        };
+        if class_may_change && let Some(journal) = &mut self.class_journal {
+            journal.note(flat);
         }
         self.record_change(flat);
     }

@@ -2,7 +2,7 @@
 //! traversal against the generic one, retraction, and the dense known bits against the counts.
 
 use super::reflection::*;
-use super::{GridGeometry, NEIGHBOURS_8};
+use super::{CellCounts, GridGeometry, NEIGHBOURS_8};
 use crate::geometry::WorldPoint;
 use rand::{Rng, SeedableRng};
 

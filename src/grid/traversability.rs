@@ -92,7 +92,7 @@ impl TraversabilityMap {
             for wy in 0..window.height {
                 let row = (window.y0 + wy) * width + window.x0;
                 for (flat, c) in (row..).zip(counts.range(row..row + window.width)) {
-                    traversable.set(flat, is_free(*c, p_free) && near.is_clear(flat));
+                    traversable.set(flat, is_free(c, p_free) && near.is_clear(flat));
                 }
             }
             return;
@@ -112,7 +112,7 @@ impl TraversabilityMap {
             let row = (window.y0 + wy) * width + window.x0;
             let d_row = &distances[wy * window.width..(wy + 1) * window.width];
             for ((flat, c), &d_sq_cells) in (row..).zip(counts.range(row..row + window.width)).zip(d_row) {
-                self.traversable.set(flat, is_free(*c, p_free) && d_sq_cells >= threshold_sq_cells);
+                self.traversable.set(flat, is_free(c, p_free) && d_sq_cells >= threshold_sq_cells);
             }
         }
     }
@@ -201,7 +201,7 @@ impl TraversabilityMap {
         let to_flat =
             |i: usize| (window.y0 + i / window.width.max(1)) * width + window.x0 + i % window.width.max(1);
         self.distance_transform
-            .compute(window.width, window.height, |i| is_obstacle(counts[to_flat(i)], p_free));
+            .compute(window.width, window.height, |i| is_obstacle(counts.at(to_flat(i)), p_free));
         self.distance_transform_fresh = true;
     }
 
@@ -217,7 +217,7 @@ impl TraversabilityMap {
         let (window, p_free) = (self.window, self.p_free);
         for wy in 0..window.height {
             let row = (window.y0 + wy) * width + window.x0;
-            for (i, &c) in grid.counts().range(row..row + window.width).enumerate() {
+            for (i, c) in grid.counts().range(row..row + window.width).enumerate() {
                 if is_obstacle(c, p_free) {
                     counts.set_obstacle(row + i, true, |_| {});
                 }

@@ -43,7 +43,7 @@ fn updates_equal_full_computation_on_random_scans_retractions_and_overrides() {
         let mut beams: Vec<(WorldPoint, WorldPoint, bool)> = Vec::new();
         let mut full_computations = 0;
         for round in 0..40 {
-            let before: Vec<u8> = grid.counts().iter().map(|&c| class(c, params.p_free)).collect();
+            let before: Vec<u8> = grid.counts().iter().map(|c| class(c, params.p_free)).collect();
             if round % 13 == 12 {
                 // As a rebase starts: every observed cell back to unknown, more than the journal
                 // lists.

@@ -22,7 +22,7 @@ pub const YAML_FREE_THRESH: f64 = 0.196;
 pub fn map_pgm(map: &ReflectionGrid, p_free: f32) -> Vec<u8> {
     let counts = map.counts();
     grid_pgm(map.geometry(), |flat| {
-        let c = counts[flat];
+        let c = counts.at(flat);
         if c.is_unknown() {
             PGM_UNKNOWN
         } else if c.probability() > p_free {

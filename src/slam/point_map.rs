@@ -54,19 +54,12 @@ pub struct PointMap {
     buckets_match_lookup: bool,
     lookup: GridGeometry,
     lookup_radius_m: f64,
-    /// Per lookup cell, the stored point nearest to its centre within the lookup radius;
-    /// chunked, so cells far from every stored point cost nothing.
-    nearest: ChunkedCells<Nearest>,
+    /// Per lookup cell, the stored point nearest to its centre within the lookup radius
+    /// ([`NONE`] for none); chunked, so cells far from every stored point cost nothing. Its
+    /// distance is not kept: [`Self::stamp`] computes it again from the point, bit for bit.
+    nearest: ChunkedCells<u32>,
     /// Stored points within this distance of a point estimate its normal.
     normal_radius_m: f64,
-}
-
-/// A lookup cell's nearest stored point ([`NONE`] for none) and its squared distance from the
-/// cell's centre (m², `+inf` for none).
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Nearest {
-    index: u32,
-    d2: f32,
 }
 
 /// A stored point in the order of insertion, with the link of its bucket's list (newest first).
@@ -136,7 +129,7 @@ impl PointMap {
                 && buckets.resolution_m.to_bits() == geometry.resolution_m.to_bits(),
             lookup: geometry,
             lookup_radius_m,
-            nearest: ChunkedCells::new(geometry.len(), Nearest { index: NONE, d2: f32::INFINITY }),
+            nearest: ChunkedCells::new(geometry.len(), NONE),
             normal_radius_m: super::NORMAL_RADIUS_DEFAULT_M,
         }
     }
@@ -219,7 +212,7 @@ impl PointMap {
         // Both in [0, width or height), below 2³²: the u32 conversion truncates alike and is
         // cheaper than the usize one.
         let (x, y) = (fx as u32 as usize, fy as u32 as usize);
-        let n = self.nearest[y * g.width as usize + x].index;
+        let n = self.nearest[y * g.width as usize + x];
         (n != NONE).then_some(((x, y), n))
     }
 
@@ -375,8 +368,17 @@ impl PointMap {
                 }
                 let i = row + x as usize;
                 let d2 = d2 as f32;
-                if d2 < self.nearest[i].d2 {
-                    self.nearest[i] = Nearest { index, d2 };
+                // The cell's current point's squared distance, as computed when it was stamped.
+                let current = self.nearest[i];
+                let current_d2 = match self.stored.get(current as usize) {
+                    Some(q) => {
+                        let (qx, qy) = (cx - q.point_in_map.x_m, cy - q.point_in_map.y_m);
+                        (qx * qx + qy * qy) as f32
+                    }
+                    None => f32::INFINITY,
+                };
+                if d2 < current_d2 {
+                    self.nearest[i] = index;
                 }
             }
         }

@@ -23,5 +23,5 @@ pub fn cell_entropy_nats(counts: CellCounts) -> f64 {
 /// Entropy in nats of the whole grid, `Σ` [`cell_entropy_nats`] (O(cells): for tests and
 /// diagnostics, not for the strategy).
 pub fn map_entropy_nats(grid: &ReflectionGrid) -> f64 {
-    grid.counts().iter().map(|&c| cell_entropy_nats(c)).sum()
+    grid.counts().iter().map(cell_entropy_nats).sum()
 }

@@ -76,7 +76,7 @@ impl GainScratch {
             for y in y0..=y1 {
                 let src = counts.range(y * w + x0..y * w + x1 + 1);
                 let dst = &mut cells[(y + 1) * pw + x0 + 1..=(y + 1) * pw + x1 + 1];
-                for (d, &c) in dst.iter_mut().zip(src) {
+                for (d, c) in dst.iter_mut().zip(src) {
                     *d = class_of(c);
                 }
             }
@@ -338,7 +338,7 @@ impl<'a> ScanSimulator<'a> {
             .iter()
             .map(|t| {
                 let padded = t.padded as usize;
-                let before = counts[(padded / pw - 1) * w + padded % pw - 1];
+                let before = counts.at((padded / pw - 1) * w + padded % pw - 1);
                 let after = CellCounts {
                     hits: before.hits.saturating_add(t.add_hits),
                     misses: before.misses.saturating_add(t.add_misses),
