@@ -54,12 +54,12 @@ fn main() {
                 let gt = decode_image(&gt_bytes).expect("ground truth decodes");
                 let g = world.geometry();
                 let (w, h) = (g.width as usize, g.height as usize);
+                let free = world.free_mask().to_bools();
                 let mut times = Vec::new();
                 let mut last = None;
                 for _ in 0..3 {
                     let t0 = Instant::now();
-                    let seg =
-                        segment(world.free_mask(), w, h, g.resolution_m, &SegmentationParams::default());
+                    let seg = segment(&free, w, h, g.resolution_m, &SegmentationParams::default());
                     times.push(t0.elapsed().as_secs_f64() * 1e3);
                     last = Some(seg);
                 }

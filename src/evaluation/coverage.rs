@@ -2,7 +2,7 @@
 //! map's coverage: the fraction of them it has observed (in the world frame or, aligned, in another).
 
 use crate::geometry::WorldPoint;
-use crate::grid::{DistanceTransform, GridGeometry, ReflectionGrid, set_bits};
+use crate::grid::{CellBits, DistanceTransform, GridGeometry, ReflectionGrid, set_bits};
 use crate::world::{World, clearance_sq_cells};
 use std::sync::OnceLock;
 
@@ -15,15 +15,27 @@ pub struct CoverageReference {
     cells: Vec<u64>,
     cell_count: usize,
     world_geometry: GridGeometry,
-    /// For the map geometry [`Self::coverage`] was first asked about: the map flat index of each
-    /// reference cell's centre ([`OUTSIDE_MAP`] outside the map), ascending, so that the coverage
-    /// sampled through a trial costs one lookup per reference cell in the map's observed box
-    /// (each of its rows is one range of this list), not per reference cell. A trial's map
-    /// geometry is fixed.
-    in_map: OnceLock<(GridGeometry, Vec<u32>)>,
+    /// For the map geometry [`Self::coverage`] was first asked about: the map cells of the
+    /// reference cells' centres, so that the coverage sampled through a trial costs only the
+    /// map's observed box, not a lookup per reference cell. A trial's map geometry is fixed.
+    in_map: OnceLock<(GridGeometry, InMap)>,
 }
 
-/// `in_map` entry of a reference cell whose centre lies outside the map.
+/// The map cells of the reference cells' centres, for one map geometry.
+#[derive(Debug, PartialEq)]
+enum InMap {
+    /// One bit per map cell, set where a reference cell's centre lies, when no two reference
+    /// cells share a map cell and every one lies in the map (a map of the world's resolution,
+    /// aligned with it: the usual case): the coverage is then the count of these map cells that
+    /// are observed, a popcount over the observed box (0.6 MB on `ipa_office_g` where the
+    /// indices below cost 4.7 MB).
+    Bits(CellBits),
+    /// Otherwise the map flat index of each reference cell's centre ([`OUTSIDE_MAP`] outside
+    /// the map), ascending: each row of the observed box is one range of this list.
+    Sorted(Vec<u32>),
+}
+
+/// `InMap::Sorted` entry of a reference cell whose centre lies outside the map.
 const OUTSIDE_MAP: u32 = u32::MAX;
 
 impl CoverageReference {
@@ -99,15 +111,42 @@ impl CoverageReference {
         self.in_map_of(g);
     }
 
-    fn in_map_of(&self, g: &GridGeometry) -> &(GridGeometry, Vec<u32>) {
-        self.in_map.get_or_init(|| {
-            let world = &self.world_geometry;
-            let flat = |i: u32| g.flat_index(g.cell_of(world.center_of(world.cell_at(i as usize))));
-            let mut in_map: Vec<u32> = Vec::with_capacity(self.cell_count);
-            in_map.extend(self.reference_cells().map(|i| flat(i).map_or(OUTSIDE_MAP, |f| f as u32)));
-            in_map.sort_unstable();
-            (*g, in_map)
-        })
+    fn in_map_of(&self, g: &GridGeometry) -> &(GridGeometry, InMap) {
+        self.in_map.get_or_init(|| (*g, self.map_cells(g)))
+    }
+
+    /// The map flat index (in a map of geometry `g`) of the centre of world cell `i`.
+    fn map_flat_of(&self, g: &GridGeometry, i: u32) -> Option<usize> {
+        let world = &self.world_geometry;
+        g.flat_index(g.cell_of(world.center_of(world.cell_at(i as usize))))
+    }
+
+    /// [`InMap::Bits`] if the reference cells fall into distinct cells of the map, all inside
+    /// it; [`InMap::Sorted`] otherwise.
+    fn map_cells(&self, g: &GridGeometry) -> InMap {
+        if g.len() <= OUTSIDE_MAP as usize {
+            let mut bits = CellBits::new(g.len());
+            let injective = self.reference_cells().all(|i| match self.map_flat_of(g, i) {
+                Some(f) if !bits.get(f) => {
+                    bits.set(f, true);
+                    true
+                }
+                _ => false,
+            });
+            if injective {
+                return InMap::Bits(bits);
+            }
+        }
+        InMap::Sorted(self.sorted_map_cells(g))
+    }
+
+    /// The [`InMap::Sorted`] list of a map of geometry `g`.
+    fn sorted_map_cells(&self, g: &GridGeometry) -> Vec<u32> {
+        let mut in_map: Vec<u32> = Vec::with_capacity(self.cell_count);
+        in_map
+            .extend(self.reference_cells().map(|i| self.map_flat_of(g, i).map_or(OUTSIDE_MAP, |f| f as u32)));
+        in_map.sort_unstable();
+        in_map
     }
 
     /// The fraction of reference cells whose centre lies in an observed cell of `map`.
@@ -117,16 +156,30 @@ impl CoverageReference {
         if cached != g || self.cell_count == 0 {
             return self.coverage_in(map, |p| p);
         }
+        self.coverage_by(in_map, map)
+    }
+
+    /// [`Self::coverage`] of `map`, whose geometry `in_map` was made for.
+    fn coverage_by(&self, in_map: &InMap, map: &ReflectionGrid) -> f64 {
         // Only cells in the observed box can be observed.
         let Some((x0, y0, x1, y1)) = map.observed_bounds() else { return 0.0 };
-        let width = g.width as usize;
-        let mut observed = 0;
-        for y in y0..=y1 {
-            let (first, last) = ((y * width + x0) as u32, (y * width + x1) as u32);
-            let from = in_map.partition_point(|&f| f < first);
-            let to = in_map.partition_point(|&f| f <= last);
-            observed += in_map[from..to].iter().filter(|&&f| !map.is_unknown(f as usize)).count();
-        }
+        let width = map.geometry().width as usize;
+        let observed = match in_map {
+            // Each reference bit is one reference cell: count them observed, row by row of the box.
+            InMap::Bits(bits) => (y0..=y1)
+                .map(|y| common_ones(bits.words(), map.known_words(), y * width + x0, y * width + x1))
+                .sum(),
+            InMap::Sorted(in_map) => {
+                let mut observed = 0;
+                for y in y0..=y1 {
+                    let (first, last) = ((y * width + x0) as u32, (y * width + x1) as u32);
+                    let from = in_map.partition_point(|&f| f < first);
+                    let to = in_map.partition_point(|&f| f <= last);
+                    observed += in_map[from..to].iter().filter(|&&f| !map.is_unknown(f as usize)).count();
+                }
+                observed
+            }
+        };
         observed as f64 / self.cell_count as f64
     }
 
@@ -147,6 +200,23 @@ impl CoverageReference {
     }
 }
 
+/// How many bits `first..=last` are set in both `a` and `b` (bit `i % 64` of word `i / 64`).
+fn common_ones(a: &[u64], b: &[u64], first: usize, last: usize) -> usize {
+    let (first_word, last_word) = (first >> 6, last >> 6);
+    (first_word..=last_word)
+        .map(|word| {
+            let mut common = a[word] & b[word];
+            if word == first_word {
+                common &= !0u64 << (first & 63);
+            }
+            if word == last_word {
+                common &= !0u64 >> (63 - (last & 63));
+            }
+            common.count_ones() as usize
+        })
+        .sum()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -154,7 +224,7 @@ mod tests {
     use crate::world::FreeRule;
 
     /// A 10 × 10-cell room of 0.1 m cells, walled on its border (P2 PGM: 0 wall, 254 free).
-    fn room() -> World {
+    pub(super) fn room() -> World {
         let mut pgm = String::from("P2\n10 10\n255\n");
         for y in 0..10 {
             for x in 0..10 {
@@ -221,6 +291,68 @@ mod tests {
                         "{prepared_for:?}"
                     );
                 }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod bits_tests {
+    use super::*;
+    use crate::grid::CellCounts;
+    use rand::{Rng, SeedableRng};
+
+    /// The reference bits count exactly what the sorted map indices count: on maps of the
+    /// world's cells, finer and shifted, and with rows of 67 cells that straddle 64-bit words
+    /// (taking the bits); on a coarser map (two reference cells per map cell) and a map too small
+    /// for the reference (both falling back to the indices); with cells observed and then
+    /// set back to unknown.
+    #[test]
+    fn map_bits_count_what_the_sorted_indices_count() {
+        let world = tests::room();
+        let reference = CoverageReference::new(&world, WorldPoint::new(0.55, 0.55), 0.15);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(38);
+        for (origin, resolution_m, (w, h), bits_expected) in [
+            ((0.0, 0.0), 0.1, (10, 10), true),
+            ((-0.12, 0.03), 0.05, (31, 30), true),
+            ((-3.0, 0.0), 0.1, (67, 12), true),
+            ((-0.33, 0.07), 0.2, (7, 7), false),
+            ((0.0, 0.0), 0.1, (5, 10), false),
+        ] {
+            let g = GridGeometry::new(WorldPoint::new(origin.0, origin.1), resolution_m, w, h);
+            let chosen = reference.map_cells(&g);
+            assert_eq!(matches!(chosen, InMap::Bits(_)), bits_expected, "{g:?}");
+            let sorted = InMap::Sorted(reference.sorted_map_cells(&g));
+            if let InMap::Bits(bits) = &chosen {
+                assert_eq!(bits.count_ones(), reference.cell_count(), "one map cell per reference cell");
+            }
+            let mut map = ReflectionGrid::new(g);
+            for round in 0..40 {
+                for _ in 0..rng.random_range(1..8) {
+                    let counts = if round % 5 == 4 {
+                        CellCounts::default()
+                    } else {
+                        CellCounts { hits: 0, misses: 1 }
+                    };
+                    map.set(rng.random_range(0..g.len()), counts);
+                }
+                let by_sorted = reference.coverage_by(&sorted, &map);
+                assert_eq!(reference.coverage_by(&chosen, &map).to_bits(), by_sorted.to_bits(), "{g:?}");
+                assert_eq!(by_sorted.to_bits(), reference.coverage_in(&map, |p| p).to_bits(), "{g:?}");
+            }
+        }
+    }
+
+    /// The masked popcount of a range of bits is the count of the bits one by one.
+    #[test]
+    fn common_ones_counts_the_range_bit_by_bit() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let (a, b): (Vec<u64>, Vec<u64>) = (0..4).map(|_| (rng.random::<u64>(), rng.random::<u64>())).unzip();
+        let bit = |words: &[u64], i: usize| words[i >> 6] >> (i & 63) & 1 == 1;
+        for first in 0..256 {
+            for last in (first..256).step_by(7).chain([first, 255]) {
+                let expected = (first..=last).filter(|&i| bit(&a, i) && bit(&b, i)).count();
+                assert_eq!(common_ones(&a, &b, first, last), expected, "{first}..={last}");
             }
         }
     }

@@ -1,7 +1,7 @@
-//! [`CellBits`]: one bit per grid cell by flat index (traversable, passable: 1 bit where a `bool`
-//! takes 8, 0.6 MB instead of 4.9 MB on the 4.9 million cells of `ipa_office_g`), and
-//! [`CellSet`], what the path search and the flood fill read of the cells they may enter: a
-//! [`CellBits`] or a `[bool]`.
+//! [`CellBits`]: one bit per grid cell by flat index (traversable, passable, the world's free
+//! cells, the coverage reference in the map: 1 bit where a `bool` takes 8, 0.6 MB instead of
+//! 4.9 MB on the 4.9 million cells of `ipa_office_g`), and [`CellSet`], what the path search
+//! and the flood fill read of the cells they may enter: a [`CellBits`] or a `[bool]`.
 
 /// A set of cells by flat index, as the searches read it.
 pub trait CellSet {
@@ -100,6 +100,31 @@ impl CellBits {
     pub fn to_bools(&self) -> Vec<bool> {
         (0..self.len).map(|flat| self.get(flat)).collect()
     }
+
+    /// The cells `flat` with `cells[flat]` in the set, over `cells.len()` cells.
+    pub fn from_bools(cells: &[bool]) -> Self {
+        let mut words = vec![0u64; cells.len().div_ceil(64)];
+        for (word, chunk) in words.iter_mut().zip(cells.chunks(64)) {
+            *word = chunk.iter().enumerate().fold(0, |acc, (bit, &member)| acc | u64::from(member) << bit);
+        }
+        Self { words, len: cells.len() }
+    }
+
+    /// How many cells are in the set.
+    pub fn count_ones(&self) -> usize {
+        self.words.iter().map(|w| w.count_ones() as usize).sum()
+    }
+
+    /// The cells in the set, ascending.
+    pub fn ones(&self) -> impl Iterator<Item = u32> + '_ {
+        super::set_bits(&self.words)
+    }
+
+    /// The bits as 64-bit words: bit `flat % 64` of word `flat / 64` is cell `flat` (the bits
+    /// past the last cell are 0).
+    pub fn words(&self) -> &[u64] {
+        &self.words
+    }
 }
 
 impl CellSet for CellBits {
@@ -135,6 +160,24 @@ mod tests {
         copy.reset(130);
         assert_eq!(copy, CellBits::new(130));
         assert!(CellSet::includes(expected.as_slice(), 64) && !CellSet::includes(expected.as_slice(), 63));
+    }
+
+    #[test]
+    fn from_bools_holds_the_same_cells_as_setting_them_one_by_one() {
+        for len in [0, 1, 63, 64, 65, 130] {
+            let cells: Vec<bool> = (0..len).map(|f| f % 3 == 0 || f == 64).collect();
+            let mut by_set = CellBits::new(len);
+            for (flat, &member) in cells.iter().enumerate() {
+                by_set.set(flat, member);
+            }
+            let bits = CellBits::from_bools(&cells);
+            assert_eq!(bits, by_set, "{len} cells");
+            assert_eq!(bits.to_bools(), cells);
+            assert_eq!(bits.count_ones(), cells.iter().filter(|&&m| m).count());
+            let ones: Vec<u32> = (0..len as u32).filter(|&f| cells[f as usize]).collect();
+            assert_eq!(bits.ones().collect::<Vec<_>>(), ones);
+            assert_eq!(bits.words().len(), len.div_ceil(64));
+        }
     }
 
     #[test]

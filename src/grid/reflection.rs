@@ -151,6 +151,12 @@ impl ReflectionGrid {
         self.observed_cells = 0;
     }
 
+    /// One bit per cell, set while the cell is observed: bit `flat % 64` of word `flat / 64` is
+    /// `!self.is_unknown(flat)` (the bits past the last cell are 0).
+    pub fn known_words(&self) -> &[u64] {
+        &self.known
+    }
+
     /// Whether cell `flat` is unknown (also `true` outside the grid).
     pub fn is_unknown(&self, flat: usize) -> bool {
         flat >= self.counts.len() || !self.is_known(flat)

@@ -110,7 +110,7 @@ fn run_segmentation(world: &World) -> (Segmentation, f64) {
     let g = world.geometry();
     let started = Instant::now();
     let seg = segment(
-        world.free_mask(),
+        &world.free_mask().to_bools(),
         g.width as usize,
         g.height as usize,
         g.resolution_m,
@@ -224,7 +224,7 @@ fn segments_file<'a>(
         height: seg.height,
         resolution_m: g.resolution_m,
         free_rule: rule_name(rule),
-        free_cells: s.world.free_mask().iter().filter(|&&f| f).count(),
+        free_cells: s.world.free_cell_count(),
         segment_count: seg.segment_count,
         segments,
         critical_points,
@@ -263,7 +263,8 @@ pub fn write_map_segmentation(
     let render =
         |name, r: Result<Vec<u8>, RenderError>| r.map_err(|source| SegmentRunError::Render { name, source });
     let segments_png = render(SEGMENTS_PNG_FILE, render_segments_png(&s.segmentation))?;
-    let voronoi_png = render(VORONOI_PNG_FILE, render_voronoi_png(&s.segmentation, s.world.free_mask()))?;
+    let voronoi_png =
+        render(VORONOI_PNG_FILE, render_voronoi_png(&s.segmentation, &s.world.free_mask().to_bools()))?;
     let written = [
         write(SEGMENTS_PNG_FILE, &segments_png)?,
         write(VORONOI_PNG_FILE, &voronoi_png)?,

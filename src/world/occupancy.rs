@@ -3,7 +3,7 @@
 use super::image::{GreyImage, ImageError, decode_image};
 use super::map_yaml::{MapSpec, MapYamlError};
 use crate::geometry::WorldPoint;
-use crate::grid::{CellIndex, GridGeometry};
+use crate::grid::{CellBits, CellIndex, GridGeometry};
 use std::path::{Path, PathBuf};
 
 /// How grey values become free space.
@@ -71,8 +71,9 @@ pub enum WorldError {
 pub struct World {
     name: String,
     geometry: GridGeometry,
-    /// Grid order, `geometry.len()` entries.
-    free: Vec<bool>,
+    /// Grid order, `geometry.len()` cells, one bit each (a `bool` per cell cost 4.7 MB on the
+    /// 4.7 million cells of `ipa_office_g`; the bits 0.6 MB).
+    free: CellBits,
     /// For the ray caster: per cell, the chessboard distance in cells to the nearest obstacle
     /// (0 = obstacle, capped at 255), with a one-cell obstacle border, `(width + 2) × (height + 2)`
     /// (the border stops every ray, so the caster needs no bounds checks).
@@ -138,6 +139,7 @@ impl World {
         let (w, h) = (geometry.width as usize, geometry.height as usize);
         let ray_map = super::raycast::padded_chessboard_distance(&free, w, h);
         let free_count = free.iter().filter(|&&f| f).count();
+        let free = CellBits::from_bools(&free);
         Ok(World { name: name.to_string(), geometry, free, ray_map, free_count })
     }
 
@@ -185,12 +187,12 @@ impl World {
 
     /// Whether `cell` is free; false outside the image.
     pub fn is_free(&self, cell: CellIndex) -> bool {
-        self.geometry.flat_index(cell).is_some_and(|i| self.free[i])
+        self.geometry.flat_index(cell).is_some_and(|i| self.free.get(i))
     }
 
     /// Whether the cell with flat index `flat` is free; false past the end.
     pub fn is_free_flat(&self, flat: usize) -> bool {
-        self.free.get(flat).copied().unwrap_or(false)
+        self.free.get(flat)
     }
 
     /// Whether the cell containing `point` is free; false outside the image or for NaN.
@@ -198,8 +200,8 @@ impl World {
         point.is_finite() && self.is_free(self.geometry.cell_of(point))
     }
 
-    /// The free mask in grid order (flat index `y · width + x`).
-    pub fn free_mask(&self) -> &[bool] {
+    /// The free mask in grid order (flat index `y · width + x`), one bit per cell.
+    pub fn free_mask(&self) -> &CellBits {
         &self.free
     }
 
@@ -238,7 +240,7 @@ mod tests {
         assert!(w.is_free(CellIndex::new(1, 1)));
         assert!(!w.is_free(CellIndex::new(-1, 0)) && !w.is_free(CellIndex::new(3, 0)));
         assert_eq!(w.free_cell_count(), 4);
-        assert_eq!(w.free_mask(), &[true, false, true, false, true, true]);
+        assert_eq!(w.free_mask().to_bools(), [true, false, true, false, true, true]);
         assert!(w.is_free_point(WorldPoint::new(1.1, -1.9)));
         assert!(!w.is_free_point(WorldPoint::new(1.1, -1.1)));
         assert!(!w.is_free_point(WorldPoint::new(0.9, -1.9)));
@@ -251,6 +253,29 @@ mod tests {
         let neg = YAML.replace("negate: 0", "negate: 1");
         let w = World::from_bytes("t", &neg, pgm, FreeRule::MapServer).unwrap();
         assert_eq!(w.free_cell_count(), 1);
+    }
+
+    /// The free bits hold what a `bool` per cell held: on a 67 × 3 image (odd width, rows that
+    /// straddle 64-bit words), every cell, every flat index past the end, and the count.
+    #[test]
+    fn free_bits_match_the_bool_mask_on_an_odd_width_image() {
+        let (w, h) = (67usize, 3usize);
+        let grey = |i: usize| if (i * 7 + i / 5).is_multiple_of(3) { 0u8 } else { 255 };
+        let mut pgm = format!("P5 {w} {h} 255\n").into_bytes();
+        pgm.extend((0..w * h).map(grey));
+        let world = World::from_bytes("t", YAML, &pgm, FreeRule::MapServer).unwrap();
+        // The old mask: grid row y is image row h - 1 - y.
+        let bools: Vec<bool> = (0..w * h).map(|i| grey((h - 1 - i / w) * w + i % w) == 255).collect();
+        assert_eq!(world.free_mask().to_bools(), bools);
+        assert_eq!(world.free_mask().len(), w * h);
+        assert_eq!(world.free_cell_count(), bools.iter().filter(|&&f| f).count());
+        for (i, &free) in bools.iter().enumerate() {
+            assert_eq!(world.is_free_flat(i), free, "{i}");
+            assert_eq!(world.is_free(CellIndex::new((i % w) as i32, (i / w) as i32)), free, "{i}");
+        }
+        assert!((w * h..w * h + 70).all(|i| !world.is_free_flat(i)), "past the end: not free");
+        let same = World::from_free_mask("t", *world.geometry(), bools).unwrap();
+        assert_eq!(same.free_mask(), world.free_mask());
     }
 
     #[test]

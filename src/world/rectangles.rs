@@ -23,17 +23,18 @@ pub fn obstacle_rectangles(world: &World) -> Vec<CellRect> {
     let mut open: Vec<(u32, u32, u32)> = Vec::new();
     let mut next_open = Vec::new();
     let mut runs = Vec::new();
-    for (y, row) in mask.chunks_exact(w).enumerate() {
+    for y in 0..g.height as usize {
+        let free = |x: usize| mask.get(y * w + x);
         let y = y as u32;
         runs.clear();
         let mut x = 0;
         while x < w {
-            if row[x] {
+            if free(x) {
                 x += 1;
                 continue;
             }
             let start = x;
-            while x < w && !row[x] {
+            while x < w && !free(x) {
                 x += 1;
             }
             runs.push((start as u32, x as u32));

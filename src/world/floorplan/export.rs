@@ -11,7 +11,7 @@ pub use crate::output::{PGM_FREE, PGM_OCCUPIED};
 /// The P5 PGM of `world`'s free mask: top image row = the grid's last row.
 pub fn world_pgm(world: &World) -> Vec<u8> {
     let free = world.free_mask();
-    crate::output::grid_pgm(world.geometry(), |flat| if free[flat] { PGM_FREE } else { PGM_OCCUPIED })
+    crate::output::grid_pgm(world.geometry(), |flat| if free.get(flat) { PGM_FREE } else { PGM_OCCUPIED })
 }
 
 /// The map_server YAML of `world` whose image is `image`.
