@@ -143,6 +143,8 @@ pub(crate) fn load_world(arg: &str, start: Option<StartPose>) -> Result<(Arc<Wor
 }
 
 fn main() -> ExitCode {
+    // The heap policy of every trial process (README, "Memory"); false only off glibc.
+    explore::runtime::return_large_blocks_to_os();
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),

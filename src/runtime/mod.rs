@@ -2,6 +2,7 @@
 //! as fast as the CPU allows; every runtime keeps its books with [`TrialRecord`].
 
 mod child_process;
+mod heap_policy;
 mod in_process;
 mod progress_pace;
 mod run_digest;
@@ -10,6 +11,7 @@ mod trial_record;
 mod trial_result;
 
 pub use child_process::die_with_parent;
+pub use heap_policy::{MMAP_THRESHOLD_BYTES, return_large_blocks_to_os};
 pub use in_process::{
     ObserverFanOut, TickMessages, TickObserver, TrialError, TrialSetup, run_trial, run_trial_observed,
     run_trial_with_strategy,

@@ -47,6 +47,7 @@ pub struct NodeCli {
 /// Parses the command line, joins the trial, runs the node and exits with 0 when the trial ended
 /// normally, 1 with a one-line `error:` otherwise.
 pub fn node_main<N: ChainNode>(build: fn(&TrialSpec, TrialKey) -> Result<N, TransportError>) -> ExitCode {
+    crate::runtime::return_large_blocks_to_os();
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
