@@ -283,8 +283,8 @@ impl PoseGraph {
             .map(|(_, chi2)| chi2)
             .fold(0.0, f64::max);
         let mut phi = if max_loop_chi2.is_finite() { max_loop_chi2.max(phi_final) } else { phi_final };
-        let system = BlockSystem::new(self.nodes.len(), &self.edges);
-        let mut solver = Solver::new(&system);
+        let mut system = BlockSystem::new(self.nodes.len(), &self.edges);
+        let mut solver = Solver::new(&mut system);
         let mut damping = config.lm_initial_damping.max(MIN_DAMPING);
         let mut candidate = self.nodes.clone();
         for _ in 0..config.max_iterations {
@@ -355,7 +355,8 @@ struct BlockSystem {
     slots: Vec<[usize; 4]>,
     /// Per block column, the slot of its diagonal block.
     diagonal_slots: Vec<usize>,
-    /// Scalar row indices of the CSC matrix, sorted per column.
+    /// Scalar row indices of the CSC matrix, sorted per column (moved into the factorisation
+    /// by [`Solver::new`]).
     row_indices: Vec<usize>,
 }
 
@@ -477,7 +478,8 @@ struct Solver {
 }
 
 impl Solver {
-    fn new(system: &BlockSystem) -> Self {
+    /// The solver of `system`, which hands its row indices over to the factorisation.
+    fn new(system: &mut BlockSystem) -> Self {
         let n = system.col_offsets.len() - 1;
         let nnz = system.col_offsets[n];
         let diagonal_indices =
@@ -487,7 +489,10 @@ impl Solver {
             damped: vec![0.0; nnz],
             rhs: vec![0.0; n],
             solution: vec![0.0; n],
-            cholesky: SparseCholesky::new(system.col_offsets.clone(), system.row_indices.clone()),
+            cholesky: SparseCholesky::new(
+                system.col_offsets.clone(),
+                std::mem::take(&mut system.row_indices),
+            ),
             diagonal_indices,
             costs: Vec::with_capacity(system.slots.len()),
         }

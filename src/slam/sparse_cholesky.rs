@@ -21,12 +21,14 @@ pub(super) struct SparseCholesky {
     a_offsets: Vec<usize>,
     a_rows: Vec<usize>,
     /// The pattern of `L` (per column, sorted rows starting with the diagonal) and its values.
+    /// Rows and columns are held as `u32` (half the memory of the largest index arrays; a
+    /// pattern has fewer than 2³² columns, see [`Self::new`]).
     l_offsets: Vec<usize>,
-    l_rows: Vec<usize>,
+    l_rows: Vec<u32>,
     l_values: Vec<f64>,
     /// The pattern of `Lᵀ`: per row `k` of `L`, its columns `j ≤ k`, ascending.
     u_offsets: Vec<usize>,
-    u_cols: Vec<usize>,
+    u_cols: Vec<u32>,
     /// Dense accumulator of the column being factorised; all zero between columns.
     work_x: Vec<f64>,
     /// Per column `j` of `L`, the entry of the row the factorisation has reached.
@@ -63,9 +65,11 @@ fn elimination_tree(offsets: &[usize], rows: &[usize]) -> Vec<usize> {
 
 impl SparseCholesky {
     /// The symbolic factorisation of the `n × n` symmetric pattern given by CSC column offsets
-    /// (`n + 1` of them) and sorted row indices, including every diagonal entry.
+    /// (`n + 1` of them) and sorted row indices, including every diagonal entry. Panics if
+    /// `n` is 2³² or more.
     pub(super) fn new(a_offsets: Vec<usize>, a_rows: Vec<usize>) -> Self {
         let n = a_offsets.len() - 1;
+        assert!(u32::try_from(n).is_ok(), "{n} columns: at most u32::MAX");
         let parent = elimination_tree(&a_offsets, &a_rows);
         // Row k of L: the columns reached from A's entries of column k up the tree, up to k.
         let mut marks = vec![false; n];
@@ -86,23 +90,23 @@ impl SparseCholesky {
             for &j in &reached {
                 marks[j] = false;
             }
-            u_cols.append(&mut reached);
+            u_cols.extend(reached.drain(..).map(|j| j as u32));
             u_offsets.push(u_cols.len());
         }
         // L's columns, the transpose: rows in ascending order, the diagonal first.
         let mut l_offsets = vec![0usize; n + 1];
         for &j in &u_cols {
-            l_offsets[j + 1] += 1;
+            l_offsets[j as usize + 1] += 1;
         }
         for j in 0..n {
             l_offsets[j + 1] += l_offsets[j];
         }
         let mut fill = l_offsets[..n].to_vec();
-        let mut l_rows = vec![0usize; u_cols.len()];
+        let mut l_rows = vec![0u32; u_cols.len()];
         for k in 0..n {
             for &j in &u_cols[u_offsets[k]..u_offsets[k + 1]] {
-                l_rows[fill[j]] = k;
-                fill[j] += 1;
+                l_rows[fill[j as usize]] = k as u32;
+                fill[j as usize] += 1;
             }
         }
         let a_lower_begin = (0..n)
@@ -144,15 +148,19 @@ impl SparseCholesky {
             // Row k of L: its columns j < k in ascending order, then the diagonal.
             let lane = &self.u_cols[self.u_offsets[k]..self.u_offsets[k + 1]];
             let (&diagonal, left) = lane.split_last().expect("row k of L holds the diagonal");
-            debug_assert_eq!(diagonal, k);
+            debug_assert_eq!(diagonal as usize, k);
             self.work_c[k] += 1;
             let mut i = 0;
             while i < left.len() {
-                let j = left[i];
+                let j = left[i] as usize;
                 // The entry of row k in column j; the rows after it are the ones below k.
                 let at = self.work_c[j];
                 let end = self.l_offsets[j + 1];
-                if self.block_start[j] && i + 2 < left.len() && left[i + 1] == j + 1 && left[i + 2] == j + 2 {
+                if self.block_start[j]
+                    && i + 2 < left.len()
+                    && left[i + 1] as usize == j + 1
+                    && left[i + 2] as usize == j + 2
+                {
                     // Columns j, j + 1, j + 2 have the same rows from row k on (k is below their
                     // diagonal block): each entry takes the three updates in column order, as
                     // three separate passes would give them.
@@ -171,6 +179,7 @@ impl SparseCholesky {
                         &self.l_values[at2..at2 + len],
                     );
                     for (((&z, &l0), &l1), &l2) in rows.iter().zip(c0).zip(c1).zip(c2) {
+                        let z = z as usize;
                         let mut v = x[z];
                         v += l0 * f0;
                         v += l1 * f1;
@@ -182,7 +191,7 @@ impl SparseCholesky {
                     let factor = -self.l_values[at];
                     self.work_c[j] = at + 1;
                     for (&z, &l) in self.l_rows[at..end].iter().zip(&self.l_values[at..end]) {
-                        x[z] += l * factor;
+                        x[z as usize] += l * factor;
                     }
                     i += 1;
                 }
@@ -195,6 +204,7 @@ impl SparseCholesky {
             }
             let denom = diag.sqrt();
             for (&p, l) in self.l_rows[l_begin..l_end].iter().zip(&mut self.l_values[l_begin..l_end]) {
+                let p = p as usize;
                 *l = x[p] / denom;
                 x[p] = 0.0;
             }
@@ -217,7 +227,7 @@ impl SparseCholesky {
             b[k] /= l_kk;
             let x_k = b[k];
             for (&i, &l_ik) in self.l_rows[begin + 1..end].iter().zip(&self.l_values[begin + 1..end]) {
-                b[i] -= l_ik * x_k;
+                b[i as usize] -= l_ik * x_k;
             }
         }
         for i in (0..n).rev() {
@@ -228,7 +238,7 @@ impl SparseCholesky {
             }
             let mut x_i = b[i];
             for (&k, &l_ki) in self.l_rows[begin + 1..end].iter().zip(&self.l_values[begin + 1..end]) {
-                x_i -= l_ki * b[k];
+                x_i -= l_ki * b[k as usize];
             }
             b[i] = x_i / l_ii;
         }
@@ -304,7 +314,8 @@ mod tests {
                 assert!(ours.block_start.iter().any(|b| *b), "n {n}: the fused update is exercised");
             }
             let symbolic = nalgebra_sparse::factorization::CscSymbolicCholesky::factor(pattern);
-            assert_eq!(ours.l_rows, symbolic.l_pattern().minor_indices(), "n {n}");
+            let l_rows: Vec<usize> = ours.l_rows.iter().map(|&r| r as usize).collect();
+            assert_eq!(l_rows, symbolic.l_pattern().minor_indices(), "n {n}");
             assert_eq!(ours.l_offsets, symbolic.l_pattern().major_offsets(), "n {n}");
             let mut theirs = CscCholesky::factor_numerical(symbolic, &values).unwrap();
             for round in 0..3 {
