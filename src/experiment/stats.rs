@@ -1,6 +1,7 @@
-//! Summary statistics for the report: mean, sample standard deviation, the Student t
-//! distribution (through the regularized incomplete beta function), 95 % confidence intervals and
-//! Welch's unequal-variances t-test.
+//! Summary statistics for the report: mean, sample standard deviation, 95 % confidence intervals
+//! and Welch's unequal-variances t-test, on the Student t distribution of `statrs`.
+
+use statrs::distribution::{ContinuousCDF, StudentsT};
 
 /// Arithmetic mean; `None` for no samples.
 pub fn mean(xs: &[f64]) -> Option<f64> {
@@ -17,115 +18,31 @@ pub fn sample_std(xs: &[f64]) -> Option<f64> {
     Some((ss / (xs.len() - 1) as f64).sqrt())
 }
 
-/// ln Γ(x) for x > 0 (Lanczos approximation, g = 7, 9 terms; relative error ~1e-15).
-pub fn ln_gamma(x: f64) -> f64 {
-    const G: f64 = 7.0;
-    const C: [f64; 9] = [
-        0.999_999_999_999_809_9,
-        676.520_368_121_885_1,
-        -1_259.139_216_722_402_8,
-        771.323_428_777_653_1,
-        -176.615_029_162_140_6,
-        12.507_343_278_686_905,
-        -0.138_571_095_265_720_12,
-        9.984_369_578_019_572e-6,
-        1.505_632_735_149_311_6e-7,
-    ];
-    if x < 0.5 {
-        // Reflection: Γ(x) Γ(1 − x) = π / sin(πx).
-        return (std::f64::consts::PI / (std::f64::consts::PI * x).sin()).ln() - ln_gamma(1.0 - x);
-    }
-    let x = x - 1.0;
-    let mut a = C[0];
-    let t = x + G + 0.5;
-    for (i, c) in C.iter().enumerate().skip(1) {
-        a += c / (x + i as f64);
-    }
-    0.5 * (2.0 * std::f64::consts::PI).ln() + (x + 0.5) * t.ln() - t + a.ln()
+/// Student's t with `df` degrees of freedom (statrs), `None` unless `df` is positive.
+fn students_t(df: f64) -> Option<StudentsT> {
+    StudentsT::new(0.0, 1.0, df).ok()
 }
 
-/// The regularized incomplete beta function I_x(a, b) for a, b > 0 and x in [0, 1], by its
-/// continued fraction (evaluated with the modified Lentz method) on the side of x where it
-/// converges fast.
-pub fn regularized_incomplete_beta(a: f64, b: f64, x: f64) -> f64 {
-    if x <= 0.0 {
-        return 0.0;
-    }
-    if x >= 1.0 {
-        return 1.0;
-    }
-    let ln_front = ln_gamma(a + b) - ln_gamma(a) - ln_gamma(b) + a * x.ln() + b * (1.0 - x).ln();
-    if x < (a + 1.0) / (a + b + 2.0) {
-        ln_front.exp() * beta_continued_fraction(a, b, x) / a
-    } else {
-        1.0 - ln_front.exp() * beta_continued_fraction(b, a, 1.0 - x) / b
-    }
-}
-
-fn beta_continued_fraction(a: f64, b: f64, x: f64) -> f64 {
-    const TINY: f64 = 1e-300;
-    const EPS: f64 = 1e-15;
-    let clamp = |v: f64| if v.abs() < TINY { TINY } else { v };
-    let mut c = 1.0;
-    let mut d = 1.0 / clamp(1.0 - (a + b) * x / (a + 1.0));
-    let mut h = d;
-    for m in 1..=500 {
-        let m = m as f64;
-        // Even step: d_{2m} = m (b − m) x / ((a + 2m − 1)(a + 2m)).
-        let num = m * (b - m) * x / ((a + 2.0 * m - 1.0) * (a + 2.0 * m));
-        d = 1.0 / clamp(1.0 + num * d);
-        c = clamp(1.0 + num / c);
-        h *= d * c;
-        // Odd step: d_{2m+1} = −(a + m)(a + b + m) x / ((a + 2m)(a + 2m + 1)).
-        let num = -(a + m) * (a + b + m) * x / ((a + 2.0 * m) * (a + 2.0 * m + 1.0));
-        d = 1.0 / clamp(1.0 + num * d);
-        c = clamp(1.0 + num / c);
-        let delta = d * c;
-        h *= delta;
-        if (delta - 1.0).abs() < EPS {
-            break;
-        }
-    }
-    h
-}
-
-/// Two-sided tail probability P(|T| ≥ |t|) of Student's t with `df` degrees of freedom.
+/// Two-sided tail probability P(|T| ≥ |t|) of Student's t with `df` degrees of freedom (NaN
+/// unless `df` is positive and `t` a number).
 pub fn student_t_two_sided_p(t: f64, df: f64) -> f64 {
-    regularized_incomplete_beta(0.5 * df, 0.5, df / (df + t * t))
+    match students_t(df) {
+        Some(d) if !t.is_nan() => (2.0 * d.sf(t.abs())).min(1.0),
+        _ => f64::NAN,
+    }
 }
 
 /// The cumulative distribution function of Student's t with `df` (> 0) degrees of freedom.
 pub fn student_t_cdf(t: f64, df: f64) -> f64 {
-    let tail = 0.5 * student_t_two_sided_p(t, df);
-    if t > 0.0 { 1.0 - tail } else { tail }
+    students_t(df).map_or(f64::NAN, |d| d.cdf(t))
 }
 
-/// The `p`-quantile (0 < p < 1) of Student's t with `df` degrees of freedom, by bisection on the
-/// CDF.
+/// The `p`-quantile (0 < p < 1) of Student's t with `df` degrees of freedom.
 pub fn student_t_quantile(p: f64, df: f64) -> f64 {
-    if p == 0.5 {
-        return 0.0;
+    match students_t(df) {
+        Some(d) if p > 0.0 && p < 1.0 => d.inverse_cdf(p),
+        _ => f64::NAN,
     }
-    if p < 0.5 {
-        return -student_t_quantile(1.0 - p, df);
-    }
-    let (mut lo, mut hi) = (0.0, 1.0);
-    while student_t_cdf(hi, df) < p && hi < 1e12 {
-        lo = hi;
-        hi *= 2.0;
-    }
-    for _ in 0..200 {
-        let mid = 0.5 * (lo + hi);
-        if student_t_cdf(mid, df) < p {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-        if hi - lo <= 1e-13 * hi.max(1.0) {
-            break;
-        }
-    }
-    0.5 * (lo + hi)
 }
 
 /// The 95 % confidence interval of the mean, `mean ± t(0.975, n − 1) · s / √n`; `None` for fewer
@@ -184,31 +101,6 @@ mod tests {
     }
 
     #[test]
-    fn ln_gamma_matches_factorials_and_sqrt_pi() {
-        close(ln_gamma(1.0), 0.0, 1e-14);
-        close(ln_gamma(5.0), 24f64.ln(), 1e-13);
-        close(ln_gamma(0.5), std::f64::consts::PI.sqrt().ln(), 1e-14);
-        close(ln_gamma(10.5), 1_133_278.388_948_785_4_f64.ln(), 1e-12);
-    }
-
-    #[test]
-    fn incomplete_beta_known_values() {
-        // I_0.5(2, 3) = sum_{j=2}^{4} C(4, j) / 16 = 11/16.
-        close(regularized_incomplete_beta(2.0, 3.0, 0.5), 0.6875, 1e-14);
-        close(regularized_incomplete_beta(1.0, 1.0, 0.3), 0.3, 1e-14);
-        close(regularized_incomplete_beta(3.0, 1.0, 0.4), 0.064, 1e-14);
-        close(regularized_incomplete_beta(0.5, 0.5, 0.5), 0.5, 1e-14);
-        // I_x(1/2, 1/2) = (2/π) asin(√x).
-        close(
-            regularized_incomplete_beta(0.5, 0.5, 0.2),
-            2.0 / std::f64::consts::PI * 0.2f64.sqrt().asin(),
-            1e-13,
-        );
-        assert_eq!(regularized_incomplete_beta(2.0, 2.0, 0.0), 0.0);
-        assert_eq!(regularized_incomplete_beta(2.0, 2.0, 1.0), 1.0);
-    }
-
-    #[test]
     fn t_cdf_matches_closed_forms() {
         for t in [-3.0, -0.7, 0.0, 0.4, 1.0, 2.5, 12.0] {
             // df = 1 is the Cauchy distribution; df = 2 has a closed form too.
@@ -235,6 +127,7 @@ mod tests {
     #[test]
     fn t_cdf_agrees_with_integrating_the_density() {
         let df: f64 = 7.3;
+        let ln_gamma = statrs::function::gamma::ln_gamma;
         let c = (ln_gamma(0.5 * (df + 1.0)) - ln_gamma(0.5 * df)).exp() / (df * std::f64::consts::PI).sqrt();
         let pdf = |x: f64| c * (1.0 + x * x / df).powf(-0.5 * (df + 1.0));
         let t = 1.9;
