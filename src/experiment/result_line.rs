@@ -253,21 +253,33 @@ pub fn reproduce_command(trial: &PlannedTrial, trial_toml: Option<&std::path::Pa
         args.push(flag.into());
         args.push(text);
     }
-    args.iter().map(|a| shell_quote(a)).collect::<Vec<_>>().join(" ")
-}
-
-/// `a` quoted for a POSIX shell when it needs it.
-fn shell_quote(a: &str) -> String {
-    if !a.is_empty() && a.chars().all(|c| c.is_ascii_alphanumeric() || "-_./,=:+@".contains(c)) {
-        a.to_string()
-    } else {
-        format!("'{}'", a.replace('\'', r"'\''"))
-    }
+    // Quoted for a POSIX shell where an argument needs it; no shell can pass a NUL byte (a TOML
+    // string may hold one), so such a trial gets `explore trial`'s command.
+    shlex::try_join(args.iter().map(String::as_str))
+        .unwrap_or_else(|_| format!("explore trial --experiment EXPERIMENT.toml --index {}", trial.index))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::experiment::experiment_file::ExperimentFile;
+
+    #[test]
+    fn reproduce_commands_split_back_into_their_arguments() {
+        let text = "name = \"t\"\nworlds = [\"cave\"]\nstrategies = [\"closest\"]\nruns = 1\n";
+        let file = ExperimentFile::from_toml(text).unwrap();
+        let experiment = Experiment::resolve(&file, String::new(), std::path::Path::new(".")).unwrap();
+        let mut trial = experiment.trials[0].clone();
+        let odd = "my maps/it's \"here\".yaml";
+        trial.trial_file["trial"]["world"] = toml::Value::String(odd.into());
+        let cmd = reproduce_command(&trial, None);
+        let args = shlex::split(&cmd).unwrap();
+        assert_eq!(&args[..4], ["explore", "run", "--world", odd], "{cmd}");
+        assert!(args.contains(&"--seed".to_string()), "{cmd}");
+        // No shell passes a NUL byte: the trial's own command instead.
+        trial.trial_file["trial"]["world"] = toml::Value::String("a\0b".into());
+        assert_eq!(reproduce_command(&trial, None), "explore trial --experiment EXPERIMENT.toml --index 0");
+    }
 
     /// A line of `results.jsonl` as written before the kind and termination were enums.
     const OLD_LINE: &str = include_str!("../../tests/data/experiment_report/results.jsonl");

@@ -82,8 +82,8 @@ fn quick_toml_end_to_end_with_two_workers_then_report() {
     let cmd = dt["reproduce"].as_str().unwrap();
     assert!(cmd.contains("--samples 100"), "{cmd}");
     let rerun = dir.join("rerun");
-    let args: Vec<&str> = cmd.split(' ').skip(1).collect();
-    let mut full = args.clone();
+    let args = shlex::split(cmd).expect("a POSIX command line");
+    let mut full: Vec<&str> = args.iter().skip(1).map(String::as_str).collect();
     full.extend(["--quiet", "--out", rerun.to_str().unwrap()]);
     run_ok(&full, &[], Duration::from_secs(300));
     let summary: serde_json::Value =
