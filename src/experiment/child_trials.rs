@@ -142,7 +142,7 @@ impl ChildTrials {
             cmd.arg("--connect").arg(endpoint);
         }
         // The child dies with its worker thread (and so with the supervisor, even on SIGKILL).
-        die_with_parent(&mut cmd, libc::SIGKILL);
+        die_with_parent(&mut cmd, rustix::process::Signal::KILL);
         cmd
     }
 }

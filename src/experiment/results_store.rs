@@ -37,16 +37,13 @@ pub enum ResultsError {
 /// when the process ends, however it ends), so that two supervisors, or a supervisor and a
 /// report's merge, never append to the same results file.
 fn lock_exclusive(file: &File, path: &Path) -> Result<(), ResultsError> {
-    use std::os::fd::AsRawFd;
-    // SAFETY: flock on a file descriptor this function borrows; no memory is shared.
-    if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } == 0 {
-        return Ok(());
-    }
-    let err = std::io::Error::last_os_error();
-    if err.raw_os_error() == Some(libc::EWOULDBLOCK) {
-        Err(ResultsError::Locked { path: path.to_path_buf() })
-    } else {
-        Err(ResultsError::Io { path: path.to_path_buf(), source: err })
+    // `flock(LOCK_EX | LOCK_NB)` on Linux.
+    match file.try_lock() {
+        Ok(()) => Ok(()),
+        Err(std::fs::TryLockError::WouldBlock) => Err(ResultsError::Locked { path: path.to_path_buf() }),
+        Err(std::fs::TryLockError::Error(source)) => {
+            Err(ResultsError::Io { path: path.to_path_buf(), source })
+        }
     }
 }
 

@@ -1,24 +1,24 @@
 //! Child processes tied to the life of the thread that starts them.
 
+use rustix::process::{Signal, getppid, set_parent_process_death_signal};
 use std::os::unix::process::CommandExt;
 use std::process::Command;
 
 /// Arms `cmd` so that its process gets `signal` when the thread that spawns it dies, however it
-/// dies (`PR_SET_PDEATHSIG`, so even on SIGKILL of this process), and exits at once with status
-/// 1 if this process is already gone when the child starts. Spawn from a thread that lives as
-/// long as the child should.
-pub fn die_with_parent(cmd: &mut Command, signal: libc::c_int) -> &mut Command {
-    let parent = std::process::id() as libc::pid_t;
-    // SAFETY: between fork and exec the closure calls only async-signal-safe functions (prctl,
-    // getppid, _exit) and allocates nothing.
+/// dies (`PR_SET_PDEATHSIG`, so even on SIGKILL of this process), and is not started (the spawn
+/// fails with `ESRCH`) if this process is already gone when the child starts. Spawn from a thread
+/// that lives as long as the child should.
+pub fn die_with_parent(cmd: &mut Command, signal: Signal) -> &mut Command {
+    let parent = rustix::process::getpid();
+    // SAFETY: between fork and exec the closure makes only two system calls (prctl and getppid,
+    // through rustix, async-signal-safe) and allocates nothing: an `io::Error` from an errno does
+    // not allocate.
     unsafe {
         cmd.pre_exec(move || {
-            if libc::prctl(libc::PR_SET_PDEATHSIG, signal as libc::c_ulong) != 0 {
-                return Err(std::io::Error::last_os_error());
-            }
+            set_parent_process_death_signal(Some(signal))?;
             // The parent died before the signal was armed.
-            if libc::getppid() != parent {
-                libc::_exit(1);
+            if getppid() != Some(parent) {
+                return Err(rustix::io::Errno::SRCH.into());
             }
             Ok(())
         })

@@ -73,7 +73,7 @@ impl NodeProcesses {
                 )
                 .env(TRIAL_KEY_ENV, key.to_hex())
                 .stdin(Stdio::null());
-            die_with_parent(&mut cmd, libc::SIGTERM);
+            die_with_parent(&mut cmd, rustix::process::Signal::TERM);
             let child = cmd.spawn().map_err(|source| NodeProcessError::Spawn { exe: exe.clone(), source })?;
             started.running.push((name.to_string(), child));
         }
@@ -95,8 +95,11 @@ impl NodeProcesses {
         };
         wait_all(&mut self.running, grace);
         for (_, c) in &self.running {
-            // SAFETY: plain kill(2) on our own child's pid.
-            unsafe { libc::kill(c.id() as libc::pid_t, libc::SIGTERM) };
+            // Our own child, not yet reaped, so its pid is still its own. An error means it has
+            // just exited: the wait below sees that.
+            if let Some(pid) = rustix::process::Pid::from_raw(c.id() as i32) {
+                let _ = rustix::process::kill_process(pid, rustix::process::Signal::TERM);
+            }
         }
         wait_all(&mut self.running, NODE_TERM_GRACE);
         for (name, c) in &mut self.running {

@@ -6,6 +6,7 @@
 use crate::common::{loopback_endpoint_in, wait_bounded};
 use explore::codec::{self, TrialKey, TrialSpec, Verify};
 use explore::transport::{Channel, SessionOptions, TrialKeys, open_session};
+use rustix::process::Signal;
 use serde_json::Value;
 use std::io::BufRead;
 use std::path::{Path, PathBuf};
@@ -281,8 +282,7 @@ fn killing_a_node_ends_the_trial_with_its_name_and_leaves_no_process() {
     let nodes = node_pids(launcher);
     wait_until_stepping(&endpoint, "kill-node", "r1");
     let (slam, _) = nodes.iter().find(|(_, c)| c.contains("explore-slam")).expect("slam node").clone();
-    // SAFETY: SIGKILL to the test's own grandchild.
-    unsafe { libc_kill(slam as i32, 9) };
+    signal(slam, Signal::KILL);
     let o = child.wait_bounded(Duration::from_secs(60));
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success(), "the trial should fail");
@@ -318,8 +318,8 @@ struct KillOnDrop(u32);
 
 impl Drop for KillOnDrop {
     fn drop(&mut self) {
-        // SAFETY: SIGKILL to the test's own grandchild (or to nothing, once it is gone).
-        unsafe { libc_kill(self.0 as i32, 9) };
+        // The test's own grandchild, or nothing once it is gone.
+        signal(self.0, Signal::KILL);
     }
 }
 
@@ -339,8 +339,7 @@ fn a_hung_node_ends_the_trial_by_the_stall_timeout_naming_it_and_leaves_no_proce
     wait_until_stepping(&endpoint, "hang-node", "r1");
     let (slam, _) = nodes.iter().find(|(_, c)| c.contains("explore-slam")).expect("slam node").clone();
     let _cleanup = KillOnDrop(slam);
-    // SAFETY: SIGSTOP to the test's own grandchild.
-    unsafe { libc_kill(slam as i32, 19) };
+    signal(slam, Signal::STOP);
     let o = child.wait_bounded(Duration::from_secs(60));
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success(), "the trial should fail");
@@ -364,9 +363,12 @@ fn killing_the_launcher_leaves_no_orphans() {
     wait_gone(&nodes.iter().map(|(p, _)| *p).collect::<Vec<_>>(), Duration::from_secs(5));
 }
 
-unsafe extern "C" {
-    #[link_name = "kill"]
-    fn libc_kill(pid: i32, sig: i32) -> i32;
+/// Sends `sig` to process `pid` (a child or grandchild of the test); an error (it is gone) is
+/// ignored.
+fn signal(pid: u32, sig: Signal) {
+    if let Some(pid) = rustix::process::Pid::from_raw(pid as i32) {
+        let _ = rustix::process::kill_process(pid, sig);
+    }
 }
 
 fn runtime() -> tokio::runtime::Runtime {

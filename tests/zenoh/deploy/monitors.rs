@@ -135,8 +135,7 @@ fn a_stopped_watch_neither_stalls_nor_changes_the_trial() {
         }
     });
     rx.recv_timeout(Duration::from_secs(60)).expect("the watch took the map snapshot");
-    // SAFETY: SIGSTOP to the test's own child.
-    unsafe { super::libc_kill(watch.id() as i32, 19) };
+    super::signal(watch.id(), rustix::process::Signal::STOP);
     let o = child.wait_bounded(Duration::from_secs(300));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_same_result(&reference, &summary(&out), "with a stopped watch");
