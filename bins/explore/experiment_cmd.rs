@@ -243,7 +243,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<()> {
             args.file.display()
         );
     }
-    let mut ui = Ui::new(!args.quiet && std::io::stderr().is_terminal());
+    let mut ui = Ui::new(!args.quiet && std::io::stderr().is_terminal())?;
     let totals = match remote {
         #[cfg(feature = "zenoh")]
         true => serve_remote(&args, &experiment, &out, executor, workers, &mut store, &mut ui),

@@ -1,19 +1,14 @@
-//! The supervisor's progress on stderr: a bar redrawn in place on a terminal (failures and
-//! retries above it), one log line per recorded trial otherwise.
+//! Progress on stderr, drawn by indicatif on a terminal: the supervisor's bar (failures and
+//! retries printed above it) and `run`'s status line. Not on a terminal, plain log lines.
 
+use anyhow::Context;
 use explore::experiment::{Progress, ProgressEvent, ProgressObserver, ResultStatus};
-use std::io::Write;
-use std::time::{Duration, Instant};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-/// How often the progress bar is redrawn at most.
-const REDRAW_PERIOD: Duration = Duration::from_millis(200);
-
-/// The progress bar on a terminal, plain log lines otherwise.
-pub struct Ui {
-    interactive: bool,
-    last_draw: Instant,
-    bar_shown: bool,
-}
+/// The supervisor's bar: `[#####-----] 12/40 done, 2 running, 0 failed, 0 retried, ETA 3m05s`.
+const BAR_TEMPLATE: &str = "[{bar:30}] {pos}/{len} done, {msg}";
+/// `run`'s status line, the whole line written by the caller.
+const LINE_TEMPLATE: &str = "{msg}";
 
 fn fmt_eta(s: f64) -> String {
     let s = s.round() as u64;
@@ -24,52 +19,51 @@ fn fmt_eta(s: f64) -> String {
     }
 }
 
+/// A bar on stderr in `template`, or `None` off a terminal.
+fn stderr_bar(interactive: bool, template: &str) -> anyhow::Result<Option<ProgressBar>> {
+    if !interactive {
+        return Ok(None);
+    }
+    let style = ProgressStyle::with_template(template).context("progress template")?.progress_chars("#-");
+    Ok(Some(ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr()).with_style(style)))
+}
+
+/// The supervisor's progress: the bar on a terminal, one log line per recorded trial otherwise.
+pub struct Ui {
+    bar: Option<ProgressBar>,
+}
+
 impl Ui {
-    pub fn new(interactive: bool) -> Self {
-        Self { interactive, last_draw: Instant::now() - REDRAW_PERIOD, bar_shown: false }
+    pub fn new(interactive: bool) -> anyhow::Result<Self> {
+        Ok(Self { bar: stderr_bar(interactive, BAR_TEMPLATE)? })
     }
 
-    fn bar(p: &Progress) -> String {
-        let finished = p.done + p.failed;
-        let width = 30;
-        let filled = (finished * width).checked_div(p.total).unwrap_or(width).min(width);
+    fn update(&self, p: &Progress) {
+        let Some(bar) = &self.bar else { return };
+        bar.set_length(p.total as u64);
+        bar.set_position((p.done + p.failed) as u64);
         let eta = p.eta_s().map_or("--".into(), fmt_eta);
-        format!(
-            "[{}{}] {finished}/{} done, {} running, {} failed, {} retried, ETA {eta}",
-            "#".repeat(filled),
-            "-".repeat(width - filled),
-            p.total,
-            p.running,
-            p.failed,
-            p.retries
-        )
+        bar.set_message(format!(
+            "{} running, {} failed, {} retried, ETA {eta}",
+            p.running, p.failed, p.retries
+        ));
     }
 
-    fn log(&mut self, line: &str, p: &Progress) {
-        let mut err = std::io::stderr().lock();
-        if self.interactive {
-            let _ = write!(err, "\r\x1b[2K{line}\n{}", Self::bar(p));
-            self.bar_shown = true;
-        } else {
-            let _ = writeln!(err, "{line}");
-        }
-        let _ = err.flush();
-    }
-
-    fn redraw(&mut self, p: &Progress) {
-        if self.interactive && self.last_draw.elapsed() >= REDRAW_PERIOD {
-            let mut err = std::io::stderr().lock();
-            let _ = write!(err, "\r\x1b[2K{}", Self::bar(p));
-            let _ = err.flush();
-            self.bar_shown = true;
-            self.last_draw = Instant::now();
+    /// `line` above the bar on a terminal, as a line of the log otherwise.
+    fn log(&self, line: &str, p: &Progress) {
+        match &self.bar {
+            Some(bar) => {
+                self.update(p);
+                bar.println(line);
+            }
+            None => tell!("{line}"),
         }
     }
 
-    /// Ends the bar's line, if one was drawn.
-    pub fn finish(&mut self) {
-        if self.bar_shown {
-            tell!();
+    /// Draws the bar's last state and ends its line, if there is one.
+    pub fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish();
         }
     }
 }
@@ -92,10 +86,10 @@ impl ProgressObserver for Ui {
                         line.reason.as_deref().unwrap_or("")
                     ),
                 };
-                if !self.interactive || line.status == ResultStatus::Failed {
+                if self.bar.is_none() || line.status == ResultStatus::Failed {
                     self.log(&text, p);
                 } else {
-                    self.redraw(p);
+                    self.update(p);
                 }
             }
             ProgressEvent::Retrying { trial, attempt, reason } => self.log(
@@ -105,7 +99,28 @@ impl ProgressObserver for Ui {
             ProgressEvent::Rejected { index, reason } => {
                 self.log(&format!("{count} rejected an outcome handed back for trial {index}: {reason}"), p)
             }
-            ProgressEvent::Started { .. } | ProgressEvent::Tick => self.redraw(p),
+            ProgressEvent::Started { .. } | ProgressEvent::Tick => self.update(p),
+        }
+    }
+}
+
+/// `run`'s status line redrawn in place on a terminal (`None` off one: the caller logs lines).
+pub struct StatusLine {
+    bar: Option<ProgressBar>,
+}
+
+impl StatusLine {
+    pub fn new(interactive: bool) -> anyhow::Result<Self> {
+        Ok(Self { bar: stderr_bar(interactive, LINE_TEMPLATE)? })
+    }
+
+    /// Shows `line` in place of the last; `last`: the trial's last status, the line is kept.
+    pub fn redraw(&self, line: String, last: bool) {
+        if let Some(bar) = &self.bar {
+            bar.set_message(line);
+            if last {
+                bar.finish();
+            }
         }
     }
 }

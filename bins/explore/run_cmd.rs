@@ -14,7 +14,7 @@ use explore::runtime::{
     run_trial_observed,
 };
 use explore::trial_keys::default_trial_id;
-use std::io::{IsTerminal, Write};
+use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use crate::{load_world, parse_start};
@@ -151,6 +151,7 @@ pub fn run(args: RunArgs) -> Result<()> {
         bail!("--pace paces an in-process trial; it does not work with --deploy processes yet");
     }
     let mut pace = ProgressPace::new(interactive);
+    let status_line = crate::progress_ui::StatusLine::new(interactive && !args.quiet)?;
     let progress = |s: &TrialStatus| {
         if let Some(p) = &sim_pace {
             p.hold(s.sim_time_s);
@@ -161,13 +162,7 @@ pub fn run(args: RunArgs) -> Result<()> {
             s.tick, s.sim_time_s, s.path_length_m, s.goals, s.coverage, s.registration_failures
         );
         match show {
-            ShowProgress::Redraw { last } => {
-                eprint!("\r{line}");
-                let _ = std::io::stderr().flush();
-                if last {
-                    tell!();
-                }
-            }
+            ShowProgress::Redraw { last } => status_line.redraw(line, last),
             ShowProgress::Log => tell!("{line}"),
         }
     };
