@@ -7,7 +7,6 @@
 //! [`TrialExecutor`] (where trials run: child processes now, remote workers later), retries
 //! failed attempts, and appends each result once to the [`ResultsStore`]. No zenoh, no tokio.
 
-mod bitmap_font;
 mod chart;
 mod child_trials;
 mod experiment_file;

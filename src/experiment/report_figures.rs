@@ -35,13 +35,15 @@ fn write_scene(dir: &Path, name: &str, scene: &Scene) -> Result<[String; 2], Out
     let svg = format!("{name}.svg");
     let png = format!("{name}.png");
     write_atomically(dir, &svg, scene.to_svg().as_bytes())?;
-    let bytes = encode_png(&rasterize(scene))
+    let bytes = rasterize(scene)
+        .and_then(|raster| encode_png(&raster))
         .map_err(|message| OutputError::Encode { path: dir.join(&png), message })?;
     write_atomically(dir, &png, &bytes)?;
     Ok([svg, png])
 }
 
-/// The width of `text` at size 12 in the PNG's bitmap font (the wider of the two renderings).
+/// An upper bound of the width of `text` at size 12 in DejaVu Sans (its widest glyphs, `W` and
+/// `m`, are about 1.0 and 0.97 em; digits 0.64 em).
 fn text_width_px(text: &str) -> f64 {
     12.0 * text.chars().count() as f64
 }
