@@ -7,7 +7,7 @@ use super::result_line::{ResultStatus, TrialResultLine};
 use super::results_store::{ResultsError, ResultsStore};
 use super::session_log::unix_now_s;
 use super::work_queue::{Lease, WorkQueue};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
@@ -16,7 +16,7 @@ const PROGRESS_PERIOD: Duration = Duration::from_millis(250);
 
 /// Where trial attempts run: one call runs one attempt to its end (or until `cancel` is set, when
 /// it must stop what it started and return soon). Implementations: child processes of this
-/// binary (`explore experiment`), and later remote workers.
+/// binary (`explore experiment`), and remote workers (`explore experiment --listen`).
 pub trait TrialExecutor: Sync {
     fn run_attempt(&self, trial: &PlannedTrial, attempt: u32, cancel: &AtomicBool) -> AttemptOutcome;
 
@@ -140,30 +140,23 @@ pub fn supervise(
     let cancel = AtomicBool::new(false);
     let (tx, rx) = mpsc::channel::<Message>();
 
+    // Slot threads are started as attempts start, not up front: one is always waiting for the
+    // executor to be ready (unless `slots` run), the others run an attempt each. So a remote
+    // experiment keeps a thread per lease under way plus one, not one per possible lease.
+    let idle = AtomicUsize::new(0);
+    let live = AtomicUsize::new(0);
+    let limit = slots.max(1).min(left.max(1));
     let outcome = std::thread::scope(|scope| {
-        for _ in 0..slots.max(1).min(left.max(1)) {
+        let spawn_slot = || {
+            live.fetch_add(1, Ordering::SeqCst);
             let tx = tx.clone();
-            let (queue, cancel) = (&queue, &cancel);
+            let (queue, cancel, idle, live) = (&queue, &cancel, &idle, &live);
             scope.spawn(move || {
-                while executor.wait_ready(cancel) {
-                    let Some(lease) = queue.take() else { break };
-                    let trial = &experiment.trials[lease.index];
-                    let _ = tx.send(Message::Started(lease.clone()));
-                    let outcome = if cancel.load(Ordering::SeqCst) {
-                        AttemptOutcome::Failed { reason: "cancelled".into() }
-                    } else {
-                        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                            executor.run_attempt(trial, lease.attempt, cancel)
-                        }))
-                        .unwrap_or_else(|_| AttemptOutcome::Failed {
-                            reason: "the worker thread panicked".into(),
-                        })
-                    };
-                    let _ = tx.send(Message::Finished(lease, outcome));
-                }
+                run_slot(experiment, executor, queue, cancel, idle, &tx);
+                live.fetch_sub(1, Ordering::SeqCst);
             });
-        }
-        drop(tx);
+        };
+        spawn_slot();
 
         let result = (|| {
             while left > 0 {
@@ -173,12 +166,20 @@ pub fn supervise(
                     Err(mpsc::RecvTimeoutError::Timeout) => {
                         progress.running = queue.running();
                         observer.on_event(&ProgressEvent::Tick, &progress);
+                        // A slot that panicked outside an attempt is gone: keep one waiting.
+                        if live.load(Ordering::SeqCst) == 0 {
+                            spawn_slot();
+                        }
                         continue;
                     }
                     Err(mpsc::RecvTimeoutError::Disconnected) => break,
                 };
                 match message {
                     Message::Started(lease) => {
+                        // The waiting slot took this attempt: another waits for the next one.
+                        if idle.load(Ordering::SeqCst) == 0 && live.load(Ordering::SeqCst) < limit {
+                            spawn_slot();
+                        }
                         progress.running = queue.running();
                         let trial = &experiment.trials[lease.index];
                         observer
@@ -269,6 +270,42 @@ pub fn supervise(
     Ok(totals)
 }
 
+/// One slot thread: waits until `executor` is ready, takes the next attempt, runs it and sends
+/// its outcome, again and again; leaves when another slot is already waiting (so that idle
+/// slots do not pile up after a burst), when cancelled, or when the queue is closed.
+fn run_slot(
+    experiment: &Experiment,
+    executor: &dyn TrialExecutor,
+    queue: &WorkQueue,
+    cancel: &AtomicBool,
+    idle: &AtomicUsize,
+    tx: &mpsc::Sender<Message>,
+) {
+    loop {
+        if idle.fetch_add(1, Ordering::SeqCst) > 0 {
+            idle.fetch_sub(1, Ordering::SeqCst);
+            return;
+        }
+        let ready = executor.wait_ready(cancel);
+        idle.fetch_sub(1, Ordering::SeqCst);
+        if !ready {
+            return;
+        }
+        let Some(lease) = queue.take() else { return };
+        let trial = &experiment.trials[lease.index];
+        let _ = tx.send(Message::Started(lease.clone()));
+        let outcome = if cancel.load(Ordering::SeqCst) {
+            AttemptOutcome::Failed { reason: "cancelled".into() }
+        } else {
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                executor.run_attempt(trial, lease.attempt, cancel)
+            }))
+            .unwrap_or_else(|_| AttemptOutcome::Failed { reason: "the worker thread panicked".into() })
+        };
+        let _ = tx.send(Message::Finished(lease, outcome));
+    }
+}
+
 /// Why a result handed back for a trial is not one of it.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 enum ForeignResult {
@@ -309,7 +346,6 @@ mod tests {
     use crate::experiment::experiment_file::ExperimentFile;
     use crate::experiment::plan::sha256_hex;
     use std::sync::Mutex;
-    use std::sync::atomic::AtomicUsize;
 
     const TEXT: &str = "name = \"s\"\nworlds = [\"cave\"]\nstrategies = [\"closest\", \"random\"]\nruns = 3\nmax_attempts = 2\n";
 
@@ -320,6 +356,36 @@ mod tests {
             ".".as_ref(),
         )
         .unwrap()
+    }
+
+    /// An ok result of `trial` whose sha is its index.
+    fn ok_line(experiment: &Experiment, trial: &PlannedTrial) -> TrialResultLine {
+        let mut line = TrialResultLine::failed(experiment, trial, 0, String::new());
+        line.status = ResultStatus::Ok;
+        line.reason = None;
+        line.summary = Some(crate::experiment::result_line::TrialMetrics {
+            path_length_m: trial.index as f64,
+            coverage: 1.0,
+            coverage_aligned: None,
+            sim_time_s: 1.0,
+            wall_time_s: 0.0,
+            ticks: 1,
+            goals: 0,
+            plans: 0,
+            termination: crate::message::Termination::NoFrontier,
+            trajectory_sha256: format!("{}", trial.index),
+            run_digest: None,
+            blocked_moves: 0,
+            ate_rmse_m: None,
+            ate_max_m: None,
+            ate_aligned_rmse_m: None,
+            rpe_1m_translation_rmse_m: None,
+            rpe_1m_rotation_rmse_deg: None,
+            map_inconsistent_fraction: None,
+            registration_failures: 0,
+            coverage_curve: vec![],
+        });
+        line
     }
 
     /// Fails trial 1 once and trial 4 always; answers trial 2 with trial 3's result once.
@@ -333,31 +399,7 @@ mod tests {
         fn run_attempt(&self, trial: &PlannedTrial, attempt: u32, _cancel: &AtomicBool) -> AttemptOutcome {
             self.calls.fetch_add(1, Ordering::SeqCst);
             self.seen.lock().unwrap().push((trial.index, attempt));
-            let mut line = TrialResultLine::failed(&self.experiment, trial, 0, String::new());
-            line.status = ResultStatus::Ok;
-            line.reason = None;
-            line.summary = Some(crate::experiment::result_line::TrialMetrics {
-                path_length_m: trial.index as f64,
-                coverage: 1.0,
-                coverage_aligned: None,
-                sim_time_s: 1.0,
-                wall_time_s: 0.0,
-                ticks: 1,
-                goals: 0,
-                plans: 0,
-                termination: crate::message::Termination::NoFrontier,
-                trajectory_sha256: format!("{}", trial.index),
-                run_digest: None,
-                blocked_moves: 0,
-                ate_rmse_m: None,
-                ate_max_m: None,
-                ate_aligned_rmse_m: None,
-                rpe_1m_translation_rmse_m: None,
-                rpe_1m_rotation_rmse_deg: None,
-                map_inconsistent_fraction: None,
-                registration_failures: 0,
-                coverage_curve: vec![],
-            });
+            let line = ok_line(&self.experiment, trial);
             match (trial.index, attempt) {
                 (1, 1) => AttemptOutcome::Failed { reason: "exited with status 134".into() },
                 (4, _) => AttemptOutcome::Failed { reason: "exceeded the time limit".into() },
@@ -383,12 +425,78 @@ mod tests {
         }
     }
 
+    /// Ready for at most two attempts at once (as two remote workers asking one lease each);
+    /// counts the slot threads waiting or running at once.
+    struct TwoAtATime {
+        experiment: Experiment,
+        state: Mutex<Gate>,
+        changed: std::sync::Condvar,
+    }
+
+    #[derive(Default)]
+    struct Gate {
+        /// Attempts under way or reserved by a ready slot.
+        taken: usize,
+        /// Slot threads in `wait_ready` or `run_attempt`, now and at most.
+        inside: usize,
+        max_inside: usize,
+    }
+
+    impl TrialExecutor for TwoAtATime {
+        fn wait_ready(&self, cancel: &AtomicBool) -> bool {
+            let mut g = self.state.lock().unwrap();
+            g.inside += 1;
+            g.max_inside = g.max_inside.max(g.inside);
+            while g.taken >= 2 && !cancel.load(Ordering::SeqCst) {
+                g = self.changed.wait(g).unwrap();
+            }
+            if cancel.load(Ordering::SeqCst) {
+                g.inside -= 1;
+                return false;
+            }
+            g.taken += 1;
+            true
+        }
+
+        fn wake(&self) {
+            let _g = self.state.lock().unwrap();
+            self.changed.notify_all();
+        }
+
+        fn run_attempt(&self, trial: &PlannedTrial, _attempt: u32, _cancel: &AtomicBool) -> AttemptOutcome {
+            std::thread::sleep(Duration::from_millis(5));
+            let mut g = self.state.lock().unwrap();
+            g.taken -= 1;
+            g.inside -= 1;
+            self.changed.notify_all();
+            AttemptOutcome::Finished(Box::new(ok_line(&self.experiment, trial)))
+        }
+    }
+
+    /// The experiment and a new results store for it in a fresh directory `explore-NAME-PID`.
+    fn fresh(name: &str) -> (Experiment, std::path::PathBuf, ResultsStore) {
+        let e = experiment();
+        let dir = std::env::temp_dir().join(format!("explore-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let (store, _) = ResultsStore::open(&dir, Some(&e.sha256), false).unwrap();
+        (e, dir, store)
+    }
+
+    #[test]
+    fn slot_threads_follow_the_attempts_under_way_not_the_slot_count() {
+        let (e, dir, mut store) = fresh("supervise-slots");
+        let exec = TwoAtATime { experiment: e.clone(), state: Mutex::default(), changed: Default::default() };
+        // 256 slots, as for remote workers, and 6 trials: two run at a time, one slot waits.
+        let totals = supervise(&e, &mut store, &exec, 256, &mut Count(0, 0)).unwrap();
+        assert_eq!(totals.completed, 6);
+        let max_inside = exec.state.lock().unwrap().max_inside;
+        assert!((2..=3).contains(&max_inside), "{max_inside} slot threads at once");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
     #[test]
     fn retries_then_records_failures_and_rejects_foreign_results() {
-        let e = experiment();
-        let dir = std::env::temp_dir().join(format!("explore-supervise-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        let (mut store, _) = ResultsStore::open(&dir, Some(&e.sha256), false).unwrap();
+        let (e, dir, mut store) = fresh("supervise");
         let exec = Flaky { experiment: e.clone(), calls: AtomicUsize::new(0), seen: Mutex::new(vec![]) };
         let mut obs = Count(0, 0);
         let totals = supervise(&e, &mut store, &exec, 2, &mut obs).unwrap();

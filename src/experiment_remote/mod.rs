@@ -37,7 +37,7 @@ mod worker_pool;
 
 pub use error::RemoteError;
 pub use keys::{RemoteKeys, experiment_id, validate_worker_id};
-pub use serve::{DONE_LINGER, REMOTE_SLOTS, RemoteSession, RemoteSupervisor, listen_options};
+pub use serve::{DONE_LINGER, MAX_REMOTE_LEASES, RemoteSession, RemoteSupervisor, listen_options};
 pub use wire::{
     ExperimentOffer, LeaseGrant, LeaseReply, LeaseRequest, ReportedOutcome, ResultReply, ResultReport,
     TrialFile, WireError,

@@ -10,8 +10,9 @@ use std::fmt;
 use std::path::Path;
 use std::time::Duration;
 
-/// Slots the supervisor keeps for remote workers (threads waiting for a worker's request).
-pub const REMOTE_SLOTS: usize = 256;
+/// At most this many remote leases are under way at once (each has a thread waiting for its
+/// report; [`supervise`] starts them as leases are granted, not up front).
+pub const MAX_REMOTE_LEASES: usize = 256;
 /// How long the supervisor keeps answering "done" after the last result.
 pub const DONE_LINGER: Duration = Duration::from_millis(2500);
 
@@ -61,10 +62,10 @@ impl<'a> RemoteSupervisor<'a> {
         self.workers.listening()
     }
 
-    /// Runs every trial without a result in `store` (on the local slots and [`REMOTE_SLOTS`]
-    /// remote ones), then tells the workers for [`DONE_LINGER`] that the experiment is done.
+    /// Runs every trial without a result in `store` (on the local slots and up to
+    /// [`MAX_REMOTE_LEASES`] remote leases at once), then tells the workers for [`DONE_LINGER`] that the experiment is done.
     pub fn run(self, store: &mut ResultsStore, observer: &mut dyn ProgressObserver) -> RemoteSession {
-        let slots = self.local_slots + REMOTE_SLOTS;
+        let slots = self.local_slots + MAX_REMOTE_LEASES;
         let totals = supervise(self.experiment, store, &self.workers, slots, observer);
         RemoteSession { totals, stats: self.workers.shutdown(DONE_LINGER) }
     }
