@@ -34,7 +34,7 @@ pub use plan::{
     Experiment, ExperimentError, FIRST_SEED_DEFAULT, MAX_ATTEMPTS_DEFAULT, MAX_TRIALS, PlannedTrial,
     StrategySpec, Sweep, TRIAL_TIME_LIMIT_DEFAULT_S, sha256_hex,
 };
-pub use raster::{encode_png, rasterize};
+pub use raster::{FigureError, encode_png, rasterize};
 pub use report::{
     FIGURES_DIR, REPORT_FILE, ReportError, ReportOutput, RunStats, StrategyRow, TRIAL_RESULT_FILE, WorldRows,
     merge_trial_results, render_report, run_stats, summarize, world_table, write_report,

@@ -25,11 +25,22 @@ fn fonts() -> Arc<usvg::fontdb::Database> {
         .clone()
 }
 
+/// Why a figure could not be drawn.
+#[derive(Debug, thiserror::Error)]
+pub enum FigureError {
+    #[error("a figure of {width} x {height} pixels cannot be drawn")]
+    Size { width: u32, height: u32 },
+    #[error("the figure's SVG does not parse: {0}")]
+    Svg(#[from] usvg::Error),
+    #[error("cannot encode the figure as PNG: {0}")]
+    Png(#[from] png::EncodingError),
+}
+
 /// The scene's pixels, top row first, RGB. Its images are taken from the scene (by their
 /// `href`), not from files.
-pub fn rasterize(scene: &Scene) -> Result<Raster, String> {
+pub fn rasterize(scene: &Scene) -> Result<Raster, FigureError> {
     let mut pixmap = tiny_skia::Pixmap::new(scene.width, scene.height)
-        .ok_or_else(|| format!("a figure of {} x {} pixels cannot be drawn", scene.width, scene.height))?;
+        .ok_or(FigureError::Size { width: scene.width, height: scene.height })?;
     let mut images = HashMap::new();
     for shape in &scene.shapes {
         if let Shape::Image { href, raster, .. } = shape {
@@ -48,7 +59,7 @@ pub fn rasterize(scene: &Scene) -> Result<Raster, String> {
         },
         ..usvg::Options::default()
     };
-    let tree = usvg::Tree::from_str(&scene.to_svg(), &options).map_err(|e| format!("figure SVG: {e}"))?;
+    let tree = usvg::Tree::from_str(&scene.to_svg(), &options)?;
     resvg::render(&tree, tiny_skia::Transform::identity(), &mut pixmap.as_mut());
     // The SVG's white background makes every pixel opaque, so the premultiplied colour is the
     // colour.
@@ -57,9 +68,10 @@ pub fn rasterize(scene: &Scene) -> Result<Raster, String> {
 }
 
 /// PNG bytes (8-bit RGB) of `raster`.
-pub fn encode_png(raster: &Raster) -> Result<Vec<u8>, String> {
+pub fn encode_png(raster: &Raster) -> Result<Vec<u8>, FigureError> {
     crate::output::MapImage { width: raster.width, height: raster.height, rgb: raster.rgb.clone() }
         .encode_png()
+        .map_err(FigureError::from)
 }
 
 #[cfg(test)]
@@ -131,6 +143,6 @@ mod tests {
 
     #[test]
     fn an_empty_figure_is_an_error_not_a_panic() {
-        assert!(rasterize(&Scene::new(0, 10)).unwrap_err().contains("0 x 10"));
+        assert!(rasterize(&Scene::new(0, 10)).unwrap_err().to_string().contains("0 x 10 pixels"));
     }
 }

@@ -37,7 +37,7 @@ fn write_scene(dir: &Path, name: &str, scene: &Scene) -> Result<[String; 2], Out
     write_atomically(dir, &svg, scene.to_svg().as_bytes())?;
     let bytes = rasterize(scene)
         .and_then(|raster| encode_png(&raster))
-        .map_err(|message| OutputError::Encode { path: dir.join(&png), message })?;
+        .map_err(|e| OutputError::Encode { path: dir.join(&png), message: e.to_string() })?;
     write_atomically(dir, &png, &bytes)?;
     Ok([svg, png])
 }
@@ -347,7 +347,7 @@ pub fn write_world_figures(
     let map_name = format!("{stem}-map.png");
     if let Some((scene, map)) = trajectory_chart(world, dir, &map_name) {
         let png = encode_png(&map)
-            .map_err(|message| OutputError::Encode { path: figures_dir.join(&map_name), message })?;
+            .map_err(|e| OutputError::Encode { path: figures_dir.join(&map_name), message: e.to_string() })?;
         write_atomically(figures_dir, &map_name, &png)?;
         out.trajectories = Some(write_scene(figures_dir, &format!("{stem}-trajectories"), &scene)?);
     }

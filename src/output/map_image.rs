@@ -41,14 +41,14 @@ impl MapImage {
     }
 
     /// PNG bytes (8-bit RGB).
-    pub fn encode_png(&self) -> Result<Vec<u8>, String> {
+    pub fn encode_png(&self) -> Result<Vec<u8>, png::EncodingError> {
         let mut out = Vec::new();
         {
             let mut enc = png::Encoder::new(&mut out, self.width, self.height);
             enc.set_color(png::ColorType::Rgb);
             enc.set_depth(png::BitDepth::Eight);
-            let mut w = enc.write_header().map_err(|e| e.to_string())?;
-            w.write_image_data(&self.rgb).map_err(|e| e.to_string())?;
+            let mut w = enc.write_header()?;
+            w.write_image_data(&self.rgb)?;
         }
         Ok(out)
     }

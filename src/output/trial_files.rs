@@ -86,7 +86,8 @@ pub fn write_trial_outputs(dir: &Path, result: &TrialResult) -> Result<Vec<PathB
 
     let image = render_map(&result.final_map, &result.trajectory, &result.goals);
     let png_path = dir.join("map.png");
-    let png = image.encode_png().map_err(|message| OutputError::Encode { path: png_path, message })?;
+    let png =
+        image.encode_png().map_err(|e| OutputError::Encode { path: png_path, message: e.to_string() })?;
     written.push(write_atomically(dir, "map.png", &png)?);
 
     let p_free = result.summary.config.explorer.traversability.p_free;

@@ -21,7 +21,7 @@ use crate::message::{
 };
 use crate::recording::foxglove_schema;
 use crate::recording::{FoxgloveView, ViewTopic};
-use bridged_trial::{Bridged, query, split_key};
+use bridged_trial::{Bridged, QueryError, query, split_key};
 use foxglove::websocket::{ChannelView, Client, ServerListener};
 use foxglove::{ChannelId, Context, PartialMetadata, RawChannel, Schema, WebSocketServer};
 use std::collections::BTreeMap;
@@ -116,7 +116,7 @@ pub enum MonitorError {
 /// Control inputs of the bridge's loop, unbounded: few, and never from the trials' hot path.
 enum Control {
     Token { trial: String, robot: String, alive: bool },
-    Spec { trial: String, robot: String, spec: Result<TrialSpec, String> },
+    Spec { trial: String, robot: String, spec: Result<TrialSpec, QueryError> },
     Snapshot { trial: String, robot: String, snapshot: Option<MapSnapshot> },
     MapSubscribed(ChannelId),
 }
@@ -308,8 +308,12 @@ impl Bridge {
             }
             Control::Spec { trial, robot, spec } => {
                 let Some(t) = self.trials.get_mut(&(trial.clone(), robot.clone())) else { return };
-                let dt_s =
-                    spec.and_then(|s| s.config().map(|c| (s.run_id, c.dt_s)).map_err(|e| e.to_string()));
+                let config_key = t.keys.config();
+                let dt_s = spec.and_then(|s| {
+                    s.config()
+                        .map(|c| (s.run_id, c.dt_s))
+                        .map_err(|source| QueryError::Decode { key: config_key, source })
+                });
                 match dt_s {
                     Ok((run_id, dt_s)) => {
                         let view = FoxgloveView::namespaced(&t.keys, dt_s);
@@ -336,7 +340,7 @@ impl Bridge {
                         self.query_snapshot(&keys);
                         on_event(&MonitorEvent::Bridged { trial, robot, dt_s });
                     }
-                    Err(reason) => on_event(&MonitorEvent::NoSpec { trial, robot, reason }),
+                    Err(e) => on_event(&MonitorEvent::NoSpec { trial, robot, reason: e.to_string() }),
                 }
             }
             Control::Snapshot { trial, robot, snapshot } => {
@@ -374,7 +378,7 @@ impl Bridge {
         let (session, control, keys) = (self.session.clone(), self.control.clone(), keys.clone());
         tokio::spawn(async move {
             let spec = query::<TrialSpec>(&session, &keys.config()).await;
-            let spec = spec.and_then(|s| s.ok_or_else(|| "no answer on config".to_string()));
+            let spec = spec.and_then(|s| s.ok_or(QueryError::NoAnswer { key: keys.config() }));
             let _ = control.send(Control::Spec { trial: keys.trial, robot: keys.robot, spec });
         });
     }

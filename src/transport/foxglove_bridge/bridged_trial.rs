@@ -130,16 +130,34 @@ impl Bridged {
     }
 }
 
+/// Why a query of a trial's key gave nothing the bridge can use.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub(crate) enum QueryError {
+    /// Zenoh refused the query (its error carries no type to keep).
+    #[error("querying {key}: {message}")]
+    Query { key: String, message: String },
+    #[error("{key}: {source}")]
+    Decode { key: String, source: codec::CodecError },
+    #[error("no answer on {key}")]
+    NoAnswer { key: String },
+}
+
 /// The one answer of a query on `key`, decoded; none when nobody answered in time.
-pub(super) async fn query<M: WireMessage>(session: &zenoh::Session, key: &str) -> Result<Option<M>, String> {
-    let replies =
-        session.get(key).timeout(QUERY_TIMEOUT).await.map_err(|e| format!("querying {key}: {e}"))?;
+pub(super) async fn query<M: WireMessage>(
+    session: &zenoh::Session,
+    key: &str,
+) -> Result<Option<M>, QueryError> {
+    let replies = session
+        .get(key)
+        .timeout(QUERY_TIMEOUT)
+        .await
+        .map_err(|e| QueryError::Query { key: key.to_string(), message: e.to_string() })?;
     let mut answer = None;
     while let Ok(reply) = replies.recv_async().await {
         if let Ok(sample) = reply.result() {
             match codec::decode::<M>(&sample.payload().to_bytes(), None, Verify::Unchecked) {
                 Ok((_, m)) => answer = Some(m),
-                Err(e) => return Err(format!("{key}: {e}")),
+                Err(source) => return Err(QueryError::Decode { key: key.to_string(), source }),
             }
         }
     }
