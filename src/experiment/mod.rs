@@ -41,8 +41,8 @@ pub use report::{
 };
 pub use report_slam::{LocalizationRow, WorldLocalization, localization_table, summarize_localization};
 pub use result_line::{
-    CurvePoint, PROGRAM_VERSION, REPORTED_RPE_WINDOW_M, ResultStatus, SweepSetting, TrialMetrics,
-    TrialResultLine, reproduce_command,
+    PROGRAM_VERSION, REPORTED_RPE_WINDOW_M, ResultStatus, SweepSetting, TrialMetrics, TrialResultLine,
+    reproduce_command,
 };
 pub use results_store::{
     OpenReport, RESULTS_FILE, ResultsError, ResultsStore, TORN_FILE, TornTail, read_results,

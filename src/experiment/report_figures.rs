@@ -5,8 +5,8 @@
 use super::chart::{Anchor, PALETTE, Raster, Rgb, Scene, Shape, nice_ticks, tick_label};
 use super::raster::{encode_png, rasterize};
 use super::report::{StrategyRow, WorldRows};
-use super::result_line::CurvePoint;
 use crate::output::{OutputError, write_atomically};
+use crate::runtime::CoverageSample;
 use crate::world::{FreeRule, resolve_world};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -156,7 +156,7 @@ pub fn path_length_chart(world: &WorldRows) -> Scene {
 
 /// Coverage of `curve` after travelling `d` metres (linear between samples; the last value after
 /// the end).
-fn coverage_at(curve: &[CurvePoint], d: f64) -> f64 {
+fn coverage_at(curve: &[CoverageSample], d: f64) -> f64 {
     match curve.iter().position(|p| p.path_length_m >= d) {
         None => curve.last().map_or(0.0, |p| p.coverage),
         Some(0) => curve[0].coverage,
@@ -174,7 +174,7 @@ fn coverage_at(curve: &[CurvePoint], d: f64) -> f64 {
 
 /// The mean over `row`'s runs of coverage against distance travelled, up to its longest run.
 pub fn mean_coverage_curve(row: &StrategyRow) -> Vec<(f64, f64)> {
-    let curves: Vec<&[CurvePoint]> =
+    let curves: Vec<&[CoverageSample]> =
         row.runs.iter().filter_map(|r| r.summary.as_ref()).map(|s| s.coverage_curve.as_slice()).collect();
     let end = curves.iter().filter_map(|c| c.last()).map(|p| p.path_length_m).fold(0.0f64, f64::max);
     if curves.is_empty() || end <= 0.0 {

@@ -3,7 +3,7 @@
 
 use super::plan::{Experiment, PlannedTrial};
 use crate::message::Termination;
-use crate::runtime::TrialSummary;
+use crate::runtime::{CoverageSample, TrialSummary};
 use crate::strategy::StrategyKind;
 use serde::{Deserialize, Serialize};
 
@@ -28,14 +28,6 @@ pub struct SweepSetting {
 /// The window of `summary.json`'s `rpe` that result lines keep, metres (the first of
 /// [`crate::evaluation::RPE_WINDOWS_M`]).
 pub const REPORTED_RPE_WINDOW_M: f64 = crate::evaluation::RPE_WINDOWS_M[0];
-
-/// One point of a trial's coverage curve.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct CurvePoint {
-    pub sim_time_s: f64,
-    pub path_length_m: f64,
-    pub coverage: f64,
-}
 
 /// The figures of a finished trial that an experiment keeps (from its `summary.json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -78,7 +70,7 @@ pub struct TrialMetrics {
     #[serde(default)]
     pub map_inconsistent_fraction: Option<f64>,
     pub registration_failures: u64,
-    pub coverage_curve: Vec<CurvePoint>,
+    pub coverage_curve: Vec<CoverageSample>,
 }
 
 impl TrialMetrics {
@@ -104,15 +96,7 @@ impl TrialMetrics {
             rpe_1m_rotation_rmse_deg: rpe_1m.map(|r| r.rotation_rmse_deg).filter(|v| v.is_finite()),
             map_inconsistent_fraction: s.map_inconsistent_fraction.filter(|v| v.is_finite()),
             registration_failures: s.registration_failures,
-            coverage_curve: s
-                .coverage_curve
-                .iter()
-                .map(|c| CurvePoint {
-                    sim_time_s: c.sim_time_s,
-                    path_length_m: c.path_length_m,
-                    coverage: c.coverage,
-                })
-                .collect(),
+            coverage_curve: s.coverage_curve.clone(),
         }
     }
 }

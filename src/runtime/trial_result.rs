@@ -8,7 +8,7 @@ use crate::geometry::normalize_angle_rad;
 use crate::grid::ReflectionGrid;
 use crate::message::{Goal, Termination};
 use crate::slam::{DurationSummary, FailureCounts};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Wall time spent in one node's step over a trial (runtime bookkeeping, never fed back).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
@@ -136,8 +136,8 @@ pub struct TrialResult {
     pub final_map: ReflectionGrid,
 }
 
-/// One point of the coverage curve.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+/// One point of the coverage curve (in `summary.json` and in each line of `results.jsonl`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CoverageSample {
     pub sim_time_s: f64,
     pub path_length_m: f64,
