@@ -308,7 +308,7 @@ fn resolve_strategies(entries: &[toml::Value]) -> Result<Vec<StrategySpec>, Expe
             .kind
             .parse::<StrategyKind>()
             .map_err(|source| ExperimentError::UnknownStrategy { label: label.clone(), source })?;
-        if label.is_empty() || !label.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c)) {
+        if !crate::key_segment::is_key_segment(&label) {
             return Err(ExperimentError::BadLabel(label));
         }
         if out.iter().any(|s| s.label == label) {

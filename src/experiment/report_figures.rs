@@ -20,9 +20,10 @@ const MAP_FIGURE_PX: f64 = 900.0;
 /// Points kept per drawn trajectory.
 const TRAJECTORY_POINTS: usize = 3000;
 
-/// `s` with every character but letters, digits, '-', '_' and '.' replaced by '_'.
+/// `s` with every character but letters, digits, '-', '_' and '.' replaced by '_' (the
+/// key-segment rule, so a label's figure names are its trial keys' characters too).
 pub fn safe_name(s: &str) -> String {
-    s.chars().map(|c| if c.is_ascii_alphanumeric() || "-_.".contains(c) { c } else { '_' }).collect()
+    crate::key_segment::key_segment_from(s)
 }
 
 /// A file name part for a world: its name, or the file stem of a world given as a path.
