@@ -257,7 +257,7 @@ fn report(
     say!("path length      {:.2} m", s.path_length_m);
     say!("coverage         {:.4}", s.coverage);
     say!("goals            {}", s.goals);
-    if s.localization == "slam" {
+    if s.localization == explore::nodes::LocalizationMode::Slam {
         say!(
             "trajectory error RMSE {:.3} m (max {:.3} m), {:.2}°",
             s.ate_rmse_m,

@@ -6,19 +6,22 @@ use super::report::WorldRows;
 use super::result_line::{ResultStatus, TrialMetrics, TrialResultLine};
 use super::stats::mean;
 use crate::message::Termination;
+use crate::nodes::LocalizationMode;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 /// The localization of a result line, from its resolved configuration (`localization.mode`).
 const LOCALIZATION_POINTER: &str = "/localization/mode";
 
-/// A result line whose configuration does not say its localization.
+/// How the report names the localization of a result line whose configuration does not say it
+/// (or names one this build does not know).
 const UNKNOWN_LOCALIZATION: &str = "unknown";
 
 /// One localization mode's runs in one world.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LocalizationRow {
-    pub localization: String,
+    /// `None`: the lines' configuration does not say (or names a mode this build does not know).
+    pub localization: Option<LocalizationMode>,
     /// Ok runs.
     pub n: usize,
     pub ate_rmse_median_m: Option<f64>,
@@ -47,12 +50,8 @@ pub struct WorldLocalization {
     pub rows: Vec<LocalizationRow>,
 }
 
-fn localization_of(line: &TrialResultLine) -> String {
-    line.parameters
-        .pointer(LOCALIZATION_POINTER)
-        .and_then(|v| v.as_str())
-        .unwrap_or(UNKNOWN_LOCALIZATION)
-        .to_string()
+fn localization_of(line: &TrialResultLine) -> Option<LocalizationMode> {
+    line.parameters.pointer(LOCALIZATION_POINTER).and_then(|v| v.as_str()).and_then(|s| s.parse().ok())
 }
 
 /// The line's configuration without its localization mode: equal for two trials that differ
@@ -79,16 +78,16 @@ fn median(values: impl Iterator<Item = Option<f64>>) -> Option<f64> {
 /// An ok run and its figures.
 type Run<'a> = (&'a TrialResultLine, &'a TrialMetrics);
 /// A localization mode and its runs.
-type ModeRuns<'a> = (String, Vec<Run<'a>>);
+type ModeRuns<'a> = (Option<LocalizationMode>, Vec<Run<'a>>);
 
-fn row_of(localization: &str, runs: &[Run<'_>]) -> LocalizationRow {
+fn row_of(localization: Option<LocalizationMode>, runs: &[Run<'_>]) -> LocalizationRow {
     let mut terminations = BTreeMap::new();
     for (_, m) in runs {
         *terminations.entry(m.termination).or_insert(0) += 1;
     }
     let coverages: Vec<f64> = runs.iter().map(|(_, m)| m.coverage).collect();
     LocalizationRow {
-        localization: localization.to_string(),
+        localization,
         n: runs.len(),
         ate_rmse_median_m: median(runs.iter().map(|(_, m)| m.ate_rmse_m)),
         ate_rmse_max_m: runs
@@ -136,15 +135,15 @@ pub fn summarize_localization<'a>(
         .map(|(world, modes)| {
             let truth: BTreeMap<(u64, String), f64> = modes
                 .iter()
-                .filter(|(l, _)| l == "truth")
+                .filter(|(l, _)| *l == Some(LocalizationMode::Truth))
                 .flat_map(|(_, runs)| runs.iter())
                 .map(|(l, m)| ((l.seed, configuration_but_localization(l)), m.coverage))
                 .collect();
             let rows = modes
                 .iter()
                 .map(|(loc, runs)| {
-                    let mut row = row_of(loc, runs);
-                    if loc == "slam" {
+                    let mut row = row_of(*loc, runs);
+                    if *loc == Some(LocalizationMode::Slam) {
                         let diffs: Vec<(f64, u64)> = runs
                             .iter()
                             .filter_map(|(l, m)| {
@@ -191,7 +190,7 @@ pub fn localization_table(w: &WorldLocalization) -> String {
         let _ = writeln!(
             out,
             "| {} | {} | {} | {} | {} | {rpe} | {} | {} | {} | {terminations} | {diff} |",
-            r.localization,
+            r.localization.map_or(UNKNOWN_LOCALIZATION, LocalizationMode::as_str),
             r.n,
             fmt_opt(r.ate_rmse_median_m, 3),
             fmt_opt(r.ate_rmse_max_m, 3),
@@ -284,7 +283,7 @@ mod tests {
         let w = summarize_localization(&results);
         assert_eq!(w.len(), 1);
         let [truth, slam] = &w[0].rows[..] else { panic!("{w:?}") };
-        assert_eq!((truth.localization.as_str(), truth.n), ("truth", 3));
+        assert_eq!((truth.localization, truth.n), (Some(LocalizationMode::Truth), 3));
         assert_eq!(truth.worst_coverage_vs_truth, None);
         assert_eq!(slam.ate_rmse_median_m, Some(0.04));
         assert!((slam.ate_rmse_max_m.unwrap() - 0.06).abs() < 1e-12);
@@ -307,7 +306,7 @@ mod tests {
         l.summary.as_mut().unwrap().rpe_1m_translation_rmse_m = None;
         let w = summarize_localization(&[l, line(1, 1, "slam", 0.95, NoFrontier)]);
         assert_eq!(w[0].rows.len(), 2, "{w:?}");
-        assert_eq!(w[0].rows[0].localization, UNKNOWN_LOCALIZATION);
+        assert_eq!(w[0].rows[0].localization, None);
         let table = localization_table(&w[0]);
         assert!(table.contains("| unknown | 1 | 0.020 | 0.020 | 0.010 | – |"), "{table}");
         let w = summarize_localization(&[line(0, 1, "truth", 0.9, NoFrontier)]);

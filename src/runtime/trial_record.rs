@@ -205,7 +205,7 @@ impl<'a> TrialRecord<'a> {
         let summary = TrialSummary {
             world: config.world.clone(),
             strategy: config.strategy.to_string(),
-            localization: config.localization.mode.to_string(),
+            localization: config.localization.mode,
             seed: config.seed,
             start: self.setup.start,
             path_length_m: self.recorder.path_length_m(),

@@ -7,6 +7,7 @@ use crate::geometry::Pose2;
 use crate::geometry::normalize_angle_rad;
 use crate::grid::ReflectionGrid;
 use crate::message::{Goal, Termination};
+use crate::nodes::LocalizationMode;
 use crate::slam::{DurationSummary, FailureCounts};
 use serde::{Deserialize, Serialize};
 
@@ -28,7 +29,7 @@ pub struct TrialSummary {
     pub world: String,
     pub strategy: String,
     /// `truth` or `slam`.
-    pub localization: String,
+    pub localization: LocalizationMode,
     pub seed: u64,
     pub start: Pose2,
     pub path_length_m: f64,

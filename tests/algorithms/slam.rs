@@ -296,7 +296,7 @@ fn hospital_with_slam_is_covered_with_a_small_trajectory_error() {
     let (world, start) = builtin("hospital");
     let setup = TrialSetup::new(world, start, &config).expect("setup");
     let s = run_trial(&config, &setup, |_| {}).summary;
-    assert_eq!(s.localization, "slam");
+    assert_eq!(s.localization, explore::nodes::LocalizationMode::Slam);
     assert!(s.coverage >= 0.95, "coverage {}", s.coverage);
     assert!(s.ate_rmse_m <= 0.10, "ATE RMSE {} m", s.ate_rmse_m);
     assert!(s.registration_failures * 100 <= s.ticks, "{} failed registrations", s.registration_failures);

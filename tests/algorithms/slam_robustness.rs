@@ -332,7 +332,7 @@ fn identical_rooms_do_not_bend_the_map() {
         lc.rejected_registration,
         lc.rejected_by_kernel
     );
-    assert_eq!(s.localization, "slam");
+    assert_eq!(s.localization, explore::nodes::LocalizationMode::Slam);
     assert_eq!(s.termination, Termination::NoFrontier, "{}", s.termination_detail);
     assert!(s.ate_max_m <= 0.15, "ATE max {:.3} m", s.ate_max_m);
     let optimized_m = s.optimized_ate_rmse_m.expect("an optimized trajectory");
