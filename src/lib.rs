@@ -20,6 +20,7 @@ pub mod mapping;
 pub mod message;
 pub mod nodes;
 pub mod output;
+pub mod percentile;
 pub mod recording;
 pub mod runtime;
 pub mod segmentation;

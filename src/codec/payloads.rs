@@ -122,14 +122,14 @@ pub struct LatencySummary {
 }
 
 impl LatencySummary {
-    /// Nearest-rank percentiles of `samples_us` (sorted in place).
+    /// Nearest-rank percentiles ([`crate::percentile`]) of `samples_us` (sorted in place).
     pub fn of(samples_us: &mut [f64]) -> Self {
         if samples_us.is_empty() {
             return Self::default();
         }
         samples_us.sort_by(f64::total_cmp);
+        let rank = |p: f64| crate::percentile::nearest_rank(samples_us, p);
         let n = samples_us.len();
-        let rank = |p: f64| samples_us[((p * n as f64).ceil() as usize).clamp(1, n) - 1];
         Self { count: n as u64, median_us: rank(0.5), p99_us: rank(0.99), max_us: samples_us[n - 1] }
     }
 }

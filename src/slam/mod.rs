@@ -122,7 +122,8 @@ pub enum RegistrationFailure {
     OdometryDisagreement,
 }
 
-/// Durations, a reporting figure only (never fed back into the trial).
+/// Durations, a reporting figure only (never fed back into the trial): nearest-rank median and
+/// 99th percentile ([`crate::percentile`]) and the maximum.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct DurationSummary {
     pub median_ms: f64,
@@ -137,7 +138,7 @@ impl DurationSummary {
         }
         let mut v = samples_ms.to_vec();
         v.sort_by(f64::total_cmp);
-        let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+        let at = |p: f64| crate::percentile::nearest_rank(&v, p);
         Self { median_ms: at(0.5), p99_ms: at(0.99), max_ms: v[v.len() - 1] }
     }
 }
