@@ -93,7 +93,7 @@ fn check<M: WireMessage>(message: &M) {
 
 #[cfg(feature = "zenoh")]
 fn check_wire<M: wire::WireMessage>(message: &M) {
-    check_prefixes(M::NAME, &wire::encode(message), 8, wire::decode::<M>);
+    check_prefixes(M::KIND.as_str(), &wire::encode(message), HEADER_LEN, wire::decode::<M>);
 }
 
 #[test]

@@ -90,10 +90,17 @@ pub enum MessageKind {
     NodeReport = 12,
     MapSnapshot = 13,
     Decision = 14,
+    // The experiment's messages between its supervisor and remote workers
+    // (`crate::experiment_remote::wire`): unsealed, run id, tick and send time 0.
+    ExperimentOffer = 15,
+    LeaseRequest = 16,
+    LeaseReply = 17,
+    ResultReport = 18,
+    ResultReply = 19,
 }
 
 impl MessageKind {
-    pub const ALL: [MessageKind; 14] = [
+    pub const ALL: [MessageKind; 19] = [
         MessageKind::TruePose,
         MessageKind::Odometry,
         MessageKind::Scan,
@@ -108,6 +115,11 @@ impl MessageKind {
         MessageKind::NodeReport,
         MessageKind::MapSnapshot,
         MessageKind::Decision,
+        MessageKind::ExperimentOffer,
+        MessageKind::LeaseRequest,
+        MessageKind::LeaseReply,
+        MessageKind::ResultReport,
+        MessageKind::ResultReply,
     ];
 
     pub fn from_u16(v: u16) -> Option<Self> {
@@ -130,6 +142,11 @@ impl MessageKind {
             MessageKind::NodeReport => "NodeReport",
             MessageKind::MapSnapshot => "MapSnapshot",
             MessageKind::Decision => "Decision",
+            MessageKind::ExperimentOffer => "ExperimentOffer",
+            MessageKind::LeaseRequest => "LeaseRequest",
+            MessageKind::LeaseReply => "LeaseReply",
+            MessageKind::ResultReport => "ResultReport",
+            MessageKind::ResultReply => "ResultReply",
         }
     }
 }

@@ -311,7 +311,7 @@ fn kind_numbers_and_names_are_the_documented_ones() {
         assert_eq!(MessageKind::from_u16(kind as u16), Some(kind));
     }
     assert_eq!(MessageKind::from_u16(0), None);
-    assert_eq!(MessageKind::from_u16(15), None);
+    assert_eq!(MessageKind::from_u16(20), None);
     let good = enc(&truth(3), 11);
     let e = dec::<Odometry>(&good, None).unwrap_err();
     assert_eq!(e.to_string(), "expected a Odometry payload, got TruePose");

@@ -18,9 +18,8 @@
 //!   are failed attempts and their trials are handed out again (up to the experiment's
 //!   `max_attempts`); `…/supervisor` (liveliness token, supervisor).
 //!
-//! Payloads ([`wire`]): a 4-byte magic `EXPW`, a `u16` version and a `u16` message kind (both
-//! little-endian), then the message in bincode 2 (serde, the standard configuration with
-//! little-endian fixed-size integers, as in [`crate::codec`]). A trial's result travels as the
+//! Payloads ([`wire`]): the project's one framing, [`crate::codec`]'s (its 32-byte header with
+//! kinds 15 to 19, the bincode body, an all-zero tag: not sealed). A trial's result travels as the
 //! JSON of its [`crate::experiment::TrialResultLine`], with the trial's output files.
 
 mod error;
@@ -40,7 +39,7 @@ pub use keys::{RemoteKeys, experiment_id, validate_worker_id};
 pub use serve::{DONE_LINGER, MAX_REMOTE_LEASES, RemoteSession, RemoteSupervisor, listen_options};
 pub use wire::{
     ExperimentOffer, LeaseGrant, LeaseReply, LeaseRequest, ReportedOutcome, ResultReply, ResultReport,
-    TrialFile, WireError,
+    TrialFile,
 };
 pub use worker::{WorkerOptions, WorkerSummary, run_worker};
 pub use worker_client::{

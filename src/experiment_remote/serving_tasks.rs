@@ -65,7 +65,7 @@ async fn reply(query: &Query, bytes: Vec<u8>) {
     }
 }
 
-fn decode_query<T: wire::WireMessage>(query: &Query) -> Result<T, wire::WireError> {
+fn decode_query<T: wire::WireMessage>(query: &Query) -> Result<T, crate::codec::CodecError> {
     let bytes = query.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default();
     wire::decode::<T>(&bytes)
 }

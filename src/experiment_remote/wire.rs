@@ -1,20 +1,12 @@
-//! The messages between the supervisor and its remote workers, and their framing: magic `EXPW`,
-//! `u16` version, `u16` kind (little-endian), then the body in bincode 2 through serde.
+//! The messages between the supervisor and its remote workers, framed by the project's one
+//! codec ([`crate::codec`]): its 32-byte header (kinds 15 to 19, run id, tick and send time 0),
+//! the body in bincode 2 through serde, and an all-zero tag. They are not sealed: the experiment
+//! has no shared key, and its network is guarded by the router's TLS and access rules
+//! (`deploy/zenoh/`). `PROTOCOL.md` documents the layout.
 
-use serde::de::DeserializeOwned;
+use crate::codec::{self, CodecError, Header, MessageKind, SCHEMA_VERSION, Seal, Verify};
+use crate::message::Tick;
 use serde::{Deserialize, Serialize};
-
-/// The first four bytes of every message.
-pub const WIRE_MAGIC: [u8; 4] = *b"EXPW";
-/// Bumped whenever a message's layout changes.
-pub const WIRE_VERSION: u16 = 1;
-const HEADER_LEN: usize = 8;
-
-/// A message with its kind (the `u16` after the version).
-pub trait WireMessage: Serialize + DeserializeOwned {
-    const KIND: u16;
-    const NAME: &'static str;
-}
 
 /// What the supervisor serves on `…/info`: enough for a worker to run any trial of it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -94,73 +86,34 @@ pub enum ResultReply {
     Rejected { reason: String },
 }
 
-impl WireMessage for ExperimentOffer {
-    const KIND: u16 = 1;
-    const NAME: &'static str = "experiment offer";
-}
-impl WireMessage for LeaseRequest {
-    const KIND: u16 = 2;
-    const NAME: &'static str = "lease request";
-}
-impl WireMessage for LeaseReply {
-    const KIND: u16 = 3;
-    const NAME: &'static str = "lease reply";
-}
-impl WireMessage for ResultReport {
-    const KIND: u16 = 4;
-    const NAME: &'static str = "result report";
-}
-impl WireMessage for ResultReply {
-    const KIND: u16 = 5;
-    const NAME: &'static str = "result reply";
-}
+/// An experiment message: a codec [`codec::WireMessage`] whose header tick is 0.
+pub trait WireMessage: codec::WireMessage {}
 
-/// `message` framed for the wire.
+macro_rules! experiment_message {
+    ($($t:ident),*) => {$(
+        impl codec::WireMessage for $t {
+            const KIND: MessageKind = MessageKind::$t;
+            fn wire_tick(&self) -> Tick {
+                0
+            }
+        }
+        impl WireMessage for $t {}
+    )*};
+}
+experiment_message!(ExperimentOffer, LeaseRequest, LeaseReply, ResultReport, ResultReply);
+
+/// `message` framed for the wire (the same bytes every time: no send time).
 pub fn encode<T: WireMessage>(message: &T) -> Vec<u8> {
-    let mut out = Vec::with_capacity(64);
-    out.extend_from_slice(&WIRE_MAGIC);
-    out.extend_from_slice(&WIRE_VERSION.to_le_bytes());
-    out.extend_from_slice(&T::KIND.to_le_bytes());
+    let header =
+        Header { schema_version: SCHEMA_VERSION, kind: T::KIND, run_id: 0, tick: 0, sent_unix_ns: 0 };
     // Serializing these plain structs into a Vec cannot fail.
-    let body = bincode::serde::encode_to_vec(message, crate::codec::bincode_config()).unwrap_or_default();
-    out.extend_from_slice(&body);
-    out
+    codec::encode_with_header(message, header, Seal::Unsealed).unwrap_or_default()
 }
 
-/// Why bytes are not the message expected.
-#[derive(Debug, thiserror::Error)]
-pub enum WireError {
-    #[error("not an experiment message ({len} bytes)")]
-    NotAMessage { len: usize },
-    #[error("message version {found}, this build speaks {WIRE_VERSION}")]
-    Version { found: u16 },
-    #[error("message kind {found}, expected {expected} ({name})")]
-    Kind { found: u16, expected: u16, name: &'static str },
-    #[error("bad {name}: {source}")]
-    Body { name: &'static str, source: bincode::error::DecodeError },
-    #[error("{name} with {extra} trailing bytes")]
-    TrailingBytes { name: &'static str, extra: usize },
-}
-
-/// The message in `bytes`, or why it is not a `T`. Never panics.
-pub fn decode<T: WireMessage>(bytes: &[u8]) -> Result<T, WireError> {
-    if bytes.len() < HEADER_LEN || bytes[..4] != WIRE_MAGIC {
-        return Err(WireError::NotAMessage { len: bytes.len() });
-    }
-    let version = u16::from_le_bytes([bytes[4], bytes[5]]);
-    if version != WIRE_VERSION {
-        return Err(WireError::Version { found: version });
-    }
-    let kind = u16::from_le_bytes([bytes[6], bytes[7]]);
-    if kind != T::KIND {
-        return Err(WireError::Kind { found: kind, expected: T::KIND, name: T::NAME });
-    }
-    let (message, used) = crate::codec::decode_body::<T>(&bytes[HEADER_LEN..])
-        .map_err(|source| WireError::Body { name: T::NAME, source })?;
-    if HEADER_LEN + used != bytes.len() {
-        return Err(WireError::TrailingBytes { name: T::NAME, extra: bytes.len() - HEADER_LEN - used });
-    }
-    Ok(message)
+/// The message in `bytes`, or why it is not a `T` (the codec's reasons: not a payload, another
+/// schema version, another kind, a malformed body). Never panics.
+pub fn decode<T: WireMessage>(bytes: &[u8]) -> Result<T, CodecError> {
+    codec::decode::<T>(bytes, Some(0), Verify::Unchecked).map(|(_, message)| message)
 }
 
 #[cfg(test)]
@@ -179,8 +132,12 @@ mod tests {
         };
         let b = encode(&r);
         assert_eq!(decode::<ResultReport>(&b).unwrap(), r);
-        assert!(matches!(decode::<LeaseReply>(&b), Err(WireError::Kind { found: 4, expected: 3, .. })));
-        assert!(decode::<LeaseReply>(&b).unwrap_err().to_string().contains("kind"));
+        assert_eq!(
+            decode::<LeaseReply>(&b).unwrap_err(),
+            CodecError::WrongKind { expected: "LeaseReply", found: "ResultReport" }
+        );
+        assert_eq!(&b[..4], b"EXPL");
+        assert_eq!(u16::from_le_bytes([b[6], b[7]]), 18);
         assert!(decode::<ResultReport>(&b[..b.len() - 1]).is_err());
         assert!(decode::<ResultReport>(b"garbage!garbage").is_err());
         let g = LeaseReply::Granted(LeaseGrant {

@@ -1,8 +1,10 @@
-//! The experiment wire format (supervisor ↔ workers): every message kind round-trips arbitrary
-//! values; any bytes behind a valid header decode to an error or to a message that encodes back
-//! to exactly those bytes; a message of one kind is refused as every other kind.
+//! The experiment's messages (supervisor ↔ workers) in the codec's framing: every kind
+//! round-trips arbitrary values; any bytes behind a valid header decode to an error or to a
+//! message that encodes back to exactly those bytes; a message of one kind is refused as every
+//! other kind.
 
 use super::runner;
+use explore::codec::{CodecError, HEADER_LEN, Header, SCHEMA_VERSION, TAG_LEN};
 use explore::experiment_remote::wire::{
     self, ExperimentOffer, LeaseGrant, LeaseReply, LeaseRequest, ReportedOutcome, ResultReply, ResultReport,
     TrialFile, WireMessage,
@@ -78,7 +80,7 @@ fn canonical_or_error<M: WireMessage>(bytes: &[u8]) -> Result<(), TestCaseError>
             &wire::encode(&message)[..],
             bytes,
             "{} decoded from bytes it does not encode to",
-            M::NAME
+            M::KIND.as_str()
         );
     }
     Ok(())
@@ -86,10 +88,11 @@ fn canonical_or_error<M: WireMessage>(bytes: &[u8]) -> Result<(), TestCaseError>
 
 /// Every kind but `M` refuses `M`'s bytes, naming the kind.
 fn other_kinds_refuse<M: WireMessage>(bytes: &[u8]) -> Result<(), TestCaseError> {
-    fn refuses<T: WireMessage>(bytes: &[u8], own: u16) -> Result<(), TestCaseError> {
+    fn refuses<T: WireMessage>(bytes: &[u8], own: explore::codec::MessageKind) -> Result<(), TestCaseError> {
         if T::KIND != own {
-            let error = wire::decode::<T>(bytes).err().map(|e| e.to_string()).unwrap_or_default();
-            prop_assert!(error.contains("kind"), "{} accepted as {}: {}", own, T::NAME, error);
+            let error = wire::decode::<T>(bytes).err();
+            let expected = CodecError::WrongKind { expected: T::KIND.as_str(), found: own.as_str() };
+            prop_assert_eq!(error, Some(expected));
         }
         Ok(())
     }
@@ -108,14 +111,21 @@ fn round_trip<M: WireMessage + PartialEq + std::fmt::Debug>(message: &M) -> Resu
     other_kinds_refuse::<M>(&bytes)
 }
 
-/// `bytes` mutated by `edits`, never inside the 8-byte header (those paths have their own tests).
+/// `bytes` mutated by `edits` in the body only: never inside the 32-byte header or the tag (the
+/// codec's tests cover those; the tag is not checked, as these messages are not sealed).
 fn mutate(mut bytes: Vec<u8>, edits: &[(prop::sample::Index, u8, u8)]) -> Vec<u8> {
     for (at, byte, how) in edits {
-        let i = 8 + at.index(bytes.len() - 8 + 1);
+        let body_end = bytes.len().saturating_sub(TAG_LEN).max(HEADER_LEN);
+        let i = HEADER_LEN + at.index(body_end - HEADER_LEN + 1);
         match how {
-            0 if i < bytes.len() => bytes[i] ^= byte | 1,
-            1 => bytes.truncate(i.max(8)),
-            2 if i + 8 <= bytes.len() => {
+            0 if i < body_end => bytes[i] ^= byte | 1,
+            // Cut the body short, keeping the tag.
+            1 => {
+                let tag = bytes.split_off(body_end);
+                bytes.truncate(i);
+                bytes.extend_from_slice(&tag);
+            }
+            2 if i + 8 <= body_end => {
                 bytes[i..i + 8].copy_from_slice(&u64::from(*byte).rotate_right(3).to_le_bytes())
             }
             _ => bytes.insert(i, *byte),
@@ -155,10 +165,10 @@ proptest! {
     #[test]
     fn random_bodies_behind_every_header_decode_to_an_error_or_a_canonical_message(body in vec(any::<u8>(), 0..96)) {
         fn behind<M: WireMessage>(body: &[u8]) -> Vec<u8> {
-            let mut bytes = wire::WIRE_MAGIC.to_vec();
-            bytes.extend_from_slice(&wire::WIRE_VERSION.to_le_bytes());
-            bytes.extend_from_slice(&M::KIND.to_le_bytes());
+            let header = Header { schema_version: SCHEMA_VERSION, kind: M::KIND, run_id: 0, tick: 0, sent_unix_ns: 0 };
+            let mut bytes = header.to_bytes().to_vec();
             bytes.extend_from_slice(body);
+            bytes.extend_from_slice(&[0; TAG_LEN]);
             bytes
         }
         canonical_or_error::<ExperimentOffer>(&behind::<ExperimentOffer>(&body))?;
@@ -171,16 +181,15 @@ proptest! {
     #[test]
     fn another_version_or_no_magic_is_refused_naming_it(y in result_reply(), version in any::<u16>(), junk in any::<[u8; 4]>()) {
         let mut bytes = wire::encode(&y);
-        if version != wire::WIRE_VERSION {
+        if version != SCHEMA_VERSION {
             bytes[4..6].copy_from_slice(&version.to_le_bytes());
             let error = wire::decode::<ResultReply>(&bytes).unwrap_err().to_string();
             prop_assert!(error.contains(&format!("version {version}")), "{}", error);
         }
         let mut bytes = wire::encode(&y);
-        if junk != wire::WIRE_MAGIC {
+        if junk != explore::codec::MAGIC {
             bytes[..4].copy_from_slice(&junk);
-            let error = wire::decode::<ResultReply>(&bytes).unwrap_err().to_string();
-            prop_assert!(error.contains("not an experiment message"), "{}", error);
+            prop_assert_eq!(wire::decode::<ResultReply>(&bytes).unwrap_err(), CodecError::BadMagic);
         }
     }
 }
