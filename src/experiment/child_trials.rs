@@ -1,6 +1,7 @@
 //! The supervisor's local executor: each attempt a child process `explore trial ...`, its output
 //! in the trial's directory, killed at the time limit or on cancellation, and with its parent.
 
+use super::attempt_failure::AttemptFailure;
 use super::plan::{Experiment, PlannedTrial};
 use super::report::TRIAL_RESULT_FILE;
 use super::result_line::TrialResultLine;
@@ -71,8 +72,8 @@ impl Drop for ChildGuard {
     }
 }
 
-fn failed(reason: impl Into<String>) -> AttemptOutcome {
-    AttemptOutcome::Failed { reason: reason.into() }
+fn failed(failure: AttemptFailure) -> AttemptOutcome {
+    AttemptOutcome::Failed(failure)
 }
 
 /// The last non-empty line the child wrote after byte `from` of its log.
@@ -151,7 +152,7 @@ impl TrialExecutor for ChildTrials {
     fn run_attempt(&self, trial: &PlannedTrial, attempt: u32, cancel: &AtomicBool) -> AttemptOutcome {
         let dir = self.trial_dir(trial.index);
         if let Err(e) = fs::create_dir_all(&dir) {
-            return failed(format!("cannot create {}: {e}", dir.display()));
+            return failed(AttemptFailure::File { action: "create", path: dir, message: e.to_string() });
         }
         let result_path = dir.join(TRIAL_RESULT_FILE);
         let _ = fs::remove_file(&result_path);
@@ -161,34 +162,37 @@ impl TrialExecutor for ChildTrials {
                 let _ = writeln!(f, "--- attempt {attempt} of trial {} ({})", trial.index, trial.key);
                 f
             }
-            Err(e) => return failed(format!("cannot open {}: {e}", log_path.display())),
+            Err(e) => {
+                return failed(AttemptFailure::File {
+                    action: "open",
+                    path: log_path,
+                    message: e.to_string(),
+                });
+            }
         };
         let log_start = log.metadata().map_or(0, |m| m.len());
         let (Ok(out), Ok(err)) = (log.try_clone(), log.try_clone()) else {
-            return failed("cannot share the trial log with the child");
+            return failed(AttemptFailure::LogNotShared);
         };
         let mut cmd = self.command(trial, attempt, &dir);
         cmd.stdout(out).stderr(err);
         let started = Instant::now();
         let mut child = match cmd.spawn() {
             Ok(c) => ChildGuard(c),
-            Err(e) => return failed(format!("cannot start {}: {e}", self.exe.display())),
+            Err(e) => return failed(AttemptFailure::Start { exe: self.exe.clone(), message: e.to_string() }),
         };
         let status = loop {
             match child.0.try_wait() {
                 Ok(Some(status)) => break status,
                 Ok(None) => {}
-                Err(e) => return failed(format!("cannot wait for the trial process: {e}")),
+                Err(e) => return failed(AttemptFailure::Wait { message: e.to_string() }),
             }
             if cancel.load(Ordering::SeqCst) {
-                return failed("cancelled");
+                return failed(AttemptFailure::Cancelled);
             }
             if started.elapsed() >= self.time_limit {
                 drop(child);
-                return failed(format!(
-                    "exceeded the time limit of {} s and was killed",
-                    self.time_limit.as_secs_f64()
-                ));
+                return failed(AttemptFailure::TimeLimit { limit_s: self.time_limit.as_secs_f64() });
             }
             std::thread::sleep(CHILD_POLL);
         };
@@ -198,19 +202,18 @@ impl TrialExecutor for ChildTrials {
                 (None, Some(sig)) => format!("was killed by signal {sig}"),
                 _ => "ended abnormally".to_string(),
             };
-            let last = last_log_line(&log_path, log_start).map_or(String::new(), |l| format!(": {l}"));
-            return failed(format!("the trial process {how}{last}"));
+            return failed(AttemptFailure::Exited { how, last_line: last_log_line(&log_path, log_start) });
         }
         let text = match fs::read_to_string(&result_path) {
             Ok(t) => t,
-            Err(e) => return failed(format!("the trial process wrote no {}: {e}", result_path.display())),
+            Err(e) => return failed(AttemptFailure::NoResult { path: result_path, message: e.to_string() }),
         };
         match serde_json::from_str::<TrialResultLine>(&text) {
             Ok(mut line) => {
                 line.trial_dir = Some(format!("trials/{}", trial.index));
                 AttemptOutcome::Finished(Box::new(line))
             }
-            Err(e) => failed(format!("{} is not a trial result: {e}", result_path.display())),
+            Err(e) => failed(AttemptFailure::NotAResult { path: result_path, message: e.to_string() }),
         }
     }
 }

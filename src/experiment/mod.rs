@@ -4,9 +4,10 @@
 //!
 //! File → raw ([`ExperimentFile`]) → resolved ([`Experiment`], its trials [`PlannedTrial`] in a
 //! stable order). The supervisor ([`supervise`]) hands trials from a [`WorkQueue`] to a
-//! [`TrialExecutor`] (where trials run: child processes now, remote workers later), retries
+//! [`TrialExecutor`] (where trials run: child processes, remote workers), retries
 //! failed attempts, and appends each result once to the [`ResultsStore`]. No zenoh, no tokio.
 
+mod attempt_failure;
 mod chart;
 mod child_trials;
 mod experiment_file;
@@ -25,6 +26,7 @@ pub mod stats;
 mod supervisor;
 mod work_queue;
 
+pub use attempt_failure::AttemptFailure;
 pub use chart::{Anchor, Raster, Rgb, Scene, Shape};
 pub use child_trials::{ChildTrials, TRIAL_LOG_FILE, TrialDeploy};
 pub use experiment_file::{ExperimentFile, StrategyEntry, SweepEntry};

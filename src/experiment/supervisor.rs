@@ -2,6 +2,7 @@
 //! [`TrialExecutor`], retries failed attempts up to `max_attempts`, appends each result once to the
 //! [`ResultsStore`] and tells a [`ProgressObserver`] how it goes.
 
+use super::attempt_failure::AttemptFailure;
 use super::plan::{Experiment, PlannedTrial};
 use super::result_line::{ResultStatus, TrialResultLine};
 use super::results_store::{ResultsError, ResultsStore};
@@ -40,7 +41,7 @@ pub enum AttemptOutcome {
     /// The trial's result (its `attempts` is set by the supervisor).
     Finished(Box<TrialResultLine>),
     /// The attempt crashed, exited non-zero, ran out of time or its worker was lost.
-    Failed { reason: String },
+    Failed(AttemptFailure),
 }
 
 /// Counts the supervisor keeps while it runs.
@@ -208,7 +209,7 @@ pub fn supervise(
                                     Err(reason)
                                 }
                             },
-                            AttemptOutcome::Failed { reason } => Err(reason),
+                            AttemptOutcome::Failed(failure) => Err(failure.to_string()),
                         };
                         progress.running = queue.running();
                         let line = match accepted {
@@ -295,12 +296,12 @@ fn run_slot(
         let trial = &experiment.trials[lease.index];
         let _ = tx.send(Message::Started(lease.clone()));
         let outcome = if cancel.load(Ordering::SeqCst) {
-            AttemptOutcome::Failed { reason: "cancelled".into() }
+            AttemptOutcome::Failed(AttemptFailure::Cancelled)
         } else {
             std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                 executor.run_attempt(trial, lease.attempt, cancel)
             }))
-            .unwrap_or_else(|_| AttemptOutcome::Failed { reason: "the worker thread panicked".into() })
+            .unwrap_or(AttemptOutcome::Failed(AttemptFailure::Panicked))
         };
         let _ = tx.send(Message::Finished(lease, outcome));
     }
@@ -401,8 +402,11 @@ mod tests {
             self.seen.lock().unwrap().push((trial.index, attempt));
             let line = ok_line(&self.experiment, trial);
             match (trial.index, attempt) {
-                (1, 1) => AttemptOutcome::Failed { reason: "exited with status 134".into() },
-                (4, _) => AttemptOutcome::Failed { reason: "exceeded the time limit".into() },
+                (1, 1) => AttemptOutcome::Failed(AttemptFailure::Exited {
+                    how: "exited with status 134".into(),
+                    last_line: None,
+                }),
+                (4, _) => AttemptOutcome::Failed(AttemptFailure::TimeLimit { limit_s: 5.0 }),
                 (2, 1) => {
                     let mut wrong = line.clone();
                     wrong.index = 3;

@@ -9,7 +9,7 @@ use super::{
     supervisor_alive, validate_worker_id,
 };
 use crate::experiment::{
-    AttemptOutcome, ChildTrials, EXPERIMENT_COPY_FILE, Experiment, TrialDeploy, TrialExecutor,
+    AttemptFailure, AttemptOutcome, ChildTrials, EXPERIMENT_COPY_FILE, Experiment, TrialDeploy, TrialExecutor,
 };
 use crate::output::write_atomically;
 use crate::transport::{SessionOptions, open_session};
@@ -286,9 +286,7 @@ async fn run_lease(w: &Arc<Worker>, slot: usize, grant: LeaseGrant) {
     (w.observer)(&WorkerEvent::Leased { worker: &w.id, slot, grant: &grant });
     let trial = w.experiment.trials.get(index).filter(|t| t.key == grant.key).cloned();
     let outcome = match trial {
-        None => AttemptOutcome::Failed {
-            reason: format!("trial {index} ({}) is not trial {index} of the worker's copy", grant.key),
-        },
+        None => AttemptOutcome::Failed(AttemptFailure::UnknownTrial { index, key: grant.key.clone() }),
         Some(trial) => {
             let cancel = Arc::new(AtomicBool::new(false));
             let (trials, flag, attempt) = (w.trials.clone(), cancel.clone(), grant.attempt);
@@ -300,8 +298,7 @@ async fn run_lease(w: &Arc<Worker>, slot: usize, grant: LeaseGrant) {
                     job.await
                 }
             };
-            joined
-                .unwrap_or_else(|e| AttemptOutcome::Failed { reason: format!("the trial task failed: {e}") })
+            joined.unwrap_or_else(|e| AttemptOutcome::Failed(AttemptFailure::Task { message: e.to_string() }))
         }
     };
     if w.stop.is_cancelled() {
@@ -314,7 +311,7 @@ async fn run_lease(w: &Arc<Worker>, slot: usize, grant: LeaseGrant) {
             }
             Err(e) => (ReportedOutcome::Failed { reason: format!("cannot encode the result: {e}") }, vec![]),
         },
-        AttemptOutcome::Failed { reason } => (ReportedOutcome::Failed { reason }, vec![]),
+        AttemptOutcome::Failed(failure) => (ReportedOutcome::Failed { reason: failure.to_string() }, vec![]),
     };
     let report = ResultReport {
         lease_id: grant.lease_id,

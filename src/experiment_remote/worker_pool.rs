@@ -8,8 +8,8 @@ use super::trial_files::store_files;
 use super::wire::{ExperimentOffer, LeaseGrant, ReportedOutcome, ResultReport};
 use super::{LEASE_GRACE, RemoteError, RemoteKeys};
 use crate::experiment::{
-    AttemptOutcome, Experiment, PlannedTrial, TRIAL_CONFIG_FILE, TRIAL_RESULT_FILE, TrialExecutor,
-    TrialResultLine, reproduce_command,
+    AttemptFailure, AttemptOutcome, Experiment, PlannedTrial, TRIAL_CONFIG_FILE, TRIAL_RESULT_FILE,
+    TrialExecutor, TrialResultLine, reproduce_command,
 };
 use crate::transport::SessionOptions;
 use std::path::PathBuf;
@@ -205,7 +205,7 @@ impl RemoteWorkers {
         let mut s = self.shared.lock();
         loop {
             if cancel.load(Ordering::SeqCst) {
-                return Err(failed("cancelled"));
+                return Err(failed(AttemptFailure::Cancelled));
             }
             if let Some(report) = s.late.remove(&trial.index) {
                 return Ok(Placed::Late(report));
@@ -280,13 +280,13 @@ impl RemoteWorkers {
     fn outcome_of(&self, trial: &PlannedTrial, report: ResultReport) -> AttemptOutcome {
         let worker = report.worker;
         let json = match report.outcome {
-            ReportedOutcome::Failed { reason } => return failed(format!("on worker {worker}: {reason}")),
+            ReportedOutcome::Failed { reason } => return failed(AttemptFailure::OnWorker { worker, reason }),
             ReportedOutcome::Finished { result_json } => result_json,
         };
         let mut line: TrialResultLine = match serde_json::from_str(&json) {
             Ok(l) => l,
             Err(e) => {
-                return failed(format!("worker {worker} sent a result that is not a trial result: {e}"));
+                return failed(AttemptFailure::BadReport { worker, message: e.to_string() });
             }
         };
         let rel = format!("trials/{}", trial.index);
@@ -315,21 +315,27 @@ impl RemoteWorkers {
 }
 
 /// Why a lease ended without a report.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, Clone, PartialEq)]
 enum LeaseEnded {
-    #[error("worker {worker} was lost (its liveliness token went away)")]
     WorkerLost { worker: String },
-    #[error("cancelled")]
     Cancelled,
-    #[error(
-        "worker {worker} did not report within {limit_s:.0} s (the time limit and {} s grace)",
-        LEASE_GRACE.as_secs()
-    )]
     NoReport { worker: String, limit_s: f64 },
 }
 
-fn failed(reason: impl Into<String>) -> AttemptOutcome {
-    AttemptOutcome::Failed { reason: reason.into() }
+impl From<LeaseEnded> for AttemptFailure {
+    fn from(ended: LeaseEnded) -> Self {
+        match ended {
+            LeaseEnded::WorkerLost { worker } => AttemptFailure::WorkerLost { worker },
+            LeaseEnded::Cancelled => AttemptFailure::Cancelled,
+            LeaseEnded::NoReport { worker, limit_s } => {
+                AttemptFailure::NoReport { worker, limit_s, grace_s: LEASE_GRACE.as_secs() }
+            }
+        }
+    }
+}
+
+fn failed(failure: AttemptFailure) -> AttemptOutcome {
+    AttemptOutcome::Failed(failure)
 }
 
 impl TrialExecutor for RemoteWorkers {
@@ -379,7 +385,7 @@ impl TrialExecutor for RemoteWorkers {
             Ok(Placed::Late(report)) => self.outcome_of(trial, report),
             Ok(Placed::Remote { lease_id, worker }) => match self.await_lease(lease_id, &worker, cancel) {
                 Ok(report) => self.outcome_of(trial, report),
-                Err(ended) => failed(ended.to_string()),
+                Err(ended) => failed(ended.into()),
             },
         }
     }
