@@ -102,13 +102,6 @@ fn inject_fault(index: usize, attempt: u32) {
     }
 }
 
-/// Peak resident set size of this process in KiB (`VmHWM`; Linux).
-fn peak_rss_kib() -> Option<u64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    line.split_whitespace().nth(1)?.parse().ok()
-}
-
 pub fn trial(args: TrialArgs) -> Result<()> {
     let path = &args.experiment;
     let experiment = Experiment::load(path)?;
@@ -198,7 +191,7 @@ pub fn trial(args: TrialArgs) -> Result<()> {
     let reproduce = reproduce_command(trial, Some(&abs_out.join(TRIAL_CONFIG_FILE)));
     let mut line = TrialResultLine::ok(&experiment, trial, &result.summary, reproduce);
     line.attempts = args.attempt;
-    line.peak_rss_kib = peak_rss_kib();
+    line.peak_rss_kib = explore::runtime::ProcessMemory::now().map(|m| m.peak_resident_kib);
     line.trial_dir = Some(out.to_string_lossy().into_owned());
     write_trial_result(&out, trial, &line)
         .with_context(|| format!("writing the result of trial {}", trial.key))?;

@@ -139,24 +139,12 @@ pub fn run_scaling(worlds: &[(Arc<World>, Pose2)], ticks: u64) -> Result<Vec<Sca
             plan_ms_median: plan_ms.median_ms,
             plan_ms_p99: plan_ms.p99_ms,
             times_real_time: s.sim_time_s / s.wall_time_s,
-            peak_rss_kib: peak_rss_kib(),
+            peak_rss_kib: crate::runtime::ProcessMemory::now().map_or(0, |m| m.peak_resident_kib),
             path_length_m: s.path_length_m,
             trajectory_sha256: s.trajectory_sha256.clone(),
         });
     }
     Ok(points)
-}
-
-/// `VmHWM` of /proc/self/status in KiB, 0 where it cannot be read.
-fn peak_rss_kib() -> u64 {
-    std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("VmHWM:"))
-                .and_then(|l| l.split_whitespace().nth(1)?.parse().ok())
-        })
-        .unwrap_or(0)
 }
 
 #[cfg(test)]

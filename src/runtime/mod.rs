@@ -4,6 +4,7 @@
 mod child_process;
 mod heap_policy;
 mod in_process;
+mod process_memory;
 mod progress_pace;
 mod run_digest;
 mod sim_pace;
@@ -16,6 +17,7 @@ pub use in_process::{
     ObserverFanOut, TickMessages, TickObserver, TrialError, TrialSetup, run_trial, run_trial_observed,
     run_trial_with_strategy,
 };
+pub use process_memory::ProcessMemory;
 pub use progress_pace::{LOG_PERIOD_SIM_S, ProgressPace, REDRAW_PERIOD, ShowProgress};
 pub use run_digest::RunDigest;
 pub use sim_pace::{InvalidPace, SimPace};

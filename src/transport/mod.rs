@@ -46,8 +46,7 @@ pub use node_main::{NodeCli, close_bounded, node_main, spawn_signal_handler};
 pub use node_processes::{NODE_TERM_GRACE, NodeProcessError, NodeProcesses};
 pub use security_config::{FILE_KEYS as SECURITY_FILE_KEYS, check_security};
 pub use session::{
-    FREE_PORT_TRIES, SessionOptions, ZENOH_LINK_LEASE, open_session, open_session_listening, read_vm_kib,
-    zenoh_runtime,
+    FREE_PORT_TRIES, SessionOptions, ZENOH_LINK_LEASE, open_session, open_session_listening, zenoh_runtime,
 };
 pub use trial_monitor::{DEFAULT_WATCH_ROBOT, WatchEnd, WatchError, WatchEvent, WatchOptions, watch_trial};
 pub use trial_publisher::{PUBLISHER_QUERY_QUEUE, PublishSummary, TrialPublisher};

@@ -3,7 +3,6 @@
 
 use super::chain_nodes::{ChainNode, StepOutputs, TickInputs};
 use super::lockstep::{SlotRefusal, TickBuffer};
-use super::session::read_vm_kib;
 use super::{Channel, TransportError, TrialKeys};
 use crate::codec::{
     self, CodecError, LatencySummary, NodeReport, RejectCounts, StartSignal, TrialAuth, TrialSpec,
@@ -446,7 +445,8 @@ async fn reply(query: &Query, key: String, bytes: Result<Vec<u8>, CodecError>) {
 }
 
 fn report<N: ChainNode>(node: &N, st: &mut NodeState) -> NodeReport {
-    let (vm_rss_kib, vm_hwm_kib) = read_vm_kib();
+    let memory = crate::runtime::ProcessMemory::now().unwrap_or_default();
+    let (vm_rss_kib, vm_hwm_kib) = (memory.resident_kib, memory.peak_resident_kib);
     let mut r = NodeReport {
         node: N::NAME.to_string(),
         last_tick: st.last_tick,

@@ -1,5 +1,5 @@
 //! Joining the Zenoh network: [`SessionOptions`], [`open_session`] and [`open_session_listening`] (port 0
-//! made a free port); the processes' tokio runtime ([`zenoh_runtime`]) and memory use ([`read_vm_kib`]).
+//! made a free port); the processes' tokio runtime ([`zenoh_runtime`]).
 
 use super::TransportError;
 use std::path::PathBuf;
@@ -182,18 +182,6 @@ pub async fn open_session_listening(
             Err(e) => return Err(e),
         }
     }
-}
-
-/// `VmRSS` and `VmHWM` of this process in KiB (0 where /proc is not available).
-pub fn read_vm_kib() -> (u64, u64) {
-    let text = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
-    let field = |name: &str| {
-        text.lines()
-            .find_map(|l| l.strip_prefix(name))
-            .and_then(|rest| rest.trim().trim_end_matches("kB").trim().parse().ok())
-            .unwrap_or(0)
-    };
-    (field("VmRSS:"), field("VmHWM:"))
 }
 
 #[cfg(test)]
