@@ -7,8 +7,48 @@ use std::path::Path;
 
 /// The robot name of a trial that names none: the third segment of its keys.
 pub const DEFAULT_ROBOT: &str = "robot1";
-/// The four node processes, by the name in their keys and liveliness tokens.
-pub const NODE_NAMES: [&str; 4] = ["sensor", "drive", "slam", "explorer"];
+/// The four nodes of a robot (as processes: `explore-<name>`); by name in JSON.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NodeId {
+    Sensor,
+    Drive,
+    Slam,
+    Explorer,
+}
+
+impl NodeId {
+    pub const ALL: [NodeId; 4] = [NodeId::Sensor, NodeId::Drive, NodeId::Slam, NodeId::Explorer];
+
+    /// The name in its keys, liveliness token, binary and node report.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            NodeId::Sensor => "sensor",
+            NodeId::Drive => "drive",
+            NodeId::Slam => "slam",
+            NodeId::Explorer => "explorer",
+        }
+    }
+
+    /// The node of that name, if it is one.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|n| n.as_str() == name)
+    }
+
+    /// Its key in `summary.json`'s `timing_ms`: the slam node times the localization step.
+    pub fn timing_label(self) -> &'static str {
+        match self {
+            NodeId::Slam => "localization",
+            other => other.as_str(),
+        }
+    }
+}
+
+impl std::fmt::Display for NodeId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
 /// The selector parameter that marks the launcher's query for the final node reports (see
 /// [`TrialKeys::final_stats_selector`]).
 pub const FINAL_REPORT_PARAMETER: &str = "final";
@@ -165,6 +205,18 @@ pub fn default_trial_id(config: &TrialConfig) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn node_ids_by_name_in_keys_json_and_timings() {
+        for node in NodeId::ALL {
+            assert_eq!(NodeId::from_name(node.as_str()), Some(node));
+            assert_eq!(serde_json::to_value(node).unwrap(), node.as_str());
+        }
+        assert_eq!(NodeId::ALL.map(NodeId::as_str), ["sensor", "drive", "slam", "explorer"]);
+        assert_eq!(NodeId::from_name("launcher"), None);
+        // summary.json's timing keys, as before the enum.
+        assert_eq!(NodeId::ALL.map(NodeId::timing_label), ["sensor", "drive", "localization", "explorer"]);
+    }
 
     #[test]
     fn keys_live_under_one_prefix_per_trial() {

@@ -12,6 +12,7 @@ use crate::message::{Odometry, Scan, TrialState, TrialStatus, TruePose, Velocity
 use crate::nodes::{DriveNode, ExplorerNode, ExplorerOutput, LocalizationOutput, SensorNode};
 use crate::slam::DurationSummary;
 use crate::strategy::Strategy;
+use crate::trial_keys::NodeId;
 use crate::world::{FootprintCollider, World};
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -184,15 +185,16 @@ fn run_with_explorer(
     let mut drive = DriveNode::new(config.drive, config.dt_s, world, setup.start, seed);
     let mut localization = config.localization_node(map_geometry);
 
-    let mut watches: [Stopwatch; 4] = Default::default();
+    let (mut sensor_watch, mut slam_watch, mut explorer_watch, mut drive_watch) =
+        (Stopwatch::default(), Stopwatch::default(), Stopwatch::default(), Stopwatch::default());
     let mut record = TrialRecord::new(config, setup);
     let (mut true_pose, mut odometry) = drive.initial_outputs();
     let termination = loop {
-        let scan = watches[0].time(|| sensor.step(&true_pose));
-        let loc = watches[1].time(|| localization.step(&scan, &odometry, &true_pose));
-        let out = watches[2].time(|| explorer.step(&loc.estimate, &loc.map_update));
+        let scan = sensor_watch.time(|| sensor.step(&true_pose));
+        let loc = slam_watch.time(|| localization.step(&scan, &odometry, &true_pose));
+        let out = explorer_watch.time(|| explorer.step(&loc.estimate, &loc.map_update));
         if out.decision.is_some() {
-            watches[2].last_was_plan();
+            explorer_watch.last_was_plan();
         }
         let status = record.record_tick(
             &true_pose,
@@ -211,7 +213,7 @@ fn run_with_explorer(
         let moved = match status.state {
             TrialState::Finished(t) => Err(t),
             TrialState::Running => {
-                Ok(watches[3].time(|| drive.step(&loc.estimate, &out.status, out.path.as_ref())))
+                Ok(drive_watch.time(|| drive.step(&loc.estimate, &out.status, out.path.as_ref())))
             }
         };
         observer.on_tick(&TickMessages {
@@ -234,11 +236,15 @@ fn run_with_explorer(
         }
     };
     let ticks = true_pose.tick + 1;
-    let timing_ms: BTreeMap<String, NodeTiming> = ["sensor", "localization", "explorer", "drive"]
-        .iter()
-        .zip(watches.iter())
-        .map(|(name, w)| (name.to_string(), w.timing(ticks)))
-        .collect();
+    let timing_ms: BTreeMap<String, NodeTiming> = [
+        (NodeId::Sensor, sensor_watch),
+        (NodeId::Slam, slam_watch),
+        (NodeId::Explorer, explorer_watch),
+        (NodeId::Drive, drive_watch),
+    ]
+    .iter()
+    .map(|(node, w)| (node.timing_label().to_string(), w.timing(ticks)))
+    .collect();
     let counters = NodeCounters {
         plans: explorer.plans(),
         blocked_moves: drive.blocked_moves(),

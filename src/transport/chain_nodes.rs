@@ -2,7 +2,7 @@
 //! inputs are complete, and what it publishes. The step functions themselves are
 //! [`crate::nodes`]'s, called exactly as [`crate::runtime::run_trial`] calls them.
 
-use super::{Channel, TransportError};
+use super::{Channel, NodeId, TransportError};
 use crate::codec::{
     Authenticated, CodecError, ExplorerTick, MapSnapshot, NodeReport, TrialAuth, TrialKey, TrialSpec,
     WireMessage, decode_authenticated,
@@ -88,7 +88,7 @@ impl StepOutputs {
 /// A node as the node loop drives it.
 pub trait ChainNode {
     /// The name in its keys and liveliness token.
-    const NAME: &'static str;
+    const NODE: NodeId;
     /// The channels whose tick-`k` messages make up tick `k`'s inputs.
     const INPUTS: &'static [Channel];
     /// The channels it publishes.
@@ -138,13 +138,13 @@ pub struct SensorChain {
 impl SensorChain {
     pub fn new(spec: &TrialSpec, key: TrialKey) -> Result<Self, TransportError> {
         let auth = TrialAuth::new(spec.run_id, key);
-        let (config, world) = load(spec, Self::NAME)?;
+        let (config, world) = load(spec, Self::NODE.as_str())?;
         Ok(Self { auth, sensor: SensorNode::new(config.laser, world, config.seed) })
     }
 }
 
 impl ChainNode for SensorChain {
-    const NAME: &'static str = "sensor";
+    const NODE: NodeId = NodeId::Sensor;
     const INPUTS: &'static [Channel] = &[Channel::Truth];
     const OUTPUTS: &'static [Channel] = &[Channel::Scan];
 
@@ -172,14 +172,14 @@ pub struct SlamChain {
 impl SlamChain {
     pub fn new(spec: &TrialSpec, key: TrialKey) -> Result<Self, TransportError> {
         let auth = TrialAuth::new(spec.run_id, key);
-        let (config, world) = load(spec, Self::NAME)?;
+        let (config, world) = load(spec, Self::NODE.as_str())?;
         let localization = config.localization_node(config.map_geometry(&world));
         Ok(Self { auth, localization, last_tick: 0, updates_applied: 0 })
     }
 }
 
 impl ChainNode for SlamChain {
-    const NAME: &'static str = "slam";
+    const NODE: NodeId = NodeId::Slam;
     // Truth is read only in truth mode, but awaited in both, so both modes run the same chain.
     const INPUTS: &'static [Channel] = &[Channel::Scan, Channel::Odometry, Channel::Truth];
     const OUTPUTS: &'static [Channel] = &[Channel::Pose, Channel::MapUpdate];
@@ -219,14 +219,14 @@ pub struct ExplorerChain {
 impl ExplorerChain {
     pub fn new(spec: &TrialSpec, key: TrialKey) -> Result<Self, TransportError> {
         let auth = TrialAuth::new(spec.run_id, key);
-        let (config, world) = load(spec, Self::NAME)?;
+        let (config, world) = load(spec, Self::NODE.as_str())?;
         let explorer = config.explorer_node(config.map_geometry(&world));
         Ok(Self { auth, explorer })
     }
 }
 
 impl ChainNode for ExplorerChain {
-    const NAME: &'static str = "explorer";
+    const NODE: NodeId = NodeId::Explorer;
     const INPUTS: &'static [Channel] = &[Channel::Pose, Channel::MapUpdate];
     const OUTPUTS: &'static [Channel] = &[Channel::Explorer, Channel::Goal, Channel::Decision];
 
@@ -268,14 +268,14 @@ pub struct DriveChain {
 impl DriveChain {
     pub fn new(spec: &TrialSpec, key: TrialKey) -> Result<Self, TransportError> {
         let auth = TrialAuth::new(spec.run_id, key);
-        let (config, world) = load(spec, Self::NAME)?;
+        let (config, world) = load(spec, Self::NODE.as_str())?;
         let drive = DriveNode::new(config.drive, config.dt_s, &world, spec.start_pose_in_world, config.seed);
         Ok(Self { auth, drive, config })
     }
 }
 
 impl ChainNode for DriveChain {
-    const NAME: &'static str = "drive";
+    const NODE: NodeId = NodeId::Drive;
     const INPUTS: &'static [Channel] = &[Channel::Pose, Channel::Explorer];
     const OUTPUTS: &'static [Channel] = &[Channel::Cmd, Channel::Truth, Channel::Odometry];
     const STARTS_CHAIN: bool = true;

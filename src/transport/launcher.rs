@@ -7,7 +7,7 @@ use super::node_loop::{
     Incoming, declare_err, forward_samples, monitor_publisher, publisher, put, shutdown_bounded, subscribe,
     watch_node_tokens,
 };
-use super::{Channel, NODE_NAMES, TransportError, TrialKeys};
+use super::{Channel, NodeId, TransportError, TrialKeys};
 use crate::codec::{
     self, Authenticated, CodecError, ExplorerTick, LatencySummary, NodeReport, RejectCounts, StartSignal,
     StatusJson, TrialAuth, TrialKey, TrialSpec, decode_authenticated,
@@ -84,7 +84,7 @@ pub struct DeployReport {
     pub scan_to_cmd_latency_no_plan: LatencySummary,
     /// Payloads the launcher rejected.
     pub launcher_rejected: RejectCounts,
-    pub nodes: BTreeMap<String, NodeReport>,
+    pub nodes: BTreeMap<NodeId, NodeReport>,
 }
 
 pub struct DeployOutcome {
@@ -383,11 +383,12 @@ async fn drive_trial(
             match incoming {
                 None => {}
                 Some(Incoming::Token { key, alive: up }) => {
-                    let Some(name) = keys.token_node(&key).map(str::to_string) else { continue };
+                    let Some(node) = keys.token_node(&key).and_then(NodeId::from_name) else { continue };
                     if up {
-                        alive.insert(name);
-                    } else if NODE_NAMES.contains(&name.as_str()) {
-                        return Err(TransportError::PeerLost { node: name, tick: books.pending.next_tick() });
+                        alive.insert(node);
+                    } else {
+                        let node = node.to_string();
+                        return Err(TransportError::PeerLost { node, tick: books.pending.next_tick() });
                     }
                 }
                 Some(Incoming::Sample { channel, bytes }) => {
@@ -446,8 +447,8 @@ async fn drive_trial(
                 Some(Incoming::Query { .. }) => {}
             }
             match started {
-                None if NODE_NAMES.iter().all(|n| alive.contains(*n)) => {
-                    let signal = StartSignal { nodes: NODE_NAMES.len() as u32 };
+                None if NodeId::ALL.iter().all(|n| alive.contains(n)) => {
+                    let signal = StartSignal { nodes: NodeId::ALL.len() as u32 };
                     let bytes = auth.encode(&signal).map_err(|source| TransportError::Payload {
                         key: keys.channel(Channel::Start),
                         source,
@@ -459,7 +460,7 @@ async fn drive_trial(
                 }
                 None if t_open.elapsed() > options.start_timeout => {
                     let missing =
-                        NODE_NAMES.iter().filter(|n| !alive.contains(**n)).map(|n| n.to_string()).collect();
+                        NodeId::ALL.iter().filter(|n| !alive.contains(*n)).map(|n| n.to_string()).collect();
                     return Err(TransportError::StartTimeout {
                         missing,
                         waited_s: t_open.elapsed().as_secs_f64(),
@@ -496,24 +497,23 @@ async fn drive_trial(
         Err(e) => return Err(failed(e, record, replica)),
     };
     let ticks = books.pending.next_tick();
-    let timing = |name: &str| {
-        reports.get(name).map(|r| NodeTiming {
+    let timing = |node: NodeId| {
+        reports.get(&node).map(|r| NodeTiming {
             total_ms: r.step_total_ms,
             mean_per_tick_ms: if ticks > 0 { r.step_total_ms / ticks as f64 } else { 0.0 },
             max_ms: r.step_max_ms,
             plan_ms: None,
         })
     };
-    let timing_ms =
-        [("sensor", "sensor"), ("localization", "slam"), ("explorer", "explorer"), ("drive", "drive")]
-            .into_iter()
-            .filter_map(|(label, node)| timing(node).map(|t| (label.to_string(), t)))
-            .collect();
+    let timing_ms = NodeId::ALL
+        .into_iter()
+        .filter_map(|node| timing(node).map(|t| (node.timing_label().to_string(), t)))
+        .collect();
     let counters = NodeCounters {
-        plans: reports.get("explorer").map_or(0, |r| r.plans),
-        blocked_moves: reports.get("drive").map_or(0, |r| r.blocked_moves),
-        stuck_events: reports.get("explorer").map_or(0, |r| r.stuck_events),
-        localization: reports.get("slam").and_then(|r| r.localization.clone()).unwrap_or_default(),
+        plans: reports.get(&NodeId::Explorer).map_or(0, |r| r.plans),
+        blocked_moves: reports.get(&NodeId::Drive).map_or(0, |r| r.blocked_moves),
+        stuck_events: reports.get(&NodeId::Explorer).map_or(0, |r| r.stuck_events),
+        localization: reports.get(&NodeId::Slam).and_then(|r| r.localization.clone()).unwrap_or_default(),
         timing_ms,
     };
     let result = record.finish(termination, replica.into_grid(), counters, wall_time_s);
@@ -550,14 +550,14 @@ async fn collect_reports(
     keys: &TrialKeys,
     auth: &TrialAuth,
     timeout: Duration,
-) -> Result<BTreeMap<String, NodeReport>, TransportError> {
+) -> Result<BTreeMap<NodeId, NodeReport>, TransportError> {
     let t0 = Instant::now();
     let key = keys.final_stats_selector();
     let mut reports = BTreeMap::new();
-    while reports.len() < NODE_NAMES.len() {
+    while reports.len() < NodeId::ALL.len() {
         if t0.elapsed() > timeout {
             let missing =
-                NODE_NAMES.iter().filter(|n| !reports.contains_key(**n)).map(|n| n.to_string()).collect();
+                NodeId::ALL.iter().filter(|n| !reports.contains_key(*n)).map(|n| n.to_string()).collect();
             return Err(TransportError::NoReport { missing, waited_s: t0.elapsed().as_secs_f64() });
         }
         let replies = session
@@ -570,10 +570,11 @@ async fn collect_reports(
         while let Ok(reply) = replies.recv_async().await {
             let Ok(sample) = reply.result() else { continue };
             match auth.decode::<NodeReport>(&sample.payload().to_bytes()) {
-                Ok((_, r)) if NODE_NAMES.contains(&r.node.as_str()) => {
-                    reports.insert(r.node.clone(), r);
+                Ok((_, r)) => {
+                    if let Some(node) = NodeId::from_name(&r.node) {
+                        reports.insert(node, r);
+                    }
                 }
-                Ok(_) => {}
                 Err(e) => tracing::warn!(key = %sample.key_expr(), error = %e, "bad node report"),
             }
         }

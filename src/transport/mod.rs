@@ -22,7 +22,7 @@ mod trial_monitor;
 mod trial_publisher;
 
 pub use crate::trial_keys::{
-    Channel, FINAL_REPORT_PARAMETER, InvalidKeySegment, NODE_NAMES, TrialKeys, default_trial_id,
+    Channel, FINAL_REPORT_PARAMETER, InvalidKeySegment, NodeId, TrialKeys, default_trial_id,
     validate_key_segment,
 };
 pub use chain_nodes::{

@@ -289,7 +289,7 @@ pub async fn run_node<N: ChainNode>(
         forward_samples(&mut tasks, sub, ch, tx.clone(), stop.clone());
     }
     watch_node_tokens(session, keys, &mut tasks, tx.clone(), stop.clone()).await?;
-    let stats_key = keys.stats(N::NAME);
+    let stats_key = keys.stats(N::NODE.as_str());
     let q =
         session.declare_queryable(stats_key.clone()).await.map_err(declare_err("queryable", &stats_key))?;
     forward_queries(&mut tasks, q, false, tx.clone(), stop.clone());
@@ -310,13 +310,13 @@ pub async fn run_node<N: ChainNode>(
         publishers.insert(ch, p);
     }
     // Declared last: a peer that sees it knows this node's subscribers are in place.
-    let token_key = keys.node_token(N::NAME);
+    let token_key = keys.node_token(N::NODE.as_str());
     let token = session
         .liveliness()
         .declare_token(token_key.clone())
         .await
         .map_err(declare_err("liveliness token", &token_key))?;
-    tracing::info!(node = N::NAME, prefix = keys.prefix(), "node up");
+    tracing::info!(node = N::NODE.as_str(), prefix = keys.prefix(), "node up");
 
     let mut st = NodeState {
         buffer: TickBuffer::new(options.max_ticks_ahead),
@@ -405,7 +405,7 @@ pub async fn run_node<N: ChainNode>(
                         break Ok(());
                     }
                 }
-                if finished_at.is_none() && name != N::NAME && peer_lost.is_none() {
+                if finished_at.is_none() && name != N::NODE.as_str() && peer_lost.is_none() {
                     peer_lost = Some((name.to_string(), st.buffer.next_tick(), Instant::now()));
                 }
             }
@@ -448,7 +448,7 @@ fn report<N: ChainNode>(node: &N, st: &mut NodeState) -> NodeReport {
     let memory = crate::runtime::ProcessMemory::now().unwrap_or_default();
     let (vm_rss_kib, vm_hwm_kib) = (memory.resident_kib, memory.peak_resident_kib);
     let mut r = NodeReport {
-        node: N::NAME.to_string(),
+        node: N::NODE.to_string(),
         last_tick: st.last_tick,
         ticks_stepped: st.ticks_stepped,
         step_total_ms: st.step_total_s * 1e3,

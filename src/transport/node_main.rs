@@ -58,7 +58,7 @@ pub fn node_main<N: ChainNode>(build: fn(&TrialSpec, TrialKey) -> Result<N, Tran
     match run(cli, build) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: explore-{}: {e}", N::NAME);
+            eprintln!("error: explore-{}: {e}", N::NODE.as_str());
             ExitCode::FAILURE
         }
     }
@@ -80,7 +80,7 @@ fn run<N: ChainNode>(
     let trial_key =
         TrialKey::from_file_or_env(cli.trial_key_file.as_deref())?.ok_or(TransportError::NoTrialKey)?;
     let keys = TrialKeys::new(&cli.trial, &cli.robot)
-        .map_err(|source| TransportError::SetupKeys { node: N::NAME, source })?;
+        .map_err(|source| TransportError::SetupKeys { node: N::NODE.as_str(), source })?;
     let options = SessionOptions {
         connect: cli.connect,
         listen: cli.listen,
@@ -95,8 +95,10 @@ fn run<N: ChainNode>(
     };
     // Validate before starting any thread: a bad endpoint or file is a start-up error.
     options.zenoh_config()?;
-    let runtime = super::zenoh_runtime()
-        .map_err(|e| TransportError::Setup { node: N::NAME, message: format!("tokio runtime: {e}") })?;
+    let runtime = super::zenoh_runtime().map_err(|e| TransportError::Setup {
+        node: N::NODE.as_str(),
+        message: format!("tokio runtime: {e}"),
+    })?;
     let result = runtime.block_on(async move {
         let cancel = CancellationToken::new();
         spawn_signal_handler(cancel.clone());
@@ -114,7 +116,7 @@ fn run<N: ChainNode>(
         close_bounded(&session).await;
         let report = result?;
         tracing::info!(
-            node = N::NAME,
+            node = N::NODE.as_str(),
             ticks = report.ticks_stepped,
             rejected = report.rejected.total(),
             "done"

@@ -2,7 +2,7 @@
 //! `explore-<node>` binary per node, found in one folder, each tied to the launcher's life. The
 //! launcher watches them through [`NodeSupervisor`] and reaps them when the trial ends.
 
-use super::{NODE_NAMES, NodeSupervisor};
+use super::{NodeId, NodeSupervisor};
 use crate::codec::{TRIAL_KEY_ENV, TrialKey};
 use crate::runtime::die_with_parent;
 use std::path::{Path, PathBuf};
@@ -39,7 +39,7 @@ impl NodeSupervisor for NodeProcesses {
 }
 
 impl NodeProcesses {
-    /// Starts `node_dir/explore-<node>` for each of [`NODE_NAMES`], connected to `endpoint` (with
+    /// Starts `node_dir/explore-<node>` for each of [`NodeId::ALL`], connected to `endpoint` (with
     /// the Zenoh configuration file `zenoh_config`, e.g. a client certificate, and the link lease
     /// `link_lease`), for `trial`/`robot`, with the trial's `key` in its environment
     /// ([`TRIAL_KEY_ENV`]; not on its command line, which every user of the machine can read).
@@ -56,7 +56,7 @@ impl NodeProcesses {
         key: &TrialKey,
     ) -> Result<Self, NodeProcessError> {
         let mut started = Self::default();
-        for name in NODE_NAMES {
+        for name in NodeId::ALL.map(NodeId::as_str) {
             let exe = node_dir.join(format!("explore-{name}"));
             if !exe.is_file() {
                 return Err(NodeProcessError::Missing(exe));
