@@ -47,9 +47,6 @@ pub enum AttemptFailure {
     /// The worker's task running the attempt failed (panicked or was aborted).
     #[error("the trial task failed: {message}")]
     Task { message: String },
-    /// A test's or an embedder's executor: the reason as it gives it.
-    #[error("{0}")]
-    Other(String),
 }
 
 #[cfg(test)]
