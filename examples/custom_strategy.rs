@@ -50,7 +50,7 @@ impl Strategy for SweepOutwards {
             .filter(|&f| view.reachability.cost_cells(f as usize) <= limit)
             .max_by(|&a, &b| from_start(a).total_cmp(&from_start(b)).then(b.cmp(&a)))
             .unwrap_or(closest);
-        Some(GoalChoice { flat: best, reason })
+        Some(GoalChoice::frontier(best, reason))
     }
 }
 

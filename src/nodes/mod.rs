@@ -13,6 +13,7 @@ pub use drive::{DriveConfig, DriveNode, DriveOutput, OdometryNoise};
 pub use explorer::{
     BUMPED_AHEAD_M, BUMPED_EXPIRY_S, BUMPED_RADIUS_M, ExplorerConfig, ExplorerNode, ExplorerOutput,
     MAX_STUCK_ATTEMPTS_DEFAULT, STUCK_DISTANCE_M, STUCK_TIME_S, UNOBSERVABLE_RADIUS_DEFAULT_M,
+    VIEWPOINT_ATTEMPTS_MAX,
 };
 pub use localization::{
     LocalizationConfig, LocalizationMode, LocalizationNode, LocalizationOutput, LocalizationStats, MapConfig,

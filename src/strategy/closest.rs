@@ -42,7 +42,7 @@ impl Strategy for ClosestFrontier {
         reason: GoalReason,
         _rng: &mut ChaCha8Rng,
     ) -> Option<GoalChoice> {
-        closest_of(view, view.frontiers.iter().copied()).map(|flat| GoalChoice { flat, reason })
+        closest_of(view, view.frontiers.iter().copied()).map(|flat| GoalChoice::frontier(flat, reason))
     }
 
     /// The choice is the closest frontier cell and the description lists the

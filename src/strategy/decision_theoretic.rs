@@ -76,11 +76,13 @@ impl Default for DecisionTheoreticParams {
     }
 }
 
-/// One candidate pose: its cell (the pose is the cell's centre) and its heading.
+/// One candidate pose: its cell (the pose is the cell's centre), its heading and the frontier
+/// cell it was drawn around (and faces).
 #[derive(Debug, Clone, Copy)]
 struct Candidate {
     flat: u32,
     heading_rad: f64,
+    frontier: u32,
 }
 
 /// What the last decision saw (diagnostics and tests).
@@ -180,7 +182,7 @@ impl DecisionTheoretic {
                 continue;
             }
             let heading_rad = heading_towards(view.grid, &geometry, flat, frontier);
-            self.candidates.push(Candidate { flat: flat as u32, heading_rad });
+            self.candidates.push(Candidate { flat: flat as u32, heading_rad, frontier: frontier as u32 });
         }
         attempts
     }
@@ -295,11 +297,15 @@ impl Strategy for DecisionTheoretic {
                 best = Some((s, k));
             }
         }
-        let best = best.map(|(b, _)| b).filter(|b| b.gain_nats > 0.0);
-        self.last = DtDecision { attempts, candidates: self.candidates.len(), scored, best };
+        let best = best.filter(|(b, _)| b.gain_nats > 0.0);
+        self.last =
+            DtDecision { attempts, candidates: self.candidates.len(), scored, best: best.map(|(b, _)| b) };
         match best {
-            Some(b) => Some(GoalChoice { flat: b.flat, reason }),
-            None => closest_of(view, view.frontiers.iter().copied()).map(|flat| GoalChoice { flat, reason }),
+            Some((b, k)) => {
+                Some(GoalChoice { flat: b.flat, reason, observes: self.candidates[k as usize].frontier })
+            }
+            None => closest_of(view, view.frontiers.iter().copied())
+                .map(|flat| GoalChoice::frontier(flat, reason)),
         }
     }
 

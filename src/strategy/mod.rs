@@ -92,6 +92,16 @@ pub enum ReachNeeded {
 pub struct GoalChoice {
     pub flat: u32,
     pub reason: GoalReason,
+    /// The frontier cell the goal is to observe: the goal itself for the frontier strategies,
+    /// the frontier a decision-theoretic viewpoint faces.
+    pub observes: u32,
+}
+
+impl GoalChoice {
+    /// A frontier cell as the goal.
+    pub fn frontier(flat: u32, reason: GoalReason) -> Self {
+        Self { flat, reason, observes: flat }
+    }
 }
 
 /// One exploration strategy. Implementations must be deterministic given the generator.

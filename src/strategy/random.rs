@@ -26,6 +26,6 @@ impl Strategy for RandomFrontier {
             return None;
         }
         let i = rng.random_range(0..view.frontiers.len());
-        Some(GoalChoice { flat: view.frontiers[i], reason })
+        Some(GoalChoice::frontier(view.frontiers[i], reason))
     }
 }

@@ -68,7 +68,7 @@ impl Strategy for SegmentedClosestFrontier {
         let overall = closest_of(view, view.frontiers.iter().copied())?;
         let p_free = view.traversability.p_free();
         let Some((seg, x0, y0)) = segment_known_space(view.grid, p_free, &self.params, &mut self.free) else {
-            return Some(GoalChoice { flat: overall, reason });
+            return Some(GoalChoice::frontier(overall, reason));
         };
         let width = view.grid.geometry().width as usize;
         let label_of = |flat: usize| -> u32 {
@@ -88,16 +88,16 @@ impl Strategy for SegmentedClosestFrontier {
             seg.segment_count,
         ));
         if robot_label == 0 {
-            return Some(GoalChoice { flat: overall, reason });
+            return Some(GoalChoice::frontier(overall, reason));
         }
         let in_segment: Vec<u32> =
             view.frontiers.iter().copied().filter(|&f| label_of(f as usize) == robot_label).collect();
         let closest_in_segment = closest_of(view, in_segment.iter().copied());
         self.in_segment = Some(in_segment);
         match closest_in_segment {
-            Some(flat) if flat != overall => Some(GoalChoice { flat, reason: GoalReason::SegmentPreference }),
-            Some(flat) => Some(GoalChoice { flat, reason }),
-            None => Some(GoalChoice { flat: overall, reason }),
+            Some(flat) if flat != overall => Some(GoalChoice::frontier(flat, GoalReason::SegmentPreference)),
+            Some(flat) => Some(GoalChoice::frontier(flat, reason)),
+            None => Some(GoalChoice::frontier(overall, reason)),
         }
     }
 

@@ -32,3 +32,4 @@ mod slam_robustness;
 mod strategies_cave;
 mod strategy_rules;
 mod stuck_recovery;
+mod viewpoint_revisits;

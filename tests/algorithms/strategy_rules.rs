@@ -175,7 +175,7 @@ fn a_strategy_of_one_s_own_drives_the_trial() {
             reason: GoalReason,
             _rng: &mut rand_chacha::ChaCha8Rng,
         ) -> Option<GoalChoice> {
-            view.frontiers.last().map(|&flat| GoalChoice { flat, reason })
+            view.frontiers.last().map(|&flat| GoalChoice::frontier(flat, reason))
         }
     }
     let (config, setup) = crate::common::short_cave("truth", Some(1));

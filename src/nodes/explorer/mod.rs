@@ -19,6 +19,7 @@ use crate::message::{
 use crate::strategy::{ExplorationView, ReachNeeded, Strategy, StrategyConfig, decision_candidate};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 
 use recovery::StuckRecovery;
 pub use recovery::{
@@ -79,9 +80,20 @@ pub struct ExplorerOutput {
 
 struct ActiveGoal {
     flat: usize,
+    /// The frontier cell the goal is to observe (the goal itself unless it is a viewpoint).
+    observes: usize,
     center: WorldPoint,
     deadline_tick: Tick,
 }
+
+/// A frontier that viewpoint goals (the decision-theoretic strategy's poses near it) ended this
+/// many times without observing is marked unobservable, as a frontier goal is at once: the
+/// viewpoint is reached (within the goal tolerance, at whatever heading the path ended) but the
+/// frontier stays unknown, and the strategy would send the robot back and forth between
+/// viewpoints of it until the time cap (seen on `hospital`, dt with n = 500, seed 10: 1,182
+/// goals between two pairs of cells 0.7 m apart over the last 3,000 s, with 2 frontier cells
+/// left). Twice, because a viewpoint reached once may still be the best way to see it.
+pub const VIEWPOINT_ATTEMPTS_MAX: u8 = 2;
 
 /// The frontier explorer (Holz et al. 2010, sec. 2.2, Fig. 3). It keeps a replica of the
 /// reflection grid from the map updates it receives, and plans only when it needs a goal: at the
@@ -124,6 +136,8 @@ pub struct ExplorerNode {
     unobservable_cells: u32,
     /// The cells `unobservable` discs were marked around, in marking order.
     unobservable_centres: Vec<CellIndex>,
+    /// How many viewpoint goals ended with their frontier still unknown, by frontier cell.
+    viewpoint_attempts: BTreeMap<u32, u8>,
     /// Cells near the current path: those marked for `goal_revision`.
     corridor: CellMarks,
     /// The current path's cells, from the robot's cell to the goal.
@@ -165,6 +179,7 @@ impl ExplorerNode {
             unobservable: ChunkedCells::new(n, false),
             unobservable_cells: 0,
             unobservable_centres: Vec::new(),
+            viewpoint_attempts: BTreeMap::new(),
             corridor: CellMarks::new(n),
             path_cells: Vec::new(),
             stuck: StuckRecovery::new(),
@@ -185,8 +200,6 @@ impl ExplorerNode {
         grid
     }
 
-    /// Keep every insertion, so that the replica can follow the SLAM back end's rebases (see
-    /// [`crate::nodes::LocalizationConfig::keeps_scan_history`]).
     /// The explorer with `strategy` in place of the configured one: a strategy of one's own
     /// (`examples/custom_strategy.rs`). The configuration's strategy kind still names the trial.
     pub fn with_strategy(mut self, strategy: Box<dyn Strategy>) -> Self {
@@ -194,6 +207,8 @@ impl ExplorerNode {
         self
     }
 
+    /// Keep every insertion, so that the replica can follow the SLAM back end's rebases (see
+    /// [`crate::nodes::LocalizationConfig::keeps_scan_history`]).
     pub fn with_scan_history(mut self, keep: bool) -> Self {
         self.replica.keep_history(keep);
         self
@@ -232,14 +247,14 @@ impl ExplorerNode {
         let reason = match &self.goal {
             None => Some(GoalReason::NewGoal),
             Some(goal) if pose.position().distance_m(goal.center) <= self.config.goal_tolerance_m => {
-                let flat = goal.flat;
+                let (flat, observes) = (goal.flat, goal.observes);
                 self.stuck.goal_reached();
-                self.finish_goal(flat);
+                self.finish_goal(flat, observes);
                 Some(GoalReason::NewGoal)
             }
             Some(goal) if tick >= goal.deadline_tick => {
-                let flat = goal.flat;
-                self.finish_goal(flat);
+                let (flat, observes) = (goal.flat, goal.observes);
+                self.finish_goal(flat, observes);
                 Some(GoalReason::NewGoal)
             }
             Some(goal) if !self.strategy.keep_goal(self.replica.grid(), goal.flat) => {
@@ -309,11 +324,22 @@ impl ExplorerNode {
     }
 
     /// A goal ends (reached or timed out). If it is still a frontier, the cells around it are
-    /// marked unobservable so that the robot does not pick them again and again.
-    fn finish_goal(&mut self, flat: usize) {
+    /// marked unobservable so that the robot does not pick them again and again; a frontier a
+    /// viewpoint was to observe, after [`VIEWPOINT_ATTEMPTS_MAX`] such goals.
+    fn finish_goal(&mut self, flat: usize, observes: usize) {
         self.goal = None;
-        if self.replica.grid().has_unknown_neighbour(flat) {
+        let grid = self.replica.grid();
+        let (goal_is_frontier, target_is_frontier) =
+            (grid.has_unknown_neighbour(flat), observes != flat && grid.has_unknown_neighbour(observes));
+        if goal_is_frontier {
             self.mark_unobservable_around(flat);
+        }
+        if target_is_frontier {
+            let attempts = self.viewpoint_attempts.entry(observes as u32).or_insert(0);
+            *attempts += 1;
+            if *attempts >= VIEWPOINT_ATTEMPTS_MAX {
+                self.mark_unobservable_around(observes);
+            }
         }
     }
 
@@ -386,6 +412,7 @@ impl ExplorerNode {
         let center = geometry.center_of(goal_cell);
         self.goal = Some(ActiveGoal {
             flat: goal_flat,
+            observes: choice.observes as usize,
             center,
             deadline_tick: tick + (timeout_s / self.dt_s).ceil() as Tick,
         });
