@@ -11,7 +11,7 @@ use crate::message::{
     LabelRun, Path, RebasedInsertion, ScanInsertion, SegmentLabels, Termination, TrialState,
 };
 use crate::nodes::LocalizationStats;
-use crate::slam::SlamStats;
+use crate::slam::{HeadingReferenceStats, SlamStats};
 use proptest::collection::vec;
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, RngSeed};
@@ -227,13 +227,22 @@ fn trial_spec() -> impl Strategy<Value = TrialSpec> {
 }
 
 fn node_report() -> impl Strategy<Value = NodeReport> {
-    let slam = (any::<u64>(), any::<u64>(), f64_bits(), vec((any::<u64>(), pose()), 0..5)).prop_map(
-        |(registrations, novel_scans, longest_dead_reckoning_m, optimized_trajectory)| SlamStats {
-            registrations,
-            novel_scans,
-            longest_dead_reckoning_m,
-            optimized_trajectory,
-            ..SlamStats::default()
+    let heading = (proptest::option::of(f64_bits()), any::<u64>()).prop_map(
+        |(reference_deg, registrations_with_prior)| HeadingReferenceStats {
+            reference_deg,
+            registrations_with_prior,
+        },
+    );
+    let slam = (any::<u64>(), any::<u64>(), f64_bits(), vec((any::<u64>(), pose()), 0..5), heading).prop_map(
+        |(registrations, novel_scans, longest_dead_reckoning_m, optimized_trajectory, heading_reference)| {
+            SlamStats {
+                registrations,
+                novel_scans,
+                longest_dead_reckoning_m,
+                optimized_trajectory,
+                heading_reference,
+                ..SlamStats::default()
+            }
         },
     );
     let localization = proptest::option::of(

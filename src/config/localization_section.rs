@@ -101,6 +101,10 @@ pub(super) fn resolve_localization(
     if let Some(v) = s.max_odometry_disagreement_chi2 {
         slam.max_odometry_disagreement_chi2 = positive("slam.max_odometry_disagreement_chi2", v)?;
     }
+    if let Some(v) = s.heading_reference_weight {
+        slam.heading_reference_weight = non_negative("slam.heading_reference_weight", v)?;
+    }
+    slam.range_noise_sigma_m = laser.range_noise_sigma_m;
     let l = &mut slam.loop_closure;
     if let Some(v) = s.loop_closure {
         l.enabled = v;

@@ -293,6 +293,17 @@ mod tests {
         let f = TrialFile::from_toml("[trial]\nstrategy = \"nope\"\n").unwrap();
         assert!(TrialConfig::resolve(&f).unwrap_err().to_string().contains("unknown strategy 'nope'"));
         assert!(TrialFile::from_toml("[laser]\nbeams = 3\n").is_err());
+        let f = TrialFile::from_toml("[slam]\nheading_reference_weight = -0.5\n").unwrap();
+        let e = TrialConfig::resolve(&f).unwrap_err().to_string();
+        assert!(e.contains("slam.heading_reference_weight") && e.contains("-0.5"), "{e}");
+        let f = TrialFile::from_toml(
+            "[slam]\nheading_reference_weight = 0\n[laser]\nrange_noise_sigma_m = 0.02\n",
+        );
+        let c = TrialConfig::resolve(&f.unwrap()).unwrap();
+        assert_eq!(
+            (c.localization.slam.heading_reference_weight, c.localization.slam.range_noise_sigma_m),
+            (0.0, 0.02)
+        );
     }
 
     #[test]

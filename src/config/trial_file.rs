@@ -140,6 +140,7 @@ pub struct SlamSection {
     pub pose_sigma_floor_m: Option<f64>,
     pub pose_sigma_floor_deg: Option<f64>,
     pub max_odometry_disagreement_chi2: Option<f64>,
+    pub heading_reference_weight: Option<f64>,
     pub loop_closure: Option<bool>,
     pub loop_check_every_m: Option<f64>,
     pub loop_search_radius_m: Option<f64>,

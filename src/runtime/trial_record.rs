@@ -245,6 +245,7 @@ impl<'a> TrialRecord<'a> {
             relocalizations: slam.relocalizations,
             longest_dead_reckoning_m: slam.longest_dead_reckoning_m,
             odometry_correction: slam.odometry_correction,
+            heading_reference: slam.heading_reference,
             loop_closure: slam.loop_closure.clone(),
             optimized_ate_rmse_m: optimized.map(|e| e.rmse_m),
             optimized_ate_max_m: optimized.map(|e| e.max_m),

@@ -108,6 +108,10 @@ pub struct TrialSummary {
     /// metre, turn scale error); no error without SLAM.
     #[serde(default)]
     pub odometry_correction: crate::slam::OdometryCorrection,
+    /// The building's reference direction, if the first scans established one, and the
+    /// registrations whose heading its walls took part in (see [`crate::slam::HeadingReference`]).
+    #[serde(default)]
+    pub heading_reference: crate::slam::HeadingReferenceStats,
     /// The SLAM back end: keyframes, loop closures proposed / accepted / rejected by reason,
     /// optimisations and their wall time, insertions rebased.
     pub loop_closure: crate::slam::LoopClosureStats,

@@ -139,6 +139,23 @@ pub struct SlamConfig {
     pub odometry_model: OdometryModel,
     /// The back end (`slam.loop_closure = false` switches it off).
     pub loop_closure: super::LoopClosureConfig,
+    /// Weight of the prior that walls near the building's reference direction (modulo 90°) put
+    /// on the heading, a term of the solve with the odometry prior (so unused without it); 0: off
+    /// (see [`super::HeadingReference`]).
+    #[serde(default = "heading_reference_weight_default")]
+    pub heading_reference_weight: f64,
+    /// The laser's range noise (σ), which bounds a straight wall's scatter in its scans (the
+    /// heading reference's segments); set from `laser.range_noise_sigma_m`.
+    #[serde(default = "range_noise_sigma_default")]
+    pub range_noise_sigma_m: f64,
+}
+
+fn heading_reference_weight_default() -> f64 {
+    super::HEADING_REFERENCE_WEIGHT_DEFAULT
+}
+
+fn range_noise_sigma_default() -> f64 {
+    NORMAL_RADIUS_NOISE_REFERENCE_M
 }
 
 impl Default for SlamConfig {
@@ -164,6 +181,8 @@ impl Default for SlamConfig {
             max_odometry_disagreement_chi2: MAX_ODOMETRY_DISAGREEMENT_DEFAULT_CHI2,
             odometry_model: OdometryModel::default(),
             loop_closure: super::LoopClosureConfig::default(),
+            heading_reference_weight: super::HEADING_REFERENCE_WEIGHT_DEFAULT,
+            range_noise_sigma_m: NORMAL_RADIUS_NOISE_REFERENCE_M,
         }
     }
 }

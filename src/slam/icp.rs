@@ -44,6 +44,9 @@ pub struct PosePrior {
     pub information: Matrix3<f64>,
     /// Weight of one unit of scan residual: `1 / scan_sigma_m²`.
     pub scan_weight: f64,
+    /// The building's wall directions' say on the heading (see [`super::HeadingReference`]),
+    /// weighted like the scan's residuals.
+    pub heading: Option<super::HeadingPrior>,
 }
 
 /// Accumulates the normal equations of one Gauss-Newton step, or the residuals at a pose.
@@ -90,8 +93,13 @@ fn solve_with_prior(acc: &Normal, pose: Pose2, prior: &PosePrior) -> Option<Vect
         pose.y_m - prior.pose_in_map.y_m,
         normalize_angle_rad(pose.theta_rad - prior.pose_in_map.theta_rad),
     );
-    let h = acc.h * prior.scan_weight + prior.information;
-    let g = acc.g * prior.scan_weight + prior.information * delta;
+    let mut h = acc.h * prior.scan_weight + prior.information;
+    let mut g = acc.g * prior.scan_weight + prior.information * delta;
+    if let Some(heading) = prior.heading {
+        let w = heading.information * prior.scan_weight;
+        h[(2, 2)] += w;
+        g[2] += w * normalize_angle_rad(pose.theta_rad - heading.heading_rad);
+    }
     let step = h.cholesky()?.solve(&g);
     (step.iter().all(|v| v.is_finite())).then_some(-step)
 }

@@ -12,15 +12,19 @@
 mod back_end;
 mod config;
 mod correlative;
+mod heading_reference;
 mod icp;
 mod odometry_calibration;
 mod point_map;
 mod pose_graph;
 mod pose_uncertainty;
 mod scan_points;
+mod slam_stats;
 mod sparse_cholesky;
 #[cfg(test)]
 mod tests_backend;
+#[cfg(test)]
+mod tests_heading;
 
 pub use back_end::{
     BackEnd, Correction, KEYFRAME_DISTANCE_M, KEYFRAME_ROTATION_DEG, LOOP_CHECK_EVERY_DEFAULT_M,
@@ -35,6 +39,10 @@ pub use correlative::{
     CORRELATIVE_MIN_SCORE_DEFAULT, CORRELATIVE_RESOLUTION_DEFAULT_M, CORRELATIVE_SIGMA_DEFAULT_M,
     CorrelativeConfig, CorrelativeError, CorrelativeGrid, CorrelativeMatch, SearchWindow, match_scan,
 };
+pub use heading_reference::{
+    HEADING_REFERENCE_WEIGHT_DEFAULT, HeadingPrior, HeadingReference, HeadingReferenceStats, ScanSegment,
+    scan_segments,
+};
 pub use icp::{IcpOutcome, PosePrior, information_per_inlier_min, register, register_with_prior};
 pub use odometry_calibration::{
     CALIBRATION_MAX_DRIFT_RAD_PER_M, CALIBRATION_MAX_SCALE_ERROR, CALIBRATION_MEMORY_M,
@@ -48,11 +56,11 @@ pub use pose_graph::{
 };
 pub use pose_uncertainty::PoseUncertainty;
 pub use scan_points::ScanPoints;
+pub use slam_stats::{DurationSummary, FailureCounts, SlamStats};
 
 use crate::geometry::{Pose2, normalize_angle_rad};
 use crate::grid::GridGeometry;
 use crate::message::{Odometry, Scan, Tick};
-use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -122,86 +130,6 @@ pub enum RegistrationFailure {
     OdometryDisagreement,
 }
 
-/// Durations, a reporting figure only (never fed back into the trial): nearest-rank median and
-/// 99th percentile ([`crate::percentile`]) and the maximum.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct DurationSummary {
-    pub median_ms: f64,
-    pub p99_ms: f64,
-    pub max_ms: f64,
-}
-
-impl DurationSummary {
-    pub fn of(samples_ms: &[f64]) -> Self {
-        if samples_ms.is_empty() {
-            return Self::default();
-        }
-        let mut v = samples_ms.to_vec();
-        v.sort_by(f64::total_cmp);
-        let at = |p: f64| crate::percentile::nearest_rank(&v, p);
-        Self { median_ms: at(0.5), p99_ms: at(0.99), max_ms: v[v.len() - 1] }
-    }
-}
-
-/// Registration failures by reason.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-pub struct FailureCounts {
-    pub too_few_correspondences: u64,
-    pub residual_too_large: u64,
-    pub correction_too_large: u64,
-    pub not_converged: u64,
-    #[serde(default)]
-    pub odometry_disagreement: u64,
-}
-
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-pub struct SlamStats {
-    /// Scans registered against the map (the first scan of a trial starts the map instead).
-    pub registrations: u64,
-    /// Registrations that failed the quality test; their ticks fell back to odometry.
-    pub registration_failures: u64,
-    pub failures: FailureCounts,
-    /// Scans skipped whole: a beam count other than the configured one, a header with a
-    /// non-finite angle or range maximum, no valid return, or a non-finite odometry pose.
-    pub skipped_scans: u64,
-    /// Readings skipped: NaN, `-inf`, negative, or finite beyond the range maximum.
-    pub invalid_readings: u64,
-    /// Skipped scans without a single return but with `+inf` beams: inserted into the grid at
-    /// the odometry prediction as free space (see [`Registration::NoReturns`]).
-    #[serde(default)]
-    pub no_return_scans: u64,
-    /// Scans with too few correspondences that saw mostly unmapped ground, mapped at the
-    /// odometry prediction (see [`NOVEL_SCAN_MAX_OVERLAP`]).
-    #[serde(default)]
-    pub novel_scans: u64,
-    /// Registrations accepted although they disagreed with the odometry prediction, because the
-    /// scans kept finding the same correction of it (see [`RELOCALIZE_STREAK`]).
-    #[serde(default)]
-    pub relocalizations: u64,
-    /// The longest stretch of travel (by odometry) without a registration that passed the quality
-    /// test: the estimate dead-reckoned there (a hall wider than the laser's range, a view of
-    /// unmapped ground, refused scans), so the trajectory error grows as the odometry's.
-    #[serde(default)]
-    pub longest_dead_reckoning_m: f64,
-    pub map_points: u64,
-    /// Accepted registrations whose scan left a translation direction unconstrained (information
-    /// per inlier below `degenerate_information`, as along a corridor): that direction followed
-    /// the odometry prior.
-    #[serde(default)]
-    pub degenerate_registrations: u64,
-    /// The odometry's systematic error as learnt by the end (see [`OdometryCalibration`]).
-    #[serde(default)]
-    pub odometry_correction: OdometryCorrection,
-    pub icp_iterations: u64,
-    pub registration_time_ms: DurationSummary,
-    /// The back end: keyframes, loop closures proposed, accepted and rejected, optimisations.
-    #[serde(default)]
-    pub loop_closure: LoopClosureStats,
-    /// Every inserted scan's tick and final (optimised) pose, for the optimised trajectory.
-    #[serde(default)]
-    pub optimized_trajectory: Vec<(Tick, Pose2)>,
-}
-
 /// The SLAM state: the point-cloud map, the current estimate and the counters.
 pub struct Slam {
     config: SlamConfig,
@@ -225,6 +153,8 @@ pub struct Slam {
     disagreement: Option<(u32, Pose2)>,
     /// Travel since the last registered scan.
     dead_reckoned_m: f64,
+    /// The building's wall directions, once established (see [`HeadingReference`]).
+    heading_reference: HeadingReference,
 }
 
 impl Slam {
@@ -245,6 +175,7 @@ impl Slam {
             novel_streak: 0,
             disagreement: None,
             dead_reckoned_m: 0.0,
+            heading_reference: HeadingReference::new(),
         }
     }
 
@@ -268,6 +199,10 @@ impl Slam {
             loop_closure: self.back_end.stats(),
             optimized_trajectory: self.back_end.trajectory(),
             odometry_correction: self.calibration.correction(),
+            heading_reference: HeadingReferenceStats {
+                reference_deg: self.heading_reference.reference_rad().map(f64::to_degrees),
+                ..self.stats.heading_reference
+            },
             ..self.stats.clone()
         }
     }
@@ -343,12 +278,28 @@ impl Slam {
             }
             return Registration::Rejected(prediction);
         }
+        // The registration's time includes finding the scan's straight segments.
+        let t0 = Instant::now();
+        let segments = if self.config.heading_reference_weight > 0.0 && self.heading_reference.is_active() {
+            scan_segments(&points.points_in_robot, self.config.range_noise_sigma_m)
+        } else {
+            Vec::new()
+        };
         if self.map.is_empty() {
+            self.heading_reference.observe(&segments, prediction.theta_rad);
             self.insert(&points, prediction);
             return Registration::Accepted(self.after_insertion(scan, prediction, odom));
         }
-        let prior = self.prior(prediction, &predicted);
-        let t0 = Instant::now();
+        let mut prior = self.prior(prediction, &predicted);
+        if let Some(p) = prior.as_mut() {
+            p.heading = self.heading_reference.prior(&segments, prediction.theta_rad).map(|h| HeadingPrior {
+                information: h.information * self.config.heading_reference_weight,
+                ..h
+            });
+            if p.heading.is_some() {
+                self.stats.heading_reference.registrations_with_prior += 1;
+            }
+        }
         let mut outcome = register_with_prior(&points, &self.map, prediction, prior.as_ref(), &self.config);
         self.registration_ms.push(t0.elapsed().as_secs_f64() * 1e3);
         self.stats.registrations += 1;
@@ -386,6 +337,7 @@ impl Slam {
                     self.stats.degenerate_registrations += 1;
                 }
                 self.calibration.on_registered(pose, odom, !degenerate);
+                self.heading_reference.observe(&segments, pose.theta_rad);
                 self.novel_streak = 0;
                 if let Some(prior) = &prior {
                     let information = outcome.scan_information * prior.scan_weight + prior.information;
@@ -522,6 +474,7 @@ impl Slam {
             pose_in_map: prediction,
             information: predicted.information()?,
             scan_weight: 1.0 / (self.config.scan_sigma_m * self.config.scan_sigma_m),
+            heading: None,
         })
     }
 
