@@ -68,6 +68,7 @@ const KEYS: &[(&str, Range)] = &[
     ("slam.pose_sigma_floor_m", Range::Positive),
     ("slam.pose_sigma_floor_deg", Range::Positive),
     ("slam.max_odometry_disagreement_chi2", Range::Positive),
+    ("slam.heading_reference_weight", Range::NonNegative),
     ("slam.loop_check_every_m", Range::Positive),
     ("slam.loop_search_radius_m", Range::Positive),
     ("slam.loop_min_travel_m", Range::Positive),
