@@ -192,10 +192,12 @@ fn processes_match_in_process_on_cave_closest_rr_slam() {
 /// A world where the SLAM back end closes a loop and rebases past insertions: every replica (the
 /// explorer's, the launcher's) follows the rebase through the message stream, so both runtimes
 /// still give the same trajectory, and the launcher's replica of the final map equals the
-/// localization node's map of the in-process run cell for cell (`map.pgm`).
+/// localization node's map of the in-process run cell for cell (`map.pgm`). (`gen:loop:2`, used
+/// before, closes its loops without moving anything since the heading reference: every closure
+/// agrees with the estimate already.)
 #[test]
 fn processes_match_in_process_on_a_world_with_loop_closures() {
-    let world = "gen:loop:2";
+    let world = "gen:office:1";
     deployed_matches_in_process(world, "closest-rr", "slam", &[]);
     let name = format!("{world}-closest-rr-slam");
     let reference = summary(&out_dir_path(&format!("{name}-inproc")));
