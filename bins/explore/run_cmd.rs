@@ -5,7 +5,7 @@ use clap::Args;
 use explore::config::{TrialConfig, TrialFile};
 use explore::message::TrialStatus;
 use explore::nodes::LocalizationMode;
-use explore::output::{default_run_dir, write_trial_outputs};
+use explore::output::{default_run_dir, summary_lines, write_trial_outputs};
 #[cfg(feature = "foxglove")]
 use explore::recording::FoxgloveLive;
 use explore::recording::McapRecorder;
@@ -248,57 +248,9 @@ fn report(
     recording: Option<Result<explore::recording::RecordingSummary, explore::recording::RecordingError>>,
 ) -> Result<()> {
     let files = write_trial_outputs(out, result).context("writing results")?;
-    let s = &result.summary;
-    say!("world            {}", s.world);
-    say!("strategy         {}", s.strategy);
-    say!("localization     {}", s.localization);
-    say!("seed             {}", s.seed);
-    say!("termination      {}", s.termination.as_str());
-    say!("path length      {:.2} m", s.path_length_m);
-    say!("coverage         {:.4}", s.coverage);
-    say!("goals            {}", s.goals);
-    if s.localization == explore::nodes::LocalizationMode::Slam {
-        say!(
-            "trajectory error RMSE {:.3} m (max {:.3} m), {:.2}°",
-            s.ate_rmse_m,
-            s.ate_max_m,
-            s.ate_rmse_deg
-        );
-        say!(
-            "registrations    {} failed of {}; {:.3} ms median, {:.3} ms p99 per registration; {} map points",
-            s.registration_failures,
-            s.ticks,
-            s.registration_time_ms.median_ms,
-            s.registration_time_ms.p99_ms,
-            s.map_points
-        );
-        say!("dead reckoning   {:.2} m at most without a registered scan", s.longest_dead_reckoning_m);
+    for line in summary_lines(&result.summary) {
+        say!("{line}");
     }
-    for r in &s.rpe {
-        say!(
-            "relative error   {:.3} m ({:.2} %), {:.2}° RMSE over {} m windows ({} pairs)",
-            r.translation_rmse_m,
-            r.translation_rmse_pct,
-            r.rotation_rmse_deg,
-            r.window_m,
-            r.pairs
-        );
-    }
-    match s.map_inconsistent_fraction {
-        Some(f) => say!(
-            "map consistency  {:.4} of {} obstacle cells off the true obstacles",
-            f,
-            s.map_occupied_cells
-        ),
-        None => say!("map consistency  no obstacle cells"),
-    }
-    say!("sim time         {:.1} s", s.sim_time_s);
-    say!(
-        "wall time        {:.3} s ({:.0}x real time)",
-        s.wall_time_s,
-        s.sim_time_s / s.wall_time_s.max(1e-9)
-    );
-    say!("trajectory sha   {}", s.trajectory_sha256);
     for f in files {
         say!("wrote            {}", f.display());
     }

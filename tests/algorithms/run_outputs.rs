@@ -192,3 +192,28 @@ fn a_paced_run_is_the_same_trial_and_no_faster_than_its_pace() {
     assert_eq!(paced["ticks"], plain["ticks"]);
     let _ = std::fs::remove_dir_all(&base);
 }
+
+/// `explore run`'s printed summary (`output::summary_lines`): every figure with the trial's value,
+/// the SLAM ones (the heading reference among them) only with SLAM.
+#[test]
+fn the_printed_summary_gives_the_trial_s_figures() {
+    use explore::output::summary_lines;
+    use explore::runtime::run_trial;
+    let (config, setup) = crate::common::short_cave("slam", Some(1));
+    let s = run_trial(&config, &setup, |_| {}).summary;
+    let lines = summary_lines(&s);
+    assert_eq!(lines[0], format!("world            {}", s.world));
+    assert_eq!(lines.last(), Some(&format!("trajectory sha   {}", s.trajectory_sha256)));
+    let heading =
+        lines.iter().find(|l| l.starts_with("heading ref")).expect("the heading reference with SLAM");
+    match s.heading_reference.reference_deg {
+        Some(deg) => assert!(heading.contains(&format!("{deg:.2}°")), "{heading}"),
+        None => assert!(heading.contains("none"), "{heading}"),
+    }
+    let (config, setup) = crate::common::short_cave("truth", Some(1));
+    let truth = summary_lines(&run_trial(&config, &setup, |_| {}).summary);
+    assert!(
+        !truth.iter().any(|l| l.starts_with("heading ref") || l.starts_with("registrations")),
+        "{truth:?}"
+    );
+}
