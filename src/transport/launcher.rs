@@ -7,7 +7,7 @@ use super::node_loop::{
     Incoming, declare_err, forward_samples, monitor_publisher, publisher, put, shutdown_bounded, subscribe,
     watch_node_tokens,
 };
-use super::{Channel, NodeId, TransportError, TrialKeys};
+use super::{Channel, NodeId, NodeList, Peer, TransportError, TrialKeys};
 use crate::codec::{
     self, Authenticated, CodecError, ExplorerTick, LatencySummary, NodeReport, RejectCounts, StartSignal,
     StatusJson, TrialAuth, TrialKey, TrialSpec, decode_authenticated,
@@ -62,7 +62,7 @@ impl LaunchOptions {
 /// Tells the launcher about node processes that ended (the launcher itself starts none).
 pub trait NodeSupervisor {
     /// A node whose process exited, and how.
-    fn exited(&mut self) -> Option<(String, String)>;
+    fn exited(&mut self) -> Option<(NodeId, String)>;
 }
 
 /// What the deployment measured, besides the trial's own result (`deploy.json`).
@@ -374,7 +374,7 @@ async fn drive_trial(
                 _ = poll.tick() => None,
                 m = rx.recv() => match m {
                     Some(m) => Some(m),
-                    None => return Err(TransportError::PeerLost { node: "zenoh session".into(), tick: books.pending.next_tick() }),
+                    None => return Err(TransportError::PeerLost { peer: Peer::Session, tick: books.pending.next_tick() }),
                 },
             };
             if let Some((node, status)) = supervisor.exited() {
@@ -387,8 +387,7 @@ async fn drive_trial(
                     if up {
                         alive.insert(node);
                     } else {
-                        let node = node.to_string();
-                        return Err(TransportError::PeerLost { node, tick: books.pending.next_tick() });
+                        return Err(TransportError::PeerLost { peer: Peer::Node(node), tick: books.pending.next_tick() });
                     }
                 }
                 Some(Incoming::Sample { channel, bytes }) => {
@@ -459,8 +458,7 @@ async fn drive_trial(
                     last_progress = Instant::now();
                 }
                 None if t_open.elapsed() > options.start_timeout => {
-                    let missing =
-                        NodeId::ALL.iter().filter(|n| !alive.contains(*n)).map(|n| n.to_string()).collect();
+                    let missing = NodeList(NodeId::ALL.into_iter().filter(|n| !alive.contains(n)).collect());
                     return Err(TransportError::StartTimeout {
                         missing,
                         waited_s: t_open.elapsed().as_secs_f64(),
@@ -556,8 +554,7 @@ async fn collect_reports(
     let mut reports = BTreeMap::new();
     while reports.len() < NodeId::ALL.len() {
         if t0.elapsed() > timeout {
-            let missing =
-                NodeId::ALL.iter().filter(|n| !reports.contains_key(*n)).map(|n| n.to_string()).collect();
+            let missing = NodeList(NodeId::ALL.into_iter().filter(|n| !reports.contains_key(n)).collect());
             return Err(TransportError::NoReport { missing, waited_s: t0.elapsed().as_secs_f64() });
         }
         let replies = session

@@ -32,7 +32,7 @@ pub use deployment::{
     DEFAULT_ROUTER_PORT, DEPLOY_REPORT_FILE, DeployError, DeployOptions, RouterEndpoint, open_trial_session,
     run_deployed,
 };
-pub use error::TransportError;
+pub use error::{NodeList, Peer, TransportError};
 #[cfg(feature = "foxglove")]
 pub use foxglove_bridge::{
     MONITOR_SAMPLE_QUEUE, MonitorError, MonitorEvent, MonitorOptions, MonitorSummary, run_monitor,

@@ -3,7 +3,7 @@
 
 use super::chain_nodes::{ChainNode, StepOutputs, TickInputs};
 use super::lockstep::{SlotRefusal, TickBuffer};
-use super::{Channel, TransportError, TrialKeys};
+use super::{Channel, Peer, TransportError, TrialKeys};
 use crate::codec::{
     self, CodecError, LatencySummary, NodeReport, RejectCounts, StartSignal, TrialAuth, TrialSpec,
     unix_time_ns,
@@ -340,7 +340,7 @@ pub async fn run_node<N: ChainNode>(
     // A peer whose token went away before this node saw the trial finish: (name, tick, when).
     // The trial's end races the peers' exits (status and liveliness travel separately), so the
     // loss counts only if no finished status follows within PEER_LOSS_GRACE.
-    let mut peer_lost: Option<(String, u64, Instant)> = None;
+    let mut peer_lost: Option<(Peer, u64, Instant)> = None;
     let far = Duration::from_secs(365 * 24 * 3600);
     let result = loop {
         let deadline = match (finished_at, &peer_lost) {
@@ -351,16 +351,13 @@ pub async fn run_node<N: ChainNode>(
         let incoming = tokio::select! {
             _ = cancel.cancelled() => break Err(TransportError::Interrupted),
             _ = tokio::time::sleep_until(deadline.into()) => match (finished_at, peer_lost.take()) {
-                (None, Some((node, tick, _))) => break Err(TransportError::PeerLost { node, tick }),
+                (None, Some((peer, tick, _))) => break Err(TransportError::PeerLost { peer, tick }),
                 _ => break Ok(()),
             },
             m = rx.recv() => m,
         };
         let Some(incoming) = incoming else {
-            break Err(TransportError::PeerLost {
-                node: "zenoh session".into(),
-                tick: st.buffer.next_tick(),
-            });
+            break Err(TransportError::PeerLost { peer: Peer::Session, tick: st.buffer.next_tick() });
         };
         match incoming {
             Incoming::Sample { channel: Channel::Status, bytes } => {
@@ -405,8 +402,11 @@ pub async fn run_node<N: ChainNode>(
                         break Ok(());
                     }
                 }
-                if finished_at.is_none() && name != N::NODE.as_str() && peer_lost.is_none() {
-                    peer_lost = Some((name.to_string(), st.buffer.next_tick(), Instant::now()));
+                // A token that is none of the trial's peers (not a node, not the launcher) ends
+                // nothing.
+                let peer = Peer::from_token_name(name).filter(|p| *p != Peer::Node(N::NODE));
+                if let Some(peer) = peer.filter(|_| finished_at.is_none() && peer_lost.is_none()) {
+                    peer_lost = Some((peer, st.buffer.next_tick(), Instant::now()));
                 }
             }
             Incoming::Query { map: true, query } => {

@@ -24,14 +24,14 @@ pub enum NodeProcessError {
 /// The node processes this launcher started (none when the nodes run elsewhere).
 #[derive(Default)]
 pub struct NodeProcesses {
-    running: Vec<(String, Child)>,
+    running: Vec<(NodeId, Child)>,
 }
 
 impl NodeSupervisor for NodeProcesses {
-    fn exited(&mut self) -> Option<(String, String)> {
-        for (name, child) in &mut self.running {
+    fn exited(&mut self) -> Option<(NodeId, String)> {
+        for (node, child) in &mut self.running {
             if let Ok(Some(status)) = child.try_wait() {
-                return Some((name.clone(), status.to_string()));
+                return Some((*node, status.to_string()));
             }
         }
         None
@@ -56,7 +56,8 @@ impl NodeProcesses {
         key: &TrialKey,
     ) -> Result<Self, NodeProcessError> {
         let mut started = Self::default();
-        for name in NodeId::ALL.map(NodeId::as_str) {
+        for node in NodeId::ALL {
+            let name = node.as_str();
             let exe = node_dir.join(format!("explore-{name}"));
             if !exe.is_file() {
                 return Err(NodeProcessError::Missing(exe));
@@ -75,7 +76,7 @@ impl NodeProcesses {
                 .stdin(Stdio::null());
             die_with_parent(&mut cmd, rustix::process::Signal::TERM);
             let child = cmd.spawn().map_err(|source| NodeProcessError::Spawn { exe: exe.clone(), source })?;
-            started.running.push((name.to_string(), child));
+            started.running.push((node, child));
         }
         Ok(started)
     }
@@ -83,7 +84,7 @@ impl NodeProcesses {
     /// Waits up to `grace` for every node to exit, then sends SIGTERM, waits up to
     /// [`NODE_TERM_GRACE`], then SIGKILLs what is left.
     pub fn reap(&mut self, grace: Duration) {
-        let wait_all = |running: &mut Vec<(String, Child)>, d: Duration| {
+        let wait_all = |running: &mut Vec<(NodeId, Child)>, d: Duration| {
             let t0 = Instant::now();
             while t0.elapsed() < d {
                 running.retain_mut(|(_, c)| !matches!(c.try_wait(), Ok(Some(_))));
