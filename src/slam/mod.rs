@@ -340,6 +340,9 @@ impl Slam {
                 self.heading_reference.observe(&segments, pose.theta_rad);
                 self.novel_streak = 0;
                 if let Some(prior) = &prior {
+                    // The heading reference's term is left out: it is a pull towards a fixed
+                    // direction, not evidence about the pose relative to the map, and counting it
+                    // would tighten the next prior by what the reference itself says.
                     let information = outcome.scan_information * prior.scan_weight + prior.information;
                     self.uncertainty = predicted.update(&information, &self.config);
                 }
