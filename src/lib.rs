@@ -16,6 +16,7 @@ pub mod experiment_remote;
 pub mod geometry;
 pub mod grid;
 pub mod key_segment;
+pub mod launch;
 pub mod mapping;
 pub mod message;
 pub mod nodes;

@@ -163,27 +163,17 @@ fn router_endpoint(args: &DeployArgs) -> explore::transport::RouterEndpoint {
     }
 }
 
-/// `explore run --publish`: the publisher of the in-process trial `trial`, on the session that
-/// --connect, --listen and --zenoh-config describe.
+/// `--publish`: puts the in-process trial `run` (id `trial`) on the session that --connect,
+/// --listen and --zenoh-config describe, sealed with --trial-key-file's key or a fresh one.
 #[cfg(feature = "zenoh")]
-pub fn publisher(
-    args: &DeployArgs,
-    config: &TrialConfig,
-    setup: &TrialSetup,
-    trial: &str,
-) -> Result<explore::transport::TrialPublisher> {
+pub fn publish(run: &mut explore::launch::InProcessRun<'_>, args: &DeployArgs, trial: &str) -> Result<()> {
     use anyhow::Context;
-    use explore::codec::{TrialKey, TrialSpec};
-    use explore::transport::{TrialPublisher, new_run_id};
-
     let key = match args.trial_key()? {
         Some(k) => k,
-        None => TrialKey::generate().context("--publish: making a trial key")?,
+        None => explore::codec::TrialKey::generate().context("--publish: making a trial key")?,
     };
-    let spec = TrialSpec::new(new_run_id(), trial, &args.robot, setup.start, config);
-    let (publisher, endpoint) =
-        TrialPublisher::serve(&router_endpoint(args), args.zenoh_config.as_deref(), &spec, key)
-            .context("--publish")?;
+    let endpoint =
+        run.publish(&router_endpoint(args), args.zenoh_config.as_deref(), key).context("--publish")?;
     tell!(
         "zenoh: publishing explore/{trial}/{}/… (watch with: explore watch --connect {endpoint} {trial}; or explore monitor --connect {endpoint})",
         args.robot
@@ -191,9 +181,9 @@ pub fn publisher(
     if let Some(s) = args.wait_for_watcher_s {
         let limit = crate::seconds_flag("--wait-for-watcher-s", s)?;
         tell!("zenoh: waiting up to {s} s for a watcher before the first tick");
-        if !publisher.wait_for_watcher(limit) {
+        if !run.wait_for_watcher(limit) {
             tell!("zenoh: no watcher within {s} s; starting");
         }
     }
-    Ok(publisher)
+    Ok(())
 }

@@ -5,12 +5,11 @@
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use explore::experiment::{
-    ChildTrials, EXPERIMENT_COPY_FILE, Experiment, MissingReason, RESULTS_FILE, ResultStatus, ResultsStore,
-    SessionBooks, check_worlds, keep_experiment_copy, missing_trials, supervise,
+    ChildTrials, Experiment, MissingReason, OpenedRun, RunDir, missing_trials, open_run, supervise,
 };
 use std::fs;
 use std::io::{IsTerminal, Write};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use crate::deploy_cmd::DeployMode;
 use crate::progress_ui::Ui;
@@ -62,12 +61,9 @@ pub struct ExperimentArgs {
 impl ExperimentArgs {
     #[cfg(feature = "zenoh")]
     fn listen_session(&self) -> Result<explore::transport::SessionOptions> {
-        let mut options =
-            explore::experiment_remote::listen_options(self.listen.as_deref(), self.zenoh_config.as_deref());
-        options.link_lease =
-            self.link_lease_s.map(|s| crate::seconds_flag("--link-lease-s", s)).transpose()?;
-        options.zenoh_config()?;
-        Ok(options)
+        let lease = self.link_lease_s.map(|s| crate::seconds_flag("--link-lease-s", s)).transpose()?;
+        let (listen, config) = (self.listen.as_deref(), self.zenoh_config.as_deref());
+        Ok(explore::experiment_remote::listen_options(listen, config, lease)?)
     }
 }
 
@@ -76,10 +72,10 @@ impl ExperimentArgs {
 fn serve_remote(
     args: &ExperimentArgs,
     experiment: &Experiment,
-    out: &Path,
+    out: &RunDir,
     local: ChildTrials,
     workers: usize,
-    store: &mut ResultsStore,
+    store: &mut explore::experiment::ResultsStore,
     ui: &mut Ui,
 ) -> Result<explore::experiment::SessionTotals> {
     use explore::experiment_remote::{RemoteOptions, RemoteSupervisor};
@@ -87,15 +83,12 @@ fn serve_remote(
     let session = args.listen_session()?;
     let local = (workers > 0).then(|| (Box::new(local) as _, workers));
     let described = session.describe();
-    let options = RemoteOptions { session, file_bytes, out: out.to_path_buf() };
+    let options = RemoteOptions { session, file_bytes, out: out.root().into() };
     let remote = RemoteSupervisor::start(experiment, options, local)
         .with_context(|| format!("serving remote workers ({described})"))?;
-    let on = match remote.listening() {
-        [] => described,
-        bound => format!("listen {}", bound.join(",")),
-    };
     tell!(
-        "serving remote workers on {on} (explore worker --connect ...); experiment key {}",
+        "serving remote workers on {} (explore worker --connect ...); experiment key {}",
+        remote.serving_on(),
         remote.keys().root()
     );
     let session = remote.run(store, ui);
@@ -103,41 +96,9 @@ fn serve_remote(
     Ok(session.totals?)
 }
 
-/// The Zenoh endpoint the trials of a `publish = true` experiment are put on: the remote
-/// workers' (`--listen`), or a router this process hosts on loopback for the experiment (then
-/// returned with its runtime, to keep).
-#[cfg(feature = "zenoh")]
-fn publish_router(
-    args: &ExperimentArgs,
-    remote: bool,
-    local_workers: usize,
-) -> Result<(Option<(tokio::runtime::Runtime, zenoh::Session)>, String)> {
-    use explore::transport::{RouterEndpoint, open_trial_session, zenoh_runtime};
-    if remote {
-        let listen = args.listen.clone().with_context(|| {
-            format!(
-                "{}: publish = true with --zenoh-config needs --listen, the endpoint the trials publish on",
-                args.file.display()
-            )
-        })?;
-        if listen.ends_with(":0") && local_workers > 0 {
-            bail!(
-                "{}: publish = true with local workers needs --listen with a port (its trials connect to it before it is bound), not {listen}",
-                args.file.display()
-            );
-        }
-        return Ok((None, listen));
-    }
-    let runtime = zenoh_runtime().context("starting the tokio runtime")?;
-    let (session, endpoint) = runtime
-        .block_on(open_trial_session(&RouterEndpoint::EmbeddedLoopback, None, None))
-        .context("publish = true: hosting the trials' Zenoh router")?;
-    Ok((Some((runtime, session)), endpoint))
-}
-
 /// `--missing`: the indices on stdout, the reasons other than "no result" and a count on stderr.
-fn print_missing(experiment: &Experiment, out: &Path) -> Result<()> {
-    let missing = missing_trials(experiment, out)?;
+fn print_missing(experiment: &Experiment, out: &RunDir) -> Result<()> {
+    let missing = missing_trials(experiment, out.root())?;
     let mut stdout = std::io::stdout().lock();
     for m in &missing {
         writeln!(stdout, "{}", m.index)?;
@@ -150,7 +111,7 @@ fn print_missing(experiment: &Experiment, out: &Path) -> Result<()> {
         missing.len(),
         experiment.trials.len(),
         experiment.name,
-        out.join("trials").display()
+        out.trials().display()
     );
     Ok(())
 }
@@ -161,7 +122,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<()> {
         experiment.trials.iter().for_each(|t| say!("{}\t{}", t.index, t.key));
         return Ok(());
     }
-    let out = args.out.clone().unwrap_or_else(|| Path::new("runs").join(&experiment.name));
+    let out = args.out.clone().map_or_else(|| RunDir::default_for(&experiment.name), RunDir::new);
     if args.missing {
         return print_missing(&experiment, &out);
     }
@@ -176,103 +137,64 @@ pub fn experiment(args: ExperimentArgs) -> Result<()> {
         args.listen_session()?;
     }
     #[cfg(not(feature = "zenoh"))]
-    if args.deploy == DeployMode::Processes {
-        bail!("--deploy processes: this build has no Zenoh support (build with the default `zenoh` feature)");
+    if let Some(what) = [
+        (args.deploy == DeployMode::Processes, "--deploy processes"),
+        (remote, "--listen"),
+        (experiment.publish, "publish = true"),
+    ]
+    .into_iter()
+    .find_map(|(asked, what)| asked.then_some(what))
+    {
+        bail!("{what}: this build has no Zenoh support (build with the default `zenoh` feature)");
     }
-    if experiment.record && args.deploy == DeployMode::Processes {
-        bail!(
-            "{}: record = true records in-process trials; --deploy processes does not record yet",
-            args.file.display()
-        );
-    }
-    check_worlds(&experiment)?;
-    let (mut store, opened) = ResultsStore::open(&out, Some(&experiment.sha256), args.resume)?;
-    if let Some(torn) = &opened.torn_tail {
-        tell!(
-            "warning: {} ended in a torn line (line {}, {} bytes, from an interrupted write); cut it off (kept in {}) and its trial runs again",
-            store.path().display(),
-            torn.line,
-            torn.bytes,
-            torn.saved_to.display()
-        );
-    }
-    if !opened.duplicates.is_empty() {
-        tell!(
-            "warning: {} holds trials {:?} more than once; the first result of each is used",
-            store.path().display(),
-            opened.duplicates
-        );
-    }
+    experiment.check_deploy(args.deploy.into()).with_context(|| args.file.display().to_string())?;
     let file_bytes = fs::read(&args.file).with_context(|| args.file.display().to_string())?;
-    keep_experiment_copy(&out, &file_bytes).with_context(|| {
-        format!("copying the experiment file to {}", out.join(EXPERIMENT_COPY_FILE).display())
-    })?;
-    let pending = experiment.trials.len() - store.results().len();
+    let OpenedRun { mut store, warnings, books, pending } =
+        open_run(&experiment, &out, &file_bytes, args.resume, workers)?;
+    warnings.iter().for_each(|w| tell!("warning: {w}"));
     tell!(
-        "experiment {}: {} trials ({} to run), {workers} workers, results in {}",
+        "experiment {}: {} trials ({pending} to run), {workers} workers, results in {}",
         experiment.name,
         experiment.trials.len(),
-        pending,
-        out.join(RESULTS_FILE).display()
+        out.results().display()
     );
-    let books = SessionBooks::start(&out, workers, pending)?;
     let exe = std::env::current_exe().context("locating the explore binary")?;
     let file = fs::canonicalize(&args.file).with_context(|| args.file.display().to_string())?;
     #[cfg_attr(not(feature = "zenoh"), allow(unused_mut))]
-    let mut executor = ChildTrials::new(exe, file, &experiment, out.clone(), args.deploy.into());
+    let mut executor = ChildTrials::new(exe, file, &experiment, out.root().into(), args.deploy.into());
     // `publish = true`: the trials go on the remote workers' network, or on a router of ours.
     #[cfg(feature = "zenoh")]
-    let _router = match experiment.publish {
+    let _network = match experiment.publish {
         true => {
-            let (router, endpoint) = publish_router(&args, remote, workers)?;
-            match endpoint.ends_with(":0") {
-                true => tell!("zenoh: the trials are published on the workers' network while they run"),
-                false => tell!(
-                    "zenoh: the trials are published on {endpoint} while they run (explore monitor --connect {endpoint})"
-                ),
-            }
-            executor = executor.publishing_on(endpoint);
-            router
+            let network =
+                explore::launch::TrialsNetwork::for_experiment(remote, args.listen.as_deref(), workers)
+                    .with_context(|| args.file.display().to_string())?;
+            tell!("{}", network.announcement());
+            executor = executor.publishing_on(network.endpoint.clone());
+            Some(network)
         }
         false => None,
     };
-    #[cfg(not(feature = "zenoh"))]
-    if experiment.publish {
-        bail!(
-            "{}: publish = true: this build has no Zenoh support (build with the default `zenoh` feature)",
-            args.file.display()
-        );
-    }
     let mut ui = Ui::new(!args.quiet && std::io::stderr().is_terminal())?;
     let totals = match remote {
         #[cfg(feature = "zenoh")]
         true => serve_remote(&args, &experiment, &out, executor, workers, &mut store, &mut ui),
-        #[cfg(not(feature = "zenoh"))]
-        true => Err(anyhow::anyhow!(
-            "--listen: this build has no Zenoh support (build with the default `zenoh` feature)"
-        )),
-        false => supervise(&experiment, &mut store, &executor, workers, &mut ui).map_err(Into::into),
+        _ => supervise(&experiment, &mut store, &executor, workers, &mut ui).map_err(anyhow::Error::from),
     };
     ui.finish();
     let totals = totals?;
     books.end(&totals)?;
-    let failed_total = store.results().values().filter(|l| l.status == ResultStatus::Failed).count();
     let complete = store.results().len() == experiment.trials.len();
-    tell!(
-        "{} trials ok, {} failed, {} retries in {:.1} s this session; {} of {} trials have a result ({} failed).",
-        totals.completed,
-        totals.failed,
-        totals.retries,
-        totals.wall_time_s,
-        store.results().len(),
-        experiment.trials.len(),
-        failed_total,
-    );
+    tell!("{}", totals.summary_line(&store, experiment.trials.len()));
     drop(store);
     if complete && !args.no_report {
-        crate::report_cmd::report(crate::report_cmd::ReportArgs { dir: out.clone() })?;
+        crate::report_cmd::report(crate::report_cmd::ReportArgs { dir: out.root().into() })?;
     } else if !complete {
-        tell!("Resume with: explore experiment {} --out {} --resume", args.file.display(), out.display());
+        tell!(
+            "Resume with: explore experiment {} --out {} --resume",
+            args.file.display(),
+            out.root().display()
+        );
     }
     Ok(())
 }

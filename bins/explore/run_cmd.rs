@@ -2,17 +2,12 @@
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use explore::config::{TrialConfig, TrialFile};
+use explore::config::{TrialConfig, TrialFile, TrialOverrides};
+use explore::launch::InProcessRun;
 use explore::message::TrialStatus;
 use explore::nodes::LocalizationMode;
-use explore::output::{default_run_dir, summary_lines, write_trial_outputs};
-#[cfg(feature = "foxglove")]
-use explore::recording::FoxgloveLive;
-use explore::recording::McapRecorder;
-use explore::runtime::{
-    ObserverFanOut, ProgressPace, ShowProgress, SimPace, TickMessages, TickObserver, TrialSetup,
-    run_trial_observed,
-};
+use explore::output::{default_run_dir, start_line, status_line, summary_lines, write_trial_outputs};
+use explore::runtime::{ProgressPace, ShowProgress, SimPace, TrialSetup};
 use explore::trial_keys::default_trial_id;
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -44,7 +39,7 @@ pub struct RunArgs {
     /// Localization: slam (ICP scan registration on noisy odometry) or truth (the simulator's
     /// pose) [default: slam]
     #[arg(long)]
-    pub localization: Option<String>,
+    pub localization: Option<LocalizationMode>,
     /// Seed of the trial's random streams (sensor noise, odometry noise, strategy) [default: 1]
     #[arg(long)]
     pub seed: Option<u64>,
@@ -95,32 +90,16 @@ pub fn resolve_run(args: &RunArgs) -> Result<(TrialConfig, TrialSetup, PathBuf)>
         Some(path) => TrialFile::read(path).with_context(|| format!("--config {}", path.display()))?,
         None => TrialFile::default(),
     };
-    let t = &mut file.trial;
-    t.world = args.world.clone().or(t.world.take());
-    t.strategy = args.strategy.clone().or(t.strategy.take());
-    if let Some(l) = &args.localization {
-        l.parse::<LocalizationMode>().map_err(|e| anyhow::anyhow!("--localization: {e}"))?;
-        file.localization.mode = Some(l.clone());
-    }
-    t.seed = args.seed.or(t.seed);
-    if let Some(cap) = args.sim_time_cap_s {
-        if !(cap.is_finite() && cap > 0.0) {
-            bail!("--sim-time-cap-s must be a positive number of seconds, got {cap}");
-        }
-        t.sim_time_cap_s = Some(cap);
-    }
-    if let Some(n) = args.samples {
-        if n == 0 {
-            bail!("--samples must be at least 1, got 0");
-        }
-        file.dt.samples = Some(n);
-    }
-    if let Some(l) = args.lambda {
-        if !(l.is_finite() && l >= 0.0) {
-            bail!("--lambda must be a non-negative number, got {l}");
-        }
-        file.dt.lambda = Some(l);
-    }
+    let overrides = TrialOverrides {
+        world: args.world.clone(),
+        strategy: args.strategy.clone(),
+        localization: args.localization,
+        seed: args.seed,
+        sim_time_cap_s: args.sim_time_cap_s,
+        samples: args.samples,
+        lambda: args.lambda,
+    };
+    overrides.apply_to(&mut file)?;
     let cli_start = args.start.as_deref().map(parse_start).transpose()?;
     let config = TrialConfig::resolve(&file).context("invalid configuration")?;
     let (world, start) = load_world(&config.world, cli_start.or(config.start))?;
@@ -134,35 +113,22 @@ pub fn run(args: RunArgs) -> Result<()> {
     let (config, setup, out) = resolve_run(&args)?;
     let interactive = std::io::stderr().is_terminal();
     if !args.quiet {
-        tell!(
-            "exploring {} with {} and {} localization (seed {}) from ({:.2}, {:.2}, {:.0}°); {} reachable free cells to cover",
-            config.world,
-            config.strategy,
-            config.localization.mode,
-            config.seed,
-            setup.start.x_m,
-            setup.start.y_m,
-            setup.start.theta_rad.to_degrees(),
-            setup.coverage_reference.cell_count()
-        );
+        tell!("{}", start_line(&config, &setup));
     }
     let sim_pace = args.pace.map(SimPace::new).transpose().context("--pace")?;
     if sim_pace.is_some() && args.deploy.deploy == crate::deploy_cmd::DeployMode::Processes {
         bail!("--pace paces an in-process trial; it does not work with --deploy processes yet");
     }
     let mut pace = ProgressPace::new(interactive);
-    let status_line = crate::progress_ui::StatusLine::new(interactive && !args.quiet)?;
+    let redrawn = crate::progress_ui::StatusLine::new(interactive && !args.quiet)?;
     let progress = |s: &TrialStatus| {
         if let Some(p) = &sim_pace {
             p.hold(s.sim_time_s);
         }
         let Some(show) = pace.show(s).filter(|_| !args.quiet) else { return };
-        let line = format!(
-            "tick {:>6}  sim {:>7.1} s  path {:>7.2} m  goals {:>4}  coverage {:>5.3}  failed registrations {}",
-            s.tick, s.sim_time_s, s.path_length_m, s.goals, s.coverage, s.registration_failures
-        );
+        let line = status_line(s);
         match show {
-            ShowProgress::Redraw { last } => status_line.redraw(line, last),
+            ShowProgress::Redraw { last } => redrawn.redraw(line, last),
             ShowProgress::Log => tell!("{line}"),
         }
     };
@@ -183,47 +149,21 @@ pub fn run(args: RunArgs) -> Result<()> {
         return report(&out, &result, None);
     }
     let trial = args.deploy.trial.clone().unwrap_or_else(|| default_trial_id(&config));
-    let robot = args.deploy.robot.as_str();
+    let mut run = InProcessRun::new(&config, &setup, &trial, &args.deploy.robot);
     #[cfg(feature = "zenoh")]
-    let mut publisher = match args.publish {
-        true => Some(crate::deploy_cmd::publisher(&args.deploy, &config, &setup, &trial)?),
-        false => None,
-    };
-    let mut recorder = match &args.record {
-        Some(path) => Some(
-            McapRecorder::create(path, &trial, robot, &setup, &config)
-                .with_context(|| format!("--record {}", path.display()))?,
-        ),
-        None => None,
-    };
-    #[cfg(feature = "foxglove")]
-    let mut live = match &args.foxglove {
-        Some(address) => {
-            let live = FoxgloveLive::start(address, &trial, robot, config.dt_s).context("--foxglove")?;
-            tell!("foxglove: serving {}", live.url());
-            Some(live)
-        }
-        None => None,
-    };
-    let mut progress = progress;
-    // The progress first: it holds the pace, so the views see each tick when it is due.
-    let mut status = |t: &TickMessages<'_>| progress(t.status);
-    let mut observers = ObserverFanOut::new([&mut status as &mut dyn TickObserver]);
-    if let Some(r) = recorder.as_mut() {
-        observers.push(r);
+    if args.publish {
+        crate::deploy_cmd::publish(&mut run, &args.deploy, &trial)?;
+    }
+    if let Some(path) = &args.record {
+        run.record(path).with_context(|| format!("--record {}", path.display()))?;
     }
     #[cfg(feature = "foxglove")]
-    if let Some(l) = live.as_mut() {
-        observers.push(l);
+    if let Some(address) = &args.foxglove {
+        tell!("foxglove: serving {}", run.serve_foxglove(address).context("--foxglove")?);
     }
+    let outcome = run.run(progress);
     #[cfg(feature = "zenoh")]
-    if let Some(p) = publisher.as_mut() {
-        observers.push(p);
-    }
-    let result = run_trial_observed(&config, &setup, &mut observers);
-    drop(observers);
-    #[cfg(feature = "zenoh")]
-    if let Some(published) = publisher.map(|p| p.finish()).filter(|_| !args.quiet) {
+    if let Some(published) = outcome.published.filter(|_| !args.quiet) {
         tell!(
             "zenoh: stopped publishing ({} messages, {} queries answered)",
             published.messages,
@@ -231,14 +171,10 @@ pub fn run(args: RunArgs) -> Result<()> {
         );
     }
     #[cfg(feature = "foxglove")]
-    if let Some(served) = live.map(FoxgloveLive::finish).filter(|_| !args.quiet) {
+    if let Some(served) = outcome.served.filter(|_| !args.quiet) {
         tell!("foxglove: stopped serving ws://{} ({} messages sent)", served.address, served.messages);
     }
-    let recording = recorder.map(|mut r| {
-        r.record_result(&result.summary);
-        r.finish()
-    });
-    report(&out, &result, recording)
+    report(&out, &outcome.result, outcome.recording)
 }
 
 /// Writes the trial's files and prints its summary, then the recording's.

@@ -4,14 +4,10 @@
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use explore::experiment::{
-    Experiment, TRIAL_CONFIG_FILE, TRIAL_RECORDING_FILE, TrialDeploy, TrialResultLine, reproduce_command,
-    write_trial_result,
-};
-use explore::output::write_trial_outputs;
-use explore::recording::McapRecorder;
-use explore::runtime::{ObserverFanOut, TrialSetup, run_trial_observed};
-use std::path::{Path, PathBuf};
+use explore::experiment::{Experiment, RunDir, TRIAL_RECORDING_FILE, TrialDeploy, finish_attempt};
+use explore::launch::InProcessRun;
+use explore::runtime::TrialSetup;
+use std::path::PathBuf;
 
 use crate::deploy_cmd::{DeployArgs, DeployMode, run_processes};
 use crate::load_world;
@@ -119,58 +115,27 @@ pub fn trial(args: TrialArgs) -> Result<()> {
         None => array_index()?,
     };
     let trial = experiment.trial(index)?;
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| Path::new("runs").join(&experiment.name).join("trials").join(index.to_string()));
+    experiment.check_deploy(args.deploy.deploy.into()).with_context(|| path.display().to_string())?;
+    let out = args.out.clone().unwrap_or_else(|| RunDir::default_for(&experiment.name).trial(index));
     inject_fault(index, args.attempt);
     let config = &trial.config;
     let (world, start) = load_world(&config.world, config.start)?;
     let setup = TrialSetup::new(world, start, config).with_context(|| format!("trial {}", trial.key))?;
     let trial_id = explore::key_segment::key_segment_from(&format!("{}-{index}", experiment.name));
-    let mut recording = None;
-    let result = match args.deploy.deploy {
+    let (result, recording) = match args.deploy.deploy {
         DeployMode::InProcess => {
+            let mut run = InProcessRun::new(config, &setup, &trial_id, &args.deploy.robot);
             #[cfg(feature = "zenoh")]
-            let mut publisher = match args.publish {
-                true => Some(crate::deploy_cmd::publisher(&args.deploy, config, &setup, &trial_id)?),
-                false => None,
-            };
-            let mut recorder = match experiment.record {
-                true => {
-                    std::fs::create_dir_all(&out).with_context(|| out.display().to_string())?;
-                    let file = out.join(TRIAL_RECORDING_FILE);
-                    let recorder = McapRecorder::create(&file, &trial_id, &args.deploy.robot, &setup, config)
-                        .with_context(|| format!("recording trial {}", trial.key))?;
-                    Some(recorder)
-                }
-                false => None,
-            };
-            let mut observers = ObserverFanOut::new(std::iter::empty());
-            if let Some(r) = recorder.as_mut() {
-                observers.push(r);
+            if args.publish {
+                crate::deploy_cmd::publish(&mut run, &args.deploy, &trial_id)?;
             }
-            #[cfg(feature = "zenoh")]
-            if let Some(p) = publisher.as_mut() {
-                observers.push(p);
+            if experiment.record {
+                std::fs::create_dir_all(&out).with_context(|| out.display().to_string())?;
+                run.record(&out.join(TRIAL_RECORDING_FILE))
+                    .with_context(|| format!("recording trial {}", trial.key))?;
             }
-            let result = run_trial_observed(config, &setup, &mut observers);
-            drop(observers);
-            #[cfg(feature = "zenoh")]
-            if let Some(p) = publisher {
-                p.finish();
-            }
-            recording = recorder.map(|mut r| {
-                r.record_result(&result.summary);
-                r.finish()
-            });
-            result
-        }
-        DeployMode::Processes if experiment.record => {
-            bail!(
-                "{}: record = true records in-process trials; --deploy processes does not record yet",
-                path.display()
-            )
+            let outcome = run.run(|_| {});
+            (outcome.result, outcome.recording)
         }
         DeployMode::Processes => {
             let mut deploy = args.deploy.clone();
@@ -178,23 +143,10 @@ pub fn trial(args: TrialArgs) -> Result<()> {
                 deploy.trial = Some(trial_id);
             }
             std::fs::create_dir_all(&out).with_context(|| out.display().to_string())?;
-            run_processes(&deploy, config, &setup, &out, |_| {})?
+            (run_processes(&deploy, config, &setup, &out, |_| {})?, None)
         }
     };
-    write_trial_outputs(&out, &result)
-        .with_context(|| format!("writing the outputs of trial {}", trial.key))?;
-    if let Some(recorded) = recording {
-        // The trial's files are written; without its recording the attempt has failed.
-        recorded.with_context(|| format!("recording trial {}", trial.key))?;
-    }
-    let abs_out = std::fs::canonicalize(&out).unwrap_or_else(|_| out.clone());
-    let reproduce = reproduce_command(trial, Some(&abs_out.join(TRIAL_CONFIG_FILE)));
-    let mut line = TrialResultLine::ok(&experiment, trial, &result.summary, reproduce);
-    line.attempts = args.attempt;
-    line.peak_rss_kib = explore::runtime::ProcessMemory::now().map(|m| m.peak_resident_kib);
-    line.trial_dir = Some(out.to_string_lossy().into_owned());
-    write_trial_result(&out, trial, &line)
-        .with_context(|| format!("writing the result of trial {}", trial.key))?;
+    finish_attempt(&experiment, trial, &out, &result, recording, args.attempt)?;
     if !args.quiet {
         let s = &result.summary;
         say!(

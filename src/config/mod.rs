@@ -6,6 +6,7 @@ mod localization_section;
 mod trial_config;
 mod trial_file;
 mod trial_file_read;
+mod trial_overrides;
 
 pub use trial_config::{ConfigError, SIM_TIME_CAP_DEFAULT_S, TICK_DT_DEFAULT_S, TrialConfig};
 pub use trial_file::{
@@ -13,3 +14,4 @@ pub use trial_file::{
     TrialSection,
 };
 pub use trial_file_read::TrialFileError;
+pub use trial_overrides::{OverrideError, TrialOverrides};

@@ -5,6 +5,7 @@ use super::attempt_failure::AttemptFailure;
 use super::plan::{Experiment, PlannedTrial};
 use super::report::TRIAL_RESULT_FILE;
 use super::result_line::TrialResultLine;
+use super::run_dir::RunDir;
 use super::supervisor::{AttemptOutcome, TrialExecutor};
 use crate::runtime::die_with_parent;
 use std::fs::{self, OpenOptions};
@@ -51,8 +52,8 @@ pub struct ChildTrials {
     pub experiment: PathBuf,
     /// The file's SHA-256, which the children check (an edit during a run is noticed).
     pub sha256: String,
-    /// The output directory; trial `I` writes to `out/trials/I`.
-    pub out: PathBuf,
+    /// The run's output directory; trial `I` writes to its `trials/I`.
+    pub run: RunDir,
     /// An attempt is killed once it has run this long.
     pub time_limit: Duration,
     pub deploy: TrialDeploy,
@@ -99,7 +100,7 @@ impl ChildTrials {
             exe,
             experiment: file,
             sha256: experiment.sha256.clone(),
-            out,
+            run: RunDir::new(out),
             time_limit: Duration::from_secs_f64(experiment.time_limit_s),
             deploy,
             publish_on: None,
@@ -116,7 +117,7 @@ impl ChildTrials {
 
     /// The directory trial `index` writes to.
     pub fn trial_dir(&self, index: usize) -> PathBuf {
-        self.out.join("trials").join(index.to_string())
+        self.run.trial(index)
     }
 
     fn command(&self, trial: &PlannedTrial, attempt: u32, dir: &Path) -> Command {

@@ -99,12 +99,12 @@ pub fn missing_trials(experiment: &Experiment, dir: &Path) -> Result<Vec<Missing
         }
         Err(e) => return Err(MissingError::Io { path: dir.to_path_buf(), source: e }),
     }
-    let trials = dir.join("trials");
+    let run = super::RunDir::new(dir);
     Ok(experiment
         .trials
         .iter()
         .filter_map(|t| {
-            let path = trials.join(t.index.to_string()).join(TRIAL_RESULT_FILE);
+            let path = run.trial(t.index).join(TRIAL_RESULT_FILE);
             check_result(&path, t.index, &t.key, &experiment.sha256).map(|reason| MissingTrial {
                 index: t.index,
                 key: t.key.clone(),

@@ -20,10 +20,12 @@ mod report_figures;
 mod report_slam;
 mod result_line;
 mod results_store;
+mod run_dir;
 mod run_setup;
 mod session_log;
 pub mod stats;
 mod supervisor;
+mod trial_attempt;
 mod work_queue;
 
 pub use attempt_failure::AttemptFailure;
@@ -49,8 +51,10 @@ pub use result_line::{
 pub use results_store::{
     OpenReport, RESULTS_FILE, ResultsError, ResultsStore, TORN_FILE, TornTail, read_results,
 };
+pub use run_dir::{RunDir, TRIALS_DIR};
 pub use run_setup::{
-    EXPERIMENT_COPY_FILE, SessionBooks, WorldCheckError, check_worlds, keep_experiment_copy,
+    EXPERIMENT_COPY_FILE, OpenedRun, RunOpenError, SessionBooks, WorldCheckError, check_worlds,
+    keep_experiment_copy, open_run,
 };
 pub use session_log::{
     SESSIONS_FILE, SessionEvent, SessionRecord, append_session, read_sessions, unix_now_s,
@@ -58,27 +62,7 @@ pub use session_log::{
 pub use supervisor::{
     AttemptOutcome, Progress, ProgressEvent, ProgressObserver, SessionTotals, TrialExecutor, supervise,
 };
+pub use trial_attempt::{
+    AttemptWriteError, TRIAL_CONFIG_FILE, TRIAL_RECORDING_FILE, finish_attempt, write_trial_result,
+};
 pub use work_queue::{Lease, WorkQueue};
-
-/// The trial configuration file `explore trial` writes next to a trial's outputs (what
-/// `explore run --config` takes).
-pub const TRIAL_CONFIG_FILE: &str = "trial.toml";
-/// The recording a trial of an experiment with `record = true` writes next to its outputs.
-pub const TRIAL_RECORDING_FILE: &str = "trial.mcap";
-
-/// Writes `trial`'s configuration as `dir/trial.toml`, then `line` as `dir/result.json` (each
-/// through a temporary file and a rename; `result.json` last, so that its presence means the
-/// trial's files are complete).
-pub fn write_trial_result(
-    dir: &std::path::Path,
-    trial: &PlannedTrial,
-    line: &TrialResultLine,
-) -> Result<std::path::PathBuf, crate::output::OutputError> {
-    use crate::output::{OutputError, write_atomically};
-    let encode = |name: &str, message: String| OutputError::Encode { path: dir.join(name), message };
-    let toml = toml::to_string(&trial.trial_file).map_err(|e| encode(TRIAL_CONFIG_FILE, e.to_string()))?;
-    let header = format!("# Trial {} ({}) of experiment {}\n", trial.index, trial.key, line.experiment);
-    write_atomically(dir, TRIAL_CONFIG_FILE, format!("{header}{toml}").as_bytes())?;
-    let json = serde_json::to_string_pretty(line).map_err(|e| encode(TRIAL_RESULT_FILE, e.to_string()))?;
-    write_atomically(dir, TRIAL_RESULT_FILE, format!("{json}\n").as_bytes())
-}

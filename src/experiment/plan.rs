@@ -77,6 +77,8 @@ pub enum ExperimentError {
     TooManyTrials { count: u128, worlds: usize, strategies: usize, seeds: usize, sweep_combinations: u128 },
     #[error("trial index {index} is out of range: the experiment has {count} trials (0..{count})")]
     IndexOutOfRange { index: usize, count: usize },
+    #[error("record = true records in-process trials; --deploy processes does not record yet")]
+    RecordNeedsInProcess,
 }
 
 /// A strategy of the experiment: its label, kind and configuration overrides.
@@ -140,6 +142,14 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 }
 
 impl Experiment {
+    /// Whether its trials can run as `deploy` says: a recorded experiment's only in-process.
+    pub fn check_deploy(&self, deploy: super::TrialDeploy) -> Result<(), ExperimentError> {
+        match (self.record, deploy) {
+            (true, super::TrialDeploy::Processes) => Err(ExperimentError::RecordNeedsInProcess),
+            _ => Ok(()),
+        }
+    }
+
     /// Reads and resolves an experiment file. Relative world paths are taken relative to the
     /// file's directory.
     pub fn load(path: &Path) -> Result<Self, ExperimentError> {
@@ -493,6 +503,17 @@ runs = 3
 [config.trial]
 sim_time_cap_s = 100.0
 "#;
+
+    #[test]
+    fn a_recorded_experiment_runs_its_trials_in_process_only() {
+        use crate::experiment::TrialDeploy;
+        let plain = resolve(BASE).unwrap();
+        let recorded = resolve(&format!("record = true\n{BASE}")).unwrap();
+        assert!(plain.check_deploy(TrialDeploy::Processes).is_ok());
+        assert!(recorded.check_deploy(TrialDeploy::InProcess).is_ok());
+        let refused = recorded.check_deploy(TrialDeploy::Processes).unwrap_err().to_string();
+        assert!(refused.contains("record = true") && refused.contains("--deploy processes"), "{refused}");
+    }
 
     #[test]
     fn expands_worlds_strategies_and_seeds_in_a_stable_order() {

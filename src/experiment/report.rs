@@ -468,7 +468,7 @@ pub fn render_report(
 /// Appends to `store` the results of `explore trial` runs found in `dir/trials/*/result.json`
 /// that it does not hold yet; returns how many.
 pub fn merge_trial_results(dir: &Path, store: &mut ResultsStore) -> Result<usize, ReportError> {
-    let trials = dir.join("trials");
+    let trials = super::RunDir::new(dir).trials();
     let Ok(entries) = std::fs::read_dir(&trials) else { return Ok(0) };
     let mut paths: Vec<PathBuf> = entries
         .filter_map(|e| e.ok())
@@ -533,7 +533,7 @@ pub fn write_report(dir: &Path) -> Result<ReportOutput, ReportError> {
     let (name, sha) = (first.experiment.clone(), first.experiment_sha256.clone());
     let worlds = summarize(&results);
     let stats = run_stats(&results, &read_sessions(dir));
-    let figures_dir = dir.join(FIGURES_DIR);
+    let figures_dir = super::RunDir::new(dir).figures();
     let mut figures = Vec::new();
     let mut files = Vec::new();
     for w in &worlds {

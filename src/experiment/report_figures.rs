@@ -312,7 +312,7 @@ pub fn trial_dir(dir: &Path, line: &super::result_line::TrialResultLine) -> Opti
         line.trial_dir
             .as_ref()
             .map(|d| if Path::new(d).is_absolute() { PathBuf::from(d) } else { dir.join(d) }),
-        Some(dir.join("trials").join(line.index.to_string())),
+        Some(super::RunDir::new(dir).trial(line.index)),
     ];
     candidates
         .into_iter()

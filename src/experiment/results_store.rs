@@ -50,7 +50,7 @@ fn lock_exclusive(file: &File, path: &Path) -> Result<(), ResultsError> {
 /// The complete result lines of `dir/results.jsonl` without opening it for writing (a torn last
 /// line is left alone and skipped): for looking at a run that is still going.
 pub fn read_results(dir: &Path) -> Result<Vec<TrialResultLine>, ResultsError> {
-    let path = dir.join(RESULTS_FILE);
+    let path = super::RunDir::new(dir).results();
     let text = match fs::read(&path) {
         Ok(b) => b,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
@@ -95,6 +95,31 @@ pub struct OpenReport {
     pub duplicates: Vec<usize>,
 }
 
+impl OpenReport {
+    /// What a user is told of it, a line each, for the results file at `path`: a torn tail cut
+    /// off (its trial runs again), trials found more than once.
+    pub fn warnings(&self, path: &Path) -> Vec<String> {
+        let mut lines = Vec::new();
+        if let Some(torn) = &self.torn_tail {
+            lines.push(format!(
+                "{} ended in a torn line (line {}, {} bytes, from an interrupted write); cut it off (kept in {}) and its trial runs again",
+                path.display(),
+                torn.line,
+                torn.bytes,
+                torn.saved_to.display()
+            ));
+        }
+        if !self.duplicates.is_empty() {
+            lines.push(format!(
+                "{} holds trials {:?} more than once; the first result of each is used",
+                path.display(),
+                self.duplicates
+            ));
+        }
+        lines
+    }
+}
+
 /// `DIR/results.jsonl`: one JSON line per trial, appended with write, flush and `sync_all` before
 /// [`ResultsStore::append`] returns, so that an acknowledged result survives a crash; a trial's
 /// result is written at most once.
@@ -118,7 +143,7 @@ impl ResultsStore {
     /// copied to [`TORN_FILE`], and reported, so its trial runs again.
     pub fn open(dir: &Path, sha256: Option<&str>, resume: bool) -> Result<(Self, OpenReport), ResultsError> {
         fs::create_dir_all(dir).map_err(io(dir))?;
-        let path = dir.join(RESULTS_FILE);
+        let path = super::RunDir::new(dir).results();
         let existed = path.exists();
         let file = OpenOptions::new().read(true).append(true).create(true).open(&path).map_err(io(&path))?;
         lock_exclusive(&file, &path)?;

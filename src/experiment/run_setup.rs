@@ -1,8 +1,10 @@
-//! What a run of an experiment does around the supervisor: it checks the worlds up front, keeps
-//! the experiment file beside the results, and logs each session's start and end.
+//! What a run of an experiment does around the supervisor: it checks the worlds up front, opens
+//! the results, keeps the experiment file beside them, and logs each session's start and end
+//! ([`open_run`] does all of it before the first trial).
 
 use super::plan::Experiment;
-use super::results_store::ResultsError;
+use super::results_store::{ResultsError, ResultsStore};
+use super::run_dir::RunDir;
 use super::session_log::{SessionEvent, SessionRecord, append_session, unix_now_s};
 use super::supervisor::SessionTotals;
 use crate::output::{OutputError, write_atomically};
@@ -65,7 +67,7 @@ pub fn check_worlds(experiment: &Experiment) -> Result<(), WorldCheckError> {
 /// Keeps `bytes` (the experiment file's) as `out/experiment.toml`, through a temporary file and a
 /// rename, unless it is there already (a resumed run keeps its first copy).
 pub fn keep_experiment_copy(out: &Path, bytes: &[u8]) -> Result<PathBuf, OutputError> {
-    let copy = out.join(EXPERIMENT_COPY_FILE);
+    let copy = super::RunDir::new(out).experiment_copy();
     if copy.exists() { Ok(copy) } else { write_atomically(out, EXPERIMENT_COPY_FILE, bytes) }
 }
 
@@ -109,4 +111,46 @@ impl SessionBooks {
         };
         append_session(&self.out, &record)
     }
+}
+
+/// A run of an experiment, ready for its supervisor ([`open_run`]).
+pub struct OpenedRun {
+    pub store: ResultsStore,
+    /// What opening the results found, a line each ([`super::OpenReport::warnings`]).
+    pub warnings: Vec<String>,
+    /// The session's start, logged; log its end with [`SessionBooks::end`].
+    pub books: SessionBooks,
+    /// Trials without a result, which this session runs.
+    pub pending: usize,
+}
+
+/// Why a run could not start; nothing of an earlier session's results is lost.
+#[derive(Debug, thiserror::Error)]
+pub enum RunOpenError {
+    #[error(transparent)]
+    Worlds(#[from] WorldCheckError),
+    #[error(transparent)]
+    Results(#[from] ResultsError),
+    #[error("copying the experiment file to {path}: {source}")]
+    Copy { path: PathBuf, source: OutputError },
+}
+
+/// Starts a session of `experiment` (whose file holds `file_bytes`) in `run` with `workers`
+/// local workers: checks its worlds, opens the results (`resume`: keep those there), keeps the
+/// experiment file and logs the session's start.
+pub fn open_run(
+    experiment: &Experiment,
+    run: &RunDir,
+    file_bytes: &[u8],
+    resume: bool,
+    workers: usize,
+) -> Result<OpenedRun, RunOpenError> {
+    check_worlds(experiment)?;
+    let (store, opened) = ResultsStore::open(run.root(), Some(&experiment.sha256), resume)?;
+    let warnings = opened.warnings(store.path());
+    keep_experiment_copy(run.root(), file_bytes)
+        .map_err(|source| RunOpenError::Copy { path: run.experiment_copy(), source })?;
+    let pending = experiment.trials.len() - store.results().len();
+    let books = SessionBooks::start(run.root(), workers, pending)?;
+    Ok(OpenedRun { store, warnings, books, pending })
 }

@@ -41,7 +41,7 @@ pub struct SessionRecord {
 
 /// Appends `record` durably.
 pub fn append_session(dir: &Path, record: &SessionRecord) -> Result<(), ResultsError> {
-    let path = dir.join(SESSIONS_FILE);
+    let path = super::RunDir::new(dir).sessions();
     let io = |source| ResultsError::Io { path: path.clone(), source };
     let mut f = OpenOptions::new().append(true).create(true).open(&path).map_err(io)?;
     let text = serde_json::to_string(record)
@@ -52,7 +52,7 @@ pub fn append_session(dir: &Path, record: &SessionRecord) -> Result<(), ResultsE
 
 /// The sessions recorded in `dir` (none if the file is missing); unreadable lines are skipped.
 pub fn read_sessions(dir: &Path) -> Vec<SessionRecord> {
-    let Ok(text) = std::fs::read_to_string(dir.join(SESSIONS_FILE)) else { return Vec::new() };
+    let Ok(text) = std::fs::read_to_string(super::RunDir::new(dir).sessions()) else { return Vec::new() };
     text.lines().filter_map(|l| serde_json::from_str(l).ok()).collect()
 }
 

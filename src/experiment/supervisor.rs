@@ -108,6 +108,19 @@ pub struct SessionTotals {
     pub wall_time_s: f64,
 }
 
+impl SessionTotals {
+    /// The session's line, then the run's: of `trials` trials, how many have a result in
+    /// `store` and how many of those failed.
+    pub fn summary_line(&self, store: &ResultsStore, trials: usize) -> String {
+        let with_result = store.results().len();
+        let failed_in_run = store.results().values().filter(|l| l.status == ResultStatus::Failed).count();
+        format!(
+            "{} trials ok, {} failed, {} retries in {:.1} s this session; {with_result} of {trials} trials have a result ({failed_in_run} failed).",
+            self.completed, self.failed, self.retries, self.wall_time_s,
+        )
+    }
+}
+
 enum Message {
     Started(Lease),
     Finished(Lease, AttemptOutcome),

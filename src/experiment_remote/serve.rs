@@ -5,7 +5,7 @@ use super::{RemoteError, RemoteKeys, RemoteOptions, RemoteStats, RemoteWorkers};
 use crate::experiment::{
     Experiment, ProgressObserver, ResultsError, ResultsStore, SessionTotals, TrialExecutor, supervise,
 };
-use crate::transport::SessionOptions;
+use crate::transport::{SessionOptions, TransportError};
 use std::fmt;
 use std::path::Path;
 use std::time::Duration;
@@ -16,13 +16,22 @@ pub const MAX_REMOTE_LEASES: usize = 256;
 /// How long the supervisor keeps answering "done" after the last result.
 pub const DONE_LINGER: Duration = Duration::from_millis(2500);
 
-/// The supervisor's Zenoh options: listening on `listen`, configured by `zenoh_config`.
-pub fn listen_options(listen: Option<&str>, zenoh_config: Option<&Path>) -> SessionOptions {
-    SessionOptions {
+/// The supervisor's Zenoh options: listening on `listen`, configured by `zenoh_config`, with the
+/// link lease `link_lease`; checked (the endpoints parse, the file reads as a Zenoh
+/// configuration) before anything is opened.
+pub fn listen_options(
+    listen: Option<&str>,
+    zenoh_config: Option<&Path>,
+    link_lease: Option<Duration>,
+) -> Result<SessionOptions, TransportError> {
+    let options = SessionOptions {
         listen: listen.iter().map(|s| s.to_string()).collect(),
         config_file: zenoh_config.map(Path::to_path_buf),
+        link_lease,
         ..SessionOptions::default()
-    }
+    };
+    options.zenoh_config()?;
+    Ok(options)
 }
 
 /// A supervisor serving an experiment to remote workers, not yet running its trials.
@@ -30,6 +39,8 @@ pub struct RemoteSupervisor<'a> {
     experiment: &'a Experiment,
     workers: RemoteWorkers,
     local_slots: usize,
+    /// The session's options as [`SessionOptions::describe`] says them.
+    described: String,
 }
 
 /// How a remote session ended: the supervisor's totals (or its results file's error) and the
@@ -49,8 +60,9 @@ impl<'a> RemoteSupervisor<'a> {
         local: Option<(Box<dyn TrialExecutor + Send>, usize)>,
     ) -> Result<Self, RemoteError> {
         let local_slots = local.as_ref().map_or(0, |l| l.1);
+        let described = options.session.describe();
         let workers = RemoteWorkers::start(experiment, options, local)?;
-        Ok(Self { experiment, workers, local_slots })
+        Ok(Self { experiment, workers, local_slots, described })
     }
 
     pub fn keys(&self) -> &RemoteKeys {
@@ -60,6 +72,15 @@ impl<'a> RemoteSupervisor<'a> {
     /// See [`RemoteWorkers::listening`].
     pub fn listening(&self) -> &[String] {
         self.workers.listening()
+    }
+
+    /// Where workers reach it: the endpoints bound (the ports the system chose for `:0`), else
+    /// the session's options.
+    pub fn serving_on(&self) -> String {
+        match self.listening() {
+            [] => self.described.clone(),
+            bound => format!("listen {}", bound.join(",")),
+        }
     }
 
     /// Runs every trial without a result in `store` (on the local slots and up to

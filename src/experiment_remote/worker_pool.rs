@@ -289,7 +289,7 @@ impl RemoteWorkers {
                 return failed(AttemptFailure::BadReport { worker, message: e.to_string() });
             }
         };
-        let rel = format!("trials/{}", trial.index);
+        let rel = crate::experiment::RunDir::trial_relative(trial.index);
         let dir = self.out.join(&rel);
         match store_files(&dir, &report.files) {
             Ok(has_config) => {

@@ -15,6 +15,6 @@ pub use map_file::{
 };
 pub use map_image::{MapImage, render_map};
 pub use run_dir::{RUNS_DIR, default_run_dir};
-pub use summary_text::summary_lines;
+pub use summary_text::{start_line, status_line, summary_lines};
 pub(crate) use trial_files::write_atomically;
 pub use trial_files::{MAP_PGM_FILE, MAP_YAML_FILE, OutputError, tum_trajectory, write_trial_outputs};

@@ -1,8 +1,34 @@
-//! [`summary_lines`]: a trial's summary as the lines `explore run` prints, one figure per line,
-//! its name padded to one column.
+//! A trial as `explore run` prints it: [`start_line`] before it runs, [`status_line`] while it
+//! runs, and [`summary_lines`] (its summary, one figure per line, the name padded to one column)
+//! after.
 
+use crate::config::TrialConfig;
+use crate::message::TrialStatus;
 use crate::nodes::LocalizationMode;
-use crate::runtime::TrialSummary;
+use crate::runtime::{TrialSetup, TrialSummary};
+
+/// What is about to run: world, strategy, localization, seed, start pose and the cells to cover.
+pub fn start_line(config: &TrialConfig, setup: &TrialSetup) -> String {
+    format!(
+        "exploring {} with {} and {} localization (seed {}) from ({:.2}, {:.2}, {:.0}°); {} reachable free cells to cover",
+        config.world,
+        config.strategy,
+        config.localization.mode,
+        config.seed,
+        setup.start.x_m,
+        setup.start.y_m,
+        setup.start.theta_rad.to_degrees(),
+        setup.coverage_reference.cell_count()
+    )
+}
+
+/// The trial's progress after a tick, in fixed-width columns.
+pub fn status_line(s: &TrialStatus) -> String {
+    format!(
+        "tick {:>6}  sim {:>7.1} s  path {:>7.2} m  goals {:>4}  coverage {:>5.3}  failed registrations {}",
+        s.tick, s.sim_time_s, s.path_length_m, s.goals, s.coverage, s.registration_failures
+    )
+}
 
 /// The summary's figures as text lines (`name   value`), in the order `explore run` prints them:
 /// the trial, its result, the SLAM figures when it ran SLAM, the relative errors, the map's

@@ -217,3 +217,32 @@ fn the_printed_summary_gives_the_trial_s_figures() {
         "{truth:?}"
     );
 }
+
+/// The library's in-process run (`launch::InProcessRun`, what `explore run` and `explore trial`
+/// use): with a recording it gives the plain trial's result, its status line sees every tick, and
+/// the recording ends with the trial; the start and status lines say the trial's figures.
+#[test]
+fn an_in_process_run_with_a_recording_is_the_plain_trial() {
+    use explore::launch::InProcessRun;
+    use explore::output::{start_line, status_line};
+    use explore::runtime::run_trial;
+    let (config, setup) = crate::common::short_cave("slam", Some(2));
+    let plain = run_trial(&config, &setup, |_| {}).summary;
+    let dir = crate::common::scratch_dir("run-outputs", "in-process-run");
+    let mut run = InProcessRun::new(&config, &setup, "t", "robot");
+    run.record(&dir.join("t.mcap")).expect("recording");
+    let mut last = String::new();
+    let mut ticks = 0u64;
+    let outcome = run.run(|s| {
+        ticks += 1;
+        last = status_line(s);
+    });
+    assert_eq!(outcome.result.summary.trajectory_sha256, plain.trajectory_sha256);
+    assert_eq!(ticks, plain.ticks);
+    assert!(last.contains(&format!("coverage {:.3}", plain.coverage)), "{last}");
+    let recorded = outcome.recording.expect("a recording").expect("recorded");
+    assert!(recorded.messages > plain.ticks && recorded.path.exists(), "{recorded:?}");
+    let start = start_line(&config, &setup);
+    assert!(start.starts_with("exploring cave with closest and slam localization (seed 2)"), "{start}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
