@@ -7,6 +7,7 @@
 //! [`TrialExecutor`] (where trials run: child processes, remote workers), retries
 //! failed attempts, and appends each result once to the [`ResultsStore`]. No zenoh, no tokio.
 
+mod attempt_done;
 mod attempt_failure;
 mod chart;
 mod child_trials;
@@ -28,6 +29,7 @@ mod supervisor;
 mod trial_attempt;
 mod work_queue;
 
+pub use attempt_done::AttemptDone;
 pub use attempt_failure::AttemptFailure;
 pub use chart::{Anchor, Raster, Rgb, Scene, Shape};
 pub use child_trials::{ChildTrials, TRIAL_LOG_FILE, TrialDeploy};

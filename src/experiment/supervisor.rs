@@ -2,6 +2,7 @@
 //! [`TrialExecutor`], retries failed attempts up to `max_attempts`, appends each result once to the
 //! [`ResultsStore`] and tells a [`ProgressObserver`] how it goes.
 
+use super::attempt_done::AttemptDone;
 use super::attempt_failure::AttemptFailure;
 use super::plan::{Experiment, PlannedTrial};
 use super::result_line::{ResultStatus, TrialResultLine};
@@ -20,6 +21,14 @@ const PROGRESS_PERIOD: Duration = Duration::from_millis(250);
 /// binary (`explore experiment`), and remote workers (`explore experiment --listen`).
 pub trait TrialExecutor: Sync {
     fn run_attempt(&self, trial: &PlannedTrial, attempt: u32, cancel: &AtomicBool) -> AttemptOutcome;
+
+    /// Starts an attempt whose outcome goes to `done`, and returns when the calling thread is
+    /// free again. The default runs it here to its end ([`Self::run_attempt`]); remote workers
+    /// return as soon as a worker has the lease and finish `done` when its report (or its loss,
+    /// or its time limit) comes, so that no thread waits for a remote attempt.
+    fn start_attempt(&self, trial: &PlannedTrial, attempt: u32, cancel: &AtomicBool, done: AttemptDone) {
+        done.finish(self.run_attempt(trial, attempt, cancel));
+    }
 
     /// Waits until an attempt could start right away (for remote workers: one asked for a trial);
     /// `false` once `cancel` is set. The supervisor calls it before it takes a trial from the
@@ -308,15 +317,19 @@ fn run_slot(
         let Some(lease) = queue.take() else { return };
         let trial = &experiment.trials[lease.index];
         let _ = tx.send(Message::Started(lease.clone()));
-        let outcome = if cancel.load(Ordering::SeqCst) {
-            AttemptOutcome::Failed(AttemptFailure::Cancelled)
-        } else {
-            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                executor.run_attempt(trial, lease.attempt, cancel)
-            }))
-            .unwrap_or(AttemptOutcome::Failed(AttemptFailure::Panicked))
-        };
-        let _ = tx.send(Message::Finished(lease, outcome));
+        let attempt = lease.attempt;
+        let finished = tx.clone();
+        let done = AttemptDone::new(move |outcome| {
+            let _ = finished.send(Message::Finished(lease, outcome));
+        });
+        if cancel.load(Ordering::SeqCst) {
+            done.finish(AttemptOutcome::Failed(AttemptFailure::Cancelled));
+            continue;
+        }
+        // A panic drops `done` while unwinding, which reports the attempt as panicked.
+        let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            executor.start_attempt(trial, attempt, cancel, done)
+        }));
     }
 }
 

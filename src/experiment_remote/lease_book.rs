@@ -1,11 +1,15 @@
-//! The lease book: the supervisor's record of held lease requests, leases under way and their
-//! outcomes, workers alive and slots free, shared between the serving tasks and the slots.
+//! The lease book: the supervisor's record of held lease requests, leases under way (each with
+//! the [`AttemptDone`] its outcome goes to), workers alive and slots free, shared between the
+//! serving tasks, the leases' deadline tasks and the supervisor's slots. A lease ends here: its
+//! worker's report, its worker's loss, its time limit or the supervisor's cancel finishes it.
 
 use super::wire::{LeaseGrant, LeaseReply, ResultReply, ResultReport};
-use super::{LEASE_HOLD, RemoteStats};
+use super::{LEASE_GRACE, LEASE_HOLD, RemoteStats};
+use crate::experiment::{AttemptDone, AttemptFailure, AttemptOutcome, PlannedTrial};
 use std::collections::{HashMap, HashSet, VecDeque};
+use std::path::PathBuf;
 use std::sync::{Condvar, Mutex, MutexGuard};
-use std::time::Instant;
+use std::time::Duration;
 use tokio::sync::oneshot;
 
 pub(super) struct Want {
@@ -14,17 +18,34 @@ pub(super) struct Want {
     pub(super) tx: oneshot::Sender<LeaseGrant>,
 }
 
-pub(super) enum Delivered {
-    Report(ResultReport),
-    /// Its worker's liveliness token went away.
-    Lost,
+/// What a lease under way owes the supervisor: its attempt's outcome, for its trial.
+pub(super) struct Pending {
+    pub(super) done: AttemptDone,
+    pub(super) trial: PlannedTrial,
 }
 
 pub(super) struct ActiveLease {
     pub(super) worker: String,
     pub(super) index: usize,
     pub(super) attempt: u32,
-    pub(super) delivered: Option<Delivered>,
+    /// `None` for an orphan (its worker was lost, its attempt already failed).
+    pub(super) pending: Option<Pending>,
+}
+
+/// A lease its worker's report ended: the report, to be recorded (files stored under `out`)
+/// off the lock, and where its outcome goes.
+pub(super) struct ReportedLease {
+    pub(super) pending: Pending,
+    pub(super) report: ResultReport,
+    pub(super) out: PathBuf,
+}
+
+impl ReportedLease {
+    /// Stores the report's files and finishes the attempt with its result.
+    pub(super) fn record(self) {
+        let outcome = super::trial_files::record_report(&self.out, &self.pending.trial, self.report);
+        self.pending.done.finish(outcome);
+    }
 }
 
 #[derive(Default)]
@@ -45,6 +66,8 @@ pub(super) struct State {
     /// Trials whose attempt runs on a local slot now.
     pub(super) running_locally: HashSet<usize>,
     pub(super) next_lease: u64,
+    /// The run's output directory, where reported trials' files go.
+    pub(super) out: PathBuf,
     pub(super) done: bool,
     pub(super) stats: RemoteStats,
 }
@@ -65,16 +88,6 @@ impl Shared {
     /// through [`crate::experiment::TrialExecutor::wake`]) notifies under the lock.
     pub(super) fn wait<'a>(&self, guard: MutexGuard<'a, State>) -> MutexGuard<'a, State> {
         self.changed.wait(guard).unwrap_or_else(|p| p.into_inner())
-    }
-
-    /// [`Self::wait`], or until `deadline`.
-    pub(super) fn wait_until<'a>(
-        &self,
-        guard: MutexGuard<'a, State>,
-        deadline: Instant,
-    ) -> MutexGuard<'a, State> {
-        let left = deadline.saturating_duration_since(Instant::now());
-        self.changed.wait_timeout(guard, left).unwrap_or_else(|p| p.into_inner()).0
     }
 
     /// A worker's request for a trial: held until a slot grants it a lease or [`LEASE_HOLD`].
@@ -122,13 +135,13 @@ impl Shared {
         }
     }
 
-    /// A worker's report: accepted for a lease under way on that worker, and for a lease of a
-    /// worker since lost whose trial nobody else has been given yet (taken by the trial's next
-    /// attempt, [`State::late`]).
-    pub(super) fn deliver(&self, report: ResultReport) -> ResultReply {
+    /// A worker's report: accepted for a lease under way on that worker (which it ends: the
+    /// caller records it), and for a lease of a worker since lost whose trial nobody else has
+    /// been given yet (taken by the trial's next attempt, [`State::late`]).
+    pub(super) fn deliver(&self, report: ResultReport) -> (ResultReply, Option<ReportedLease>) {
         let mut s = self.lock();
         if !s.leases.contains_key(&report.lease_id) && s.orphans.contains_key(&report.lease_id) {
-            return self.deliver_late(s, report);
+            return (self.deliver_late(s, report), None);
         }
         let reason = match s.leases.get(&report.lease_id) {
             None => Some(format!("lease {} is not under way", report.lease_id)),
@@ -140,18 +153,44 @@ impl Shared {
                 "lease {} is trial {} attempt {}, not trial {} attempt {}",
                 report.lease_id, l.index, l.attempt, report.index, report.attempt
             )),
-            Some(l) if l.delivered.is_some() => Some(format!("lease {} has already ended", report.lease_id)),
             Some(_) => None,
         };
-        match reason {
-            None => {
-                if let Some(l) = s.leases.get_mut(&report.lease_id) {
-                    l.delivered = Some(Delivered::Report(report));
-                }
-                self.changed.notify_all();
-                ResultReply::Accepted
-            }
-            Some(reason) => reject(&mut s, &report, reason),
+        if let Some(reason) = reason {
+            return (reject(&mut s, &report, reason), None);
+        }
+        let lease = s.leases.remove(&report.lease_id);
+        // A lease fewer under way can let a waiting slot go on.
+        self.changed.notify_all();
+        let out = s.out.clone();
+        let reported = lease.and_then(|l| l.pending).map(|pending| ReportedLease { pending, report, out });
+        (ResultReply::Accepted, reported)
+    }
+
+    /// Lease `lease_id` ran past `limit` without a report: its attempt fails and its trial is
+    /// free to be handed out again. Nothing if it has ended already.
+    pub(super) fn expire(&self, lease_id: u64, limit: Duration) {
+        let mut s = self.lock();
+        let Some(lease) = s.leases.remove(&lease_id) else { return };
+        s.stats.leases_lost += 1;
+        self.changed.notify_all();
+        let failure = AttemptFailure::NoReport {
+            worker: lease.worker,
+            limit_s: limit.as_secs_f64(),
+            grace_s: LEASE_GRACE.as_secs(),
+        };
+        if let Some(p) = lease.pending {
+            p.done.finish(AttemptOutcome::Failed(failure));
+        }
+    }
+
+    /// The supervisor is cancelling: every lease under way ends as a cancelled attempt.
+    pub(super) fn cancel_all(&self) {
+        let mut s = self.lock();
+        let ended: Vec<ActiveLease> = s.leases.drain().map(|(_, l)| l).collect();
+        s.stats.leases_lost += ended.len() as u64;
+        self.changed.notify_all();
+        for p in ended.into_iter().filter_map(|l| l.pending) {
+            p.done.finish(AttemptOutcome::Failed(AttemptFailure::Cancelled));
         }
     }
 
@@ -193,15 +232,26 @@ impl Shared {
             s.alive.insert(worker);
         } else if s.alive.remove(&worker) {
             // Lost while it held work; otherwise it left (after the end, or between trials).
-            let held = s.leases.values().any(|l| l.worker == worker && l.delivered.is_none());
-            if held {
-                s.stats.workers_lost += 1;
-            } else {
+            let held: Vec<u64> =
+                s.leases.iter().filter(|(_, l)| l.worker == worker).map(|(id, _)| *id).collect();
+            if held.is_empty() {
                 s.stats.workers_left += 1;
+            } else {
+                s.stats.workers_lost += 1;
             }
             s.wants.retain(|w| w.worker != worker);
-            for l in s.leases.values_mut().filter(|l| l.worker == worker && l.delivered.is_none()) {
-                l.delivered = Some(Delivered::Lost);
+            // Its leases' attempts fail; a report that still comes is taken while nobody else
+            // has the trial ([`Self::deliver`]).
+            for id in held {
+                let Some(mut lease) = s.leases.remove(&id) else { continue };
+                s.stats.leases_lost += 1;
+                let pending = lease.pending.take();
+                s.orphans.insert(id, lease);
+                if let Some(p) = pending {
+                    p.done.finish(AttemptOutcome::Failed(AttemptFailure::WorkerLost {
+                        worker: worker.clone(),
+                    }));
+                }
             }
         }
         self.changed.notify_all();
@@ -227,7 +277,7 @@ mod tests {
     use crate::experiment_remote::wire::ReportedOutcome;
 
     fn lease(worker: &str, index: usize) -> ActiveLease {
-        ActiveLease { worker: worker.into(), index, attempt: 1, delivered: None }
+        ActiveLease { worker: worker.into(), index, attempt: 1, pending: None }
     }
 
     fn report(lease_id: u64, worker: &str, index: u64) -> ResultReport {
@@ -252,7 +302,48 @@ mod tests {
         shared.token("w2".into(), false);
         let s = shared.lock();
         assert_eq!((s.stats.workers_seen, s.stats.workers_lost, s.stats.workers_left), (2, 1, 1));
-        assert!(matches!(s.leases[&0].delivered, Some(Delivered::Lost)));
+        assert!(s.leases.is_empty() && s.orphans.contains_key(&0), "the lost worker's lease is an orphan");
+    }
+
+    /// A lease whose attempt's outcome goes to `tx`, for trial 0 of a one-trial experiment.
+    fn pending_lease(worker: &str, tx: &std::sync::mpsc::Sender<AttemptOutcome>) -> ActiveLease {
+        let text = "name = \"t\"\nworlds = [\"cave\"]\nstrategies = [\"closest\"]\nruns = 1\n";
+        let file = crate::experiment::ExperimentFile::from_toml(text).unwrap();
+        let experiment =
+            crate::experiment::Experiment::resolve(&file, "0".repeat(64), std::path::Path::new(".")).unwrap();
+        let tx = tx.clone();
+        let done = AttemptDone::new(move |o| tx.send(o).unwrap());
+        ActiveLease {
+            pending: Some(Pending { done, trial: experiment.trials[0].clone() }),
+            ..lease(worker, 0)
+        }
+    }
+
+    #[test]
+    fn a_lease_ends_once_by_its_time_limit_its_worker_s_loss_or_the_cancel() {
+        let (tx, rx) = std::sync::mpsc::channel();
+        let shared = Shared::default();
+        shared.token("w1".into(), true);
+        shared.lock().leases.insert(1, pending_lease("w1", &tx));
+        shared.lock().leases.insert(2, pending_lease("w1", &tx));
+        shared.lock().leases.insert(3, pending_lease("w2", &tx));
+        shared.expire(1, Duration::from_secs(150));
+        match rx.try_recv() {
+            Ok(AttemptOutcome::Failed(AttemptFailure::NoReport { worker, limit_s, .. })) => {
+                assert_eq!((worker.as_str(), limit_s), ("w1", 150.0))
+            }
+            other => panic!("expected no report, got {other:?}"),
+        }
+        shared.expire(1, Duration::from_secs(150));
+        assert!(rx.try_recv().is_err(), "an ended lease ends once");
+        shared.token("w1".into(), false);
+        assert!(matches!(rx.try_recv(), Ok(AttemptOutcome::Failed(AttemptFailure::WorkerLost { .. }))));
+        shared.cancel_all();
+        assert_eq!(rx.try_recv(), Ok(AttemptOutcome::Failed(AttemptFailure::Cancelled)));
+        assert!(rx.try_recv().is_err());
+        let s = shared.lock();
+        assert!(s.leases.is_empty() && s.orphans.contains_key(&2));
+        assert_eq!(s.stats.leases_lost, 3);
     }
 
     #[test]
@@ -266,19 +357,19 @@ mod tests {
             s.orphans.insert(10, lease("w1", 5));
             s.running_locally.insert(5);
         }
-        assert_eq!(shared.deliver(report(7, "w1", 3)), ResultReply::Accepted);
+        assert_eq!(shared.deliver(report(7, "w1", 3)).0, ResultReply::Accepted);
         assert!(shared.lock().late.contains_key(&3), "the trial's next attempt takes it");
         let rejected = |r: ResultReply| match r {
             ResultReply::Rejected { reason } => reason,
             ResultReply::Accepted => panic!("accepted"),
         };
-        let again = rejected(shared.deliver(report(7, "w1", 3)));
+        let again = rejected(shared.deliver(report(7, "w1", 3)).0);
         assert!(again.contains("not under way"), "{again}");
-        let released = rejected(shared.deliver(report(8, "w1", 4)));
+        let released = rejected(shared.deliver(report(8, "w1", 4)).0);
         assert!(released.contains("given to worker w2"), "{released}");
-        let local = rejected(shared.deliver(report(10, "w1", 5)));
+        let local = rejected(shared.deliver(report(10, "w1", 5)).0);
         assert!(local.contains("local slot"), "{local}");
-        let other = rejected(shared.deliver(report(10, "w9", 5)));
+        let other = rejected(shared.deliver(report(10, "w9", 5)).0);
         assert!(other.contains("on worker w1, not trial 5 on w9"), "{other}");
         let s = shared.lock();
         assert_eq!((s.stats.late_results_accepted, s.stats.results_rejected), (1, 4));

@@ -10,8 +10,9 @@ use std::fmt;
 use std::path::Path;
 use std::time::Duration;
 
-/// At most this many remote leases are under way at once (each has a thread waiting for its
-/// report; [`supervise`] starts them as leases are granted, not up front).
+/// At most this many remote leases are under way at once. No thread waits for one: a lease's
+/// outcome comes from the lease book when its report, its worker's loss or its time limit ends
+/// it.
 pub const MAX_REMOTE_LEASES: usize = 256;
 /// How long the supervisor keeps answering "done" after the last result.
 pub const DONE_LINGER: Duration = Duration::from_millis(2500);
@@ -86,7 +87,8 @@ impl<'a> RemoteSupervisor<'a> {
     /// Runs every trial without a result in `store` (on the local slots and up to
     /// [`MAX_REMOTE_LEASES`] remote leases at once), then tells the workers for [`DONE_LINGER`] that the experiment is done.
     pub fn run(self, store: &mut ResultsStore, observer: &mut dyn ProgressObserver) -> RemoteSession {
-        let slots = self.local_slots + MAX_REMOTE_LEASES;
+        // The local slots run their attempts; one more places remote leases, which returns at once.
+        let slots = self.local_slots + 1;
         let totals = supervise(self.experiment, store, &self.workers, slots, observer);
         RemoteSession { totals, stats: self.workers.shutdown(DONE_LINGER) }
     }

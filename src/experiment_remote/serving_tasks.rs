@@ -124,7 +124,14 @@ async fn serve_results(
             r = q.recv_async() => {
                 let Ok(query) = r else { break };
                 let answer = match decode_query::<ResultReport>(&query) {
-                    Ok(report) => shared.deliver(report),
+                    Ok(report) => {
+                        let (answer, reported) = shared.deliver(report);
+                        // Storing the trial's files is blocking I/O: off the runtime's workers.
+                        if let Some(reported) = reported {
+                            tokio::task::block_in_place(|| reported.record());
+                        }
+                        answer
+                    }
                     Err(e) => {
                         shared.lock().stats.results_rejected += 1;
                         tracing::warn!(error = %e, "rejected a result report that does not decode");

@@ -2,20 +2,20 @@
 //! [`TrialExecutor`] (optionally together with local slots), and turns a worker's loss or a
 //! lease past its time limit into a failed attempt.
 
-use super::lease_book::{ActiveLease, Delivered, Shared};
+use super::lease_book::{ActiveLease, Pending, Shared};
+use super::serve::MAX_REMOTE_LEASES;
 use super::serving_tasks::serve;
-use super::trial_files::store_files;
-use super::wire::{ExperimentOffer, LeaseGrant, ReportedOutcome, ResultReport};
+use super::trial_files::record_report;
+use super::wire::{ExperimentOffer, LeaseGrant, ResultReport};
 use super::{LEASE_GRACE, RemoteError, RemoteKeys};
 use crate::experiment::{
-    AttemptFailure, AttemptOutcome, Experiment, PlannedTrial, TRIAL_CONFIG_FILE, TRIAL_RESULT_FILE,
-    TrialExecutor, TrialResultLine, reproduce_command,
+    AttemptDone, AttemptFailure, AttemptOutcome, Experiment, PlannedTrial, TrialExecutor,
 };
 use crate::transport::SessionOptions;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 use tokio::task::JoinHandle;
 use tokio_util::sync::CancellationToken;
 use zenoh::Session;
@@ -53,14 +53,17 @@ pub struct RemoteStats {
     pub late_results_accepted: u64,
 }
 
-/// Where [`RemoteWorkers::grant`] put an attempt.
+/// Where [`RemoteWorkers::grant`] put an attempt, with the attempt's [`AttemptDone`] unless its
+/// lease holds it.
 enum Placed {
     /// On a local slot, which is now taken.
-    Local,
-    /// Leased to a remote worker.
-    Remote { lease_id: u64, worker: String },
+    Local(AttemptDone),
+    /// Leased to a remote worker; the lease holds `done`.
+    Remote { lease_id: u64 },
     /// Nowhere: a lost worker's late report of the trial came instead.
-    Late(ResultReport),
+    Late(ResultReport, AttemptDone),
+    /// Nowhere: the supervisor is cancelling.
+    Cancelled(AttemptDone),
 }
 
 /// The supervisor's remote workers: a Zenoh session serving the experiment, and a
@@ -122,6 +125,7 @@ impl RemoteWorkers {
         {
             let mut s = shared.lock();
             s.local_free = if local.is_some() { local_slots } else { 0 };
+            s.out = options.out.clone();
             // Lease ids differ between sessions, so a report from before a restart of the
             // supervisor (`--resume`) matches no lease of this one.
             let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH);
@@ -194,26 +198,22 @@ impl RemoteWorkers {
         runtime.shutdown_timeout(STOP_TIMEOUT);
     }
 
-    /// Hands the attempt to the next remote worker that asks; `Err` when cancelled first, `Ok(None)`
-    /// when a local slot became free first.
-    fn grant(
-        &self,
-        trial: &PlannedTrial,
-        attempt: u32,
-        cancel: &AtomicBool,
-    ) -> Result<Placed, AttemptOutcome> {
+    /// Places the attempt: on a free local slot, with the next remote worker that asks (its
+    /// lease then holds `done`), or nowhere when a lost worker's late report of the trial came
+    /// instead or `cancel` was set first.
+    fn grant(&self, trial: &PlannedTrial, attempt: u32, cancel: &AtomicBool, done: AttemptDone) -> Placed {
         let mut s = self.shared.lock();
         loop {
             if cancel.load(Ordering::SeqCst) {
-                return Err(failed(AttemptFailure::Cancelled));
+                return Placed::Cancelled(done);
             }
             if let Some(report) = s.late.remove(&trial.index) {
-                return Ok(Placed::Late(report));
+                return Placed::Late(report, done);
             }
             if self.local.is_some() && s.local_free > 0 {
                 s.local_free -= 1;
                 s.running_locally.insert(trial.index);
-                return Ok(Placed::Local);
+                return Placed::Local(done);
             }
             while let Some(want) = s.wants.pop_front() {
                 if !s.alive.contains(&want.worker) {
@@ -230,107 +230,28 @@ impl RemoteWorkers {
                 if want.tx.send(grant).is_ok() {
                     s.next_lease += 1;
                     s.stats.leases_granted += 1;
-                    let worker = want.worker;
-                    let active =
-                        ActiveLease { worker: worker.clone(), index: trial.index, attempt, delivered: None };
+                    let pending = Some(Pending { done, trial: trial.clone() });
+                    let active = ActiveLease { worker: want.worker, index: trial.index, attempt, pending };
                     s.leases.insert(lease_id, active);
-                    return Ok(Placed::Remote { lease_id, worker });
+                    return Placed::Remote { lease_id };
                 }
             }
             s = self.shared.wait(s);
         }
     }
 
-    /// Waits for lease `lease_id`'s outcome, its worker's loss, its time limit or `cancel`.
-    fn await_lease(
-        &self,
-        lease_id: u64,
-        worker: &str,
-        cancel: &AtomicBool,
-    ) -> Result<ResultReport, LeaseEnded> {
-        let deadline = Instant::now() + self.lease_limit;
-        let mut s = self.shared.lock();
-        loop {
-            let delivered = s.leases.get_mut(&lease_id).and_then(|l| l.delivered.take());
-            let ended = match delivered {
-                Some(Delivered::Report(r)) => Some(Ok(r)),
-                Some(Delivered::Lost) => Some(Err(LeaseEnded::WorkerLost { worker: worker.to_string() })),
-                None if cancel.load(Ordering::SeqCst) => Some(Err(LeaseEnded::Cancelled)),
-                None if Instant::now() >= deadline => Some(Err(LeaseEnded::NoReport {
-                    worker: worker.to_string(),
-                    limit_s: self.lease_limit.as_secs_f64(),
-                })),
-                None => None,
-            };
-            if let Some(ended) = ended {
-                let lease = s.leases.remove(&lease_id);
-                if ended.is_err() {
-                    s.stats.leases_lost += 1;
-                }
-                if let (Err(LeaseEnded::WorkerLost { .. }), Some(lease)) = (&ended, lease) {
-                    s.orphans.insert(lease_id, lease);
-                }
-                return ended;
+    /// Ends lease `lease_id` as a failed attempt once it runs past the lease limit (unless a
+    /// report, its worker's loss or the end came first): a task on the serving runtime, stopped
+    /// with the serving.
+    fn watch_deadline(&self, lease_id: u64) {
+        let Some(runtime) = &self.runtime else { return };
+        let (shared, stop, limit) = (self.shared.clone(), self.stop.clone(), self.lease_limit);
+        runtime.spawn(async move {
+            tokio::select! {
+                _ = stop.cancelled() => {}
+                _ = tokio::time::sleep(limit) => shared.expire(lease_id, limit),
             }
-            s = self.shared.wait_until(s, deadline);
-        }
-    }
-
-    /// A worker's report as the supervisor records it: its files in `out/trials/<index>/`.
-    fn outcome_of(&self, trial: &PlannedTrial, report: ResultReport) -> AttemptOutcome {
-        let worker = report.worker;
-        let json = match report.outcome {
-            ReportedOutcome::Failed { reason } => return failed(AttemptFailure::OnWorker { worker, reason }),
-            ReportedOutcome::Finished { result_json } => result_json,
-        };
-        let mut line: TrialResultLine = match serde_json::from_str(&json) {
-            Ok(l) => l,
-            Err(e) => {
-                return failed(AttemptFailure::BadReport { worker, message: e.to_string() });
-            }
-        };
-        let rel = crate::experiment::RunDir::trial_relative(trial.index);
-        let dir = self.out.join(&rel);
-        match store_files(&dir, &report.files) {
-            Ok(has_config) => {
-                line.trial_dir = Some(rel);
-                if has_config {
-                    let abs = std::fs::canonicalize(&dir).unwrap_or(dir.clone());
-                    line.reproduce = reproduce_command(trial, Some(&abs.join(TRIAL_CONFIG_FILE)));
-                }
-                if let Ok(text) = serde_json::to_string_pretty(&line) {
-                    let _ = crate::output::write_atomically(
-                        &dir,
-                        TRIAL_RESULT_FILE,
-                        format!("{text}\n").as_bytes(),
-                    );
-                }
-            }
-            Err(e) => {
-                tracing::warn!(trial = trial.index, %worker, error = %e, "cannot store the trial's files")
-            }
-        }
-        AttemptOutcome::Finished(Box::new(line))
-    }
-}
-
-/// Why a lease ended without a report.
-#[derive(Debug, Clone, PartialEq)]
-enum LeaseEnded {
-    WorkerLost { worker: String },
-    Cancelled,
-    NoReport { worker: String, limit_s: f64 },
-}
-
-impl From<LeaseEnded> for AttemptFailure {
-    fn from(ended: LeaseEnded) -> Self {
-        match ended {
-            LeaseEnded::WorkerLost { worker } => AttemptFailure::WorkerLost { worker },
-            LeaseEnded::Cancelled => AttemptFailure::Cancelled,
-            LeaseEnded::NoReport { worker, limit_s } => {
-                AttemptFailure::NoReport { worker, limit_s, grace_s: LEASE_GRACE.as_secs() }
-            }
-        }
+        });
     }
 }
 
@@ -340,8 +261,10 @@ fn failed(failure: AttemptFailure) -> AttemptOutcome {
 
 impl TrialExecutor for RemoteWorkers {
     fn wake(&self) {
-        // Under the lock: a slot that has just seen `cancel` unset is already waiting, or will
-        // see it set.
+        // The supervisor is cancelling: leases under way end now, and slots waiting in
+        // `wait_ready` or `grant` see `cancel` (under the lock: a slot that has just seen it
+        // unset is already waiting, or will see it set).
+        self.shared.cancel_all();
         let _s = self.shared.lock();
         self.shared.changed.notify_all();
     }
@@ -352,7 +275,10 @@ impl TrialExecutor for RemoteWorkers {
             if cancel.load(Ordering::SeqCst) {
                 return false;
             }
-            let remote = s.wants.iter().filter(|w| s.alive.contains(&w.worker)).count();
+            let remote = match s.leases.len() < MAX_REMOTE_LEASES {
+                true => s.wants.iter().filter(|w| s.alive.contains(&w.worker)).count(),
+                false => 0,
+            };
             let local = if self.local.is_some() { s.local_free } else { 0 };
             if remote + local > s.reserved {
                 s.reserved += 1;
@@ -362,16 +288,26 @@ impl TrialExecutor for RemoteWorkers {
         }
     }
 
+    /// [`Self::start_attempt`], waiting for the outcome (its lease's end is bounded by the lease
+    /// limit, and by the supervisor's cancel through [`Self::wake`]).
     fn run_attempt(&self, trial: &PlannedTrial, attempt: u32, cancel: &AtomicBool) -> AttemptOutcome {
+        let (tx, rx) = std::sync::mpsc::channel();
+        self.start_attempt(trial, attempt, cancel, AttemptDone::new(move |o| drop(tx.send(o))));
+        rx.recv().unwrap_or(failed(AttemptFailure::Cancelled))
+    }
+
+    /// Returns as soon as the attempt is placed: a remote one's outcome comes later, from the
+    /// lease book, and no thread waits for it. A local one runs here to its end.
+    fn start_attempt(&self, trial: &PlannedTrial, attempt: u32, cancel: &AtomicBool, done: AttemptDone) {
         {
             let mut s = self.shared.lock();
             s.reserved = s.reserved.saturating_sub(1);
             // A smaller reservation can make another slot ready.
             self.shared.changed.notify_all();
         }
-        match self.grant(trial, attempt, cancel) {
-            Err(outcome) => outcome,
-            Ok(Placed::Local) => {
+        match self.grant(trial, attempt, cancel, done) {
+            Placed::Cancelled(done) => done.finish(failed(AttemptFailure::Cancelled)),
+            Placed::Local(done) => {
                 let local = self.local.as_deref().expect("a local slot is only taken with a local executor");
                 let outcome = local.run_attempt(trial, attempt, cancel);
                 {
@@ -380,13 +316,10 @@ impl TrialExecutor for RemoteWorkers {
                     s.running_locally.remove(&trial.index);
                 }
                 self.shared.changed.notify_all();
-                outcome
+                done.finish(outcome);
             }
-            Ok(Placed::Late(report)) => self.outcome_of(trial, report),
-            Ok(Placed::Remote { lease_id, worker }) => match self.await_lease(lease_id, &worker, cancel) {
-                Ok(report) => self.outcome_of(trial, report),
-                Err(ended) => failed(ended.into()),
-            },
+            Placed::Late(report, done) => done.finish(record_report(&self.out, trial, report)),
+            Placed::Remote { lease_id } => self.watch_deadline(lease_id),
         }
     }
 }

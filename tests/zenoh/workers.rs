@@ -510,3 +510,72 @@ fn a_remote_experiment_through_the_secured_router_gives_the_results_of_a_local_r
     assert_eq!(ran(&w1.log()) + ran(&w2.log()), 4, "{}\n{}", w1.log(), w2.log());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The supervisor's threads now (`Threads:` of `/proc/PID/status`).
+fn thread_count(pid: u32) -> usize {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).expect("the supervisor is running");
+    let line = status.lines().find(|l| l.starts_with("Threads:")).expect("a Threads line");
+    line["Threads:".len()..].trim().parse().expect("a count")
+}
+
+/// Leases under way hold no thread of the supervisor's: eight leases taken by workers that never
+/// report leave its thread count where it was (one waiting thread per lease would add eight).
+/// When the holders go, their trials are run again elsewhere and recorded once each.
+#[test]
+fn leases_under_way_hold_no_supervisor_thread() {
+    use explore::experiment_remote::{LeaseReply, RemoteKeys, discover, request_lease};
+    use explore::transport::{SessionOptions, open_session};
+    const HOLDERS: usize = 8;
+    let dir = scratch_dir("remote", "threads");
+    let body = TINY.replace("runs = 2", "runs = 4");
+    let file = write_experiment_text(&dir, "threads", &body);
+    let out = dir.join("out");
+    let (mut sup, endpoint) = supervisor(&file, &out, "0");
+    let pid = sup.child.id();
+    let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
+    let (before, during) = runtime.block_on(async {
+        let options = SessionOptions { connect: vec![endpoint.clone()], ..SessionOptions::default() };
+        let bounded = Duration::from_secs(20);
+        let session =
+            tokio::time::timeout(bounded, open_session(&options)).await.expect("bounded").expect("session");
+        let offer = discover(&session, None, bounded).await.expect("the experiment on offer");
+        let keys = RemoteKeys::new(&offer.sha256);
+        let mut tokens = Vec::new();
+        for i in 0..HOLDERS {
+            let token = session.liveliness().declare_token(keys.worker_token(&format!("holder-{i}")));
+            tokens.push(tokio::time::timeout(bounded, token).await.expect("bounded").expect("token"));
+        }
+        tokio::time::sleep(Duration::from_millis(500)).await;
+        let before = thread_count(pid);
+        let deadline = Instant::now() + Duration::from_secs(60);
+        for i in 0..HOLDERS {
+            let worker = format!("holder-{i}");
+            loop {
+                assert!(Instant::now() < deadline, "no lease for {worker} within 60 s");
+                match request_lease(&session, &keys, &worker).await {
+                    Ok(Some(LeaseReply::Granted(_))) => break,
+                    Ok(Some(LeaseReply::Wait { retry_after_ms })) => {
+                        tokio::time::sleep(Duration::from_millis(retry_after_ms.max(20))).await
+                    }
+                    other => panic!("{worker}: expected a lease, got {other:?}"),
+                }
+            }
+        }
+        tokio::time::sleep(Duration::from_millis(500)).await;
+        let during = thread_count(pid);
+        drop(tokens);
+        let _ = tokio::time::timeout(Duration::from_secs(5), session.close()).await;
+        (before, during)
+    });
+    assert!(
+        during <= before + 2,
+        "{HOLDERS} leases under way took the supervisor from {before} to {during} threads"
+    );
+    let mut w = worker("w1", &endpoint, &dir.join("w1"), &[]);
+    assert!(sup.wait(LIMIT), "supervisor failed:\n{}", sup.log());
+    assert!(w.wait(Duration::from_secs(30)), "{}", w.log());
+    let log = sup.log();
+    assert!(log.contains(&format!("{HOLDERS} lost (holding a lease)")), "{log}");
+    assert_eq!(by_index(&results(&out)).len(), 2 * 4, "every trial once");
+    let _ = std::fs::remove_dir_all(&dir);
+}
