@@ -22,6 +22,7 @@ pub mod message;
 pub mod nodes;
 pub mod output;
 pub mod percentile;
+pub mod process;
 pub mod recording;
 pub mod runtime;
 pub mod segmentation;

@@ -7,17 +7,18 @@ use super::report::TRIAL_RESULT_FILE;
 use super::result_line::TrialResultLine;
 use super::run_dir::RunDir;
 use super::supervisor::{AttemptOutcome, TrialExecutor};
-use crate::runtime::die_with_parent;
+use crate::process::ChildProcess;
 use std::fs::{self, OpenOptions};
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::os::unix::process::ExitStatusExt;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-/// How often an attempt's child is checked for exit, time limit and cancellation.
-const CHILD_POLL: Duration = Duration::from_millis(20);
+/// How often a running attempt looks at the supervisor's cancel flag (its child's exit is seen
+/// when it happens).
+const CANCEL_CHECK: Duration = Duration::from_millis(50);
 /// The log of a trial's attempts (the child's stdout and stderr), in its directory.
 pub const TRIAL_LOG_FILE: &str = "trial.log";
 
@@ -59,18 +60,6 @@ pub struct ChildTrials {
     pub deploy: TrialDeploy,
     /// The Zenoh endpoint the children put their trials on (`publish = true`); none: they do not.
     pub publish_on: Option<String>,
-}
-
-/// Kills and reaps its child when dropped, so no attempt outlives its worker.
-struct ChildGuard(Child);
-
-impl Drop for ChildGuard {
-    fn drop(&mut self) {
-        if let Ok(None) = self.0.try_wait() {
-            let _ = self.0.kill();
-            let _ = self.0.wait();
-        }
-    }
 }
 
 fn failed(failure: AttemptFailure) -> AttemptOutcome {
@@ -143,8 +132,6 @@ impl ChildTrials {
             }
             cmd.arg("--connect").arg(endpoint);
         }
-        // The child dies with its worker thread (and so with the supervisor, even on SIGKILL).
-        die_with_parent(&mut cmd, rustix::process::Signal::KILL);
         cmd
     }
 }
@@ -178,12 +165,15 @@ impl TrialExecutor for ChildTrials {
         let mut cmd = self.command(trial, attempt, &dir);
         cmd.stdout(out).stderr(err);
         let started = Instant::now();
-        let mut child = match cmd.spawn() {
-            Ok(c) => ChildGuard(c),
+        // The child dies with this slot thread (and so with the supervisor, even on SIGKILL), and
+        // is killed and reaped when `child` is dropped: no attempt outlives its slot.
+        let mut child = match ChildProcess::spawn(&mut cmd, rustix::process::Signal::KILL) {
+            Ok(c) => c,
             Err(e) => return failed(AttemptFailure::Start { exe: self.exe.clone(), message: e.to_string() }),
         };
         let status = loop {
-            match child.0.try_wait() {
+            let left = self.time_limit.saturating_sub(started.elapsed());
+            match child.wait_timeout(left.min(CANCEL_CHECK)) {
                 Ok(Some(status)) => break status,
                 Ok(None) => {}
                 Err(e) => return failed(AttemptFailure::Wait { message: e.to_string() }),
@@ -195,7 +185,6 @@ impl TrialExecutor for ChildTrials {
                 drop(child);
                 return failed(AttemptFailure::TimeLimit { limit_s: self.time_limit.as_secs_f64() });
             }
-            std::thread::sleep(CHILD_POLL);
         };
         if !status.success() {
             let how = match (status.code(), status.signal()) {

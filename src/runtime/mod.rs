@@ -1,7 +1,6 @@
 //! Runtimes move messages between nodes. The in-process runtime runs a whole trial in one thread
 //! as fast as the CPU allows; every runtime keeps its books with [`TrialRecord`].
 
-mod child_process;
 mod heap_policy;
 mod in_process;
 mod process_memory;
@@ -11,7 +10,6 @@ mod sim_pace;
 mod trial_record;
 mod trial_result;
 
-pub use child_process::die_with_parent;
 pub use heap_policy::{MMAP_THRESHOLD_BYTES, return_large_blocks_to_os};
 pub use in_process::{
     ObserverFanOut, TickMessages, TickObserver, TrialError, TrialSetup, run_trial, run_trial_observed,

@@ -4,10 +4,10 @@
 
 use super::{NodeId, NodeSupervisor};
 use crate::codec::{TRIAL_KEY_ENV, TrialKey};
-use crate::runtime::die_with_parent;
+use crate::process::{ChildProcess, reap_all};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
+use std::process::{Command, Stdio};
+use std::time::Duration;
 
 /// How long a node may take to exit after SIGTERM before it is killed.
 pub const NODE_TERM_GRACE: Duration = Duration::from_secs(3);
@@ -24,7 +24,7 @@ pub enum NodeProcessError {
 /// The node processes this launcher started (none when the nodes run elsewhere).
 #[derive(Default)]
 pub struct NodeProcesses {
-    running: Vec<(NodeId, Child)>,
+    running: Vec<(NodeId, ChildProcess)>,
 }
 
 impl NodeSupervisor for NodeProcesses {
@@ -74,8 +74,8 @@ impl NodeProcesses {
                 )
                 .env(TRIAL_KEY_ENV, key.to_hex())
                 .stdin(Stdio::null());
-            die_with_parent(&mut cmd, rustix::process::Signal::TERM);
-            let child = cmd.spawn().map_err(|source| NodeProcessError::Spawn { exe: exe.clone(), source })?;
+            let child = ChildProcess::spawn(&mut cmd, rustix::process::Signal::TERM)
+                .map_err(|source| NodeProcessError::Spawn { exe: exe.clone(), source })?;
             started.running.push((node, child));
         }
         Ok(started)
@@ -84,29 +84,9 @@ impl NodeProcesses {
     /// Waits up to `grace` for every node to exit, then sends SIGTERM, waits up to
     /// [`NODE_TERM_GRACE`], then SIGKILLs what is left.
     pub fn reap(&mut self, grace: Duration) {
-        let wait_all = |running: &mut Vec<(NodeId, Child)>, d: Duration| {
-            let t0 = Instant::now();
-            while t0.elapsed() < d {
-                running.retain_mut(|(_, c)| !matches!(c.try_wait(), Ok(Some(_))));
-                if running.is_empty() {
-                    return;
-                }
-                std::thread::sleep(Duration::from_millis(20));
-            }
-        };
-        wait_all(&mut self.running, grace);
-        for (_, c) in &self.running {
-            // Our own child, not yet reaped, so its pid is still its own. An error means it has
-            // just exited: the wait below sees that.
-            if let Some(pid) = rustix::process::Pid::from_raw(c.id() as i32) {
-                let _ = rustix::process::kill_process(pid, rustix::process::Signal::TERM);
-            }
-        }
-        wait_all(&mut self.running, NODE_TERM_GRACE);
-        for (name, c) in &mut self.running {
-            tracing::warn!(node = %name, "node ignored SIGTERM; killing it");
-            let _ = c.kill();
-            let _ = c.wait();
+        let reaped = reap_all(self.running.iter_mut().map(|(_, c)| c), grace, NODE_TERM_GRACE);
+        if reaped.killed > 0 {
+            tracing::warn!(nodes = reaped.killed, "nodes ignored SIGTERM; killed them");
         }
         self.running.clear();
     }
