@@ -18,6 +18,10 @@ use tungstenite::{Message, WebSocket};
 pub const SUBPROTOCOL: &str = "foxglove.sdk.v1";
 /// Each socket read waits at most this long, so that every wait stays within its deadline.
 const READ_SLICE: Duration = Duration::from_millis(100);
+/// A refused subscription is sent again after this long ...
+const RESUBSCRIBE_AFTER: Duration = Duration::from_millis(20);
+/// ... at most this many times.
+const RESUBSCRIBE_MAX: u32 = 50;
 
 /// One advertised channel.
 #[derive(Debug, Clone)]
@@ -53,9 +57,22 @@ pub struct FoxgloveClient {
     pub unadvertised: Vec<String>,
     /// The topics of [`Self::subscribe_new`]'s subscriptions, by subscription id (the channel id).
     pub subscribed: BTreeMap<u32, String>,
-    /// Every subscription sent, by channel id: its subscription id, and whether it was sent again
-    /// after a refusal.
-    sent: BTreeMap<u64, (u64, bool)>,
+    /// Every subscription sent, by channel id.
+    sent: BTreeMap<u64, Sent>,
+}
+
+/// One subscription sent: its id, how often the server refused it, and when to send it again.
+#[derive(Debug, Clone, Copy)]
+struct Sent {
+    id: u64,
+    refusals: u32,
+    again_at: Option<Instant>,
+}
+
+impl Sent {
+    fn new(id: u64) -> Self {
+        Self { id, refusals: 0, again_at: None }
+    }
 }
 
 fn timed_out(e: &tungstenite::Error) -> bool {
@@ -113,21 +130,21 @@ impl FoxgloveClient {
 
     /// Keeps the channels of an `advertise` message, forgets those of an `unadvertise`.
     fn note(&mut self, v: &serde_json::Value) {
-        // The Foxglove SDK (0.30) sends a channel's advertisement before it records the channel
-        // as advertised to this client, so a subscription sent at once can be refused as
-        // "Unknown channel ID: N" (seen in CI under load): it is sent again, once.
+        // The Foxglove SDK (0.30.3, `ConnectedClient::advertise_channels`) sends a channel's
+        // advertisement before it records the channel as advertised to this client, so a
+        // subscription sent at once can be refused as "Unknown channel ID: N" (seen in CI under
+        // load, twice in a row for one channel): it is sent again [`RESUBSCRIBE_AFTER`] later, up
+        // to [`RESUBSCRIBE_MAX`] times.
         if v["op"] == "status" {
             let message = v["message"].as_str().unwrap_or_default();
             let refused =
                 message.strip_prefix("Unknown channel ID: ").and_then(|n| n.trim().parse::<u64>().ok());
-            let retry = refused.and_then(|channel| {
-                let (id, resent) = self.sent.get_mut(&channel).filter(|s| !s.1)?;
-                *resent = true;
-                Some((channel, *id))
-            });
-            if let Some((channel, id)) = retry {
-                let again = serde_json::json!({"op": "subscribe", "subscriptions": [{"id": id, "channelId": channel}]});
-                let _ = self.socket.send(Message::text(again.to_string()));
+            let advertised = |c: u64| self.channels.values().any(|a| a.id == c);
+            if let Some(channel) = refused.filter(|c| advertised(*c))
+                && let Some(sent) = self.sent.get_mut(&channel).filter(|s| s.refusals < RESUBSCRIBE_MAX)
+            {
+                sent.refusals += 1;
+                sent.again_at = Some(Instant::now() + RESUBSCRIBE_AFTER);
             }
             return;
         }
@@ -155,9 +172,21 @@ impl FoxgloveClient {
         }
     }
 
+    /// Sends again the refused subscriptions whose time has come.
+    fn resubscribe_due(&mut self) -> Result<(), String> {
+        let now = Instant::now();
+        for (channel, sent) in self.sent.iter_mut().filter(|(_, s)| s.again_at.is_some_and(|t| t <= now)) {
+            sent.again_at = None;
+            let again = serde_json::json!({"op": "subscribe", "subscriptions": [{"id": sent.id, "channelId": channel}]});
+            self.socket.send(Message::text(again.to_string())).map_err(|e| format!("subscribe: {e}"))?;
+        }
+        Ok(())
+    }
+
     /// The server's next message, or none if `deadline` passes first.
     pub fn next(&mut self, deadline: Instant) -> Result<Option<Event>, String> {
         while Instant::now() < deadline {
+            self.resubscribe_due()?;
             let message = match self.socket.read() {
                 Ok(m) => m,
                 Err(e) if timed_out(&e) => continue,
@@ -227,7 +256,7 @@ impl FoxgloveClient {
         for s in &subscriptions {
             let (channel, id) =
                 (s["channelId"].as_u64().unwrap_or_default(), s["id"].as_u64().unwrap_or_default());
-            self.sent.insert(channel, (id, false));
+            self.sent.insert(channel, Sent::new(id));
         }
         let text = serde_json::json!({"op": "subscribe", "subscriptions": subscriptions}).to_string();
         self.socket.send(Message::text(text)).map_err(|e| format!("subscribe: {e}"))
@@ -250,7 +279,7 @@ impl FoxgloveClient {
         let text = serde_json::json!({"op": "subscribe", "subscriptions": subscriptions}).to_string();
         self.socket.send(Message::text(text)).map_err(|e| format!("subscribe: {e}"))?;
         let n = new.len();
-        self.sent.extend(new.iter().map(|(id, _)| (u64::from(*id), (u64::from(*id), false))));
+        self.sent.extend(new.iter().map(|(id, _)| (u64::from(*id), Sent::new(u64::from(*id)))));
         self.subscribed.extend(new);
         Ok(n)
     }
