@@ -22,7 +22,9 @@ pub const CORRESPONDENCE_END_DEFAULT_M: f64 = 0.1;
 /// below the laser's 1 cm noise; tighter values only turn limit cycles into failures.
 pub const CONVERGENCE_TRANSLATION_DEFAULT_M: f64 = 5e-4;
 pub const CONVERGENCE_ROTATION_DEFAULT_DEG: f64 = 0.02;
-/// Quality test: a registration needs at least this many inlier correspondences.
+/// Quality test: a registration needs at least this many inlier correspondences (with fewer, at
+/// least [`super::NOVEL_REGISTERED_MIN_INLIERS`], it passes if every other test does: see
+/// `Slam::sound_but_sparse`).
 pub const MIN_CORRESPONDENCES_DEFAULT: u32 = 30;
 /// Quality test: inlier RMS residual at most this (the LMS 200's 1 cm noise gives about 1.5 cm).
 pub const MAX_RMSE_DEFAULT_M: f64 = 0.05;

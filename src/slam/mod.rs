@@ -25,6 +25,8 @@ mod sparse_cholesky;
 mod tests_backend;
 #[cfg(test)]
 mod tests_heading;
+#[cfg(test)]
+mod tests_sparse;
 
 pub use back_end::{
     BackEnd, Correction, KEYFRAME_DISTANCE_M, KEYFRAME_ROTATION_DEG, LOOP_CHECK_EVERY_DEFAULT_M,
@@ -328,6 +330,22 @@ impl Slam {
             }
             other => other,
         };
+        let new_ground = verdict == Err(RegistrationFailure::TooFewCorrespondences)
+            && self.is_new_ground(&points, prediction);
+        let verdict = match verdict {
+            // Few returns matched (a place wider than the laser's range, a start in an open
+            // hall), but what matched agrees with the odometry and passed every other test: it is
+            // the only evidence of the heading besides the odometry, whose turning error would
+            // otherwise go into the map for good (`ipa_office_g` seed 4 dead-reckoned 10 m at
+            // its start and kept the 2.4° it turned meanwhile). With the odometry prior in the
+            // solve, what the few points leave open follows the odometry.
+            Err(RegistrationFailure::TooFewCorrespondences)
+                if !new_ground && self.sound_but_sparse(&outcome, prediction, &predicted) =>
+            {
+                Ok(())
+            }
+            other => other,
+        };
         match verdict {
             Ok(()) => {
                 let pose = outcome.pose_in_map;
@@ -350,7 +368,7 @@ impl Slam {
                 self.insert(&points, pose);
                 Registration::Accepted(self.after_insertion(scan, pose, odom))
             }
-            Err(RegistrationFailure::TooFewCorrespondences) if self.is_new_ground(&points, prediction) => {
+            Err(RegistrationFailure::TooFewCorrespondences) if new_ground => {
                 // The map is still a handful of points (the first returns were few, as at a start
                 // in a hall wider than the laser's range) and the scan sees mostly what is not in
                 // it: nothing to register against, so map it at the odometry prediction. Without
@@ -362,12 +380,7 @@ impl Slam {
                 // Mapped where its own registration put it if that registration is good in
                 // every respect but the number of inliers: what it matched is the only evidence
                 // of the heading besides odometry (see [`NOVEL_REGISTERED_MIN_INLIERS`]).
-                let registered = outcome.converged
-                    && outcome.inliers >= NOVEL_REGISTERED_MIN_INLIERS
-                    && outcome.rmse_m <= self.config.max_rmse_m
-                    && self.within_correction_limits(&outcome, prediction)
-                    && predicted.mahalanobis_sq(outcome.pose_in_map, prediction)
-                        <= self.config.max_odometry_disagreement_chi2;
+                let registered = self.sound_but_sparse(&outcome, prediction, &predicted);
                 let at = if registered { outcome.pose_in_map } else { prediction };
                 if registered {
                     self.last = Some((at, odom));
@@ -520,6 +533,18 @@ impl Slam {
         } else {
             Ok(())
         }
+    }
+
+    /// Whether a registration with fewer inliers than the quality test asks for is good in every
+    /// other respect: converged with at least [`NOVEL_REGISTERED_MIN_INLIERS`], its residual and
+    /// correction within the limits, and within the odometry's noise of `prediction`.
+    fn sound_but_sparse(&self, o: &IcpOutcome, prediction: Pose2, predicted: &PoseUncertainty) -> bool {
+        o.converged
+            && o.inliers >= NOVEL_REGISTERED_MIN_INLIERS
+            && o.rmse_m <= self.config.max_rmse_m
+            && self.within_correction_limits(o, prediction)
+            && predicted.mahalanobis_sq(o.pose_in_map, prediction)
+                <= self.config.max_odometry_disagreement_chi2
     }
 
     /// Whether a registration corrects the prediction by no more than the quality test allows.
