@@ -27,6 +27,8 @@ mod tests_backend;
 mod tests_heading;
 #[cfg(test)]
 mod tests_sparse;
+#[cfg(test)]
+mod tests_thin_wall;
 
 pub use back_end::{
     BackEnd, Correction, KEYFRAME_DISTANCE_M, KEYFRAME_ROTATION_DEG, LOOP_CHECK_EVERY_DEFAULT_M,

@@ -297,13 +297,21 @@ impl PointMap {
     fn refresh_normal(&mut self, j: u32) {
         let p = self.stored[j as usize].point_in_map;
         let mut near = [WorldPoint::new(0.0, 0.0); 32];
+        let mut views = [[0.0; 2]; 32];
         let mut n = 0usize;
         self.any_within(p, self.normal_radius_m, |k, _| {
             near[n] = self.stored[k as usize].point_in_map;
+            views[n] = self.attributes[k as usize].view;
             n += 1;
             n == near.len()
         });
-        let (normal, anchor) = line_normal(&near[..n]);
+        let (mut normal, mut anchor) = line_normal(&near[..n]);
+        if normal == [0.0, 0.0]
+            && let Some(face) =
+                same_face_normal(&near[..n], &views[..n], (p, self.attributes[j as usize].view))
+        {
+            (normal, anchor) = face;
+        }
         let a = &mut self.attributes[j as usize];
         a.normal_support = n.min(u8::MAX as usize) as u8;
         a.normal = normal;
@@ -385,12 +393,9 @@ impl PointMap {
     }
 }
 
-/// The unit normal of the line through `points` (principal component analysis) and their
-/// centroid; the normal is `[0, 0]` when they are fewer than three or not line-like.
-fn line_normal(points: &[WorldPoint]) -> ([f64; 2], WorldPoint) {
-    if points.len() < 3 {
-        return ([0.0, 0.0], points.first().copied().unwrap_or(WorldPoint::new(0.0, 0.0)));
-    }
+/// The principal axes of `points` (at least one): the larger and the smaller eigenvalue of their
+/// scatter matrix (m², summed, not averaged), the major axis's direction and the centroid.
+fn principal_axes(points: &[WorldPoint]) -> (f64, f64, f64, WorldPoint) {
     let n = points.len() as f64;
     let mx = points.iter().map(|p| p.x_m).sum::<f64>() / n;
     let my = points.iter().map(|p| p.y_m).sum::<f64>() / n;
@@ -403,14 +408,78 @@ fn line_normal(points: &[WorldPoint]) -> ([f64; 2], WorldPoint) {
     }
     let tr = cxx + cyy;
     let disc = ((cxx - cyy) * (cxx - cyy) + 4.0 * cxy * cxy).sqrt();
-    let (l_max, l_min) = (0.5 * (tr + disc), 0.5 * (tr - disc));
-    let centroid = WorldPoint::new(mx, my);
+    (0.5 * (tr + disc), 0.5 * (tr - disc), 0.5 * (2.0 * cxy).atan2(cxx - cyy), WorldPoint::new(mx, my))
+}
+
+/// The unit normal of the line through `points` (principal component analysis) and their
+/// centroid; the normal is `[0, 0]` when they are fewer than three or not line-like.
+fn line_normal(points: &[WorldPoint]) -> ([f64; 2], WorldPoint) {
+    if points.len() < 3 {
+        return ([0.0, 0.0], points.first().copied().unwrap_or(WorldPoint::new(0.0, 0.0)));
+    }
+    let (l_max, l_min, major_rad, centroid) = principal_axes(points);
     if l_max <= 0.0 || l_min > LINE_EIGEN_RATIO_MAX * l_max {
         return ([0.0, 0.0], centroid);
     }
-    // Perpendicular to the major axis, whose angle is atan2(2 cxy, cxx - cyy) / 2.
-    let (s, c) = (0.5 * (2.0 * cxy).atan2(cxx - cyy)).sin_cos();
+    // Perpendicular to the major axis.
+    let (s, c) = major_rad.sin_cos();
     ([-s, c], centroid)
+}
+
+/// The normal and anchor of one face of a thin wall. A neighbourhood that holds both faces of a
+/// wall thinner than the normal radius (two parallel lines a wall's thickness apart, each seen
+/// from its own side) is not line-like; it is fitted again from the neighbours seen from the
+/// same side of the wall as the point itself (`own_view`, split by the sign of the views across
+/// the neighbourhood's major axis). Without this every point of such a wall matched point to
+/// point, which made a corridor look constrained along its length and pulled a scan driven
+/// along it back onto the wall's discrete points: the estimate fell 0.15 m behind over 2 m of
+/// corridor on `gen:loop:1` (seed 3), whose walls are 10 cm thick and whose far faces the robot
+/// had seen from the rooms. `None` when the neighbourhood does not split so (a corner seen from
+/// inside: every view lies on one side), when the point's side is not line-like either, or when
+/// the point lies nearer the other side than its own side's line.
+fn same_face_normal(
+    points: &[WorldPoint],
+    views: &[[f64; 2]],
+    (own_point, own_view): (WorldPoint, [f64; 2]),
+) -> Option<([f64; 2], WorldPoint)> {
+    if points.len() < 3 || own_view == [0.0, 0.0] {
+        return None;
+    }
+    let (l_max, _, major_rad, _) = principal_axes(points);
+    if l_max <= 0.0 {
+        return None;
+    }
+    let (s, c) = major_rad.sin_cos();
+    let across = |v: [f64; 2]| -s * v[0] + c * v[1];
+    let own = across(own_view);
+    if own == 0.0 {
+        return None;
+    }
+    let (mut face, mut other) = ([WorldPoint::new(0.0, 0.0); 32], [WorldPoint::new(0.0, 0.0); 32]);
+    let (mut m, mut o) = (0, 0);
+    for (p, v) in points.iter().zip(views) {
+        if across(*v) * own > 0.0 {
+            face[m] = *p;
+            m += 1;
+        } else {
+            other[o] = *p;
+            o += 1;
+        }
+    }
+    if o == 0 {
+        return None;
+    }
+    let (normal, anchor) = line_normal(&face[..m]);
+    if normal == [0.0, 0.0] {
+        return None;
+    }
+    // The point must lie on its face, nearer its line than the other side's points are: a view
+    // that grazes the wall can name the wrong side, and a line through the other face would pull
+    // the returns on this one by the wall's thickness.
+    let (_, _, _, other_centroid) = principal_axes(&other[..o]);
+    let distance =
+        |q: WorldPoint| (normal[0] * (q.x_m - anchor.x_m) + normal[1] * (q.y_m - anchor.y_m)).abs();
+    (distance(own_point) < distance(other_centroid)).then_some((normal, anchor))
 }
 
 #[cfg(test)]
