@@ -115,6 +115,43 @@ fn true_pose_layout_is_the_documented_one() {
     assert_eq!((&unsealed[..64], &unsealed[64..]), (&bytes[..64], &[0u8; TAG_LEN][..]));
 }
 
+/// A [`TrialAuth`] seals what [`encode`] seals with its run and key, and takes back
+/// what it sealed; another run's payload it refuses.
+#[test]
+fn a_trial_auth_seals_and_opens_its_own_run_s_payloads() {
+    let auth = TrialAuth::new(11, key());
+    let sealed = auth.encode(&truth(3)).unwrap();
+    // The same bytes but for the send time (and so the tag).
+    let plain = enc(&truth(3), 11);
+    assert_eq!((sealed.len(), &sealed[..24], body_of(&sealed)), (plain.len(), &plain[..24], body_of(&plain)));
+    let (header, back) = auth.decode::<TruePose>(&sealed).unwrap();
+    assert_eq!((header.run_id, header.tick, back), (11, 3, truth(3)));
+    assert_eq!(auth.authenticate(&sealed).unwrap().body, body_of(&sealed));
+    assert!(auth.decode::<TruePose>(&enc(&truth(3), 12)).is_err(), "another run's payload");
+}
+
+/// `Header::parse` needs the header's 32 bytes and no more (the tag and the body are checked by
+/// their own readers): exactly a header parses.
+#[test]
+fn exactly_a_header_s_bytes_parse() {
+    let good = enc(&truth(3), 11);
+    let header = Header::parse(&good[..HEADER_LEN]).expect("a header's 32 bytes");
+    assert_eq!((header.kind, header.run_id, header.tick), (MessageKind::TruePose, 11, 3));
+    assert!(matches!(Header::parse(&good[..HEADER_LEN - 1]), Err(CodecError::Truncated { len: 31 })));
+}
+
+/// The body limit is inclusive: a body of exactly [`BODY_LIMIT_BYTES`] decodes (a string of that
+/// many bytes less its 8-byte length), one byte more is refused before bincode reads it.
+#[test]
+fn a_body_of_exactly_the_limit_decodes_and_one_byte_more_does_not() {
+    let mut body = vec![b'a'; BODY_LIMIT_BYTES + 1];
+    body[..8].copy_from_slice(&((BODY_LIMIT_BYTES - 8) as u64).to_le_bytes());
+    let (text, used) = decode_body::<String>(&body[..BODY_LIMIT_BYTES]).expect("a body of exactly the limit");
+    assert_eq!((text.len(), used), (BODY_LIMIT_BYTES - 8, BODY_LIMIT_BYTES));
+    drop(text);
+    assert!(matches!(decode_body::<String>(&body), Err(bincode::error::DecodeError::LimitExceeded)));
+}
+
 #[test]
 fn bad_payloads_are_rejected_with_their_reason() {
     let good = enc(&truth(3), 11);
