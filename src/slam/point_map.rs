@@ -457,7 +457,7 @@ fn same_face_normal(
     }
     let (mut face, mut other) = ([WorldPoint::new(0.0, 0.0); 32], [WorldPoint::new(0.0, 0.0); 32]);
     let (mut m, mut o) = (0, 0);
-    for (p, v) in points.iter().zip(views) {
+    for (p, v) in points.iter().zip(views).take(face.len()) {
         if across(*v) * own > 0.0 {
             face[m] = *p;
             m += 1;
