@@ -305,13 +305,18 @@ impl PointMap {
             n += 1;
             n == near.len()
         });
-        let (mut normal, mut anchor) = line_normal(&near[..n]);
-        if normal == [0.0, 0.0]
-            && let Some(face) =
-                same_face_normal(&near[..n], &views[..n], (p, self.attributes[j as usize].view))
-        {
-            (normal, anchor) = face;
-        }
+        let (normal, anchor) = if n < 3 {
+            line_normal(&near[..n])
+        } else {
+            let axes = principal_axes(&near[..n]);
+            match line_from_axes(axes) {
+                ([0.0, 0.0], centroid) => {
+                    let own = (p, self.attributes[j as usize].view);
+                    same_face_normal(&near[..n], &views[..n], own, axes).unwrap_or(([0.0, 0.0], centroid))
+                }
+                line => line,
+            }
+        };
         let a = &mut self.attributes[j as usize];
         a.normal_support = n.min(u8::MAX as usize) as u8;
         a.normal = normal;
@@ -417,7 +422,13 @@ fn line_normal(points: &[WorldPoint]) -> ([f64; 2], WorldPoint) {
     if points.len() < 3 {
         return ([0.0, 0.0], points.first().copied().unwrap_or(WorldPoint::new(0.0, 0.0)));
     }
-    let (l_max, l_min, major_rad, centroid) = principal_axes(points);
+    line_from_axes(principal_axes(points))
+}
+
+/// [`line_normal`] of points whose [`principal_axes`] are `axes`.
+fn line_from_axes(
+    (l_max, l_min, major_rad, centroid): (f64, f64, f64, WorldPoint),
+) -> ([f64; 2], WorldPoint) {
     if l_max <= 0.0 || l_min > LINE_EIGEN_RATIO_MAX * l_max {
         return ([0.0, 0.0], centroid);
     }
@@ -430,7 +441,7 @@ fn line_normal(points: &[WorldPoint]) -> ([f64; 2], WorldPoint) {
 /// wall thinner than the normal radius (two parallel lines a wall's thickness apart, each seen
 /// from its own side) is not line-like; it is fitted again from the neighbours seen from the
 /// same side of the wall as the point itself (`own_view`, split by the sign of the views across
-/// the neighbourhood's major axis). Without this every point of such a wall matched point to
+/// the major axis of the neighbourhood's [`principal_axes`], `axes`). Without this every point of such a wall matched point to
 /// point, which made a corridor look constrained along its length and pulled a scan driven
 /// along it back onto the wall's discrete points: the estimate fell 0.15 m behind over 2 m of
 /// corridor on `gen:loop:1` (seed 3), whose walls are 10 cm thick and whose far faces the robot
@@ -441,12 +452,9 @@ fn same_face_normal(
     points: &[WorldPoint],
     views: &[[f64; 2]],
     (own_point, own_view): (WorldPoint, [f64; 2]),
+    (l_max, _, major_rad, _): (f64, f64, f64, WorldPoint),
 ) -> Option<([f64; 2], WorldPoint)> {
-    if points.len() < 3 || own_view == [0.0, 0.0] {
-        return None;
-    }
-    let (l_max, _, major_rad, _) = principal_axes(points);
-    if l_max <= 0.0 {
+    if points.len() < 3 || own_view == [0.0, 0.0] || l_max <= 0.0 {
         return None;
     }
     let (s, c) = major_rad.sin_cos();
