@@ -130,6 +130,24 @@ fn a_trial_auth_seals_and_opens_its_own_run_s_payloads() {
     assert!(auth.decode::<TruePose>(&enc(&truth(3), 12)).is_err(), "another run's payload");
 }
 
+/// A map snapshot gives back the grid it was taken of, count for count; one whose counts do not
+/// fill its geometry gives none.
+#[test]
+fn a_map_snapshot_gives_back_its_grid() {
+    use crate::geometry::WorldPoint;
+    use crate::grid::{GridGeometry, ReflectionGrid};
+    let mut grid = ReflectionGrid::new(GridGeometry::new(WorldPoint::new(0.0, 0.0), 0.1, 20, 10));
+    grid.integrate_beam(WorldPoint::new(0.35, 0.45), WorldPoint::new(1.72, 0.81), true);
+    grid.integrate_beam(WorldPoint::new(0.35, 0.45), WorldPoint::new(0.51, 0.93), false);
+    let snapshot = MapSnapshot::of(&grid, 7, 2);
+    let back = snapshot.to_grid().expect("a whole snapshot");
+    assert!(grid.counts().iter().any(|c| !c.is_unknown()));
+    assert_eq!(back.counts(), grid.counts());
+    let mut short = snapshot;
+    short.counts.pop();
+    assert!(short.to_grid().is_none());
+}
+
 /// `Header::parse` needs the header's 32 bytes and no more (the tag and the body are checked by
 /// their own readers): exactly a header parses.
 #[test]

@@ -187,6 +187,8 @@ mod tests {
         k.write_new_file(&path).unwrap();
         assert_eq!(std::fs::metadata(&path).unwrap().permissions().mode() & 0o777, 0o600);
         assert_eq!(TrialKey::read_file(&path).unwrap(), k);
+        // A node given the file reads it (the environment is not consulted).
+        assert_eq!(TrialKey::from_file_or_env(Some(&path)).unwrap(), Some(k.clone()));
         let again = TrialKey::generate().unwrap().write_new_file(&path).unwrap_err().to_string();
         assert!(again.contains("trial.key"), "{again}");
         assert_eq!(TrialKey::read_file(&path).unwrap(), k, "an existing key file is left as it was");
