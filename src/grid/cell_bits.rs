@@ -181,6 +181,29 @@ mod tests {
     }
 
     #[test]
+    fn every_cell_set_says_how_many_cells_it_is_over() {
+        let five = [true, false, false, true, false];
+        assert_eq!(CellSet::cell_count(five.as_slice()), 5, "a slice");
+        assert_eq!(CellSet::cell_count(&five.to_vec()), 5, "a vector");
+        assert_eq!(CellSet::cell_count(&five), 5, "an array");
+        assert_eq!(CellSet::cell_count(&CellBits::new(130)), 130, "bits");
+        assert_eq!(CellSet::cell_count([true; 0].as_slice()), 0, "an empty slice");
+        let (empty, one) = (CellBits::new(0), CellBits::new(1));
+        assert!(empty.is_empty() && CellSet::cell_count(&empty) == 0);
+        assert!(!one.is_empty() && one.len() == 1);
+    }
+
+    #[test]
+    fn reading_just_past_the_cells_is_not_in_the_set_even_on_a_word_boundary() {
+        // 64 cells fill exactly one word: cell 64 has no word at all.
+        let full = CellBits::from_bools(&[true; 64]);
+        assert!(full.get(63) && !full.get(64) && !full.get(65));
+        let mut partial = CellBits::new(70);
+        partial.set(69, true);
+        assert!(partial.get(69) && !partial.get(70));
+    }
+
+    #[test]
     #[should_panic(expected = "outside")]
     fn writing_outside_the_cells_panics() {
         CellBits::new(10).set(10, true);
