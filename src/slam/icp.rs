@@ -2,6 +2,7 @@
 //! odometry prediction, [`register_with_prior`] with the prediction's information as a [`PosePrior`]; each
 //! gives an [`IcpOutcome`].
 
+use super::robust_kernel::{RobustKernel, Row, weak_translation_direction};
 use super::{PointMap, ScanPoints, SlamConfig, Surface};
 use crate::geometry::{Pose2, WorldPoint, normalize_angle_rad};
 use nalgebra::{Matrix3, Vector3};
@@ -28,8 +29,9 @@ pub struct IcpOutcome {
     pub iterations: u32,
     pub converged: bool,
     /// Information of the scan's correspondences about the pose at the final gate and pose,
-    /// per unit residual weight (`Σ j jᵀ`, x and y in metres, θ in radians); multiply by
-    /// `1 / scan_sigma_m²` for the information in the estimator's units.
+    /// per unit residual weight (`Σ w j jᵀ`, each row `j` weighed by its robust kernel weight `w`,
+    /// see [`crate::slam::ROBUST_KERNEL_GATE_FRACTION`]; x and y in metres, θ in radians);
+    /// multiply by `1 / scan_sigma_m²` for the information in the estimator's units.
     pub scan_information: Matrix3<f64>,
 }
 
@@ -55,7 +57,10 @@ struct Normal {
     h: Matrix3<f64>,
     g: Vector3<f64>,
     inliers: u32,
+    /// Σ r² of the rows, unweighted (the inlier RMS the quality test reads).
     residual_sq: f64,
+    /// Σ j jᵀ of the rows, unweighted (the weak direction of the next iteration's kernel).
+    h_plain: Matrix3<f64>,
 }
 
 impl Normal {
@@ -64,6 +69,22 @@ impl Normal {
         self.h += j * j.transpose();
         self.g += j * r;
         self.residual_sq += r * r;
+    }
+}
+
+/// The rows of one iteration: summed with equal weights, and kept for the kernel when it is on.
+struct RowSink<'a> {
+    acc: Normal,
+    rows: Option<&'a mut Vec<Row>>,
+}
+
+impl RowSink<'_> {
+    #[inline]
+    fn add_row(&mut self, j: Vector3<f64>, r: f64) {
+        self.acc.add_row(j, r);
+        if let Some(rows) = self.rows.as_deref_mut() {
+            rows.push(Row { j, r });
+        }
     }
 }
 
@@ -105,11 +126,25 @@ fn solve_with_prior(acc: &Normal, pose: Pose2, prior: &PosePrior) -> Option<Vect
 }
 
 /// Correspondences of `scan` at `pose` within `gate_m`, with the rows of the linearised
-/// point-to-line (or point-to-point) residuals.
-fn accumulate(scan: &ScanPoints, map: &PointMap, pose: Pose2, gate_m: f64, beyond_m: f64) -> Normal {
+/// point-to-line (or point-to-point) residuals; with a `kernel`, weighed by it (`rows` is its
+/// scratch space).
+fn accumulate(
+    scan: &ScanPoints,
+    map: &PointMap,
+    pose: Pose2,
+    (gate_m, beyond_m): (f64, f64),
+    kernel: Option<(RobustKernel, &mut Vec<Row>, f64)>,
+) -> Normal {
     let (s, c) = pose.theta_rad.sin_cos();
     let gate2 = gate_m * gate_m;
-    let mut acc = Normal::default();
+    let (kernel, rows, degenerate_information) = match kernel {
+        Some((k, rows, d)) => {
+            rows.clear();
+            (Some(k), Some(rows), d)
+        }
+        None => (None, None, 0.0),
+    };
+    let mut acc = RowSink { acc: Normal::default(), rows };
     for p in &scan.points_in_robot {
         let q = WorldPoint::new(pose.x_m + c * p.x_m - s * p.y_m, pose.y_m + s * p.x_m + c * p.y_m);
         let Some(j) = map.nearest_refined(q) else { continue };
@@ -149,7 +184,13 @@ fn accumulate(scan: &ScanPoints, map: &PointMap, pose: Pose2, gate_m: f64, beyon
             }
             Surface::Sparse => continue,
         }
-        acc.inliers += 1;
+        acc.acc.inliers += 1;
+    }
+    let RowSink { mut acc, rows } = acc;
+    acc.h_plain = acc.h;
+    if let (Some(kernel), Some(rows)) = (kernel, rows) {
+        let consensus_step = solve_nondegenerate(&acc, degenerate_information).unwrap_or_else(Vector3::zeros);
+        (acc.h, acc.g) = kernel.normal_equations(rows, consensus_step);
     }
     acc
 }
@@ -163,8 +204,10 @@ pub fn register(scan: &ScanPoints, map: &PointMap, prediction: Pose2, config: &S
     register_with_prior(scan, map, prediction, None, config)
 }
 
-/// [`register`] with the odometry prediction's information as a prior (see [`PosePrior`]); with
-/// `None`, directions the scan leaves unconstrained are held at the prediction instead.
+/// [`register`] with the odometry prediction's information as a prior (see [`PosePrior`]), the
+/// rows at the final gate weighed by the robust kernel (`src/slam/robust_kernel.rs`, see
+/// [`crate::slam::ROBUST_KERNEL_GATE_FRACTION`]); with `None`, directions the scan leaves
+/// unconstrained are held at the prediction instead, and every row weighs the same.
 pub fn register_with_prior(
     scan: &ScanPoints,
     map: &PointMap,
@@ -179,13 +222,20 @@ pub fn register_with_prior(
     // correspondence set flip between iterations.
     let beyond_m =
         if prior.is_some() { BEYOND_SURFACE_SPACINGS * map.min_distance_m() } else { f64::INFINITY };
+    let end_m = config.correspondence_end_m;
+    // The robust kernel's rows (see `super::robust_kernel`: at the final gate, with a prior).
+    let mut rows = Vec::new();
+    let mut weak_direction = None;
     let mut gate_m = config.correspondence_start_m;
     let mut iterations = 0;
     let mut converged = false;
     let mut at_final_gate_for = 0;
     while iterations < config.max_iterations {
         iterations += 1;
-        let acc = accumulate(scan, map, pose, gate_m, beyond_m);
+        let kernel = (prior.is_some() && gate_m <= end_m)
+            .then(|| (RobustKernel::new(gate_m, weak_direction), &mut rows, config.degenerate_information));
+        let acc = accumulate(scan, map, pose, (gate_m, beyond_m), kernel);
+        weak_direction = weak_translation_direction(&acc.h_plain, acc.inliers);
         if acc.inliers < 3 {
             break;
         }
@@ -195,7 +245,7 @@ pub fn register_with_prior(
         };
         let Some(step) = step else { break };
         pose = Pose2::new(pose.x_m + step.x, pose.y_m + step.y, normalize_angle_rad(pose.theta_rad + step.z));
-        if gate_m <= config.correspondence_end_m {
+        if gate_m <= end_m {
             at_final_gate_for += 1;
             // Below the thresholds: converged. Correspondences that flip between two neighbours
             // make a limit cycle instead; one that stays within ten times the thresholds after
@@ -208,9 +258,12 @@ pub fn register_with_prior(
                 break;
             }
         }
-        gate_m = (gate_m * 0.5).max(config.correspondence_end_m);
+        gate_m = (gate_m * 0.5).max(end_m);
     }
-    let fin = accumulate(scan, map, pose, config.correspondence_end_m, beyond_m);
+    let kernel = prior
+        .is_some()
+        .then(|| (RobustKernel::new(end_m, weak_direction), &mut rows, config.degenerate_information));
+    let fin = accumulate(scan, map, pose, (end_m, beyond_m), kernel);
     let rows = fin.inliers.max(1) as f64;
     IcpOutcome {
         pose_in_map: pose,

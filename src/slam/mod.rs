@@ -18,6 +18,7 @@ mod odometry_calibration;
 mod point_map;
 mod pose_graph;
 mod pose_uncertainty;
+mod robust_kernel;
 mod scan_points;
 mod slam_stats;
 mod sparse_cholesky;
@@ -25,6 +26,8 @@ mod sparse_cholesky;
 mod tests_backend;
 #[cfg(test)]
 mod tests_heading;
+#[cfg(test)]
+mod tests_robust_kernel;
 #[cfg(test)]
 mod tests_sparse;
 #[cfg(test)]
@@ -50,7 +53,8 @@ pub use heading_reference::{
 pub use icp::{IcpOutcome, PosePrior, information_per_inlier_min, register, register_with_prior};
 pub use odometry_calibration::{
     CALIBRATION_MAX_DRIFT_RAD_PER_M, CALIBRATION_MAX_SCALE_ERROR, CALIBRATION_MEMORY_M,
-    CALIBRATION_PRIOR_WEIGHT, OdometryCalibration, OdometryCorrection,
+    CALIBRATION_MIN_ALONG_INFORMATION, CALIBRATION_PRIOR_WEIGHT, OdometryCalibration, OdometryCorrection,
+    observes_translation_along,
 };
 pub use point_map::{PointMap, Surface};
 pub use pose_graph::{
@@ -59,6 +63,7 @@ pub use pose_graph::{
     PoseEdge, PoseGraph, PoseGraphConfig, PoseGraphError,
 };
 pub use pose_uncertainty::PoseUncertainty;
+pub use robust_kernel::{ROBUST_KERNEL_GATE_FRACTION, WEAK_DIRECTION_INFORMATION};
 pub use scan_points::ScanPoints;
 pub use slam_stats::{DurationSummary, FailureCounts, SlamStats};
 
@@ -356,7 +361,8 @@ impl Slam {
                 if degenerate {
                     self.stats.degenerate_registrations += 1;
                 }
-                self.calibration.on_registered(pose, odom, !degenerate);
+                let along = observes_translation_along(&outcome.scan_information, pose.theta_rad);
+                self.calibration.on_registered(pose, odom, !degenerate || along);
                 self.heading_reference.observe(&segments, pose.theta_rad);
                 self.novel_streak = 0;
                 if let Some(prior) = &prior {

@@ -20,13 +20,16 @@
 //! each: the registered motion over the window against the odometry's, so a registration's own
 //! error enters only at the window's two ends, not once per tick (per tick, 0.05° of jitter over
 //! 5 cm is a drift of 17 °/m, seventy times the 0.25 °/m to be found). A window breaks at a
-//! failed registration and at a loop closure's correction; one with a registration that left a
-//! translation direction to the prior (along a corridor) says nothing about the translation
-//! scale. A prior at "no systematic error" worth [`CALIBRATION_PRIOR_WEIGHT`], and forgetting over
+//! failed registration and at a loop closure's correction. A window with a registration that
+//! left the translation along the motion to the prior (a bare stretch of corridor) says nothing
+//! about the translation scale: there the estimate moves with the odometry, scale error and all.
+//! One whose scans were anchored along the motion, if only by the few returns of a door frame
+//! ([`CALIBRATION_MIN_ALONG_INFORMATION`]), does: the estimate moves with the world then, and
+//! those windows are what a corridor offers. A prior at "no systematic error" worth [`CALIBRATION_PRIOR_WEIGHT`], and forgetting over
 //! [`CALIBRATION_MEMORY_M`] of travel so that a slowly changing error is followed.
 
 use crate::geometry::{Pose2, normalize_angle_rad};
-use nalgebra::{Matrix2, Vector2};
+use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// The prior's weight in each normal equation: as many squared metres (translation, drift) or
@@ -47,6 +50,24 @@ pub const CALIBRATION_MAX_TURN_RAD: f64 = 1.0;
 pub const CALIBRATION_WINDOW_M: f64 = 0.5;
 /// ... or this much turning.
 pub const CALIBRATION_WINDOW_RAD: f64 = 0.5;
+
+/// A registration observed the translation along the motion when its scan's information along
+/// the robot's heading is worth at least this many correspondences whose normals lie along it
+/// (`aᵀ H a` of the unit heading `a`, per unit residual weight), even if another direction was
+/// left to the prior. Measured (issue 10): with only non-degenerate windows, a corridor's door
+/// frames never taught the scale, and the odometry's 1 % bias ran on along all of it; the
+/// generated corridors (`gen:corridor:1`–`4`, 8 seeds each, ICP without the robust kernel)
+/// ended within 0.05 m ATE in 13 of 32 trials with that rule, 22 of 32 with 0.5 here, 20 with 1.0, 17 with 0.25.
+pub const CALIBRATION_MIN_ALONG_INFORMATION: f64 = 0.5;
+
+/// Whether a registration at `heading_rad` whose scan information (per unit residual weight, see
+/// [`super::IcpOutcome::scan_information`]) is `scan_information` observed the translation along
+/// the motion (see [`CALIBRATION_MIN_ALONG_INFORMATION`]).
+pub fn observes_translation_along(scan_information: &Matrix3<f64>, heading_rad: f64) -> bool {
+    let (s, c) = heading_rad.sin_cos();
+    let a = Vector3::new(c, s, 0.0);
+    a.dot(&(scan_information * a)) >= CALIBRATION_MIN_ALONG_INFORMATION
+}
 
 /// The current estimate of the odometry's systematic error (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -138,8 +159,8 @@ impl OdometryCalibration {
     }
 
     /// An accepted registration: the estimate `pose_in_map` for the odometry pose `odom`;
-    /// `translation_constrained` is false when the scan left a translation direction to the
-    /// prior. Completes a window when it is long enough.
+    /// `translation_constrained` is false when the scan left the translation along the motion to
+    /// the prior (see [`observes_translation_along`]). Completes a window when it is long enough.
     pub fn on_registered(&mut self, pose_in_map: Pose2, odom: Pose2, translation_constrained: bool) {
         self.window_ticks += 1;
         let fresh = Window {

@@ -196,7 +196,7 @@ fn processes_match_in_process_on_cave_closest_rr_slam() {
 /// before, closes its loops without moving anything since the heading reference, and
 /// `gen:office:1` since sparse registrations are accepted, and `gen:office:2` since each face of a
 /// thin wall is a line: every closure agrees with the estimate already. `gen:office:5`, seed 1:
-/// 3 closures accepted, 328 insertions rebased.)
+/// 2 closures accepted, 560 insertions rebased; 3 and 328 before ICP's robust kernel.)
 #[test]
 fn processes_match_in_process_on_a_world_with_loop_closures() {
     let world = "gen:office:5";
