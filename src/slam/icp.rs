@@ -224,7 +224,7 @@ pub fn register_with_prior(
         if prior.is_some() { BEYOND_SURFACE_SPACINGS * map.min_distance_m() } else { f64::INFINITY };
     let end_m = config.correspondence_end_m;
     // The robust kernel's rows (see `super::robust_kernel`: at the final gate, with a prior).
-    let mut rows = Vec::new();
+    let mut rows = Vec::with_capacity(if prior.is_some() { 2 * scan.points_in_robot.len() } else { 0 });
     let mut weak_direction = None;
     let mut gate_m = config.correspondence_start_m;
     let mut iterations = 0;
@@ -235,7 +235,9 @@ pub fn register_with_prior(
         let kernel = (prior.is_some() && gate_m <= end_m)
             .then(|| (RobustKernel::new(gate_m, weak_direction), &mut rows, config.degenerate_information));
         let acc = accumulate(scan, map, pose, (gate_m, beyond_m), kernel);
-        weak_direction = weak_translation_direction(&acc.h_plain, acc.inliers);
+        if prior.is_some() {
+            weak_direction = weak_translation_direction(&acc.h_plain, acc.inliers);
+        }
         if acc.inliers < 3 {
             break;
         }
