@@ -319,4 +319,28 @@ mod tests {
         assert_eq!(long.correction().translation_scale, 1.0 + CALIBRATION_MAX_SCALE_ERROR);
         assert_eq!(turning.correction().drift_rad_per_m, CALIBRATION_MAX_DRIFT_RAD_PER_M);
     }
+
+    /// A corridor along x seen from a robot heading along it: 300 returns on its walls (normals
+    /// along y) and a door frame's few (normals along x). The walls alone leave the motion to the
+    /// prior; one return along the heading is enough to observe it, half of one is the threshold,
+    /// and information across the heading never is.
+    #[test]
+    fn a_door_frame_s_few_returns_observe_the_translation_along_a_corridor() {
+        let rows = |n_along: f64| {
+            let across = Vector3::new(0.0, 1.0, 0.3);
+            let along = Vector3::new(1.0, 0.0, -0.5);
+            across * across.transpose() * 300.0 + along * along.transpose() * n_along
+        };
+        assert!(!observes_translation_along(&rows(0.0), 0.0));
+        assert!(!observes_translation_along(&rows(0.4), 0.0));
+        assert!(observes_translation_along(&rows(CALIBRATION_MIN_ALONG_INFORMATION), 0.0));
+        assert!(observes_translation_along(&rows(1.0), 0.0));
+        // Heading across the corridor: the walls' information is along the motion.
+        assert!(observes_translation_along(&rows(0.0), std::f64::consts::FRAC_PI_2));
+        // A door frame's 1.5 returns alone, the robot heading 60° off them (cos² 60° = 1/4 of
+        // 1.5 is below a half) or 30° off them (3/4 of 1.5 is above).
+        let frame_only = rows(1.5) - rows(0.0);
+        assert!(!observes_translation_along(&frame_only, 60f64.to_radians()));
+        assert!(observes_translation_along(&frame_only, 30f64.to_radians()));
+    }
 }
