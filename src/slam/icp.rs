@@ -225,19 +225,27 @@ pub fn register_with_prior(
     let end_m = config.correspondence_end_m;
     // The robust kernel's rows (see `super::robust_kernel`: at the final gate, with a prior).
     let mut rows = Vec::with_capacity(if prior.is_some() { 2 * scan.points_in_robot.len() } else { 0 });
-    let mut weak_direction = None;
+    // The previous iteration's plain information and inliers: the kernel's weak direction is
+    // found from them only when a kernel is built (at the final gate).
+    let mut previous_plain: Option<(Matrix3<f64>, u32)> = None;
+    let weak_direction = |plain: Option<(Matrix3<f64>, u32)>| {
+        plain.and_then(|(h, inliers)| weak_translation_direction(&h, inliers))
+    };
     let mut gate_m = config.correspondence_start_m;
     let mut iterations = 0;
     let mut converged = false;
     let mut at_final_gate_for = 0;
     while iterations < config.max_iterations {
         iterations += 1;
-        let kernel = (prior.is_some() && gate_m <= end_m)
-            .then(|| (RobustKernel::new(gate_m, weak_direction), &mut rows, config.degenerate_information));
+        let kernel = (prior.is_some() && gate_m <= end_m).then(|| {
+            (
+                RobustKernel::new(gate_m, weak_direction(previous_plain)),
+                &mut rows,
+                config.degenerate_information,
+            )
+        });
         let acc = accumulate(scan, map, pose, (gate_m, beyond_m), kernel);
-        if prior.is_some() {
-            weak_direction = weak_translation_direction(&acc.h_plain, acc.inliers);
-        }
+        previous_plain = Some((acc.h_plain, acc.inliers));
         if acc.inliers < 3 {
             break;
         }
@@ -262,9 +270,9 @@ pub fn register_with_prior(
         }
         gate_m = (gate_m * 0.5).max(end_m);
     }
-    let kernel = prior
-        .is_some()
-        .then(|| (RobustKernel::new(end_m, weak_direction), &mut rows, config.degenerate_information));
+    let kernel = prior.is_some().then(|| {
+        (RobustKernel::new(end_m, weak_direction(previous_plain)), &mut rows, config.degenerate_information)
+    });
     let fin = accumulate(scan, map, pose, (end_m, beyond_m), kernel);
     let rows = fin.inliers.max(1) as f64;
     IcpOutcome {
