@@ -21,22 +21,34 @@ pub struct CoverageReference {
     in_map: OnceLock<(GridGeometry, InMap)>,
 }
 
-/// The map cells of the reference cells' centres, for one map geometry.
+/// The map cells of the reference cells' centres, for one map geometry: how many centres lie in
+/// each map cell, in binary, one bit plane per binary digit (plane `b` holds digit `b` of every
+/// map cell's count). The coverage is then `Σ_b 2^b ×` the popcount of plane `b` over the
+/// observed cells of the map's observed box: a map of the world's resolution aligned with it
+/// (the usual case) has one plane (0.6 MB on `ipa_office_g`), a map twice as coarse as its
+/// world (hospital, cave: up to four centres per map cell) three. Centres outside the map are
+/// never observed and are left out.
 #[derive(Debug, PartialEq)]
-enum InMap {
-    /// One bit per map cell, set where a reference cell's centre lies, when no two reference
-    /// cells share a map cell and every one lies in the map (a map of the world's resolution,
-    /// aligned with it: the usual case): the coverage is then the count of these map cells that
-    /// are observed, a popcount over the observed box (0.6 MB on `ipa_office_g` where the
-    /// indices below cost 4.7 MB).
-    Bits(CellBits),
-    /// Otherwise the map flat index of each reference cell's centre ([`OUTSIDE_MAP`] outside
-    /// the map), ascending: each row of the observed box is one range of this list.
-    Sorted(Vec<u32>),
+struct InMap {
+    planes: Vec<CellBits>,
 }
 
-/// `InMap::Sorted` entry of a reference cell whose centre lies outside the map.
-const OUTSIDE_MAP: u32 = u32::MAX;
+impl InMap {
+    /// One more centre in map cell `flat`: a binary increment of its digits, carried upwards.
+    fn add_one(&mut self, flat: usize, len: usize) {
+        for b in 0.. {
+            if b == self.planes.len() {
+                self.planes.push(CellBits::new(len));
+            }
+            let plane = &mut self.planes[b];
+            if !plane.get(flat) {
+                plane.set(flat, true);
+                return;
+            }
+            plane.set(flat, false);
+        }
+    }
+}
 
 impl CoverageReference {
     /// Free cells within `radius_m` of a footprint centre that is reachable from `start` (an
@@ -121,31 +133,12 @@ impl CoverageReference {
         g.flat_index(g.cell_of(world.center_of(world.cell_at(i as usize))))
     }
 
-    /// [`InMap::Bits`] if the reference cells fall into distinct cells of the map, all inside
-    /// it; [`InMap::Sorted`] otherwise.
+    /// The [`InMap`] of a map of geometry `g`.
     fn map_cells(&self, g: &GridGeometry) -> InMap {
-        if g.len() <= OUTSIDE_MAP as usize {
-            let mut bits = CellBits::new(g.len());
-            let injective = self.reference_cells().all(|i| match self.map_flat_of(g, i) {
-                Some(f) if !bits.get(f) => {
-                    bits.set(f, true);
-                    true
-                }
-                _ => false,
-            });
-            if injective {
-                return InMap::Bits(bits);
-            }
+        let mut in_map = InMap { planes: Vec::new() };
+        for f in self.reference_cells().filter_map(|i| self.map_flat_of(g, i)) {
+            in_map.add_one(f, g.len());
         }
-        InMap::Sorted(self.sorted_map_cells(g))
-    }
-
-    /// The [`InMap::Sorted`] list of a map of geometry `g`.
-    fn sorted_map_cells(&self, g: &GridGeometry) -> Vec<u32> {
-        let mut in_map: Vec<u32> = Vec::with_capacity(self.cell_count);
-        in_map
-            .extend(self.reference_cells().map(|i| self.map_flat_of(g, i).map_or(OUTSIDE_MAP, |f| f as u32)));
-        in_map.sort_unstable();
         in_map
     }
 
@@ -164,22 +157,17 @@ impl CoverageReference {
         // Only cells in the observed box can be observed.
         let Some((x0, y0, x1, y1)) = map.observed_bounds() else { return 0.0 };
         let width = map.geometry().width as usize;
-        let observed = match in_map {
-            // Each reference bit is one reference cell: count them observed, row by row of the box.
-            InMap::Bits(bits) => (y0..=y1)
-                .map(|y| common_ones(bits.words(), map.known_words(), y * width + x0, y * width + x1))
-                .sum(),
-            InMap::Sorted(in_map) => {
-                let mut observed = 0;
-                for y in y0..=y1 {
-                    let (first, last) = ((y * width + x0) as u32, (y * width + x1) as u32);
-                    let from = in_map.partition_point(|&f| f < first);
-                    let to = in_map.partition_point(|&f| f <= last);
-                    observed += in_map[from..to].iter().filter(|&&f| !map.is_unknown(f as usize)).count();
-                }
-                observed
-            }
-        };
+        let observed: usize = in_map
+            .planes
+            .iter()
+            .enumerate()
+            .map(|(digit, plane)| {
+                let ones: usize = (y0..=y1)
+                    .map(|y| common_ones(plane.words(), map.known_words(), y * width + x0, y * width + x1))
+                    .sum();
+                ones << digit
+            })
+            .sum();
         observed as f64 / self.cell_count as f64
     }
 
@@ -302,29 +290,37 @@ mod bits_tests {
     use crate::grid::CellCounts;
     use rand::{Rng, SeedableRng};
 
-    /// The reference bits count exactly what the sorted map indices count: on maps of the
-    /// world's cells, finer and shifted, and with rows of 67 cells that straddle 64-bit words
-    /// (taking the bits); on a coarser map (two reference cells per map cell) and a map too small
-    /// for the reference (both falling back to the indices); with cells observed and then
-    /// set back to unknown.
+    /// The bit planes count exactly what a lookup of every reference centre counts: on maps of
+    /// the world's cells, finer and shifted, and with rows of 67 cells that straddle 64-bit words
+    /// (one plane: one centre per map cell); on maps two and three times coarser (up to 4 and 9
+    /// centres per map cell: three and four planes, so digits carry) and a map too small for the
+    /// reference (centres outside it are never observed); with cells observed and then set back
+    /// to unknown.
     #[test]
-    fn map_bits_count_what_the_sorted_indices_count() {
+    fn bit_planes_count_what_a_lookup_of_every_centre_counts() {
         let world = tests::room();
         let reference = CoverageReference::new(&world, WorldPoint::new(0.55, 0.55), 0.15);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(38);
-        for (origin, resolution_m, (w, h), bits_expected) in [
-            ((0.0, 0.0), 0.1, (10, 10), true),
-            ((-0.12, 0.03), 0.05, (31, 30), true),
-            ((-3.0, 0.0), 0.1, (67, 12), true),
-            ((-0.33, 0.07), 0.2, (7, 7), false),
-            ((0.0, 0.0), 0.1, (5, 10), false),
+        for (origin, resolution_m, (w, h), planes_expected) in [
+            ((0.0, 0.0), 0.1, (10, 10), 1),
+            ((-0.12, 0.03), 0.05, (31, 30), 1),
+            ((-3.0, 0.0), 0.1, (67, 12), 1),
+            ((0.0, 0.0), 0.2, (5, 5), 3),
+            ((-0.33, 0.07), 0.2, (7, 7), 3),
+            ((0.0, 0.0), 0.3, (4, 4), 4),
+            ((0.0, 0.0), 0.1, (5, 10), 1),
         ] {
             let g = GridGeometry::new(WorldPoint::new(origin.0, origin.1), resolution_m, w, h);
-            let chosen = reference.map_cells(&g);
-            assert_eq!(matches!(chosen, InMap::Bits(_)), bits_expected, "{g:?}");
-            let sorted = InMap::Sorted(reference.sorted_map_cells(&g));
-            if let InMap::Bits(bits) = &chosen {
-                assert_eq!(bits.count_ones(), reference.cell_count(), "one map cell per reference cell");
+            let in_map = reference.map_cells(&g);
+            assert_eq!(in_map.planes.len(), planes_expected, "{g:?}");
+            // Digit by digit, the planes hold each map cell's number of centres.
+            let centres_in = |f: usize| {
+                reference.reference_cells().filter(|&i| reference.map_flat_of(&g, i) == Some(f)).count()
+            };
+            for f in 0..g.len() {
+                let digits: usize =
+                    in_map.planes.iter().enumerate().map(|(b, p)| usize::from(p.get(f)) << b).sum();
+                assert_eq!(digits, centres_in(f), "{g:?} cell {f}");
             }
             let mut map = ReflectionGrid::new(g);
             for round in 0..40 {
@@ -336,9 +332,8 @@ mod bits_tests {
                     };
                     map.set(rng.random_range(0..g.len()), counts);
                 }
-                let by_sorted = reference.coverage_by(&sorted, &map);
-                assert_eq!(reference.coverage_by(&chosen, &map).to_bits(), by_sorted.to_bits(), "{g:?}");
-                assert_eq!(by_sorted.to_bits(), reference.coverage_in(&map, |p| p).to_bits(), "{g:?}");
+                let by_lookup = reference.coverage_in(&map, |p| p);
+                assert_eq!(reference.coverage_by(&in_map, &map).to_bits(), by_lookup.to_bits(), "{g:?}");
             }
         }
     }

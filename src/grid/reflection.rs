@@ -70,6 +70,11 @@ impl ReflectionGrid {
         }
     }
 
+    /// Drops the class journal and what it holds (a grid whose changes nobody reads any more).
+    pub fn disable_class_journal(&mut self) {
+        self.class_journal = None;
+    }
+
     /// Moves into `out` the cells noted since the previous call (each once, in no particular
     /// order) and empties the journal; see [`ClassChanges`] for what it says. `out` is empty
     /// unless the cells are [`ClassChanges::Listed`].

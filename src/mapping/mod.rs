@@ -5,4 +5,6 @@
 
 mod scan_insertion;
 
-pub use scan_insertion::{InsertionStats, MapReplica, apply_map_update, integrate_scan, retract_scan};
+pub use scan_insertion::{
+    InsertionStats, MapReplica, apply_map_update, integrate_scan, invalid_readings, retract_scan,
+};

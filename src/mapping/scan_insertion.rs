@@ -39,6 +39,29 @@ pub fn retract_scan(grid: &mut ReflectionGrid, sensor_pose_in_map: Pose2, scan: 
     scan_beams::<true>(grid, sensor_pose_in_map, scan, |_| {})
 }
 
+/// The readings of `scan`, taken at `sensor_pose_in_map`, that [`integrate_scan`] skips as
+/// invalid (its [`InsertionStats::invalid_readings`]), without a grid.
+pub fn invalid_readings(sensor_pose_in_map: Pose2, scan: &Scan) -> u64 {
+    if !sensor_pose_in_map.is_finite() {
+        return scan.ranges_m.len() as u64;
+    }
+    let range_max_m = f64::from(scan.range_max_m);
+    scan.ranges_m.iter().filter(|&&r| beam_of(r, range_max_m).is_none()).count() as u64
+}
+
+/// A reading as a beam: its length and whether it returned (`+inf`: no return, a beam of the
+/// range maximum), or `None` for an invalid reading (NaN, negative, `-inf`, finite beyond the
+/// maximum, or `+inf` without a finite maximum).
+fn beam_of(r: f32, range_max_m: f64) -> Option<(f64, bool)> {
+    if r.is_finite() && r >= 0.0 && f64::from(r) <= range_max_m {
+        Some((f64::from(r), true))
+    } else if r == f32::INFINITY && range_max_m.is_finite() {
+        Some((range_max_m, false))
+    } else {
+        None
+    }
+}
+
 fn scan_beams<const RETRACT: bool>(
     grid: &mut ReflectionGrid,
     sensor_pose_in_map: Pose2,
@@ -54,11 +77,7 @@ fn scan_beams<const RETRACT: bool>(
     let range_max_m = f64::from(scan.range_max_m);
     let geometry = *grid.geometry();
     for (i, &r) in scan.ranges_m.iter().enumerate() {
-        let (range_m, is_return) = if r.is_finite() && r >= 0.0 && f64::from(r) <= range_max_m {
-            (f64::from(r), true)
-        } else if r == f32::INFINITY && range_max_m.is_finite() {
-            (range_max_m, false)
-        } else {
+        let Some((range_m, is_return)) = beam_of(r, range_max_m) else {
             stats.invalid_readings += 1;
             continue;
         };

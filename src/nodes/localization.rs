@@ -1,10 +1,10 @@
-//! [`LocalizationNode`]: owns the reflection grid (Holz et al. 2010, sec. 2.1) and publishes each tick's
+//! [`LocalizationNode`]: keeps the reflection grid (Holz et al. 2010, sec. 2.1) and publishes each tick's
 //! [`PoseEstimate`] and [`MapUpdate`], the pose passed through from the truth or registered by ICP SLAM
 //! ([`LocalizationMode`]); [`MapConfig`] sizes the map.
 
 use crate::geometry::{Pose2, WorldPoint};
 use crate::grid::{GridGeometry, ReflectionGrid};
-use crate::mapping::MapReplica;
+use crate::mapping::{MapReplica, invalid_readings};
 use crate::message::{MapUpdate, Odometry, PoseEstimate, RebasedInsertion, Scan, ScanInsertion, TruePose};
 use crate::slam::{Registration, Slam, SlamConfig, SlamStats};
 use serde::{Deserialize, Serialize};
@@ -113,13 +113,14 @@ pub struct LocalizationStats {
     pub slam: Option<SlamStats>,
 }
 
-/// Localization: owns the probabilistic reflection grid (Holz et al. 2010, sec. 2.1) and publishes
+/// Localization: keeps the probabilistic reflection grid (Holz et al. 2010, sec. 2.1) and publishes
 /// the pose at which it inserted each scan. With [`LocalizationMode::Truth`] the pose is the
 /// simulator's; with [`LocalizationMode::Slam`] it is the ICP registration of the scan against
 /// the point-cloud map, starting from the odometry prediction. A scan whose registration fails
 /// its quality test is not inserted, so one bad scan never corrupts the map.
 pub struct LocalizationNode {
-    grid: MapReplica,
+    /// `None` for a runtime that keeps the map elsewhere (see [`Self::without_grid`]).
+    grid: Option<MapReplica>,
     mode: LocalizationMode,
     /// Only with [`LocalizationMode::Slam`] (its point map's bucket index is 4 bytes per map cell).
     slam: Option<Slam>,
@@ -129,7 +130,19 @@ pub struct LocalizationNode {
 impl LocalizationNode {
     pub fn new(config: &LocalizationConfig, geometry: GridGeometry) -> Self {
         Self {
-            grid: MapReplica::new(ReflectionGrid::new(geometry), config.keeps_scan_history()),
+            grid: Some(MapReplica::new(ReflectionGrid::new(geometry), config.keeps_scan_history())),
+            ..Self::without_grid(config, geometry)
+        }
+    }
+
+    /// The node without a grid of its own: for a runtime in which another node's replica of the
+    /// same map updates is at hand. The in-process runtime reads the explorer's, which applies
+    /// every [`MapUpdate`] this node publishes, in order, with the same ray model, so it is this
+    /// grid cell for cell; keeping both integrated every scan twice (two fifths of a hospital
+    /// trial's time) and held two grids (7–8 MiB of peak memory on `ipa_office_g` with SLAM).
+    pub fn without_grid(config: &LocalizationConfig, geometry: GridGeometry) -> Self {
+        Self {
+            grid: None,
             mode: config.mode,
             slam: (config.mode == LocalizationMode::Slam)
                 .then(|| Slam::new(config.slam, config.beam_count, geometry)),
@@ -137,13 +150,14 @@ impl LocalizationNode {
         }
     }
 
-    pub fn grid(&self) -> &ReflectionGrid {
-        self.grid.grid()
+    /// The reflection grid (`None` for a node made [`Self::without_grid`]).
+    pub fn grid(&self) -> Option<&ReflectionGrid> {
+        self.grid.as_ref().map(MapReplica::grid)
     }
 
     /// The reflection grid, the node consumed (the SLAM state freed with it).
-    pub fn into_grid(self) -> ReflectionGrid {
-        self.grid.into_grid()
+    pub fn into_grid(self) -> Option<ReflectionGrid> {
+        self.grid.map(MapReplica::into_grid)
     }
 
     pub fn mode(&self) -> LocalizationMode {
@@ -183,9 +197,100 @@ impl LocalizationNode {
             .map(|(tick, sensor_pose_in_map)| RebasedInsertion { tick, sensor_pose_in_map })
             .collect();
         let map_update = MapUpdate { tick: scan.tick, rebase, insertions, cells: Vec::new() };
-        self.invalid_readings += self.grid.apply(&map_update, |_| {}).invalid_readings;
+        self.invalid_readings += match self.grid.as_mut() {
+            Some(grid) => grid.apply(&map_update, |_| {}).invalid_readings,
+            None => {
+                map_update.insertions.iter().map(|i| invalid_readings(i.sensor_pose_in_map, &i.scan)).sum()
+            }
+        };
         let registration_failures = self.slam.as_ref().map_or(0, Slam::registration_failures);
         let estimate = PoseEstimate { tick: scan.tick, pose_in_map, registration_failures };
         LocalizationOutput { estimate, map_update }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{TrialConfig, TrialFile};
+    use crate::nodes::SensorNode;
+    use crate::world::{FreeRule, World};
+
+    /// A 6 × 4 m room of 0.1 m pixels, walled on its border, with a 0.4 m pillar.
+    fn room() -> Arc<World> {
+        let (w, h) = (60, 40);
+        let mut pgm = format!("P2\n{w} {h}\n255\n");
+        for y in 0..h {
+            for x in 0..w {
+                let wall = x == 0
+                    || y == 0
+                    || x == w - 1
+                    || y == h - 1
+                    || ((30..34).contains(&x) && (8..12).contains(&y));
+                pgm.push_str(if wall { "0 " } else { "254 " });
+            }
+            pgm.push('\n');
+        }
+        let yaml = "image: room.pgm\nresolution: 0.1\norigin: [0.0, 0.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n";
+        Arc::new(World::from_bytes("room", yaml, pgm.as_bytes(), FreeRule::MapServer).unwrap())
+    }
+
+    /// A node without a grid publishes what a node with one publishes and counts the same
+    /// invalid readings (NaN, negative, `-inf`, beyond the maximum; a whole scan at a non-finite
+    /// pose), and a replica that applies its updates is the gridded node's grid cell for cell:
+    /// what the in-process runtime, which reads the explorer's replica, relies on. With the true
+    /// pose and with SLAM (odometry exact, the robot driving along the room and turning).
+    #[test]
+    fn a_node_without_a_grid_publishes_what_a_node_with_one_publishes() {
+        let world = room();
+        for mode in [LocalizationMode::Truth, LocalizationMode::Slam] {
+            let mut config = TrialConfig::resolve(&TrialFile::from_toml("").unwrap()).unwrap();
+            config.localization.mode = mode;
+            let geometry = config.map_geometry(&world);
+            let mut sensor = SensorNode::new(config.laser, world.clone(), 3);
+            let mut with = LocalizationNode::new(&config.localization, geometry);
+            let mut without = LocalizationNode::without_grid(&config.localization, geometry);
+            let mut replica =
+                MapReplica::new(ReflectionGrid::new(geometry), config.localization.keeps_scan_history());
+            let mut invalid_put_in = 0u64;
+            for tick in 0..120u64 {
+                let t = tick as f64;
+                let pose = Pose2::new(1.0 + 0.02 * t, 1.5 + 0.004 * t, (0.01 * t).sin());
+                let truth = TruePose { tick, true_pose_in_world: pose };
+                let odometry = Odometry { tick, pose_in_odom: pose };
+                let mut scan = sensor.step(&truth);
+                if tick % 7 == 3 {
+                    let n = scan.ranges_m.len();
+                    for (k, bad) in
+                        [f32::NAN, -0.5, f32::NEG_INFINITY, scan.range_max_m + 1.0].into_iter().enumerate()
+                    {
+                        scan.ranges_m[(tick as usize * 13 + k * 41) % n] = bad;
+                    }
+                    invalid_put_in += 4;
+                }
+                let truth = if tick == 50 && mode == LocalizationMode::Truth {
+                    invalid_put_in += scan.ranges_m.len() as u64 - 4 * u64::from(tick % 7 == 3);
+                    TruePose { tick, true_pose_in_world: Pose2::new(f64::NAN, 0.0, 0.0) }
+                } else {
+                    truth
+                };
+                let (a, b) = (with.step(&scan, &odometry, &truth), without.step(&scan, &odometry, &truth));
+                // Compared as text: a NaN reading is not equal to itself.
+                assert_eq!(format!("{a:?}"), format!("{b:?}"), "{mode:?} tick {tick}");
+                replica.apply(&b.map_update, |_| {});
+            }
+            assert!(without.grid().is_none());
+            let grid = with.grid().expect("the node keeps its grid");
+            assert!(grid.observed_cells() > 500, "{mode:?}: {} cells observed", grid.observed_cells());
+            assert!(replica.grid().counts() == grid.counts(), "{mode:?}: the replica differs");
+            assert_eq!(replica.grid().observed_bounds(), grid.observed_bounds(), "{mode:?}");
+            let (sa, sb) = (with.stats(), without.stats());
+            assert_eq!(sa.invalid_readings, sb.invalid_readings, "{mode:?}");
+            if mode == LocalizationMode::Truth {
+                assert_eq!(sb.invalid_readings, invalid_put_in);
+            } else {
+                assert!(sb.slam.is_some_and(|s| s.registrations > 100), "{mode:?}");
+            }
+        }
     }
 }

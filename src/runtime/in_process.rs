@@ -9,7 +9,9 @@ use crate::evaluation::CoverageReference;
 use crate::geometry::Pose2;
 use crate::grid::ReflectionGrid;
 use crate::message::{Odometry, Scan, TrialState, TrialStatus, TruePose, VelocityCommand};
-use crate::nodes::{DriveNode, ExplorerNode, ExplorerOutput, LocalizationOutput, SensorNode};
+use crate::nodes::{
+    DriveNode, ExplorerNode, ExplorerOutput, LocalizationNode, LocalizationOutput, SensorNode,
+};
 use crate::slam::DurationSummary;
 use crate::strategy::Strategy;
 use crate::trial_keys::NodeId;
@@ -183,7 +185,8 @@ fn run_with_explorer(
     let seed = config.seed;
     let mut sensor = SensorNode::new(config.laser, world.clone(), seed);
     let mut drive = DriveNode::new(config.drive, config.dt_s, world, setup.start, seed);
-    let mut localization = config.localization_node(map_geometry);
+    // The explorer's replica is the trial's map (see `LocalizationNode::without_grid`).
+    let mut localization = LocalizationNode::without_grid(&config.localization, map_geometry);
 
     let (mut sensor_watch, mut slam_watch, mut explorer_watch, mut drive_watch) =
         (Stopwatch::default(), Stopwatch::default(), Stopwatch::default(), Stopwatch::default());
@@ -196,13 +199,8 @@ fn run_with_explorer(
         if out.decision.is_some() {
             explorer_watch.last_was_plan();
         }
-        let status = record.record_tick(
-            &true_pose,
-            &loc.estimate,
-            out.goal.as_ref(),
-            &out.status,
-            localization.grid(),
-        );
+        let status =
+            record.record_tick(&true_pose, &loc.estimate, out.goal.as_ref(), &out.status, explorer.grid());
         record.digest().add_tick(
             &loc.estimate,
             &loc.map_update,
@@ -224,7 +222,7 @@ fn run_with_explorer(
             explorer: &out,
             command: moved.as_ref().ok().map(|m| &m.command),
             status: &status,
-            grid: localization.grid(),
+            grid: explorer.grid(),
         });
         match moved {
             Err(t) => break t,
@@ -252,9 +250,9 @@ fn run_with_explorer(
         localization: localization.stats(),
         timing_ms,
     };
-    // Moved, not copied, and the explorer's replica and per-cell state freed first: on a
-    // 4.7-million-cell map each grid is 39 MB, and the evaluation below needs only this one.
-    drop(explorer);
-    let final_map = localization.into_grid();
+    // Moved, not copied, and the explorer's and localization's other state freed first: on a
+    // 4.7-million-cell map the grid is about 10 MB, and the evaluation below needs only it.
+    drop(localization);
+    let final_map = explorer.into_grid();
     record.finish(termination, final_map, counters, wall.elapsed().as_secs_f64())
 }

@@ -206,7 +206,7 @@ impl ChainNode for SlamChain {
     }
 
     fn snapshot(&self) -> Option<MapSnapshot> {
-        Some(MapSnapshot::of(self.localization.grid(), self.last_tick, self.updates_applied))
+        self.localization.grid().map(|g| MapSnapshot::of(g, self.last_tick, self.updates_applied))
     }
 }
 

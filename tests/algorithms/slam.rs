@@ -169,7 +169,7 @@ fn cave_after_first_scan() -> (SensorNode, LocalizationNode, Pose2, Scan) {
 fn bad_scans_are_skipped_and_counted_and_never_reach_the_map() {
     let (mut sensor, mut node, start, good) = cave_after_first_scan();
     let truth = |tick| TruePose { tick, true_pose_in_world: start };
-    let map_before = node.grid().clone();
+    let map_before = node.grid().expect("the node keeps its grid").clone();
 
     let with = |tick: u64, ranges_m: Vec<f32>| Scan { tick, ranges_m, ..good.clone() };
     // Fewer beams than configured, an empty scan, a scan of nothing but invalid readings: skipped.
@@ -186,7 +186,7 @@ fn bad_scans_are_skipped_and_counted_and_never_reach_the_map() {
     let out = node.step(&garbage, &odom(4, start), &truth(4));
     assert!(out.map_update.insertions.is_empty(), "a failed registration reached the map");
     assert_eq!(out.estimate.registration_failures, 1);
-    assert!(node.grid().counts() == map_before.counts(), "the map changed");
+    assert!(node.grid().expect("the node keeps its grid").counts() == map_before.counts(), "the map changed");
 
     // A scan with some bad readings: those are skipped and counted, the rest registers.
     let mut ranges = sensor.step(&truth(5)).ranges_m;
@@ -211,7 +211,7 @@ fn bad_scans_are_skipped_and_counted_and_never_reach_the_map() {
 fn nan_scan_fields_and_nan_odometry_never_reach_the_map_or_the_estimate() {
     let (mut sensor, mut node, start, good) = cave_after_first_scan();
     let truth = |tick| TruePose { tick, true_pose_in_world: start };
-    let map_before = node.grid().clone();
+    let map_before = node.grid().expect("the node keeps its grid").clone();
     let bad_scans = [
         Scan { tick: 1, angle_min_rad: f64::NAN, ..good.clone() },
         Scan { tick: 2, angle_increment_rad: f64::NAN, ..good.clone() },
@@ -227,7 +227,7 @@ fn nan_scan_fields_and_nan_odometry_never_reach_the_map_or_the_estimate() {
     let out = node.step(&Scan { tick: 5, ..good.clone() }, &odom(5, nan_odometry), &truth(5));
     assert!(out.map_update.insertions.is_empty(), "a scan at a NaN odometry pose reached the map");
     assert_eq!(out.estimate.pose_in_map, start, "NaN odometry moved the estimate");
-    assert!(node.grid().counts() == map_before.counts(), "the map changed");
+    assert!(node.grid().expect("the node keeps its grid").counts() == map_before.counts(), "the map changed");
     let slam = node.stats().slam.expect("slam stats");
     assert_eq!(slam.skipped_scans, 5, "{slam:?}");
     assert_eq!(slam.registration_failures, 0);

@@ -164,7 +164,7 @@ pub(super) fn drive_path_with_laser(
         }
     }
     out.stats = node.stats().slam.expect("slam stats");
-    out.node_grid = node.grid().clone();
+    out.node_grid = node.grid().expect("the node keeps its grid").clone();
     out.replica_grid = replica.into_grid();
     out
 }
@@ -484,7 +484,7 @@ fn a_trial_against_an_invisible_wall_ends_stuck() {
             &loc.estimate,
             out.goal.as_ref(),
             &out.status,
-            localization.grid(),
+            localization.grid().expect("the node keeps its grid"),
         );
         if let TrialState::Finished(t) = status.state {
             termination = Some(t);
@@ -502,7 +502,9 @@ fn a_trial_against_an_invisible_wall_ends_stuck() {
         localization: localization.stats(),
         timing_ms: Default::default(),
     };
-    let s = record.finish(termination, localization.grid().clone(), counters, 0.0).summary;
+    let s = record
+        .finish(termination, localization.grid().expect("the node keeps its grid").clone(), counters, 0.0)
+        .summary;
     println!(
         "invisible wall: {:?} at tick {} ({}), true x {:.2} m",
         s.termination, s.ticks, s.termination_detail, true_pose.true_pose_in_world.x_m

@@ -218,6 +218,14 @@ impl ExplorerNode {
         self.replica.grid()
     }
 
+    /// The replica's grid, the explorer consumed (its per-cell planning state and the grid's
+    /// class journal, which only planning reads, freed with it).
+    pub fn into_grid(self) -> ReflectionGrid {
+        let mut grid = self.replica.into_grid();
+        grid.disable_class_journal();
+        grid
+    }
+
     /// How many times the explorer computed traversability, reachability and frontiers.
     pub fn plans(&self) -> u64 {
         self.plans
