@@ -11,10 +11,14 @@
 //!
 //! The reference is established from the first scans (the map frame is the first pose, so their
 //! walls are known at their true directions) once enough straight wall has been seen and its
-//! directions agree modulo 90°; it is never moved afterwards. A start whose walls lie at many
-//! angles never establishes one (the Freiburg101 maps, `ipa_lab_ipa`; Stage's cave, drawn in
-//! pixels, does), and a building rectilinear only in part gets the prior only where walls lie
-//! near the reference: a wall at another angle is left out. The prior enters the ICP solve as a term on the heading (see
+//! directions agree modulo 90°; it is never moved afterwards. A start whose walls never agree so
+//! (furniture at odd angles beside rectilinear walls, wings that meet at other angles) may still
+//! hold a few tight, well separated directions modulo 180° (an "Atlanta world"): when the
+//! rectilinear test gives up, those become the reference ([`SEVERAL_MIN_DIRECTION_WALL_M`] and
+//! the constants after it), and a later wall is compared with the nearest of them. Walls spread
+//! over a few degrees (the Freiburg101 maps) establish nothing, and a building rectilinear only
+//! in part gets the prior only where walls lie near the reference: a wall at another angle is
+//! left out. The prior enters the ICP solve as a term on the heading (see
 //! [`super::register_with_prior`]).
 
 use crate::geometry::{WorldPoint, normalize_angle_rad};
@@ -45,6 +49,25 @@ pub const REFERENCE_MIN_CONCENTRATION: f64 = 0.97;
 /// travel): the start is not rectilinear, and later scans' poses have drifted too far to found a
 /// reference on.
 pub const REFERENCE_GIVE_UP_WALL_M: f64 = 600.0;
+/// A start whose walls never agree modulo 90° may still hold a few dominant directions (a
+/// building whose wings meet at other angles, furniture at odd angles beside rectilinear walls:
+/// an "Atlanta world", Schindler and Dellaert, CVPR 2004). When the rectilinear reference gives
+/// up, the evidence gathered so far is searched for directions (modulo 180°) along which at least
+/// this much wall lies within [`REFERENCE_TRIM_DEG`] ...
+pub const SEVERAL_MIN_DIRECTION_WALL_M: f64 = 30.0;
+/// ... at most this many of them, strongest first ...
+pub const SEVERAL_MAX_DIRECTIONS: usize = 8;
+/// ... each a tight bundle: of the wall within [`SEVERAL_ISOLATION_DEG`] of it, at least this
+/// fraction lies within the trim, and no other direction lies that near. Walls spread over a few
+/// degrees (a wall bent slightly, wings a degree or two apart, or drift smeared over the
+/// evidence) are no reference: the prior would snap such a wall onto the wrong direction
+/// (`ipa_Freiburg101_scan`, whose walls spread over −4°…0°, went 0.9° off with directions
+/// 2° apart) ...
+pub const SEVERAL_MIN_TIGHTNESS: f64 = 0.8;
+pub const SEVERAL_ISOLATION_DEG: f64 = 5.0;
+/// ... and they must hold at least this fraction of the wall seen, or the start is clutter
+/// without dominant directions and no reference is established.
+pub const SEVERAL_MIN_COVERED_FRACTION: f64 = 0.5;
 /// The reference is the mean of the segments within this of the segments' circular mean
 /// (modulo 90°), weighted by their information: a wall a few degrees off (furniture, a fit
 /// spoilt by a corner) does not bend it.
@@ -158,6 +181,82 @@ fn wrap_quarter(a: f64) -> f64 {
     r
 }
 
+/// `a` modulo 180°, in (−90°, 90°].
+fn wrap_half(a: f64) -> f64 {
+    let h = std::f64::consts::PI;
+    let mut r = (a + 0.5 * h).rem_euclid(h) - 0.5 * h;
+    if r <= -0.5 * h {
+        r += h;
+    }
+    r
+}
+
+/// The dominant directions (modulo 180°, strongest first) of `evidence` (direction, length,
+/// spread), `wall_m` long in all; empty if they hold less than
+/// [`SEVERAL_MIN_COVERED_FRACTION`] of it. Each is the densest window of
+/// ±[`REFERENCE_TRIM_DEG`] (by wall length; ties to the earlier segment) among the segments not
+/// yet taken, refined like the rectilinear reference: the length-weighted circular mean of the
+/// window, then the spread-weighted mean of the segments within the trim of it, which are then
+/// taken.
+fn several_directions(evidence: &[(f64, f64, f64)], wall_m: f64) -> Vec<f64> {
+    let trim = REFERENCE_TRIM_DEG.to_radians();
+    let half: Vec<(f64, f64, f64)> = evidence.iter().map(|&(a, l, s)| (wrap_half(a), l, s)).collect();
+    let mut taken = vec![false; half.len()];
+    let (mut directions, mut covered_m) = (Vec::new(), 0.0);
+    while directions.len() < SEVERAL_MAX_DIRECTIONS {
+        let window = |centre: f64| {
+            half.iter().zip(&taken).filter(move |&(&(a, _, _), &t)| !t && wrap_half(a - centre).abs() <= trim)
+        };
+        let mut best: Option<(f64, f64)> = None;
+        for (&(a, _, _), _) in half.iter().zip(&taken).filter(|&(_, &t)| !t) {
+            let length: f64 = window(a).map(|(&(_, l, _), _)| l).sum();
+            if best.is_none_or(|(_, b)| length > b) {
+                best = Some((a, length));
+            }
+        }
+        let Some((centre, length)) = best.filter(|&(_, l)| l >= SEVERAL_MIN_DIRECTION_WALL_M) else { break };
+        let isolation = SEVERAL_ISOLATION_DEG.to_radians();
+        let near_m: f64 = half
+            .iter()
+            .filter(|&&(a, _, _)| wrap_half(a - centre).abs() <= isolation)
+            .map(|&(_, l, _)| l)
+            .sum();
+        let crowded = directions.iter().any(|&d: &f64| wrap_half(d - centre).abs() <= isolation);
+        if crowded || length < SEVERAL_MIN_TIGHTNESS * near_m {
+            // Not a direction: set its window aside and look for the next one.
+            for (i, &(a, _, _)) in half.iter().enumerate() {
+                if wrap_half(a - centre).abs() <= trim {
+                    taken[i] = true;
+                }
+            }
+            continue;
+        }
+        let (c, s) = window(centre).fold((0.0, 0.0), |(c, s), (&(a, l, _), _)| {
+            let d = wrap_half(a - centre);
+            (c + l * (2.0 * d).cos(), s + l * (2.0 * d).sin())
+        });
+        let mean = wrap_half(centre + s.atan2(c) / 2.0);
+        let (mut w, mut wd) = (0.0, 0.0);
+        for (i, &(a, l, spread)) in half.iter().enumerate() {
+            let d = wrap_half(a - mean);
+            if !taken[i] && d.abs() <= trim {
+                w += spread;
+                wd += spread * d;
+                taken[i] = true;
+                covered_m += l;
+            }
+        }
+        if w <= 0.0 || length <= 0.0 {
+            break;
+        }
+        directions.push(wrap_half(mean + wd / w));
+    }
+    if covered_m < SEVERAL_MIN_COVERED_FRACTION * wall_m {
+        directions.clear();
+    }
+    directions
+}
+
 /// A prior on the heading: the heading that puts the scan's near-reference walls on the
 /// reference, and its information (per unit residual weight, m²; multiply by `1 / σ²`).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -169,7 +268,8 @@ pub struct HeadingPrior {
 /// What the reference did over a trial.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct HeadingReferenceStats {
-    /// The established reference (map frame, modulo 90°, degrees), if one was.
+    /// The established reference (map frame, degrees), if one was: modulo 90°, or the strongest
+    /// of several directions modulo 180°.
     pub reference_deg: Option<f64>,
     /// Registrations whose heading the walls near the reference took part in.
     pub registrations_with_prior: u64,
@@ -179,7 +279,11 @@ pub struct HeadingReferenceStats {
 #[derive(Debug, Clone, Default)]
 pub struct HeadingReference {
     reference_rad: Option<f64>,
-    /// Until established: every segment seen, as (direction in the map frame, length, spread).
+    /// Established from several directions (modulo 180°) instead of one modulo 90°: all of them,
+    /// strongest first (`reference_rad` is the first).
+    several_rad: Vec<f64>,
+    /// Until established: every segment seen, as (direction in the map frame, not wrapped;
+    /// length; spread).
     evidence: Vec<(f64, f64, f64)>,
     wall_m: f64,
     /// The first scans' walls never agreed: no reference for this trial.
@@ -208,28 +312,30 @@ impl HeadingReference {
             return;
         }
         if self.wall_m > REFERENCE_GIVE_UP_WALL_M {
-            self.given_up = true;
+            self.several_rad = several_directions(&self.evidence, self.wall_m);
+            self.reference_rad = self.several_rad.first().copied();
+            self.given_up = self.reference_rad.is_none();
             self.evidence = Vec::new();
             return;
         }
         for s in segments {
-            self.evidence.push((wrap_quarter(s.direction_rad + heading_rad), s.length_m, s.spread_m2));
+            self.evidence.push((s.direction_rad + heading_rad, s.length_m, s.spread_m2));
             self.wall_m += s.length_m;
         }
         if self.wall_m < REFERENCE_MIN_WALL_M {
             return;
         }
-        let (c, s) = self
-            .evidence
-            .iter()
-            .fold((0.0, 0.0), |(c, s), &(a, l, _)| (c + l * (4.0 * a).cos(), s + l * (4.0 * a).sin()));
+        let (c, s) = self.evidence.iter().fold((0.0, 0.0), |(c, s), &(a, l, _)| {
+            let a = wrap_quarter(a);
+            (c + l * (4.0 * a).cos(), s + l * (4.0 * a).sin())
+        });
         if c.hypot(s) / self.wall_m < REFERENCE_MIN_CONCENTRATION {
             return;
         }
         let mean = s.atan2(c) / 4.0;
         let (mut w, mut wd) = (0.0, 0.0);
         for &(a, _, spread) in &self.evidence {
-            let d = wrap_quarter(a - mean);
+            let d = wrap_quarter(wrap_quarter(a) - mean);
             if d.abs() <= REFERENCE_TRIM_DEG.to_radians() {
                 w += spread;
                 wd += spread * d;
@@ -248,7 +354,16 @@ impl HeadingReference {
         let tolerance = REFERENCE_TOLERANCE_DEG.to_radians();
         let (mut w, mut wd) = (0.0, 0.0);
         for s in segments {
-            let d = wrap_quarter(s.direction_rad + heading_rad - reference);
+            let d = if self.several_rad.is_empty() {
+                wrap_quarter(s.direction_rad + heading_rad - reference)
+            } else {
+                // The nearest of the directions (ties: the stronger).
+                let a = s.direction_rad + heading_rad;
+                self.several_rad
+                    .iter()
+                    .map(|&r| wrap_half(a - r))
+                    .fold(f64::INFINITY, |best, d| if d.abs() < best.abs() { d } else { best })
+            };
             if d.abs() <= tolerance {
                 w += s.spread_m2;
                 wd += s.spread_m2 * d;
@@ -303,14 +418,88 @@ mod tests {
         assert!(r.prior(&s, 1.0f64.to_radians()).is_none());
     }
 
+    /// Walls at many angles (every 37°): neither a rectilinear reference nor, once the evidence
+    /// passes the give-up length, several directions (none holds 30 m of the wall seen).
     #[test]
     fn walls_at_many_angles_establish_nothing() {
         let mut r = HeadingReference::new();
-        for k in 0..20 {
+        for k in 0..400 {
             let a = (k as f64 * 37.0).to_radians();
-            let pts = wall((0.0, 0.0), (2.0 * a.cos(), 2.0 * a.sin()), 30);
+            let pts = wall((0.0, 0.0), (3.0 * a.cos(), 3.0 * a.sin()), 40);
             r.observe(&scan_segments(&pts, 0.01), 0.0);
+            if k == 20 {
+                assert!(r.reference_rad().is_none() && r.is_active(), "still gathering");
+            }
         }
         assert!(r.reference_rad().is_none());
+        assert!(!r.is_active());
+    }
+
+    /// Walls along four directions that no single one modulo 90° explains (−9°, −1°, 81°, 89°:
+    /// two wings 8° apart), 5 m each, and in every third scan 1.5 m of wall at 40°: the
+    /// rectilinear test never passes, and when it gives up the four directions are the
+    /// reference (the odd wall holds too little). A scan of them turned 0.5° gets its heading
+    /// back; the wall at none of them says nothing.
+    #[test]
+    fn walls_along_several_directions_become_a_reference_of_them() {
+        let at = |deg: f64, from: (f64, f64)| {
+            let a = deg.to_radians();
+            wall(from, (from.0 + 5.0 * a.cos(), from.1 + 5.0 * a.sin()), 60)
+        };
+        let mut pts = at(-9.0, (1.0, -6.0));
+        pts.extend(at(-1.0, (1.0, -3.0)));
+        pts.extend(at(81.0, (8.0, 0.0)));
+        pts.extend(at(89.0, (11.0, 0.0)));
+        let (c, s) = (40f64.to_radians().cos(), 40f64.to_radians().sin());
+        let odd = wall((2.0, 4.0), (2.0 + 1.5 * c, 4.0 + 1.5 * s), 20);
+        let s = scan_segments(&pts, 0.01);
+        let with_odd = scan_segments(&[pts.clone(), odd.clone()].concat(), 0.01);
+        assert_eq!((s.len(), with_odd.len()), (4, 5), "{with_odd:?}");
+        let mut r = HeadingReference::new();
+        for k in 0..200 {
+            r.observe(if k % 3 == 0 { &with_odd } else { &s }, 0.0);
+        }
+        let mut found: Vec<f64> = r.several_rad.iter().map(|a| a.to_degrees()).collect();
+        found.sort_by(f64::total_cmp);
+        assert_eq!(found.len(), 4, "{found:?}");
+        for (got, want) in found.iter().zip([-9.0, -1.0, 81.0, 89.0]) {
+            assert!((got - want).abs() < 1e-6, "{found:?}");
+        }
+        assert!(r.is_active());
+        let p = r.prior(&s, 0.5f64.to_radians()).unwrap();
+        assert!(p.heading_rad.abs() < 1e-9, "{p:?}");
+        assert!(r.prior(&scan_segments(&odd, 0.01), 0.5f64.to_radians()).is_none());
+    }
+
+    /// Walls spread over a few degrees (−3.5°, −2.5°, −1.5°, −0.5°, 5 m each, as the
+    /// Freiburg101 maps' walls spread) and one at 20° (so that they do not agree modulo 90°):
+    /// no ±1° window of the four holds 80 % of the wall within ±5° of it, so they give no
+    /// direction, where taking the densest windows would have given directions 2° apart for
+    /// walls to snap onto wrongly; the 20° wall alone holds a fifth of the wall, too little.
+    #[test]
+    fn walls_spread_over_a_few_degrees_establish_nothing() {
+        let mut pts = Vec::new();
+        for (k, deg) in [-3.5f64, -2.5, -1.5, -0.5, 20.0].into_iter().enumerate() {
+            let (c, s) = (deg.to_radians().cos(), deg.to_radians().sin());
+            let y = -6.0 + 3.0 * k as f64;
+            pts.extend(wall((1.0, y), (1.0 + 5.0 * c, y + 5.0 * s), 60));
+        }
+        let s = scan_segments(&pts, 0.01);
+        assert_eq!(s.len(), 5, "{s:?}");
+        let wall_m: f64 = s.iter().map(|s| s.length_m).sum();
+        let mut r = HeadingReference::new();
+        for _ in 0..200 {
+            r.observe(&s, 0.0);
+        }
+        assert!(r.reference_rad().is_none());
+        assert!(!r.is_active());
+        // The evidence as it stood at the give-up: the 20° wall is the only direction, and a
+        // fifth of the wall.
+        let scans = (REFERENCE_GIVE_UP_WALL_M / wall_m).floor() as usize + 1;
+        let evidence: Vec<_> =
+            (0..scans).flat_map(|_| s.iter().map(|s| (s.direction_rad, s.length_m, s.spread_m2))).collect();
+        let total = scans as f64 * wall_m;
+        assert!(several_directions(&evidence, total).is_empty());
+        assert_eq!(several_directions(&evidence, total * 0.3).len(), 1, "the 20° wall is tight and alone");
     }
 }
