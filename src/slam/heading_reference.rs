@@ -171,24 +171,23 @@ pub fn scan_segments(points_in_robot: &[WorldPoint], range_noise_sigma_m: f64) -
     out
 }
 
-/// `a` modulo 90°, in (−45°, 45°].
-fn wrap_quarter(a: f64) -> f64 {
-    let q = FRAC_PI_2;
-    let mut r = (a + 0.5 * q).rem_euclid(q) - 0.5 * q;
-    if r <= -0.5 * q {
-        r += q;
+/// `a` modulo `period`, in (−period / 2, period / 2].
+fn wrap_modulo(a: f64, period: f64) -> f64 {
+    let mut r = (a + 0.5 * period).rem_euclid(period) - 0.5 * period;
+    if r <= -0.5 * period {
+        r += period;
     }
     r
 }
 
+/// `a` modulo 90°, in (−45°, 45°].
+fn wrap_quarter(a: f64) -> f64 {
+    wrap_modulo(a, FRAC_PI_2)
+}
+
 /// `a` modulo 180°, in (−90°, 90°].
 fn wrap_half(a: f64) -> f64 {
-    let h = std::f64::consts::PI;
-    let mut r = (a + 0.5 * h).rem_euclid(h) - 0.5 * h;
-    if r <= -0.5 * h {
-        r += h;
-    }
-    r
+    wrap_modulo(a, std::f64::consts::PI)
 }
 
 /// The dominant directions (modulo 180°, strongest first) of `evidence` (direction, length,
@@ -246,7 +245,7 @@ fn several_directions(evidence: &[(f64, f64, f64)], wall_m: f64) -> Vec<f64> {
                 covered_m += l;
             }
         }
-        if w <= 0.0 || length <= 0.0 {
+        if w <= 0.0 {
             break;
         }
         directions.push(wrap_half(mean + wd / w));
