@@ -16,13 +16,30 @@
 //! For the closed ones it drops them and checks locally that the set is still one piece: the
 //! closed cells form blobs (4-connected among themselves), and if the found cells around each
 //! blob are connected to each other within a window of [`WINDOW_MARGIN_CELLS`] around the blob,
-//! any path that crossed a blob can go around it, so every remaining cell is still reached. If
-//! a check fails (the set may have split), it fills again from the start.
+//! any path that crossed a blob can go around it, so every remaining cell is still reached.
+//!
+//! Where a check fails the set may have split, and what is cut off is nearly always small (the
+//! tip of a strip of free cells along a frontier, a room behind a door that closed). Searches
+//! over the found cells start at once from the start cell and from every found cell around the
+//! failed blobs, one cell each in turn, and two that meet become one. Every piece the closed
+//! cells can have cut off holds a cell around a failed blob (a path from the start that crosses
+//! only bypassed blobs can be rerouted around them), so when all searches but one have run out,
+//! those are exactly the cut-off pieces (dropped), unless the start's is among them; then, or
+//! once the searches have visited [`SPLIT_SEARCH_MAX_FRACTION`] of the set (at least
+//! [`SPLIT_SEARCH_MIN_CELLS`]), it fills again
+//! from the start. The cost is that of the smaller side, not of the whole set.
 
 use super::CellSet;
+use rustc_hash::FxHashMap;
 
 /// How far beyond a closed blob's bounding box the local connectivity check may go.
 pub const WINDOW_MARGIN_CELLS: usize = 4;
+
+/// The searches that tell a split from a detour stop, and the set is filled again, once they
+/// have visited this fraction of the found cells: a hashed visit costs several times a fill's.
+pub const SPLIT_SEARCH_MAX_FRACTION: f64 = 0.125;
+/// ... or this many cells, if more (a small set is cheap to search either way).
+pub const SPLIT_SEARCH_MIN_CELLS: usize = 4096;
 
 /// The start cell and every passable cell 4-connected to it (through passable cells), over a
 /// `width × height` grid (flat index `y · width + x`).
@@ -30,6 +47,8 @@ pub const WINDOW_MARGIN_CELLS: usize = 4;
 pub struct ConnectedCells {
     /// One bit per cell of the last grid: found.
     found: Vec<u64>,
+    /// How many bits of `found` are set.
+    found_count: usize,
     width: usize,
     height: usize,
     /// Whether the start cell of the last fill was passable: then the found cells are one
@@ -49,6 +68,8 @@ pub enum ConnectedUpdate {
     Filled,
     /// Grown and trimmed where passability changed.
     Followed,
+    /// Grown and trimmed where passability changed, dropping the pieces the closed cells cut off.
+    Split,
 }
 
 impl ConnectedCells {
@@ -68,6 +89,7 @@ impl ConnectedCells {
         self.height = height;
         self.pure_component = passable.includes(start);
         set(&mut self.found, start as u32);
+        self.found_count = 1;
         self.queue.clear();
         self.queue.push(start as u32);
         self.grow(passable);
@@ -91,7 +113,8 @@ impl ConnectedCells {
             && passable.cell_count() == n
             && start < n
             && passable.includes(start);
-        if !follows || !self.trim(passable, changed) || !self.contains(start) {
+        let trimmed = if follows { self.trim(passable, changed, start as u32) } else { Trim::Failed };
+        if trimmed == Trim::Failed || !self.contains(start) {
             self.compute(width, height, passable, start);
             return ConnectedUpdate::Filled;
         }
@@ -103,11 +126,12 @@ impl ConnectedCells {
             }
             if neighbours_4(c, w, h).any(|n| bit(&self.found, n)) {
                 set(&mut self.found, c);
+                self.found_count += 1;
                 self.queue.push(c);
             }
         }
         self.grow(passable);
-        ConnectedUpdate::Followed
+        if trimmed == Trim::Split { ConnectedUpdate::Split } else { ConnectedUpdate::Followed }
     }
 
     /// Whether the last [`Self::compute`] or [`Self::update`] found `flat`.
@@ -123,10 +147,11 @@ impl ConnectedCells {
     /// Takes every passable cell 4-connected to the queued cells that is not found yet.
     fn grow<P: CellSet + ?Sized>(&mut self, passable: &P) {
         let (w, h) = (self.width as u32, self.height as u32);
-        let Self { found, queue, .. } = self;
+        let Self { found, found_count, queue, .. } = self;
         let mut take = |flat: u32, queue: &mut Vec<u32>| {
             if !bit(found, flat) && passable.includes(flat as usize) {
                 set(found, flat);
+                *found_count += 1;
                 queue.push(flat);
             }
         };
@@ -148,34 +173,124 @@ impl ConnectedCells {
     }
 
     /// Drops the found cells that closed and checks, blob by blob, that the rest is still one
-    /// piece (module docs); `false` if a check fails.
-    fn trim<P: CellSet + ?Sized>(&mut self, passable: &P, changed: &[u32]) -> bool {
+    /// piece, or drops the pieces that are not (module docs).
+    fn trim<P: CellSet + ?Sized>(&mut self, passable: &P, changed: &[u32], start: u32) -> Trim {
         let closed: Vec<u32> = changed
             .iter()
             .copied()
             .filter(|&c| bit(&self.found, c) && !passable.includes(c as usize))
             .collect();
         if closed.is_empty() {
-            return true;
+            return Trim::Whole;
         }
         for &c in &closed {
             clear(&mut self.found, c);
+        }
+        self.found_count -= closed.len();
+        if !bit(&self.found, start) {
+            return Trim::Failed;
         }
         // `marks` holds the closed cells not yet put in a blob.
         for &c in &closed {
             set(&mut self.marks, c);
         }
-        let mut ok = true;
+        // The found cells around the blobs whose check failed.
+        let mut sides = Vec::new();
         for &seed in &closed {
             if !bit(&self.marks, seed) {
                 continue;
             }
             let blob = self.take_blob(seed);
-            if ok && !self.blob_is_bypassed(passable, &blob) {
-                ok = false;
+            self.check_bypass(passable, &blob, &mut sides);
+        }
+        if sides.is_empty() {
+            return Trim::Whole;
+        }
+        if self.drop_cut_off(start, &sides) { Trim::Split } else { Trim::Failed }
+    }
+
+    /// Searches from `start` and from each of `sides` in turn until at most one search is still
+    /// going, and clears the cells of the searches that ran out: the pieces cut off from the start
+    /// (module docs). `false` if the start's own search ran out or the searches grew too large,
+    /// and nothing is cleared then.
+    fn drop_cut_off(&mut self, start: u32, sides: &[u32]) -> bool {
+        let (w, h) = (self.width as u32, self.height as u32);
+        let budget =
+            ((self.found_count as f64 * SPLIT_SEARCH_MAX_FRACTION) as usize).max(SPLIT_SEARCH_MIN_CELLS);
+        // Search `i` labels the cells it visits with `i`; `group[i]` is the search it merged into
+        // (a union-find over the searches), `open` the cells it has still to expand.
+        let mut label: FxHashMap<u32, u32> = FxHashMap::default();
+        let mut group: Vec<u32> = Vec::new();
+        let mut open: Vec<Vec<u32>> = Vec::new();
+        for &seed in std::iter::once(&start).chain(sides) {
+            if label.contains_key(&seed) {
+                continue;
+            }
+            label.insert(seed, group.len() as u32);
+            group.push(group.len() as u32);
+            open.push(vec![seed]);
+        }
+        fn root(group: &mut [u32], mut i: u32) -> u32 {
+            while group[i as usize] != i {
+                let up = group[group[i as usize] as usize];
+                group[i as usize] = up;
+                i = up;
+            }
+            i
+        }
+        // The searches still going, as roots of `group`; the ones that ran out.
+        let mut going: Vec<u32> = (0..group.len() as u32).collect();
+        let mut ran_out: Vec<u32> = Vec::new();
+        while going.len() > 1 {
+            if label.len() > budget {
+                return false;
+            }
+            let mut i = 0;
+            while i < going.len() {
+                let me = going[i];
+                let Some(cell) = open[me as usize].pop() else {
+                    ran_out.push(me);
+                    going.remove(i);
+                    continue;
+                };
+                for n in neighbours_4(cell, w, h) {
+                    if !bit(&self.found, n) {
+                        continue;
+                    }
+                    match label.get(&n) {
+                        None => {
+                            label.insert(n, me);
+                            open[me as usize].push(n);
+                        }
+                        Some(&l) => {
+                            let other = root(&mut group, l);
+                            if other != me {
+                                // Merge the other search into this one.
+                                group[other as usize] = me;
+                                let taken = std::mem::take(&mut open[other as usize]);
+                                open[me as usize].extend(taken);
+                                going.retain(|&g| g != other);
+                            }
+                        }
+                    }
+                }
+                // `going` may have lost an entry before `me`: find `me` again.
+                i = going.iter().position(|&g| g == me).map_or(i, |p| p + 1);
             }
         }
-        ok
+        let start_root = root(&mut group, 0);
+        if ran_out.contains(&start_root) {
+            return false;
+        }
+        let mut dropped = 0;
+        for (&cell, &l) in &label {
+            if root(&mut group, l) != start_root {
+                clear(&mut self.found, cell);
+                dropped += 1;
+            }
+        }
+        self.found_count -= dropped;
+        true
     }
 
     /// The blob of closed cells (marked in `marks`) 4-connected to `seed`, unmarked.
@@ -197,8 +312,8 @@ impl ConnectedCells {
     }
 
     /// Whether the found cells around `blob` are connected to each other within the blob's
-    /// window.
-    fn blob_is_bypassed<P: CellSet + ?Sized>(&mut self, passable: &P, blob: &[u32]) -> bool {
+    /// window; if not, they are added to `sides`.
+    fn check_bypass<P: CellSet + ?Sized>(&mut self, passable: &P, blob: &[u32], sides: &mut Vec<u32>) {
         let (w, h) = (self.width as u32, self.height as u32);
         let m = WINDOW_MARGIN_CELLS as u32;
         let (mut x0, mut y0, mut x1, mut y1) = (u32::MAX, u32::MAX, 0, 0);
@@ -221,7 +336,7 @@ impl ConnectedCells {
                 }
             }
         }
-        let Some(&first) = around.first() else { return false };
+        let Some(&first) = around.first() else { return };
         // Fill from one of them over found cells inside the window; all must be reached.
         let Self { found, marks, marked, .. } = self;
         marked.clear();
@@ -241,8 +356,21 @@ impl ConnectedCells {
         for &c in marked.iter() {
             clear(marks, c);
         }
-        bypassed
+        if !bypassed {
+            sides.extend(around);
+        }
     }
+}
+
+/// What [`ConnectedCells::trim`] found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Trim {
+    /// The rest of the set is one piece.
+    Whole,
+    /// Pieces cut off from the start were dropped.
+    Split,
+    /// Undecided: fill again.
+    Failed,
 }
 
 /// The 4-neighbours of `c` inside a `w × h` grid.
@@ -347,7 +475,7 @@ mod tests {
                 }
                 updates += 1;
                 followed += usize::from(
-                    incremental.update(w, h, &passable, start, &changed) == ConnectedUpdate::Followed,
+                    incremental.update(w, h, &passable, start, &changed) != ConnectedUpdate::Filled,
                 );
                 search.compute(w, h, &passable, start);
                 assert_eq!(
@@ -368,11 +496,84 @@ mod tests {
         let changed: Vec<u32> = (0..10).map(|y| y * 10 + 5).collect();
         assert_eq!(
             incremental.update(10, 10, &cut, 0, &changed),
-            ConnectedUpdate::Filled,
-            "a wall splits it"
+            ConnectedUpdate::Split,
+            "a wall splits it: the far side is dropped without a fill"
         );
-        assert_eq!(incremental.iter().count(), 50);
+        assert_eq!(
+            incremental.iter().collect::<Vec<_>>(),
+            (0..100).filter(|c| c % 10 < 5).collect::<Vec<_>>()
+        );
         assert_eq!(incremental.update(10, 10, &cut, 9, &[]), ConnectedUpdate::Filled, "start not found");
         assert_eq!(incremental.iter().count(), 40);
+        // The start's side the smaller one: its search runs out first, and so it fills.
+        incremental.compute(10, 10, &passable, 0);
+        let mut near_start = passable.clone();
+        for y in 0..10 {
+            near_start[y * 10 + 2] = false;
+        }
+        let changed: Vec<u32> = (0..10).map(|y| y * 10 + 2).collect();
+        assert_eq!(incremental.update(10, 10, &near_start, 0, &changed), ConnectedUpdate::Filled);
+        assert_eq!(
+            incremental.iter().collect::<Vec<_>>(),
+            (0..100).filter(|c| c % 10 < 2).collect::<Vec<_>>()
+        );
+    }
+
+    /// Walls that cut the set into pieces, many at once and across each other, on grids large
+    /// enough that the cut-off pieces are searched rather than filled: every update finds what a
+    /// compute finds (the whole search from the start, an independent algorithm), and the splits
+    /// are followed, not filled.
+    #[test]
+    fn pieces_cut_off_are_dropped_as_a_compute_drops_them() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0xf113);
+        let (mut incremental, mut search) = (ConnectedCells::default(), ReachabilityMap::default());
+        let (w, h) = (90, 70);
+        let (mut split, mut filled) = (0, 0);
+        for trial in 0..40 {
+            let mut passable: Vec<bool> = (0..w * h).map(|_| !rng.random_bool(0.15)).collect();
+            let start = rng.random_range(0..w * h);
+            passable[start] = true;
+            incremental.compute(w, h, &passable, start);
+            for round in 0..12 {
+                // One to three straight walls (horizontal or vertical, full or partial), some
+                // with a gap: each may cut off a piece, a room behind a door, or nothing.
+                let mut changed = Vec::new();
+                for _ in 0..rng.random_range(1..4) {
+                    let vertical = rng.random_bool(0.5);
+                    let (len, across) = if vertical { (h, w) } else { (w, h) };
+                    let at = rng.random_range(0..across);
+                    let (from, to) = (rng.random_range(0..len / 2), rng.random_range(len / 2..=len));
+                    let gap = rng.random_bool(0.3).then(|| rng.random_range(from..to));
+                    for i in from..to {
+                        let c = if vertical { i * w + at } else { at * w + i };
+                        if c != start && Some(i) != gap && passable[c] {
+                            passable[c] = false;
+                            changed.push(c as u32);
+                        }
+                    }
+                }
+                // And a few cells open again.
+                for _ in 0..rng.random_range(0..20) {
+                    let c = rng.random_range(0..w * h);
+                    if !passable[c] {
+                        passable[c] = true;
+                        changed.push(c as u32);
+                    }
+                }
+                match incremental.update(w, h, &passable, start, &changed) {
+                    ConnectedUpdate::Split => split += 1,
+                    ConnectedUpdate::Filled => filled += 1,
+                    ConnectedUpdate::Followed => {}
+                }
+                search.compute(w, h, &passable, start);
+                assert_eq!(
+                    incremental.iter().collect::<Vec<_>>(),
+                    sorted_reached(&search),
+                    "trial {trial} round {round}"
+                );
+                assert_eq!(incremental.found_count, search.reached().len(), "trial {trial} round {round}");
+            }
+        }
+        assert!(split > 100 && split > 3 * filled, "{split} splits followed, {filled} filled");
     }
 }
