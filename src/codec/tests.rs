@@ -423,3 +423,25 @@ fn the_fuzzer_s_codec_seeds_are_current_messages() {
     }
     assert!(seen.len() >= 6 && seen.contains(&MessageKind::Decision), "{seen:?}");
 }
+
+/// PROTOCOL.md's sizes of `SlamStats` and `LocalizationStats`: 298 + f + 32t bytes (306 + f + 32t
+/// with a heading reference), f = 32 with a `first_registration`, t trajectory entries; and 9
+/// more for the localization figures around them.
+#[test]
+fn slam_figures_are_the_size_the_protocol_gives() {
+    use crate::nodes::LocalizationStats;
+    use crate::slam::{FirstRegistration, HeadingReferenceStats, SlamStats};
+    fn size<T: Serialize>(v: &T) -> usize {
+        bincode::serde::encode_to_vec(v, bincode_config()).expect("encodes").len()
+    }
+    let mut slam = SlamStats::default();
+    assert_eq!(size(&slam), 298);
+    slam.first_registration = Some(FirstRegistration::default());
+    assert_eq!(size(&slam), 298 + 32);
+    slam.optimized_trajectory = vec![(1, Pose2::default()); 3];
+    slam.heading_reference = HeadingReferenceStats { reference_deg: Some(0.5), registrations_with_prior: 1 };
+    assert_eq!(size(&slam), 306 + 32 + 3 * 32);
+    let stats = LocalizationStats { invalid_readings: 0, slam: Some(slam) };
+    assert_eq!(size(&stats), 315 + 32 + 3 * 32);
+    assert_eq!(size(&LocalizationStats { invalid_readings: 0, slam: None }), 9);
+}

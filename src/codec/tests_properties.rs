@@ -11,7 +11,7 @@ use crate::message::{
     LabelRun, Path, RebasedInsertion, ScanInsertion, SegmentLabels, Termination, TrialState,
 };
 use crate::nodes::LocalizationStats;
-use crate::slam::{HeadingReferenceStats, SlamStats};
+use crate::slam::{FirstRegistration, HeadingReferenceStats, SlamStats};
 use proptest::collection::vec;
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, RngSeed};
@@ -233,16 +233,30 @@ fn node_report() -> impl Strategy<Value = NodeReport> {
             registrations_with_prior,
         },
     );
-    let slam = (any::<u64>(), any::<u64>(), f64_bits(), vec((any::<u64>(), pose()), 0..5), heading).prop_map(
-        |(registrations, novel_scans, longest_dead_reckoning_m, optimized_trajectory, heading_reference)| {
-            SlamStats {
-                registrations,
-                novel_scans,
-                longest_dead_reckoning_m,
-                optimized_trajectory,
-                heading_reference,
-                ..SlamStats::default()
-            }
+    let first_registration =
+        proptest::option::of((any::<u64>(), f64_bits(), f64_bits(), f64_bits()).prop_map(
+            |(tick, travelled_m, turned_deg, heading_sigma_deg)| FirstRegistration {
+                tick,
+                travelled_m,
+                turned_deg,
+                heading_sigma_deg,
+            },
+        ));
+    let counts = (any::<u64>(), any::<u64>(), f64_bits());
+    let slam = (counts, first_registration, vec((any::<u64>(), pose()), 0..5), heading).prop_map(
+        |(
+            (registrations, novel_scans, longest_dead_reckoning_m),
+            first_registration,
+            trajectory,
+            heading,
+        )| SlamStats {
+            registrations,
+            novel_scans,
+            longest_dead_reckoning_m,
+            first_registration,
+            optimized_trajectory: trajectory,
+            heading_reference: heading,
+            ..SlamStats::default()
         },
     );
     let localization = proptest::option::of(

@@ -41,6 +41,9 @@ pub struct LocalizationRow {
     /// `slam` run has with a `truth` run: the smallest `coverage(slam) − coverage(truth)` and its
     /// seed, and how many pairs there were. `None` for other rows or without pairs.
     pub worst_coverage_vs_truth: Option<(f64, u64, usize)>,
+    /// The largest heading standard deviation a run's odometry left in its map before a scan
+    /// anchored it (a start that sees nothing): an error no scan can correct.
+    pub anchor_heading_sigma_max_deg: Option<f64>,
 }
 
 /// The localization rows of one world, in the order the modes first appear.
@@ -103,6 +106,11 @@ fn row_of(localization: Option<LocalizationMode>, runs: &[Run<'_>]) -> Localizat
         coverage_aligned_mean: mean(&runs.iter().filter_map(|(_, m)| m.coverage_aligned).collect::<Vec<_>>()),
         terminations,
         worst_coverage_vs_truth: None,
+        anchor_heading_sigma_max_deg: runs
+            .iter()
+            .filter_map(|(_, m)| m.anchor_heading_sigma_deg)
+            .filter(|x| x.is_finite())
+            .reduce(f64::max),
     }
 }
 
@@ -174,9 +182,9 @@ pub fn localization_table(w: &WorldLocalization) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "| localization | n | ATE RMSE median (m) | ATE RMSE max (m) | ATE aligned median (m) | RPE 1 m median (m / deg) | map inconsistent median | coverage mean | coverage aligned mean | terminations | coverage slam − truth, worst seed |"
+        "| localization | n | ATE RMSE median (m) | ATE RMSE max (m) | ATE aligned median (m) | RPE 1 m median (m / deg) | map inconsistent median | coverage mean | coverage aligned mean | terminations | coverage slam − truth, worst seed | heading σ before anchoring, max (°) |"
     );
-    let _ = writeln!(out, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|");
+    let _ = writeln!(out, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|");
     for r in &w.rows {
         let rpe = match (r.rpe_1m_translation_median_m, r.rpe_1m_rotation_median_deg) {
             (Some(t), Some(d)) => format!("{t:.3} / {d:.2}"),
@@ -189,7 +197,7 @@ pub fn localization_table(w: &WorldLocalization) -> String {
             .map_or("–".into(), |(d, seed, pairs)| format!("{d:+.3} (seed {seed}, {pairs} pairs)"));
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {} | {} | {rpe} | {} | {} | {} | {terminations} | {diff} |",
+            "| {} | {} | {} | {} | {} | {rpe} | {} | {} | {} | {terminations} | {diff} | {} |",
             r.localization.map_or(UNKNOWN_LOCALIZATION, LocalizationMode::as_str),
             r.n,
             fmt_opt(r.ate_rmse_median_m, 3),
@@ -198,6 +206,7 @@ pub fn localization_table(w: &WorldLocalization) -> String {
             fmt_opt(r.map_inconsistent_median, 3),
             fmt_opt(r.coverage_mean, 3),
             fmt_opt(r.coverage_aligned_mean, 3),
+            fmt_opt(r.anchor_heading_sigma_max_deg, 2),
         );
     }
     out
@@ -208,7 +217,7 @@ pub fn localization_section(w: &WorldRows) -> String {
     let runs = w.rows.iter().flat_map(|r| r.runs.iter());
     let Some(world) = summarize_localization(runs).into_iter().next() else { return String::new() };
     let mut out = String::from(
-        "Localization (ATE without alignment, and after the best rigid alignment as the TUM tools give it; RPE over 1 m of true path, translation RMSE / rotation RMSE; map inconsistent: fraction of the map's obstacle cells off the true obstacles):\n\n",
+        "Localization (ATE without alignment, and after the best rigid alignment as the TUM tools give it; RPE over 1 m of true path, translation RMSE / rotation RMSE; map inconsistent: fraction of the map's obstacle cells off the true obstacles; heading σ before anchoring: the odometry model's heading standard deviation when a scan first anchored the map, an error no scan can correct, large where the start sees nothing):\n\n",
     );
     out.push_str(&localization_table(&world));
     out
@@ -260,6 +269,8 @@ mod tests {
                 rpe_1m_translation_rmse_m: Some(0.01),
                 rpe_1m_rotation_rmse_deg: Some(0.5),
                 map_inconsistent_fraction: Some(0.01),
+                // A blind start's unrecoverable heading on seed 2 of the SLAM runs only.
+                anchor_heading_sigma_deg: (mode == "slam").then_some(if seed == 2 { 0.83 } else { 0.0 }),
                 registration_failures: 0,
                 coverage_curve: vec![],
             }),
@@ -289,13 +300,17 @@ mod tests {
         assert!((slam.ate_rmse_max_m.unwrap() - 0.06).abs() < 1e-12);
         let (d, seed, pairs) = slam.worst_coverage_vs_truth.unwrap();
         assert!((d + 0.08).abs() < 1e-12 && seed == 2 && pairs == 3, "{d} {seed} {pairs}");
+        assert_eq!(
+            (slam.anchor_heading_sigma_max_deg, truth.anchor_heading_sigma_max_deg),
+            (Some(0.83), None)
+        );
         let table = localization_table(&w[0]);
         assert!(
             table.contains("| slam | 3 | 0.040 | 0.060 | 0.020 | 0.010 / 0.50 | 0.010 | 0.953 | 0.954 |"),
             "{table}"
         );
         assert!(table.contains("no_frontier: 1, stuck: 1, time_cap: 1"), "{table}");
-        assert!(table.contains("-0.080 (seed 2, 3 pairs)"), "{table}");
+        assert!(table.contains("-0.080 (seed 2, 3 pairs) | 0.83 |"), "{table}");
         assert!(table.contains("| truth | 3 | 0.000 |"), "{table}");
     }
 

@@ -69,6 +69,11 @@ pub struct TrialMetrics {
     /// See `summary.json`; `None` without observed obstacles.
     #[serde(default)]
     pub map_inconsistent_fraction: Option<f64>,
+    /// The heading standard deviation the odometry left in the map before a scan anchored it
+    /// (`summary.json`'s `first_registration`); `None` without SLAM (and in results written
+    /// before it was kept).
+    #[serde(default)]
+    pub anchor_heading_sigma_deg: Option<f64>,
     pub registration_failures: u64,
     pub coverage_curve: Vec<CoverageSample>,
 }
@@ -95,6 +100,10 @@ impl TrialMetrics {
             rpe_1m_translation_rmse_m: rpe_1m.map(|r| r.translation_rmse_m).filter(|v| v.is_finite()),
             rpe_1m_rotation_rmse_deg: rpe_1m.map(|r| r.rotation_rmse_deg).filter(|v| v.is_finite()),
             map_inconsistent_fraction: s.map_inconsistent_fraction.filter(|v| v.is_finite()),
+            anchor_heading_sigma_deg: s
+                .first_registration
+                .map(|f| f.heading_sigma_deg)
+                .filter(|v| v.is_finite()),
             registration_failures: s.registration_failures,
             coverage_curve: s.coverage_curve.clone(),
         }

@@ -409,6 +409,7 @@ mod tests {
             rpe_1m_translation_rmse_m: None,
             rpe_1m_rotation_rmse_deg: None,
             map_inconsistent_fraction: None,
+            anchor_heading_sigma_deg: None,
             registration_failures: 0,
             coverage_curve: vec![],
         });

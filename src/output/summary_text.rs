@@ -61,6 +61,13 @@ pub fn summary_lines(s: &TrialSummary) -> Vec<String> {
             "dead reckoning   {:.2} m at most without a registered scan",
             s.longest_dead_reckoning_m
         ));
+        if let Some(f) = s.first_registration.filter(|f| f.tick > 0) {
+            lines.push(format!(
+                "map anchored     at tick {} after {:.2} m and {:.0}° by odometry: a heading error of about \
+                 {:.2}° (1 σ) that no later scan can correct",
+                f.tick, f.travelled_m, f.turned_deg, f.heading_sigma_deg
+            ));
+        }
         let h = &s.heading_reference;
         lines.push(match h.reference_deg {
             Some(deg) => format!(

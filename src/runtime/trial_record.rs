@@ -244,6 +244,7 @@ impl<'a> TrialRecord<'a> {
             degenerate_registrations: slam.degenerate_registrations,
             relocalizations: slam.relocalizations,
             longest_dead_reckoning_m: slam.longest_dead_reckoning_m,
+            first_registration: slam.first_registration,
             odometry_correction: slam.odometry_correction,
             heading_reference: slam.heading_reference,
             loop_closure: slam.loop_closure.clone(),

@@ -104,6 +104,12 @@ pub struct TrialSummary {
     /// odometry alone (a hall wider than the laser's range); 0 without SLAM.
     #[serde(default)]
     pub longest_dead_reckoning_m: f64,
+    /// The scan that anchored the map (the first with enough returns, or the first registered in
+    /// full), the odometry's travel and turn before it and its heading standard deviation then,
+    /// which no later scan can reduce (a start in a hall wider than the laser's range; see
+    /// [`crate::slam::FirstRegistration`]); `None` without SLAM or if nothing anchored it.
+    #[serde(default)]
+    pub first_registration: Option<crate::slam::FirstRegistration>,
     /// The odometry's systematic error the SLAM learnt (translation scale, heading drift per
     /// metre, turn scale error); no error without SLAM.
     #[serde(default)]

@@ -12,6 +12,7 @@
 mod back_end;
 mod config;
 mod correlative;
+mod first_registration;
 mod heading_reference;
 mod icp;
 mod odometry_calibration;
@@ -46,6 +47,7 @@ pub use correlative::{
     CORRELATIVE_MIN_SCORE_DEFAULT, CORRELATIVE_RESOLUTION_DEFAULT_M, CORRELATIVE_SIGMA_DEFAULT_M,
     CorrelativeConfig, CorrelativeError, CorrelativeGrid, CorrelativeMatch, SearchWindow, match_scan,
 };
+pub use first_registration::FirstRegistration;
 pub use heading_reference::{
     HEADING_REFERENCE_WEIGHT_DEFAULT, HeadingPrior, HeadingReference, HeadingReferenceStats, ScanSegment,
     scan_segments,
@@ -164,6 +166,8 @@ pub struct Slam {
     dead_reckoned_m: f64,
     /// The building's wall directions, once established (see [`HeadingReference`]).
     heading_reference: HeadingReference,
+    /// The odometry until the first return (see [`FirstRegistration`]).
+    blind_start: first_registration::BlindStart,
 }
 
 impl Slam {
@@ -185,6 +189,7 @@ impl Slam {
             disagreement: None,
             dead_reckoned_m: 0.0,
             heading_reference: HeadingReference::new(),
+            blind_start: Default::default(),
         }
     }
 
@@ -252,6 +257,11 @@ impl Slam {
         r
     }
 
+    /// The scan of `tick` anchors the map (see [`FirstRegistration`]), if none did before.
+    fn anchored(&mut self, tick: Tick) {
+        self.stats.first_registration.get_or_insert(self.blind_start.at(tick));
+    }
+
     /// Scans whose pose came from a registration that passed the quality test.
     fn registered_scans(&self) -> u64 {
         self.stats.registrations - self.stats.registration_failures - self.stats.novel_scans
@@ -267,7 +277,11 @@ impl Slam {
         };
         let predicted = match self.last {
             Some((pose, last_odom)) => {
-                self.uncertainty.predict(pose, self.increment(last_odom, odom), &self.config.odometry_model)
+                let increment = self.increment(last_odom, odom);
+                if self.stats.first_registration.is_none() {
+                    self.blind_start.add(pose, increment, &self.config.odometry_model);
+                }
+                self.uncertainty.predict(pose, increment, &self.config.odometry_model)
             }
             None => self.uncertainty,
         };
@@ -295,6 +309,9 @@ impl Slam {
             Vec::new()
         };
         if self.map.is_empty() {
+            if points.len() >= self.config.min_correspondences as usize {
+                self.anchored(scan.tick);
+            }
             self.heading_reference.observe(&segments, prediction.theta_rad);
             self.insert(&points, prediction);
             return Registration::Accepted(self.after_insertion(scan, prediction, odom));
@@ -337,6 +354,7 @@ impl Slam {
             }
             other => other,
         };
+        let strict = verdict.is_ok();
         let new_ground = verdict == Err(RegistrationFailure::TooFewCorrespondences)
             && self.is_new_ground(&points, prediction);
         let verdict = match verdict {
@@ -355,6 +373,9 @@ impl Slam {
         };
         match verdict {
             Ok(()) => {
+                if strict {
+                    self.anchored(scan.tick);
+                }
                 let pose = outcome.pose_in_map;
                 let degenerate = information_per_inlier_min(&outcome)
                     .is_some_and(|i| i < self.config.degenerate_information);

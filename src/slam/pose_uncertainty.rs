@@ -19,6 +19,11 @@ impl PoseUncertainty {
         Self { covariance: floor(config) }
     }
 
+    /// No uncertainty at all (the start pose as such, without the floor).
+    pub fn exact() -> Self {
+        Self { covariance: Matrix3::zeros() }
+    }
+
     pub fn covariance(&self) -> Matrix3<f64> {
         self.covariance
     }

@@ -1,7 +1,7 @@
 //! What the SLAM counted over a trial: [`SlamStats`], with its registration failures by reason
 //! ([`FailureCounts`]) and registration times ([`DurationSummary`]).
 
-use super::{HeadingReferenceStats, LoopClosureStats, OdometryCorrection};
+use super::{FirstRegistration, HeadingReferenceStats, LoopClosureStats, OdometryCorrection};
 use crate::geometry::Pose2;
 use crate::message::Tick;
 use serde::{Deserialize, Serialize};
@@ -67,6 +67,10 @@ pub struct SlamStats {
     /// unmapped ground, refused scans), so the trajectory error grows as the odometry's.
     #[serde(default)]
     pub longest_dead_reckoning_m: f64,
+    /// The scan that anchored the map and the odometry before it (`None`: none did): a heading
+    /// error of the order of its `heading_sigma_deg` is in the map for good.
+    #[serde(default)]
+    pub first_registration: Option<FirstRegistration>,
     pub map_points: u64,
     /// Accepted registrations whose scan left a translation direction unconstrained (information
     /// per inlier below `degenerate_information`, as along a corridor): that direction followed

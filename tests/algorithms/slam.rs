@@ -420,3 +420,44 @@ fn new_ground_is_mapped_at_its_registration_when_the_few_returns_it_matched_agre
     assert!(error_deg < 0.25, "heading {error_deg:.3}° from the truth; the prediction was 0.5° off");
     assert!(p.position().distance_m(truth.position()) < 0.02, "{p:?}");
 }
+
+/// A start that sees nothing (every beam `+inf`) while the robot turns on the spot by a known
+/// amount per tick, then the cave: the map is anchored by the first scan with enough returns,
+/// and the figures are the odometry's before it. The heading's standard deviation is derived by
+/// hand from the odometry model: turning on the spot moves no distance, so each increment adds
+/// (rotation_sigma_frac · dθ)² to the heading's variance and nothing else does.
+#[test]
+fn a_blind_start_says_how_much_heading_error_the_map_keeps() {
+    let (world, start) = builtin("cave");
+    let mut sensor = SensorNode::new(LaserConfig::default(), world.clone(), 2);
+    let g = world.geometry();
+    let geometry = MapConfig::default().geometry_for(g.origin, g.max_corner());
+    let at = |k: u64, dtheta: f64| Pose2::new(start.x_m, start.y_m, start.theta_rad + dtheta * k as f64);
+    let scan_at = |sensor: &mut SensorNode, tick: u64, pose: Pose2| Scan {
+        tick,
+        ..sensor.step(&TruePose { tick, true_pose_in_world: pose })
+    };
+    let (turns, dtheta) = (15u64, 0.12);
+    let mut slam = Slam::new(SlamConfig::default(), 181, geometry);
+    for k in 0..turns {
+        let blind = Scan { ranges_m: vec![f32::INFINITY; 181], ..scan_at(&mut sensor, k, at(k, dtheta)) };
+        assert!(matches!(slam.step(&blind, &odom(k, at(k, dtheta))), Registration::NoReturns(_)));
+        assert!(slam.stats().first_registration.is_none(), "tick {k}");
+    }
+    let seen = scan_at(&mut sensor, turns, at(turns, dtheta));
+    slam.step(&seen, &odom(turns, at(turns, dtheta)));
+    let f = slam.stats().first_registration.expect("the cave's scan anchors the map");
+    assert_eq!(f.tick, turns);
+    assert!(f.travelled_m.abs() < 1e-12, "{f:?}");
+    assert!((f.turned_deg - (dtheta * turns as f64).to_degrees()).abs() < 1e-9, "{f:?}");
+    let rotation_sigma_frac = 0.01; // config/trial.toml [odometry]
+    let sigma_deg = (rotation_sigma_frac * dtheta * (turns as f64).sqrt()).to_degrees();
+    assert!((f.heading_sigma_deg - sigma_deg).abs() < 1e-9, "{} against {sigma_deg}", f.heading_sigma_deg);
+    // Later scans change nothing; a start that sees the cave is anchored at once.
+    slam.step(&scan_at(&mut sensor, turns + 1, at(turns, dtheta)), &odom(turns + 1, at(turns, dtheta)));
+    assert_eq!(slam.stats().first_registration, Some(f));
+    let mut seeing = Slam::new(SlamConfig::default(), 181, geometry);
+    seeing.step(&scan_at(&mut sensor, 0, start), &odom(0, start));
+    let f = seeing.stats().first_registration.expect("anchored by the first scan");
+    assert_eq!((f.tick, f.travelled_m, f.turned_deg, f.heading_sigma_deg), (0, 0.0, 0.0, 0.0));
+}
