@@ -411,7 +411,7 @@ mod tests {
             r.observe(&s, 0.0);
         }
         assert!(r.reference_rad().is_some_and(|a| a.abs() < 1e-9));
-        let p = r.prior(&s, 0.5f64.to_radians()).unwrap();
+        let p = r.prior(&s, 0.5f64.to_radians()).expect("walls near the reference give a prior");
         assert!(p.heading_rad.abs() < 1e-9, "{p:?}");
         // Beyond the tolerance nothing is said.
         assert!(r.prior(&s, 1.0f64.to_radians()).is_none());
@@ -465,7 +465,7 @@ mod tests {
             assert!((got - want).abs() < 1e-6, "{found:?}");
         }
         assert!(r.is_active());
-        let p = r.prior(&s, 0.5f64.to_radians()).unwrap();
+        let p = r.prior(&s, 0.5f64.to_radians()).expect("walls near the reference give a prior");
         assert!(p.heading_rad.abs() < 1e-9, "{p:?}");
         assert!(r.prior(&scan_segments(&odd, 0.01), 0.5f64.to_radians()).is_none());
     }
