@@ -226,6 +226,11 @@ mod tests {
         reference[7] = CellCounts { hits: u32::from(u16::MAX), misses: 3 };
         reference[8] = CellCounts { hits: u32::MAX, misses: u32::MAX - 1 };
         check(&store, &reference);
+        assert!(store.spilled.contains_key(&7) && store.spilled.contains_key(&8), "{:?}", store.spilled);
+        store.set(9, CellCounts { hits: 3, misses: u32::from(u16::MAX) });
+        reference[9] = CellCounts { hits: 3, misses: u32::from(u16::MAX) };
+        assert!(store.spilled.contains_key(&9), "either count at the mark spills");
+        check(&store, &reference);
         // The same counts reached another way compare equal.
         let mut other = CountCells::new(n);
         for (flat, &c) in reference.iter().enumerate() {
@@ -235,6 +240,25 @@ mod tests {
         store.fill_allocated();
         check(&store, &vec![CellCounts::default(); n]);
         assert!(store.spilled.is_empty());
+    }
+
+    #[test]
+    fn its_size_and_heap_are_the_cells_chunks_and_twelve_bytes_per_spilled_cell() {
+        assert_eq!((CountCells::new(0).len(), CountCells::new(0).is_empty()), (0, true));
+        let mut store = CountCells::new(1_000);
+        assert_eq!((store.len(), store.is_empty()), (1_000, false));
+        // The same chunks, written with the same packed values, hold the same heap.
+        let mut chunks = ChunkedCells::new(1_000, PackedCounts::default());
+        store.set(3, CellCounts { hits: 1, misses: 2 });
+        chunks.set(3, PackedCounts { hits: 1, misses: 2 });
+        assert!(chunks.heap_bytes() > 1);
+        assert_eq!(store.heap_bytes(), chunks.heap_bytes());
+        // Each spilled cell adds its side-table entry: a 4-byte key and 8 bytes of counts.
+        store.set(900, CellCounts { hits: 70_000, misses: 0 });
+        store.set(901, CellCounts { hits: 0, misses: u32::MAX });
+        chunks.set(900, PackedCounts::SPILLED);
+        chunks.set(901, PackedCounts::SPILLED);
+        assert_eq!(store.heap_bytes(), chunks.heap_bytes() + 2 * 12);
     }
 
     #[test]
