@@ -1,11 +1,13 @@
 //! The SLAM back end's two costly steps, timed on synthetic inputs after their answers are
-//! checked: one optimisation of a 1,500-node pose graph with 50 loop closures (issue 10's target:
-//! ≤ 20 ms on the largest map), and one correlative match of a scan against an L-shaped room from
+//! checked: one optimisation of a 1,500-node pose graph with 50 loop closures and of a 6,000-node
+//! one with 200, the size of the largest map's graphs (issue 10's target: ≤ 20 ms on the largest
+//! map), and one correlative match of a scan against an L-shaped room from
 //! a guess 0.6 m and 12° off.
 
 use super::BenchError;
-use super::synthetic::{L_ROOM, large_graph, polygon, ray_cast, sample};
+use super::synthetic::{L_ROOM, large_graph, office_sized_graph, polygon, ray_cast, sample};
 use crate::geometry::{Pose2, normalize_angle_rad};
+use crate::slam::PoseGraph;
 use crate::slam::{
     CorrelativeConfig, CorrelativeGrid, DurationSummary, PoseGraphConfig, SearchWindow, match_scan,
 };
@@ -22,6 +24,11 @@ pub struct BackEndReport {
     pub pose_graph_iterations: u32,
     /// One optimisation from the same (unoptimised) graph, over the repeats.
     pub pose_graph_optimize_ms: DurationSummary,
+    /// The same for the graph of the largest map's size.
+    pub office_graph_nodes: usize,
+    pub office_graph_edges: usize,
+    pub office_graph_iterations: u32,
+    pub office_graph_optimize_ms: DurationSummary,
     pub correlative_reference_points: usize,
     pub correlative_scan_points: usize,
     pub correlative_candidates: u64,
@@ -34,20 +41,9 @@ pub struct BackEndReport {
 /// closure kept, or the match lands more than 3 cm / 1° from the true pose.
 pub fn run_back_end(repeats: usize) -> Result<BackEndReport, BenchError> {
     let base = large_graph();
-    let mut times_ms = Vec::new();
-    let mut report = None;
-    for _ in 0..repeats.max(1) {
-        let mut graph = base.clone();
-        let t0 = Instant::now();
-        let r = graph.optimize(&PoseGraphConfig::default());
-        times_ms.push(t0.elapsed().as_secs_f64() * 1e3);
-        report = Some(r);
-    }
-    let report = report.expect("at least one repeat");
-    if !report.converged || report.loop_edge_weights.iter().any(|(_, w)| *w <= 0.5) {
-        return Err(BenchError::WrongAnswer(format!("pose graph: {report:?}")));
-    }
-    let pose_graph_optimize_ms = DurationSummary::of(&times_ms);
+    let (iterations, pose_graph_optimize_ms) = time_optimization(&base, repeats)?;
+    let office = office_sized_graph();
+    let (office_iterations, office_graph_optimize_ms) = time_optimization(&office, repeats)?;
 
     let walls = polygon(&L_ROOM, 0.0);
     let config = CorrelativeConfig::default();
@@ -77,12 +73,38 @@ pub fn run_back_end(repeats: usize) -> Result<BackEndReport, BenchError> {
     Ok(BackEndReport {
         pose_graph_nodes: base.nodes().len(),
         pose_graph_edges: base.edges().len(),
-        pose_graph_iterations: report.iterations,
+        pose_graph_iterations: iterations,
         pose_graph_optimize_ms,
+        office_graph_nodes: office.nodes().len(),
+        office_graph_edges: office.edges().len(),
+        office_graph_iterations: office_iterations,
+        office_graph_optimize_ms,
         correlative_reference_points: reference.len(),
         correlative_scan_points: scan.len(),
         correlative_candidates: m.evaluated_candidates,
         correlative_grid_ms,
         correlative_match_ms: DurationSummary::of(&times_ms),
     })
+}
+
+/// Optimises copies of `base` `repeats` times; fails unless it converges with every loop
+/// closure kept (the graphs are built from true closures). Returns the iterations and times.
+fn time_optimization(base: &PoseGraph, repeats: usize) -> Result<(u32, DurationSummary), BenchError> {
+    let mut times_ms = Vec::new();
+    let mut report = None;
+    for _ in 0..repeats.max(1) {
+        let mut graph = base.clone();
+        let t0 = Instant::now();
+        let r = graph.optimize(&PoseGraphConfig::default());
+        times_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        report = Some(r);
+    }
+    let report = report.expect("at least one repeat");
+    if !report.converged || report.loop_edge_weights.iter().any(|(_, w)| *w <= 0.5) {
+        return Err(BenchError::WrongAnswer(format!(
+            "pose graph of {} nodes: {report:?}",
+            base.nodes().len()
+        )));
+    }
+    Ok((report.iterations, DurationSummary::of(&times_ms)))
 }

@@ -21,10 +21,36 @@ pub(crate) fn loop_information() -> Matrix3<f64> {
 /// Five laps of a 150 m circle (1,500 nodes, 10 cm steps) with noisy odometry and 50 closures
 /// between laps.
 pub(crate) fn large_graph() -> PoseGraph {
+    laps_graph(LapsGraph { laps: 5, closures: 50, closure_step: 24, turn_bias_rad: 0.002, settled: false })
+}
+
+/// Twenty laps of the same circle with 200 closures: 6,000 nodes, about the keyframes of the
+/// largest map's trials (`ipa_office_g`: 4,900–6,800) and their closures' count (100–300), as a
+/// trial's back end meets it: the poses before the last lap were settled by earlier
+/// optimisations (the truth within 1 cm and 0.1°), the last lap is dead-reckoned (its heading
+/// 8.6° off at its end) and closes onto the earlier ones.
+pub(crate) fn office_sized_graph() -> PoseGraph {
+    laps_graph(LapsGraph { laps: 20, closures: 200, closure_step: 28, turn_bias_rad: 0.0005, settled: true })
+}
+
+/// A graph of laps of a 150 m circle (300 nodes each, 10 cm steps), see [`laps_graph`].
+struct LapsGraph {
+    laps: usize,
+    /// Closures between laps, the m-th into node `300 + m · closure_step + 5`.
+    closures: usize,
+    closure_step: usize,
+    /// Heading drift of the odometry per step, on top of uniform noise.
+    turn_bias_rad: f64,
+    /// The nodes before the last lap start at the truth (plus noise), not dead-reckoned.
+    settled: bool,
+}
+
+fn laps_graph(spec: LapsGraph) -> PoseGraph {
+    let LapsGraph { laps, closures, closure_step, turn_bias_rad, settled } = spec;
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let per_lap = 300;
     let radius_m = 150.0 / (2.0 * std::f64::consts::PI) * 0.1;
-    let truth: Vec<Pose2> = (0..5 * per_lap)
+    let truth: Vec<Pose2> = (0..laps * per_lap)
         .map(|k| {
             let a = 2.0 * std::f64::consts::PI * k as f64 / per_lap as f64;
             Pose2::new(radius_m * a.sin(), radius_m * (1.0 - a.cos()), normalize_angle_rad(a))
@@ -36,8 +62,17 @@ pub(crate) fn large_graph() -> PoseGraph {
     for k in 1..truth.len() {
         let mut z = truth[k - 1].between(truth[k]);
         z.x_m += rng.random_range(-0.002..0.002);
-        z.theta_rad += 0.002 + rng.random_range(-0.002..0.002);
-        estimate = estimate.compose(z);
+        z.theta_rad += turn_bias_rad + rng.random_range(-0.002..0.002);
+        estimate = if settled && k < (laps - 1) * per_lap {
+            let t = truth[k];
+            Pose2::new(
+                t.x_m + rng.random_range(-0.01..0.01),
+                t.y_m + rng.random_range(-0.01..0.01),
+                t.theta_rad + rng.random_range(-0.1f64..0.1).to_radians(),
+            )
+        } else {
+            estimate.compose(z)
+        };
         graph.add_node(estimate);
         let kind = EdgeKind::Odometry;
         graph
@@ -50,8 +85,8 @@ pub(crate) fn large_graph() -> PoseGraph {
             })
             .expect("a synthetic odometry edge is valid");
     }
-    for m in 0..50 {
-        let to = per_lap + m * 24 + 5;
+    for m in 0..closures {
+        let to = per_lap + m * closure_step + 5;
         let from = to - per_lap * (1 + m % 4).min(to / per_lap);
         let measurement = truth[from].between(truth[to]);
         let kind = EdgeKind::LoopClosure;

@@ -10,8 +10,10 @@
 //! by the localization node from the same accepted poses.
 
 mod back_end;
+mod block_cholesky;
 mod config;
 mod correlative;
+mod elimination_order;
 mod first_registration;
 mod heading_reference;
 mod icp;
@@ -22,6 +24,7 @@ mod pose_uncertainty;
 mod robust_kernel;
 mod scan_points;
 mod slam_stats;
+#[cfg(test)]
 mod sparse_cholesky;
 #[cfg(test)]
 mod tests_backend;

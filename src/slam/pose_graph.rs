@@ -5,7 +5,7 @@
 //! normalised, with the analytic Jacobians of Grisetti, Kümmerle, Stachniss and Burgard, "A
 //! tutorial on graph-based SLAM" (IEEE ITS Magazine 2010, sec. IV-A); the first node is held
 //! fixed (the gauge). Each iteration solves the sparse normal equations with a Cholesky
-//! factorisation (`nalgebra-sparse`'s algorithm, see [`super::sparse_cholesky`]), its symbolic
+//! factorisation (`nalgebra-sparse`'s algorithm by blocks, see [`super::block_cholesky`]), its symbolic
 //! part computed once per call under a minimum-degree ordering of the poses, and
 //! Levenberg-Marquardt damping guards the step.
 //!
@@ -23,10 +23,10 @@
 //! Everything runs single-threaded in a fixed order (edges in insertion order, sorted block
 //! triplets, ordered sets): two runs on the same input give bit-identical poses.
 
-use super::sparse_cholesky::SparseCholesky;
+use super::block_cholesky::{Block, BlockCholesky};
+use super::elimination_order::minimum_degree_order;
 use crate::geometry::{Pose2, normalize_angle_rad};
 use nalgebra::{Matrix3, Vector3};
-use std::collections::BTreeSet;
 
 /// Iterations at most. Annealing `Φ` by [`POSE_GRAPH_DCS_ANNEAL_FACTOR_DEFAULT`] from a χ² of
 /// 10⁶ takes 20 iterations; a handful more converge at the final `Φ`.
@@ -178,6 +178,15 @@ fn linearize(
     (e, a, b)
 }
 
+/// An edge's error and Jacobians at some poses (see [`linearize`]) and its χ² = eᵀΩe.
+#[derive(Debug, Clone, Copy)]
+struct EdgeLinearization {
+    e: Vector3<f64>,
+    a: Matrix3<f64>,
+    b: Matrix3<f64>,
+    chi2: f64,
+}
+
 impl PoseGraph {
     pub fn new() -> Self {
         Self::default()
@@ -232,22 +241,25 @@ impl PoseGraph {
         &self.edges
     }
 
-    /// χ² of every edge at `poses`.
-    fn chi2s<'a>(&'a self, poses: &'a [Pose2]) -> impl Iterator<Item = (&'a PoseEdge, f64)> + 'a {
-        self.edges.iter().zip(&self.error_information).zip(&self.measurement_sin_cos).map(
-            move |((edge, info), &sin_cos)| {
-                let (e, _, _) = linearize(poses[edge.from], poses[edge.to], edge.measurement, sin_cos);
-                (edge, e.dot(&(info * e)))
-            },
-        )
+    /// Every edge's linearisation at `poses`, in edge order, into `out`.
+    fn linearize_all(&self, poses: &[Pose2], out: &mut Vec<EdgeLinearization>) {
+        out.clear();
+        let edges = self.edges.iter().zip(&self.error_information).zip(&self.measurement_sin_cos);
+        out.extend(edges.map(|((edge, info), &sin_cos)| {
+            let (e, a, b) = linearize(poses[edge.from], poses[edge.to], edge.measurement, sin_cos);
+            EdgeLinearization { e, a, b, chi2: e.dot(&(info * e)) }
+        }));
     }
 
-    /// The robust cost at `poses` with DCS parameter `phi` (see [`OptimizationReport`]).
-    fn cost(&self, poses: &[Pose2], phi: f64) -> f64 {
-        self.chi2s(poses)
-            .map(|(edge, chi2)| match edge.kind {
-                EdgeKind::Odometry => chi2,
-                EdgeKind::LoopClosure => dcs_cost(phi, chi2),
+    /// The robust cost with DCS parameter `phi` (see [`OptimizationReport`]) of the poses that
+    /// `linearization` was taken at.
+    fn cost(&self, linearization: &[EdgeLinearization], phi: f64) -> f64 {
+        self.edges
+            .iter()
+            .zip(linearization)
+            .map(|(edge, l)| match edge.kind {
+                EdgeKind::Odometry => l.chi2,
+                EdgeKind::LoopClosure => dcs_cost(phi, l.chi2),
             })
             .sum()
     }
@@ -264,7 +276,13 @@ impl PoseGraph {
         } else {
             f64::INFINITY
         };
-        let initial_chi2 = self.cost(&self.nodes, phi_final);
+        // The linearisation at `self.nodes`, and at the step's candidate poses: a candidate taken
+        // becomes the nodes, and its linearisation the next iteration's system (each edge is
+        // linearised once per pose set, not again for the cost, the system and the report).
+        let mut current = Vec::with_capacity(self.edges.len());
+        let mut next = Vec::with_capacity(self.edges.len());
+        self.linearize_all(&self.nodes, &mut current);
+        let initial_chi2 = self.cost(&current, phi_final);
         let mut report = OptimizationReport {
             iterations: 0,
             initial_chi2,
@@ -274,22 +292,24 @@ impl PoseGraph {
         };
         if self.nodes.len() < 2 || self.edges.is_empty() {
             report.converged = true;
-            report.loop_edge_weights = self.loop_weights(phi_final);
+            report.loop_edge_weights = self.loop_weights(&current, phi_final);
             return report;
         }
         let max_loop_chi2 = self
-            .chi2s(&self.nodes)
+            .edges
+            .iter()
+            .zip(&current)
             .filter(|(edge, _)| edge.kind == EdgeKind::LoopClosure)
-            .map(|(_, chi2)| chi2)
+            .map(|(_, l)| l.chi2)
             .fold(0.0, f64::max);
         let mut phi = if max_loop_chi2.is_finite() { max_loop_chi2.max(phi_final) } else { phi_final };
-        let mut system = BlockSystem::new(self.nodes.len(), &self.edges);
-        let mut solver = Solver::new(&mut system);
+        let (system, cholesky) = BlockSystem::new(self.nodes.len(), &self.edges);
+        let mut solver = Solver::new(cholesky, self.edges.len());
         let mut damping = config.lm_initial_damping.max(MIN_DAMPING);
         let mut candidate = self.nodes.clone();
         for _ in 0..config.max_iterations {
-            // The same sum as `self.cost(&self.nodes, phi)`, from the linearisation's errors.
-            let cost_before = solver.assemble(self, &system, phi);
+            // `self.cost(&current, phi)`, summed as it sums.
+            let cost_before = solver.assemble(self, &system, &current, phi);
             let mut accepted = None;
             while damping <= MAX_DAMPING {
                 let Some(step) = solver.solve(damping) else {
@@ -311,7 +331,8 @@ impl PoseGraph {
                         }
                     };
                 }
-                let cost_after = self.cost(&candidate, phi);
+                self.linearize_all(&candidate, &mut next);
+                let cost_after = self.cost(&next, phi);
                 if cost_after <= cost_before || step_max < config.convergence_step {
                     accepted = Some(step_max);
                     break;
@@ -320,6 +341,7 @@ impl PoseGraph {
             }
             let Some(step_max) = accepted else { break };
             std::mem::swap(&mut self.nodes, &mut candidate);
+            std::mem::swap(&mut current, &mut next);
             report.iterations += 1;
             damping = (damping * 0.1).max(MIN_DAMPING);
             if phi <= phi_final && step_max < config.convergence_step {
@@ -328,188 +350,130 @@ impl PoseGraph {
             }
             phi = (phi / anneal).max(phi_final);
         }
-        report.final_chi2 = self.cost(&self.nodes, phi_final);
-        report.loop_edge_weights = self.loop_weights(phi_final);
+        report.final_chi2 = self.cost(&current, phi_final);
+        report.loop_edge_weights = self.loop_weights(&current, phi_final);
         report
     }
 
-    fn loop_weights(&self, phi: f64) -> Vec<(usize, f64)> {
-        self.chi2s(&self.nodes)
+    /// Per loop edge, its DCS scale at the poses `linearization` was taken at.
+    fn loop_weights(&self, linearization: &[EdgeLinearization], phi: f64) -> Vec<(usize, f64)> {
+        self.edges
+            .iter()
+            .zip(linearization)
             .enumerate()
             .filter(|(_, (edge, _))| edge.kind == EdgeKind::LoopClosure)
-            .map(|(index, (_, chi2))| (index, dcs_scale(phi, chi2)))
+            .map(|(index, (_, l))| (index, dcs_scale(phi, l.chi2)))
             .collect()
     }
 }
 
 /// The block structure of the normal equations: the free poses (all but node 0) in a
-/// minimum-degree order, the CSC pattern of the full symmetric matrix in 3×3 blocks, and per
-/// edge where its four blocks go.
+/// minimum-degree order, and per edge where its blocks go in the factorisation's lower blocks.
 struct BlockSystem {
     /// Per node, its block column (`None` for the fixed first node).
     position: Vec<Option<usize>>,
-    /// Scalar column offsets of the CSC matrix.
-    col_offsets: Vec<usize>,
-    /// Per edge: the slot (index of the block in its block column) of (from, from), (to, to),
-    /// (from row, to column) and (to row, from column).
-    slots: Vec<[usize; 4]>,
-    /// Per block column, the slot of its diagonal block.
-    diagonal_slots: Vec<usize>,
-    /// Scalar row indices of the CSC matrix, sorted per column (moved into the factorisation
-    /// by [`Solver::new`]).
-    row_indices: Vec<usize>,
-}
-
-/// A minimum-degree elimination order of the graph over `free` nodes (exact degrees, explicit
-/// fill; ties broken by the lowest node index). The chain of odometry edges contracts first, so
-/// the fill stays near the loop closures' endpoints.
-fn minimum_degree_order(adjacency: &mut [BTreeSet<usize>]) -> Vec<usize> {
-    let mut queue: BTreeSet<(usize, usize)> =
-        adjacency.iter().enumerate().map(|(v, n)| (n.len(), v)).collect();
-    let mut order = Vec::with_capacity(adjacency.len());
-    while let Some((_, v)) = queue.pop_first() {
-        order.push(v);
-        let neighbours: Vec<usize> = std::mem::take(&mut adjacency[v]).into_iter().collect();
-        for &a in &neighbours {
-            queue.remove(&(adjacency[a].len(), a));
-            adjacency[a].remove(&v);
-        }
-        for (k, &a) in neighbours.iter().enumerate() {
-            for &b in &neighbours[k + 1..] {
-                adjacency[a].insert(b);
-                adjacency[b].insert(a);
-            }
-        }
-        for &a in &neighbours {
-            queue.insert((adjacency[a].len(), a));
-        }
-    }
-    order
+    /// Per edge, the index (into the lower blocks, see [`BlockCholesky::lower_pattern`]) of its
+    /// (from, from) block, its (to, to) block and its off-diagonal block below the diagonal;
+    /// `usize::MAX` where a node is the fixed one.
+    slots: Vec<[usize; 3]>,
 }
 
 impl BlockSystem {
-    fn new(node_count: usize, edges: &[PoseEdge]) -> Self {
-        // Free nodes are 1..node_count, numbered 0.. in the adjacency.
+    /// The system of `edges` over `node_count` nodes and the symbolic factorisation of its
+    /// pattern.
+    fn new(node_count: usize, edges: &[PoseEdge]) -> (Self, BlockCholesky) {
+        // Free nodes are 1..node_count, numbered 0.. in the elimination order's graph.
         let free = node_count - 1;
-        let mut adjacency = vec![BTreeSet::new(); free];
-        for e in edges {
-            if e.from > 0 && e.to > 0 {
-                adjacency[e.from - 1].insert(e.to - 1);
-                adjacency[e.to - 1].insert(e.from - 1);
-            }
-        }
-        let order = minimum_degree_order(&mut adjacency);
+        let free_edges = edges.iter().filter(|e| e.from > 0 && e.to > 0).map(|e| (e.from - 1, e.to - 1));
+        let order = minimum_degree_order(free, free_edges);
         let mut position = vec![None; node_count];
         for (p, &v) in order.iter().enumerate() {
             position[v + 1] = Some(p);
         }
-        // Block triplets (column, row), sorted and deduplicated.
-        let mut blocks: Vec<(usize, usize)> = (0..free).map(|p| (p, p)).collect();
+        // Per block column, the block rows below its diagonal.
+        let mut columns = vec![Vec::new(); free];
         for e in edges {
             if let (Some(i), Some(j)) = (position[e.from], position[e.to]) {
-                blocks.push((i, j));
-                blocks.push((j, i));
+                columns[i.min(j)].push(i.max(j) as u32);
             }
         }
-        blocks.sort_unstable();
-        blocks.dedup();
-        let mut block_col_start = vec![0usize; free + 1];
-        for &(c, _) in &blocks {
-            block_col_start[c + 1] += 1;
-        }
-        for c in 0..free {
-            block_col_start[c + 1] += block_col_start[c];
-        }
-        let slot = |row: usize, col: usize| -> usize {
-            let lane = &blocks[block_col_start[col]..block_col_start[col + 1]];
-            lane.partition_point(|&(_, r)| r < row)
+        let cholesky = BlockCholesky::new(&columns);
+        let first = |col: usize| cholesky.lower_offset(col);
+        let below = |col: usize, row: usize| {
+            let lane = cholesky.lower_pattern(col);
+            first(col) + lane.partition_point(|&r| (r as usize) < row)
         };
-        let mut col_offsets = Vec::with_capacity(3 * free + 1);
-        let mut row_indices = Vec::with_capacity(9 * blocks.len());
-        col_offsets.push(0);
-        for c in 0..free {
-            let lane = &blocks[block_col_start[c]..block_col_start[c + 1]];
-            for _ in 0..3 {
-                for &(_, r) in lane {
-                    row_indices.extend_from_slice(&[3 * r, 3 * r + 1, 3 * r + 2]);
-                }
-                col_offsets.push(row_indices.len());
-            }
-        }
         let slots = edges
             .iter()
             .map(|e| {
                 let (i, j) = (position[e.from], position[e.to]);
-                let d = |p: Option<usize>| p.map_or(0, |p| slot(p, p));
-                match (i, j) {
-                    (Some(i), Some(j)) => [d(Some(i)), d(Some(j)), slot(i, j), slot(j, i)],
-                    _ => [d(i), d(j), 0, 0],
-                }
+                let diagonal = |p: Option<usize>| p.map_or(usize::MAX, first);
+                let off = match (i, j) {
+                    (Some(i), Some(j)) => below(i.min(j), i.max(j)),
+                    _ => usize::MAX,
+                };
+                [diagonal(i), diagonal(j), off]
             })
             .collect();
-        let diagonal_slots = (0..free).map(|p| slot(p, p)).collect();
-        Self { position, col_offsets, slots, diagonal_slots, row_indices }
+        (Self { position, slots }, cholesky)
     }
+}
 
-    #[inline]
-    fn add_block(&self, values: &mut [f64], col_block: usize, slot: usize, m: &Matrix3<f64>) {
+/// Adds `m` to `block` (row-major).
+#[inline]
+fn add_block(block: &mut Block, m: &Matrix3<f64>) {
+    for ri in 0..3 {
         for ci in 0..3 {
-            let base = self.col_offsets[3 * col_block + ci] + 3 * slot;
-            for ri in 0..3 {
-                values[base + ri] += m[(ri, ci)];
-            }
+            block[3 * ri + ci] += m[(ri, ci)];
         }
     }
 }
 
 /// The numeric side: values, right-hand side and the factorisation, reused across iterations.
 struct Solver {
-    /// The normal equations' matrix on the block pattern. Only its lower triangle is assembled
-    /// (the factorisation reads no other entry); the upper off-diagonal blocks stay zero.
-    values: Vec<f64>,
-    damped: Vec<f64>,
+    /// The normal equations' matrix: its blocks on and below the diagonal (the factorisation
+    /// reads no other), in the factorisation's order.
+    blocks: Vec<Block>,
+    damped: Vec<Block>,
     /// Minus the gradient, per scalar column.
     rhs: Vec<f64>,
     solution: Vec<f64>,
-    cholesky: SparseCholesky,
-    diagonal_indices: Vec<usize>,
+    cholesky: BlockCholesky,
     /// Per edge, its robust cost at the last assembly (summed in edge order).
     costs: Vec<f64>,
 }
 
 impl Solver {
-    /// The solver of `system`, which hands its row indices over to the factorisation.
-    fn new(system: &mut BlockSystem) -> Self {
-        let n = system.col_offsets.len() - 1;
-        let nnz = system.col_offsets[n];
-        let diagonal_indices =
-            (0..n).map(|k| system.col_offsets[k] + 3 * system.diagonal_slots[k / 3] + k % 3).collect();
+    /// The solver of a system whose pattern `cholesky` factorises, with `edges` edges.
+    fn new(cholesky: BlockCholesky, edges: usize) -> Self {
+        let n = 3 * cholesky.block_columns();
+        let blocks = cholesky.lower_block_count();
         Self {
-            values: vec![0.0; nnz],
-            damped: vec![0.0; nnz],
+            blocks: vec![[0.0; 9]; blocks],
+            damped: vec![[0.0; 9]; blocks],
             rhs: vec![0.0; n],
             solution: vec![0.0; n],
-            cholesky: SparseCholesky::new(
-                system.col_offsets.clone(),
-                std::mem::take(&mut system.row_indices),
-            ),
-            diagonal_indices,
-            costs: Vec::with_capacity(system.slots.len()),
+            cholesky,
+            costs: Vec::with_capacity(edges),
         }
     }
 
-    /// The normal equations at the graph's poses, loop edges scaled by DCS with `phi`. Returns
-    /// the robust cost at those poses and `phi`, `graph.cost(&graph.nodes, phi)` bit for bit
-    /// (the same errors, terms and summation).
-    fn assemble(&mut self, graph: &PoseGraph, system: &BlockSystem, phi: f64) -> f64 {
-        self.values.fill(0.0);
+    /// The normal equations at the poses `linearization` was taken at, loop edges scaled by DCS
+    /// with `phi`. Returns the robust cost there, `graph.cost(linearization, phi)` bit for bit
+    /// (the same terms and summation).
+    fn assemble(
+        &mut self,
+        graph: &PoseGraph,
+        system: &BlockSystem,
+        linearization: &[EdgeLinearization],
+        phi: f64,
+    ) -> f64 {
+        self.blocks.fill([0.0; 9]);
         self.rhs.fill(0.0);
         self.costs.clear();
-        let edges = graph.edges.iter().zip(&graph.error_information).zip(&graph.measurement_sin_cos);
-        for (((edge, info), &sin_cos), slots) in edges.zip(&system.slots) {
-            let (e, a, b) =
-                linearize(graph.nodes[edge.from], graph.nodes[edge.to], edge.measurement, sin_cos);
-            let chi2 = e.dot(&(info * e));
+        let edges = graph.edges.iter().zip(&graph.error_information).zip(linearization);
+        for (((edge, info), l), slots) in edges.zip(&system.slots) {
+            let (e, a, b, chi2) = (l.e, l.a, l.b, l.chi2);
             let info = match edge.kind {
                 EdgeKind::Odometry => {
                     self.costs.push(chi2);
@@ -524,14 +488,14 @@ impl Solver {
             let (ia, ib) = (a.transpose() * info, b.transpose() * info);
             let (pi, pj) = (system.position[edge.from], system.position[edge.to]);
             if let Some(i) = pi {
-                system.add_block(&mut self.values, i, slots[0], &(ia * a));
+                add_block(&mut self.blocks[slots[0]], &(ia * a));
                 let g = ia * e;
                 for k in 0..3 {
                     self.rhs[3 * i + k] -= g[k];
                 }
             }
             if let Some(j) = pj {
-                system.add_block(&mut self.values, j, slots[1], &(ib * b));
+                add_block(&mut self.blocks[slots[1]], &(ib * b));
                 let g = ib * e;
                 for k in 0..3 {
                     self.rhs[3 * j + k] -= g[k];
@@ -540,8 +504,8 @@ impl Solver {
             // Of the two off-diagonal blocks, the one below the diagonal: (row j, column i) if
             // j comes later in the elimination order, else (row i, column j).
             match (pi, pj) {
-                (Some(i), Some(j)) if j > i => system.add_block(&mut self.values, i, slots[3], &(ib * a)),
-                (Some(_), Some(j)) => system.add_block(&mut self.values, j, slots[2], &(ia * b)),
+                (Some(i), Some(j)) if j > i => add_block(&mut self.blocks[slots[2]], &(ib * a)),
+                (Some(_), Some(_)) => add_block(&mut self.blocks[slots[2]], &(ia * b)),
                 _ => {}
             }
         }
@@ -550,9 +514,12 @@ impl Solver {
 
     /// The step for damping `lambda` (Marquardt: `λ·diag(H)`), `None` if not positive definite.
     fn solve(&mut self, lambda: f64) -> Option<&[f64]> {
-        self.damped.copy_from_slice(&self.values);
-        for &k in &self.diagonal_indices {
-            self.damped[k] += lambda * self.values[k].max(DAMPING_FLOOR);
+        self.damped.copy_from_slice(&self.blocks);
+        for col in 0..self.cholesky.block_columns() {
+            let at = self.cholesky.lower_offset(col);
+            for d in [0, 4, 8] {
+                self.damped[at][d] += lambda * self.blocks[at][d].max(DAMPING_FLOOR);
+            }
         }
         if !self.cholesky.factor(&self.damped) {
             return None;

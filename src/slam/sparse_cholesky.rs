@@ -1,5 +1,6 @@
 //! Sparse Cholesky factorisation `A = L Lᵀ` of a symmetric positive-definite matrix in
-//! compressed sparse column (CSC) form, for the pose graph's normal equations.
+//! compressed sparse column (CSC) form: the reference that [`super::block_cholesky`], which the
+//! pose graph uses, is checked against bit for bit (test builds only).
 //!
 //! The numeric phase is the left-looking algorithm of `nalgebra-sparse`'s `CscCholesky` (a port
 //! of Davis' CSparse) operation for operation, in the same order, so its factor and solutions
@@ -11,8 +12,7 @@
 //! factorised in one pass, each entry receiving their three updates in the same order, and the
 //! triangular solves find the diagonal as the first entry of its column without searching.
 
-/// Marks an elimination-tree root and an unset ancestor.
-const NONE: usize = usize::MAX;
+use super::block_cholesky::row_patterns;
 
 /// The symbolic factorisation of a pattern and the numeric work space, reused across
 /// factorisations of matrices with that pattern.
@@ -40,29 +40,6 @@ pub(super) struct SparseCholesky {
     block_start: Vec<bool>,
 }
 
-/// The elimination tree of the symmetric pattern (parent per column, [`NONE`] for a root), as
-/// `nalgebra-sparse` computes it.
-fn elimination_tree(offsets: &[usize], rows: &[usize]) -> Vec<usize> {
-    let n = offsets.len() - 1;
-    let mut parent = vec![NONE; n];
-    let mut ancestor = vec![NONE; n];
-    for k in 0..n {
-        for &row in &rows[offsets[k]..offsets[k + 1]] {
-            let mut i = row;
-            while i < k {
-                let next = ancestor[i];
-                ancestor[i] = k;
-                if next == NONE {
-                    parent[i] = k;
-                    break;
-                }
-                i = next;
-            }
-        }
-    }
-    parent
-}
-
 impl SparseCholesky {
     /// The symbolic factorisation of the `n × n` symmetric pattern given by CSC column offsets
     /// (`n + 1` of them) and sorted row indices, including every diagonal entry. Panics if
@@ -70,27 +47,16 @@ impl SparseCholesky {
     pub(super) fn new(a_offsets: Vec<usize>, a_rows: Vec<usize>) -> Self {
         let n = a_offsets.len() - 1;
         assert!(u32::try_from(n).is_ok(), "{n} columns: at most u32::MAX");
-        let parent = elimination_tree(&a_offsets, &a_rows);
-        // Row k of L: the columns reached from A's entries of column k up the tree, up to k.
-        let mut marks = vec![false; n];
-        let mut reached = Vec::new();
+        // Row k of L: the columns below the diagonal, then the diagonal.
+        let (below_offsets, below_cols) = row_patterns(n, |k| {
+            a_rows[a_offsets[k]..a_offsets[k + 1]].iter().copied().filter(move |&r| r < k)
+        });
         let mut u_offsets = Vec::with_capacity(n + 1);
-        let mut u_cols = Vec::with_capacity(a_rows.len());
+        let mut u_cols = Vec::with_capacity(below_cols.len() + n);
         u_offsets.push(0);
         for k in 0..n {
-            for &row in &a_rows[a_offsets[k]..a_offsets[k + 1]] {
-                let mut i = row;
-                while i != NONE && i <= k && !marks[i] {
-                    marks[i] = true;
-                    reached.push(i);
-                    i = parent[i];
-                }
-            }
-            reached.sort_unstable();
-            for &j in &reached {
-                marks[j] = false;
-            }
-            u_cols.extend(reached.drain(..).map(|j| j as u32));
+            u_cols.extend_from_slice(&below_cols[below_offsets[k]..below_offsets[k + 1]]);
+            u_cols.push(k as u32);
             u_offsets.push(u_cols.len());
         }
         // L's columns, the transpose: rows in ascending order, the diagonal first.
@@ -210,6 +176,20 @@ impl SparseCholesky {
             }
         }
         true
+    }
+
+    /// Every entry of `L` as (row, column, value), column by column.
+    pub(super) fn factor_entries(&self) -> Vec<(usize, usize, f64)> {
+        let n = self.work_x.len();
+        (0..n)
+            .flat_map(|j| {
+                let range = self.l_offsets[j]..self.l_offsets[j + 1];
+                self.l_rows[range.clone()]
+                    .iter()
+                    .zip(&self.l_values[range])
+                    .map(move |(&r, &v)| (r as usize, j, v))
+            })
+            .collect()
     }
 
     /// Solves `A x = b` in place with the last successful factorisation: `L y = b`, then
