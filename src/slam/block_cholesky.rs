@@ -483,6 +483,8 @@ mod tests {
         let c = BlockCholesky::new(&lower);
         assert_eq!(&c.l_rows[c.l_offsets[2]..c.l_offsets[3]], &[2, 3]);
         assert_eq!(c.lower_block_count(), 7);
+        // Where each column's blocks start in `factor`'s input: after 3, 2 and 1 blocks.
+        assert_eq!((0..4).map(|col| c.lower_offset(col)).collect::<Vec<_>>(), vec![0, 3, 5, 6]);
     }
 
     #[test]
