@@ -5,9 +5,9 @@
 //! normalised, with the analytic Jacobians of Grisetti, Kümmerle, Stachniss and Burgard, "A
 //! tutorial on graph-based SLAM" (IEEE ITS Magazine 2010, sec. IV-A); the first node is held
 //! fixed (the gauge). Each iteration solves the sparse normal equations with a Cholesky
-//! factorisation (`nalgebra-sparse`'s algorithm by blocks, see [`super::block_cholesky`]), its symbolic
-//! part computed once per call under a minimum-degree ordering of the poses, and
-//! Levenberg-Marquardt damping guards the step.
+//! factorisation (`nalgebra-sparse`'s algorithm by 3 × 3 blocks, see [`super::block_cholesky`]),
+//! its symbolic part computed once per call under a minimum-degree ordering of the poses
+//! ([`super::elimination_order`]), and Levenberg-Marquardt damping guards the step.
 //!
 //! Robust kernel: **Dynamic Covariance Scaling** (Agarwal, Tipaldi, Spinello, Stachniss and
 //! Burgard, "Robust map optimization using dynamic covariance scaling", ICRA 2013) on loop-closure
@@ -20,8 +20,9 @@
 //! non-convexity of Yang, Antonante, Tzoumas and Carlone, "Graduated non-convexity for robust
 //! spatial perception" (RA-L 2020), applied to DCS's parameter. Odometry edges are never scaled.
 //!
-//! Everything runs single-threaded in a fixed order (edges in insertion order, sorted block
-//! triplets, ordered sets): two runs on the same input give bit-identical poses.
+//! Everything runs single-threaded in a fixed order (edges in insertion order, block rows sorted,
+//! the ordering's ties broken by the lowest pose): two runs on the same input give bit-identical
+//! poses.
 
 use super::block_cholesky::{Block, BlockCholesky};
 use super::elimination_order::minimum_degree_order;
