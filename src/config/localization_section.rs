@@ -3,7 +3,9 @@
 use super::trial_config::{non_negative, positive};
 use super::{ConfigError, TrialFile};
 use crate::nodes::{LaserConfig, LocalizationConfig, LocalizationMode, OdometryNoise};
-use crate::slam::{OdometryModel, SlamConfig, normal_radius_for_range_noise};
+use crate::slam::{
+    OdometryModel, SlamConfig, anchor_averaging_gate_for_range_noise, normal_radius_for_range_noise,
+};
 
 /// The `[localization]` and `[slam]` sections, resolved; the estimator's odometry model is the
 /// drive's `[odometry]` noise with its bias counted as noise (the robot does not know the bias).
@@ -91,6 +93,11 @@ pub(super) fn resolve_localization(
     slam.normal_radius_m = match s.normal_radius_m {
         Some(v) => positive("slam.normal_radius_m", v)?,
         None => normal_radius_for_range_noise(laser.range_noise_sigma_m),
+    };
+    // Unset: three σ of the laser's range noise (`slam::ANCHOR_AVERAGING_GATE_SIGMAS`); 0: off.
+    slam.anchor_averaging_gate_m = match s.anchor_averaging_gate_m {
+        Some(v) => non_negative("slam.anchor_averaging_gate_m", v)?,
+        None => anchor_averaging_gate_for_range_noise(laser.range_noise_sigma_m),
     };
     if let Some(v) = s.pose_sigma_floor_m {
         slam.pose_sigma_floor_m = positive("slam.pose_sigma_floor_m", v)?;

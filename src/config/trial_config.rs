@@ -329,6 +329,26 @@ mod tests {
     }
 
     #[test]
+    fn the_anchor_averaging_gate_is_three_sigma_of_the_laser_unless_set() {
+        let gate = |toml: &str| {
+            TrialConfig::resolve(&TrialFile::from_toml(toml).unwrap())
+                .map(|c| c.localization.slam.anchor_averaging_gate_m)
+        };
+        assert!((gate("").unwrap() - 0.03).abs() < 1e-15);
+        assert!((gate("[laser]\nrange_noise_sigma_m = 0.02\n").unwrap() - 0.06).abs() < 1e-15);
+        assert_eq!(gate("[laser]\nrange_noise_sigma_m = 0.0\n").unwrap(), 0.0);
+        assert_eq!(gate("[slam]\nanchor_averaging_gate_m = 0.0\n").unwrap(), 0.0, "0 switches it off");
+        assert_eq!(
+            gate("[laser]\nrange_noise_sigma_m = 0.02\n[slam]\nanchor_averaging_gate_m = 0.01\n").unwrap(),
+            0.01
+        );
+        for bad in ["-0.01", "nan", "inf"] {
+            let e = gate(&format!("[slam]\nanchor_averaging_gate_m = {bad}\n")).unwrap_err().to_string();
+            assert!(e.contains("slam.anchor_averaging_gate_m"), "{bad}: {e}");
+        }
+    }
+
+    #[test]
     fn start_is_a_pose_or_auto() {
         let f = TrialFile::from_toml("[trial]\nstart = \"auto\"\n").unwrap();
         assert_eq!(TrialConfig::resolve(&f).unwrap().start, Some(StartPose::Auto));

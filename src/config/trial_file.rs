@@ -137,6 +137,7 @@ pub struct SlamSection {
     pub odometry_calibration: Option<bool>,
     pub scan_sigma_m: Option<f64>,
     pub normal_radius_m: Option<f64>,
+    pub anchor_averaging_gate_m: Option<f64>,
     pub pose_sigma_floor_m: Option<f64>,
     pub pose_sigma_floor_deg: Option<f64>,
     pub max_odometry_disagreement_chi2: Option<f64>,

@@ -348,7 +348,8 @@ impl BackEnd {
         );
         let mut map =
             PointMap::new(geometry, self.slam.min_point_distance_m, self.slam.correspondence_start_m)
-                .with_normal_radius(self.slam.normal_radius_m);
+                .with_normal_radius(self.slam.normal_radius_m)
+                .with_anchor_averaging(self.slam.anchor_averaging_gate_m);
         for (pose, points) in submap {
             for p in points {
                 map.insert_seen_from(pose.transform_point(*p), pose.position());

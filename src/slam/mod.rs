@@ -17,6 +17,7 @@ mod elimination_order;
 mod first_registration;
 mod heading_reference;
 mod icp;
+mod line_fit;
 mod odometry_calibration;
 mod point_map;
 mod pose_graph;
@@ -26,6 +27,8 @@ mod scan_points;
 mod slam_stats;
 #[cfg(test)]
 mod sparse_cholesky;
+#[cfg(test)]
+mod tests_anchor_averaging;
 #[cfg(test)]
 mod tests_backend;
 #[cfg(test)]
@@ -178,7 +181,8 @@ impl Slam {
     pub fn new(config: SlamConfig, beam_count: usize, geometry: GridGeometry) -> Self {
         Self {
             map: PointMap::new(geometry, config.min_point_distance_m, config.correspondence_start_m)
-                .with_normal_radius(config.normal_radius_m),
+                .with_normal_radius(config.normal_radius_m)
+                .with_anchor_averaging(config.anchor_averaging_gate_m),
             config,
             beam_count,
             last: None,

@@ -1,13 +1,11 @@
 //! [`PointMap`]: the point-cloud map of Holz et al. 2010, sec. 2.1 (a point added only when none lies within
 //! the minimum distance), with each point's [`Surface`] and a nearest-point grid for ICP's correspondences.
 
+use super::line_fit::{line_from_axes, line_normal, principal_axes, same_face_normal};
 use crate::geometry::WorldPoint;
 use crate::grid::{ChunkedCells, GridGeometry};
 
 const NONE: u32 = u32::MAX;
-/// A neighbourhood is line-like, and its normal trusted, when the smaller covariance eigenvalue is
-/// at most this fraction of the larger.
-const LINE_EIGEN_RATIO_MAX: f64 = 0.05;
 /// A normal estimated from this many points is final: later neighbours no longer refresh it.
 const NORMAL_SUPPORT_FINAL: u8 = 7;
 
@@ -60,6 +58,10 @@ pub struct PointMap {
     nearest: ChunkedCells<u32>,
     /// Stored points within this distance of a point estimate its normal.
     normal_radius_m: f64,
+    /// A return that the minimum-distance rule leaves out and that lies within this of its nearest
+    /// stored point's line (along the normal) is averaged into that line's anchor; 0: never (see
+    /// [`Self::with_anchor_averaging`]).
+    anchor_gate_m: f64,
 }
 
 /// A stored point in the order of insertion, with the link of its bucket's list (newest first).
@@ -84,6 +86,12 @@ struct Attributes {
     /// The unit vector from it towards the sensor that first observed it (`[0, 0]` if unknown):
     /// which side of its surface was seen.
     view: [f64; 2],
+    /// The anchor the normal's fit gave, before any later return was averaged in.
+    anchor_fit: WorldPoint,
+    /// The later returns averaged into the anchor: the sum of their offsets from `anchor_fit`
+    /// along the normal, and their count.
+    offset_sum_m: f64,
+    offset_count: u32,
 }
 
 /// `v.floor() as i32`, bit for bit (saturating, NaN to 0), without the library call `floor` is
@@ -131,6 +139,7 @@ impl PointMap {
             lookup_radius_m,
             nearest: ChunkedCells::new(geometry.len(), NONE),
             normal_radius_m: super::NORMAL_RADIUS_DEFAULT_M,
+            anchor_gate_m: 0.0,
         }
     }
 
@@ -138,6 +147,19 @@ impl PointMap {
     /// [`super::NORMAL_RADIUS_DEFAULT_M`] (see `SlamConfig::normal_radius_m`).
     pub fn with_normal_radius(mut self, radius_m: f64) -> Self {
         self.normal_radius_m = radius_m;
+        self
+    }
+
+    /// The map with later returns averaged into the lines they fall on (`gate_m` > 0; see
+    /// `SlamConfig::anchor_averaging_gate_m`). The minimum-distance rule keeps a wall as its first
+    /// scan saw it: each line's anchor is the centroid of a few returns of one or two scans, with
+    /// their noise and those scans' pose error, for good. Every later return left out by the rule
+    /// that falls on the same face within `gate_m` of the nearest stored point's line moves that
+    /// line's anchor along its normal to the mean of all its returns (the fit's counted once per
+    /// point it came from). The normal and the point itself stay; a refreshed normal starts its
+    /// mean again.
+    pub fn with_anchor_averaging(mut self, gate_m: f64) -> Self {
+        self.anchor_gate_m = if gate_m.is_finite() && gate_m > 0.0 { gate_m } else { 0.0 };
         self
     }
 
@@ -321,6 +343,34 @@ impl PointMap {
         a.normal_support = n.min(u8::MAX as usize) as u8;
         a.normal = normal;
         a.anchor_in_map = anchor;
+        a.anchor_fit = anchor;
+        a.offset_sum_m = 0.0;
+        a.offset_count = 0;
+    }
+
+    /// Averages return `p`, seen from `sensor_in_map` and left out by the minimum-distance rule,
+    /// into the anchor of its nearest stored point's line (see [`Self::with_anchor_averaging`]).
+    fn average_into_anchor(&mut self, p: WorldPoint, sensor_in_map: WorldPoint) {
+        let Some(j) = self.nearest_refined(p) else {
+            return;
+        };
+        let a = &mut self.attributes[j as usize];
+        let [nx, ny] = a.normal;
+        // The same face: seen from the side the point was first seen from.
+        let side = a.view[0] * (sensor_in_map.x_m - p.x_m) + a.view[1] * (sensor_in_map.y_m - p.y_m);
+        let same_face = side > 0.0; // false for NaN too
+        if (nx == 0.0 && ny == 0.0) || !same_face {
+            return;
+        }
+        let offset_m = nx * (p.x_m - a.anchor_fit.x_m) + ny * (p.y_m - a.anchor_fit.y_m);
+        let within_gate = offset_m.abs() <= self.anchor_gate_m; // false for NaN too
+        if !within_gate {
+            return;
+        }
+        a.offset_sum_m += offset_m;
+        a.offset_count = a.offset_count.saturating_add(1);
+        let mean_m = a.offset_sum_m / (f64::from(a.normal_support) + f64::from(a.offset_count));
+        a.anchor_in_map = WorldPoint::new(a.anchor_fit.x_m + nx * mean_m, a.anchor_fit.y_m + ny * mean_m);
     }
 
     /// Adds `p` unless a stored point lies within the minimum distance or `p` is outside the map,
@@ -330,9 +380,16 @@ impl PointMap {
     }
 
     /// [`Self::insert`] for a point observed from `sensor_in_map`, which is remembered as the side
-    /// of the surface that was seen (none if the two coincide).
+    /// of the surface that was seen (none if the two coincide). A point left out is averaged into
+    /// its line if the map is so made ([`Self::with_anchor_averaging`]).
     pub fn insert_seen_from(&mut self, p: WorldPoint, sensor_in_map: WorldPoint) -> bool {
-        if !p.is_finite() || self.has_point_near(p) {
+        if !p.is_finite() {
+            return false;
+        }
+        if self.has_point_near(p) {
+            if self.anchor_gate_m > 0.0 {
+                self.average_into_anchor(p, sensor_in_map);
+            }
             return false;
         }
         let (bx, by) = cell_of(&self.buckets, p);
@@ -344,7 +401,15 @@ impl PointMap {
         let (vx, vy) = (sensor_in_map.x_m - p.x_m, sensor_in_map.y_m - p.y_m);
         let norm = vx.hypot(vy);
         let view = if norm > 0.0 && norm.is_finite() { [vx / norm, vy / norm] } else { [0.0, 0.0] };
-        self.attributes.push(Attributes { normal: [0.0, 0.0], anchor_in_map: p, normal_support: 0, view });
+        self.attributes.push(Attributes {
+            normal: [0.0, 0.0],
+            anchor_in_map: p,
+            normal_support: 0,
+            view,
+            anchor_fit: p,
+            offset_sum_m: 0.0,
+            offset_count: 0,
+        });
         self.bucket_head[bucket] = index;
         self.stamp(index, p);
         let mut stale = Vec::new();
@@ -396,98 +461,6 @@ impl PointMap {
             }
         }
     }
-}
-
-/// The principal axes of `points` (at least one): the larger and the smaller eigenvalue of their
-/// scatter matrix (m², summed, not averaged), the major axis's direction and the centroid.
-fn principal_axes(points: &[WorldPoint]) -> (f64, f64, f64, WorldPoint) {
-    let n = points.len() as f64;
-    let mx = points.iter().map(|p| p.x_m).sum::<f64>() / n;
-    let my = points.iter().map(|p| p.y_m).sum::<f64>() / n;
-    let (mut cxx, mut cxy, mut cyy) = (0.0, 0.0, 0.0);
-    for p in points {
-        let (dx, dy) = (p.x_m - mx, p.y_m - my);
-        cxx += dx * dx;
-        cxy += dx * dy;
-        cyy += dy * dy;
-    }
-    let tr = cxx + cyy;
-    let disc = ((cxx - cyy) * (cxx - cyy) + 4.0 * cxy * cxy).sqrt();
-    (0.5 * (tr + disc), 0.5 * (tr - disc), 0.5 * (2.0 * cxy).atan2(cxx - cyy), WorldPoint::new(mx, my))
-}
-
-/// The unit normal of the line through `points` (principal component analysis) and their
-/// centroid; the normal is `[0, 0]` when they are fewer than three or not line-like.
-fn line_normal(points: &[WorldPoint]) -> ([f64; 2], WorldPoint) {
-    if points.len() < 3 {
-        return ([0.0, 0.0], points.first().copied().unwrap_or(WorldPoint::new(0.0, 0.0)));
-    }
-    line_from_axes(principal_axes(points))
-}
-
-/// [`line_normal`] of points whose [`principal_axes`] are `axes`.
-fn line_from_axes(
-    (l_max, l_min, major_rad, centroid): (f64, f64, f64, WorldPoint),
-) -> ([f64; 2], WorldPoint) {
-    if l_max <= 0.0 || l_min > LINE_EIGEN_RATIO_MAX * l_max {
-        return ([0.0, 0.0], centroid);
-    }
-    // Perpendicular to the major axis.
-    let (s, c) = major_rad.sin_cos();
-    ([-s, c], centroid)
-}
-
-/// The normal and anchor of one face of a thin wall. A neighbourhood that holds both faces of a
-/// wall thinner than the normal radius (two parallel lines a wall's thickness apart, each seen
-/// from its own side) is not line-like; it is fitted again from the neighbours seen from the
-/// same side of the wall as the point itself (`own_view`, split by the sign of the views across
-/// the major axis of the neighbourhood's [`principal_axes`], `axes`). Without this every point of such a wall matched point to
-/// point, which made a corridor look constrained along its length and pulled a scan driven
-/// along it back onto the wall's discrete points: the estimate fell 0.15 m behind over 2 m of
-/// corridor on `gen:loop:1` (seed 3), whose walls are 10 cm thick and whose far faces the robot
-/// had seen from the rooms. `None` when the neighbourhood does not split so (a corner seen from
-/// inside: every view lies on one side), when the point's side is not line-like either, or when
-/// the point lies nearer the other side than its own side's line.
-fn same_face_normal(
-    points: &[WorldPoint],
-    views: &[[f64; 2]],
-    (own_point, own_view): (WorldPoint, [f64; 2]),
-    (l_max, _, major_rad, _): (f64, f64, f64, WorldPoint),
-) -> Option<([f64; 2], WorldPoint)> {
-    if points.len() < 3 || own_view == [0.0, 0.0] || l_max <= 0.0 {
-        return None;
-    }
-    let (s, c) = major_rad.sin_cos();
-    let across = |v: [f64; 2]| -s * v[0] + c * v[1];
-    let own = across(own_view);
-    if own == 0.0 {
-        return None;
-    }
-    let (mut face, mut other) = ([WorldPoint::new(0.0, 0.0); 32], [WorldPoint::new(0.0, 0.0); 32]);
-    let (mut m, mut o) = (0, 0);
-    for (p, v) in points.iter().zip(views).take(face.len()) {
-        if across(*v) * own > 0.0 {
-            face[m] = *p;
-            m += 1;
-        } else {
-            other[o] = *p;
-            o += 1;
-        }
-    }
-    if o == 0 {
-        return None;
-    }
-    let (normal, anchor) = line_normal(&face[..m]);
-    if normal == [0.0, 0.0] {
-        return None;
-    }
-    // The point must lie on its face, nearer its line than the other side's points are: a view
-    // that grazes the wall can name the wrong side, and a line through the other face would pull
-    // the returns on this one by the wall's thickness.
-    let (_, _, _, other_centroid) = principal_axes(&other[..o]);
-    let distance =
-        |q: WorldPoint| (normal[0] * (q.x_m - anchor.x_m) + normal[1] * (q.y_m - anchor.y_m)).abs();
-    (distance(own_point) < distance(other_centroid)).then_some((normal, anchor))
 }
 
 #[cfg(test)]
