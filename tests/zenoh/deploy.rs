@@ -195,11 +195,12 @@ fn processes_match_in_process_on_cave_closest_rr_slam() {
 /// localization node's map of the in-process run cell for cell (`map.pgm`). (`gen:loop:2`, used
 /// before, closes its loops without moving anything since the heading reference, and
 /// `gen:office:1` since sparse registrations are accepted, and `gen:office:2` since each face of a
-/// thin wall is a line: every closure agrees with the estimate already. `gen:office:5`, seed 1:
-/// 2 closures accepted, 560 insertions rebased; 3 and 328 before ICP's robust kernel.)
+/// thin wall is a line: every closure agrees with the estimate already, and `gen:office:5` since
+/// the map's anchors are averaged, which left it one closure and no rebase. `gen:office:7`, seed
+/// 1: 5 closures accepted, 771 insertions rebased.)
 #[test]
 fn processes_match_in_process_on_a_world_with_loop_closures() {
-    let world = "gen:office:5";
+    let world = "gen:office:7";
     deployed_matches_in_process(world, "closest-rr", "slam", &[]);
     let name = format!("{world}-closest-rr-slam");
     let reference = summary(&out_dir_path(&format!("{name}-inproc")));
