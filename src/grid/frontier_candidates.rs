@@ -222,6 +222,24 @@ mod tests {
         assert_matches(&c, &large, 14, 11);
     }
 
+    /// Sees every unknown cell of `grid` as free and updates `c` and `t` with what changed, as
+    /// the explorer does: the cells whose class changed and those whose traversability did.
+    fn see_everything_free(grid: &mut ReflectionGrid, t: &mut TraversabilityMap, c: &mut FrontierCandidates) {
+        let n = grid.counts().len();
+        let was: Vec<bool> = (0..n).map(|f| t.is_traversable(f)).collect();
+        let mut class_changed = Vec::new();
+        for f in 0..n {
+            if grid.get(f).is_unknown() {
+                grid.set(f, FREE);
+                class_changed.push(f as u32);
+            }
+        }
+        t.compute(grid, &PARAMS);
+        let traversable_changed: Vec<u32> =
+            (0..n).filter(|&f| t.is_traversable(f) != was[f]).map(|f| f as u32).collect();
+        c.update(grid, t, &class_changed, &traversable_changed);
+    }
+
     /// Cells that stop being candidates stay listed until the list holds more than 64 cells and
     /// more than twice the candidates; then the list is compacted to the candidates.
     #[test]
@@ -233,19 +251,8 @@ mod tests {
         let mut c = FrontierCandidates::default();
         c.compute(&grid, &t);
         assert_eq!(c.len(), 116, "the 30 × 30 block's border");
-        // Everything else seen free: no unknown cell is left, so no candidate.
-        let was: Vec<bool> = (0..w * h).map(|f| t.is_traversable(f)).collect();
-        let mut class_changed = Vec::new();
-        for f in 0..w * h {
-            if grid.get(f).is_unknown() {
-                grid.set(f, FREE);
-                class_changed.push(f as u32);
-            }
-        }
-        t.compute(&grid, &PARAMS);
-        let traversable_changed: Vec<u32> =
-            (0..w * h).filter(|&f| t.is_traversable(f) != was[f]).map(|f| f as u32).collect();
-        c.update(&grid, &t, &class_changed, &traversable_changed);
+        // No unknown cell is left, so no candidate.
+        see_everything_free(&mut grid, &mut t, &mut c);
         assert_matches(&c, &grid, w, h);
         assert!(c.is_empty());
         assert_eq!(c.cells.len(), 0, "116 stale cells listed, none a candidate: compacted");
@@ -255,18 +262,7 @@ mod tests {
         t.compute(&grid, &PARAMS);
         c.compute(&grid, &t);
         assert_eq!(c.len(), 36);
-        let was: Vec<bool> = (0..w * h).map(|f| t.is_traversable(f)).collect();
-        let mut class_changed = Vec::new();
-        for f in 0..w * h {
-            if grid.get(f).is_unknown() {
-                grid.set(f, FREE);
-                class_changed.push(f as u32);
-            }
-        }
-        t.compute(&grid, &PARAMS);
-        let traversable_changed: Vec<u32> =
-            (0..w * h).filter(|&f| t.is_traversable(f) != was[f]).map(|f| f as u32).collect();
-        c.update(&grid, &t, &class_changed, &traversable_changed);
+        see_everything_free(&mut grid, &mut t, &mut c);
         assert!(c.is_empty());
         assert_eq!(c.cells.len(), 36, "below the 64 cells that make compaction worth it");
     }
