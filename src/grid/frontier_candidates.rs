@@ -222,48 +222,63 @@ mod tests {
         assert_matches(&c, &large, 14, 11);
     }
 
-    /// Sees every unknown cell of `grid` as free and updates `c` and `t` with what changed, as
-    /// the explorer does: the cells whose class changed and those whose traversability did.
-    fn see_everything_free(grid: &mut ReflectionGrid, t: &mut TraversabilityMap, c: &mut FrontierCandidates) {
+    /// Sets `cells` of `grid` to `counts` and updates `t` and `c` with what changed, as the
+    /// explorer does: the cells whose class changed and those whose traversability did.
+    fn set_and_update(
+        grid: &mut ReflectionGrid,
+        t: &mut TraversabilityMap,
+        c: &mut FrontierCandidates,
+        cells: &[usize],
+        counts: CellCounts,
+    ) {
         let n = grid.counts().len();
         let was: Vec<bool> = (0..n).map(|f| t.is_traversable(f)).collect();
-        let mut class_changed = Vec::new();
-        for f in 0..n {
-            if grid.get(f).is_unknown() {
-                grid.set(f, FREE);
-                class_changed.push(f as u32);
-            }
+        for &f in cells {
+            grid.set(f, counts);
         }
         t.compute(grid, &PARAMS);
+        let class_changed: Vec<u32> = cells.iter().map(|&f| f as u32).collect();
         let traversable_changed: Vec<u32> =
             (0..n).filter(|&f| t.is_traversable(f) != was[f]).map(|f| f as u32).collect();
         c.update(grid, t, &class_changed, &traversable_changed);
+    }
+
+    /// A free `side × side` block in a 40 × 40 grid, its candidates computed, and the grid's
+    /// unknown cells.
+    fn block(side: usize) -> (ReflectionGrid, TraversabilityMap, FrontierCandidates, Vec<usize>) {
+        let grid = grid_with(40, 40, (5..5 + side, 5..5 + side));
+        let mut t = TraversabilityMap::default();
+        t.compute(&grid, &PARAMS);
+        let mut c = FrontierCandidates::default();
+        c.compute(&grid, &t);
+        assert_eq!(c.len(), 4 * (side - 1), "the block's border");
+        let unknown = (0..40 * 40).filter(|&f| grid.get(f).is_unknown()).collect();
+        (grid, t, c, unknown)
     }
 
     /// Cells that stop being candidates stay listed until the list holds more than 64 cells and
     /// more than twice the candidates; then the list is compacted to the candidates.
     #[test]
     fn the_list_is_compacted_once_most_of_it_is_stale() {
-        let (w, h) = (40usize, 40usize);
-        let mut grid = grid_with(w as u32, h as u32, (5..35, 5..35));
-        let mut t = TraversabilityMap::default();
-        t.compute(&grid, &PARAMS);
-        let mut c = FrontierCandidates::default();
-        c.compute(&grid, &t);
-        assert_eq!(c.len(), 116, "the 30 × 30 block's border");
-        // No unknown cell is left, so no candidate.
-        see_everything_free(&mut grid, &mut t, &mut c);
-        assert_matches(&c, &grid, w, h);
+        // 116 listed, none a candidate once no unknown cell is left: compacted.
+        let (mut grid, mut t, mut c, unknown) = block(30);
+        set_and_update(&mut grid, &mut t, &mut c, &unknown, FREE);
+        assert_matches(&c, &grid, 40, 40);
         assert!(c.is_empty());
         assert_eq!(c.cells.len(), 0, "116 stale cells listed, none a candidate: compacted");
 
-        // A few stale cells (at most 64) stay listed.
-        let mut grid = grid_with(w as u32, h as u32, (5..15, 5..15));
-        t.compute(&grid, &PARAMS);
-        c.compute(&grid, &t);
-        assert_eq!(c.len(), 36);
-        see_everything_free(&mut grid, &mut t, &mut c);
+        // 64 listed, none a candidate: not more than 64, so they stay.
+        let (mut grid, mut t, mut c, unknown) = block(17);
+        set_and_update(&mut grid, &mut t, &mut c, &unknown, FREE);
         assert!(c.is_empty());
-        assert_eq!(c.cells.len(), 36, "below the 64 cells that make compaction worth it");
+        assert_eq!(c.cells.len(), 64, "not more than the 64 cells that make compaction worth it");
+
+        // 116 listed, 58 still candidates: not more than twice them, so they stay. The bottom
+        // row and the left column of the block's border turn obstacle (no new unknown neighbour).
+        let (mut grid, mut t, mut c, _) = block(30);
+        let edge: Vec<usize> = (5..35).map(|x| 5 * 40 + x).chain((6..34).map(|y| y * 40 + 5)).collect();
+        set_and_update(&mut grid, &mut t, &mut c, &edge, CellCounts { hits: 2, misses: 0 });
+        assert_matches(&c, &grid, 40, 40);
+        assert_eq!((c.len(), c.cells.len()), (58, 116), "exactly twice the candidates: kept");
     }
 }
