@@ -463,6 +463,24 @@ mod tests {
         assert!(map.reached().is_empty());
     }
 
+    /// A grid of another shape but as many cells (4 × 6 after 6 × 4) is a new grid: paths are read
+    /// with its own width, as from a fresh map.
+    #[test]
+    fn a_grid_of_the_same_size_and_another_shape_is_a_new_grid() {
+        let mut reused = ReachabilityMap::default();
+        reused.compute(6, 4, &[true; 24], 0);
+        reused.compute(4, 6, &[true; 24], 0);
+        let mut fresh = ReachabilityMap::default();
+        fresh.compute(4, 6, &[true; 24], 0);
+        for goal in 0..24 {
+            assert_eq!(reused.path_to(goal), fresh.path_to(goal), "goal {goal}");
+            assert_eq!(reused.cost_cells(goal), fresh.cost_cells(goal), "goal {goal}");
+        }
+        // The far corner of the 4 × 6 grid: three diagonal steps and two up, in some order.
+        assert!(close(fresh.cost_cells(23), 3.0 * SQRT_2 + 2.0), "{}", fresh.cost_cells(23));
+        assert_eq!(fresh.path_to(23).map(|p| p.len()), Some(6));
+    }
+
     #[test]
     fn matches_binary_heap_dijkstra_on_random_grids_and_is_deterministic() {
         let mut rng = ChaCha8Rng::seed_from_u64(0xd1a);
