@@ -158,16 +158,13 @@ mod tests {
     /// Candidacy by its definition: traversable (here: observed free) with an unknown cell among
     /// the eight neighbours inside the grid.
     fn brute_force(grid: &ReflectionGrid, width: usize, height: usize) -> Vec<bool> {
-        let free = |x: i64, y: i64| {
-            (0..width as i64).contains(&x)
-                && (0..height as i64).contains(&y)
-                && grid.get(y as usize * width + x as usize) == FREE
+        // The cell at (x, y), if inside the grid.
+        let at = |x: i64, y: i64| {
+            ((0..width as i64).contains(&x) && (0..height as i64).contains(&y))
+                .then(|| grid.get(y as usize * width + x as usize))
         };
-        let unknown = |x: i64, y: i64| {
-            (0..width as i64).contains(&x)
-                && (0..height as i64).contains(&y)
-                && grid.get(y as usize * width + x as usize).is_unknown()
-        };
+        let free = |x: i64, y: i64| at(x, y) == Some(FREE);
+        let unknown = |x: i64, y: i64| at(x, y).is_some_and(|c| c.is_unknown());
         (0..width * height)
             .map(|f| {
                 let (x, y) = ((f % width) as i64, (f / width) as i64);
