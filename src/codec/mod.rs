@@ -27,7 +27,7 @@ use serde::de::DeserializeOwned;
 /// The first four bytes of every payload.
 pub const MAGIC: [u8; 4] = *b"EXPL";
 /// Bumped whenever the layout of the header or of any body changes.
-pub const SCHEMA_VERSION: u16 = 9;
+pub const SCHEMA_VERSION: u16 = 10;
 /// Size of [`Header`] on the wire.
 pub const HEADER_LEN: usize = 32;
 /// Size of the authentication tag that ends every payload.

@@ -158,6 +158,10 @@ pub struct NodeReport {
     /// Resident memory now and at its peak (`VmRSS`, `VmHWM` of /proc/self/status), KiB.
     pub vm_rss_kib: u64,
     pub vm_hwm_kib: u64,
+    /// The Zenoh peers the node's session is linked to directly when it reports (Zenoh's
+    /// `peers_zid`; a router is not counted): the other three nodes in a launcher's own
+    /// deployment, whose nodes link to each other, 0 for a node in client mode.
+    pub peer_links: u32,
 }
 
 /// The map owner's full grid, served on `explore/<trial>/<robot>/map` for late joiners.

@@ -274,21 +274,25 @@ fn node_report() -> impl Strategy<Value = NodeReport> {
     });
     let latency = (any::<u64>(), f64_bits(), f64_bits(), f64_bits())
         .prop_map(|(count, median_us, p99_us, max_us)| LatencySummary { count, median_us, p99_us, max_us });
-    (any::<String>(), vec(any::<u64>(), 7), f64_bits(), f64_bits(), localization, rejected, latency).prop_map(
-        |(node, n, step_total_ms, step_max_ms, localization, rejected, input_latency)| NodeReport {
-            node,
-            last_tick: n[0],
-            ticks_stepped: n[1],
-            step_total_ms,
-            step_max_ms,
-            plans: n[2],
-            stuck_events: n[3],
-            blocked_moves: n[4],
-            localization,
-            rejected,
-            input_latency,
-            vm_rss_kib: n[5],
-            vm_hwm_kib: n[6],
+    let counts = (vec(any::<u64>(), 7), any::<u32>());
+    (any::<String>(), counts, f64_bits(), f64_bits(), localization, rejected, latency).prop_map(
+        |(node, (n, peer_links), step_total_ms, step_max_ms, localization, rejected, input_latency)| {
+            NodeReport {
+                node,
+                last_tick: n[0],
+                ticks_stepped: n[1],
+                step_total_ms,
+                step_max_ms,
+                plans: n[2],
+                stuck_events: n[3],
+                blocked_moves: n[4],
+                localization,
+                rejected,
+                input_latency,
+                vm_rss_kib: n[5],
+                vm_hwm_kib: n[6],
+                peer_links,
+            }
         },
     )
 }

@@ -3,9 +3,9 @@
 //! processes that talk over Zenoh, through a router embedded here or one joined with `--connect`.
 
 use super::{
-    DeployFailure, DeployOutcome, InvalidKeySegment, LaunchOptions, NodeProcessError, NodeProcesses,
-    SessionOptions, TransportError, close_bounded, open_session, open_session_listening, run_launcher,
-    spawn_signal_handler, validate_key_segment, zenoh_runtime,
+    DeployFailure, DeployOutcome, InvalidKeySegment, LaunchOptions, NODE_PEER_LISTEN, NodeNetwork,
+    NodeProcessError, NodeProcesses, SessionOptions, TransportError, close_bounded, open_session,
+    open_session_listening, run_launcher, spawn_signal_handler, validate_key_segment, zenoh_runtime,
 };
 use crate::codec::TrialKey;
 use crate::config::TrialConfig;
@@ -198,6 +198,11 @@ pub fn run_deployed(
         let (session, node_endpoint) =
             open_trial_session(&options.router, options.zenoh_config.as_deref(), options.link_lease).await?;
         on_ready(&node_endpoint);
+        // The nodes link to each other directly where that takes no configuration of its own:
+        // on loopback, beside the launcher's own router. With a Zenoh configuration for the
+        // nodes (certificates, access rules) or a router elsewhere, they stay its clients.
+        let own_router = !matches!(options.router, RouterEndpoint::Connect(_));
+        let peer_listen = (own_router && options.node_zenoh_config.is_none()).then_some(NODE_PEER_LISTEN);
         let mut children = if options.external_nodes {
             NodeProcesses::default()
         } else {
@@ -205,9 +210,12 @@ pub fn run_deployed(
                 &options.node_dir,
                 &options.trial,
                 &options.robot,
-                &node_endpoint,
-                options.node_zenoh_config.as_deref(),
-                options.link_lease,
+                &NodeNetwork {
+                    endpoint: &node_endpoint,
+                    zenoh_config: options.node_zenoh_config.as_deref(),
+                    link_lease: options.link_lease,
+                    peer_listen,
+                },
                 &key,
             ) {
                 Ok(c) => c,

@@ -4,9 +4,10 @@
 
 use super::lockstep::TickBuffer;
 use super::node_loop::{
-    Incoming, declare_err, forward_samples, monitor_publisher, publisher, put, shutdown_bounded, subscribe,
+    Incoming, declare_err, monitor_publisher, publisher, put, shutdown_bounded, subscribe_into,
     watch_node_tokens,
 };
+use super::node_reports::{collect_reports, unresponsive_node};
 use super::{Channel, NodeId, NodeList, Peer, TransportError, TrialKeys};
 use crate::codec::{
     self, Authenticated, CodecError, ExplorerTick, LatencySummary, NodeReport, RejectCounts, StartSignal,
@@ -27,7 +28,6 @@ use tokio::sync::mpsc;
 use tokio::task::JoinSet;
 use tokio_util::sync::CancellationToken;
 use zenoh::Session;
-use zenoh::query::{ConsolidationMode, QueryTarget};
 
 /// Names, key and bounds of a deployed trial.
 #[derive(Debug, Clone)]
@@ -292,9 +292,9 @@ pub async fn run_launcher(
         });
     }
     let (tx, mut rx) = mpsc::channel(options.queue_capacity.max(1));
+    let mut subscribers = Vec::with_capacity(Channel::CHAIN.len());
     for ch in Channel::CHAIN {
-        let sub = subscribe(session, &keys.channel(ch)).await?;
-        forward_samples(&mut tasks, sub, ch, tx.clone(), stop.clone());
+        subscribers.push(subscribe_into(session, &keys.channel(ch), ch, tx.clone()).await?);
     }
     watch_node_tokens(session, &keys, &mut tasks, tx.clone(), stop.clone()).await?;
     drop(tx);
@@ -323,6 +323,7 @@ pub async fn run_launcher(
     )
     .await;
     drop(token);
+    drop(subscribers);
     stop.cancel();
     shutdown_bounded(tasks).await;
     outcome
@@ -465,7 +466,10 @@ async fn drive_trial(
                     });
                 }
                 Some(_) if last_progress.elapsed() > options.stall_timeout => {
-                    let (node, missing) = books.missing();
+                    let (node, missing) = match unresponsive_node(session, keys, auth).await {
+                        Some(node) => node,
+                        None => books.missing(),
+                    };
                     return Err(TransportError::Stall {
                         node,
                         missing,
@@ -540,41 +544,4 @@ async fn drive_trial(
         nodes: reports,
     };
     Ok(DeployOutcome { result, report })
-}
-
-/// Asks every node for its report until all four answered or `timeout` passed.
-async fn collect_reports(
-    session: &Session,
-    keys: &TrialKeys,
-    auth: &TrialAuth,
-    timeout: Duration,
-) -> Result<BTreeMap<NodeId, NodeReport>, TransportError> {
-    let t0 = Instant::now();
-    let key = keys.final_stats_selector();
-    let mut reports = BTreeMap::new();
-    while reports.len() < NodeId::ALL.len() {
-        if t0.elapsed() > timeout {
-            let missing = NodeList(NodeId::ALL.into_iter().filter(|n| !reports.contains_key(n)).collect());
-            return Err(TransportError::NoReport { missing, waited_s: t0.elapsed().as_secs_f64() });
-        }
-        let replies = session
-            .get(key.clone())
-            .target(QueryTarget::All)
-            .consolidation(ConsolidationMode::None)
-            .timeout(Duration::from_millis(1000))
-            .await
-            .map_err(declare_err("query", &key))?;
-        while let Ok(reply) = replies.recv_async().await {
-            let Ok(sample) = reply.result() else { continue };
-            match auth.decode::<NodeReport>(&sample.payload().to_bytes()) {
-                Ok((_, r)) => {
-                    if let Some(node) = NodeId::from_name(&r.node) {
-                        reports.insert(node, r);
-                    }
-                }
-                Err(e) => tracing::warn!(key = %sample.key_expr(), error = %e, "bad node report"),
-            }
-        }
-    }
-    Ok(reports)
 }

@@ -16,6 +16,7 @@ mod lockstep;
 mod node_loop;
 mod node_main;
 mod node_processes;
+mod node_reports;
 mod security_config;
 mod session;
 mod trial_monitor;
@@ -43,7 +44,7 @@ pub use launcher::{
 pub use lockstep::TickBuffer;
 pub use node_loop::{NodeLoopOptions, fetch_spec, run_node};
 pub use node_main::{NodeCli, close_bounded, node_main, spawn_signal_handler};
-pub use node_processes::{NODE_TERM_GRACE, NodeProcessError, NodeProcesses};
+pub use node_processes::{NODE_PEER_LISTEN, NODE_TERM_GRACE, NodeNetwork, NodeProcessError, NodeProcesses};
 pub use security_config::{FILE_KEYS as SECURITY_FILE_KEYS, check_security};
 pub use session::{
     FREE_PORT_TRIES, SessionOptions, ZENOH_LINK_LEASE, open_session, open_session_listening, zenoh_runtime,

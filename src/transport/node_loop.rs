@@ -33,6 +33,9 @@ pub struct NodeLoopOptions {
     pub queue_capacity: usize,
     /// How far ahead of the next tick a payload may be buffered.
     pub max_ticks_ahead: u64,
+    /// Wait, before declaring the liveliness token, until the session is linked directly to this
+    /// many peers, for at most 5 s (see `await_peer_links` in this module).
+    pub await_peer_links: Option<u32>,
 }
 
 impl Default for NodeLoopOptions {
@@ -42,6 +45,7 @@ impl Default for NodeLoopOptions {
             finish_grace: Duration::from_secs(10),
             queue_capacity: 1024,
             max_ticks_ahead: 64,
+            await_peer_links: None,
         }
     }
 }
@@ -57,11 +61,30 @@ pub(crate) fn declare_err(what: &'static str, key: &str) -> impl FnOnce(zenoh::E
     move |e| TransportError::Declare { what, key, message: e.to_string() }
 }
 
-pub(crate) async fn subscribe(
+/// Declares a subscriber on `key` whose samples go from Zenoh's receiving thread straight into
+/// the loop's channel, as `channel` (a callback subscriber: no forwarding task between them, so a
+/// hop of the chain costs one task wake-up instead of two; issue 16). When the channel is full the
+/// callback waits there for room, as Zenoh's own FIFO handler does, so a flood on the key slows
+/// its sender down instead of pushing out what the chain needs; the wait ends when the loop drops
+/// its receiver. The subscription lasts as long as the returned handle.
+pub(crate) async fn subscribe_into(
     session: &Session,
     key: &str,
-) -> Result<Subscriber<FifoChannelHandler<Sample>>, TransportError> {
-    session.declare_subscriber(key.to_string()).await.map_err(declare_err("subscriber", key))
+    channel: Channel,
+    tx: mpsc::Sender<Incoming>,
+) -> Result<Subscriber<()>, TransportError> {
+    session
+        .declare_subscriber(key.to_string())
+        .callback(move |s: Sample| {
+            let item = Incoming::Sample { channel, bytes: s.payload().to_bytes().into_owned() };
+            if let Err(mpsc::error::TrySendError::Full(item)) = tx.try_send(item) {
+                // Not `blocking_send`: Zenoh runs callbacks on its runtime's threads, where tokio
+                // refuses to block. A closed channel (the loop is gone) drops the sample.
+                let _ = futures_executor::block_on(tx.send(item));
+            }
+        })
+        .await
+        .map_err(declare_err("subscriber", key))
 }
 
 pub(crate) async fn publisher(session: &Session, key: &str) -> Result<Publisher<'static>, TransportError> {
@@ -71,6 +94,30 @@ pub(crate) async fn publisher(session: &Session, key: &str) -> Result<Publisher<
         .express(true)
         .await
         .map_err(declare_err("publisher", key))
+}
+
+/// How long a node waits for its direct peer links before it joins the trial without them.
+pub const PEER_LINK_WAIT: Duration = Duration::from_secs(5);
+
+/// Waits until `session` is linked directly to `count` peers, polling every few milliseconds, for
+/// at most [`PEER_LINK_WAIT`]; returns the links it has then. The launcher starts the chain once
+/// every node's token is up, so a node that declares its token only after this starts on the
+/// links it will keep: Zenoh's gossip links peers shortly after they join the router, and a first
+/// message routed through the router while a link to its receiver comes up is a race this avoids.
+/// Without the links (a peer behind a firewall) the node joins anyway, through the router.
+pub(crate) async fn await_peer_links(session: &Session, count: u32) -> u32 {
+    let t0 = Instant::now();
+    loop {
+        let links = peer_links(session).await;
+        if links >= count {
+            return links;
+        }
+        if t0.elapsed() >= PEER_LINK_WAIT {
+            tracing::warn!(links, wanted = count, "joining without every direct peer link");
+            return links;
+        }
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
 }
 
 /// Stops the forwarding tasks, giving up after a second (a subscriber whose undeclaration
@@ -126,20 +173,6 @@ fn forward<T, H>(
                 }
             }
         }
-    });
-}
-
-/// Forwards a subscriber's samples into the loop's channel until cancelled.
-pub(crate) fn forward_samples(
-    tasks: &mut JoinSet<()>,
-    sub: Subscriber<FifoChannelHandler<Sample>>,
-    channel: Channel,
-    tx: mpsc::Sender<Incoming>,
-    cancel: CancellationToken,
-) {
-    forward(tasks, sub, tx, cancel, move |s: Sample| Incoming::Sample {
-        channel,
-        bytes: s.payload().to_bytes().into_owned(),
     });
 }
 
@@ -284,9 +317,9 @@ pub async fn run_node<N: ChainNode>(
     if N::STARTS_CHAIN {
         listened.push(Channel::Start);
     }
+    let mut subscribers = Vec::with_capacity(listened.len());
     for &ch in &listened {
-        let sub = subscribe(session, &keys.channel(ch)).await?;
-        forward_samples(&mut tasks, sub, ch, tx.clone(), stop.clone());
+        subscribers.push(subscribe_into(session, &keys.channel(ch), ch, tx.clone()).await?);
     }
     watch_node_tokens(session, keys, &mut tasks, tx.clone(), stop.clone()).await?;
     let stats_key = keys.stats(N::NODE.as_str());
@@ -308,6 +341,9 @@ pub async fn run_node<N: ChainNode>(
             _ => publisher(session, &key).await?,
         };
         publishers.insert(ch, p);
+    }
+    if let Some(count) = options.await_peer_links {
+        await_peer_links(session, count).await;
     }
     // Declared last: a peer that sees it knows this node's subscribers are in place.
     let token_key = keys.node_token(N::NODE.as_str());
@@ -415,7 +451,8 @@ pub async fn run_node<N: ChainNode>(
                 }
             }
             Incoming::Query { map: false, query } => {
-                reply(&query, stats_key.clone(), auth.encode(&report(&node, &mut st))).await;
+                let links = peer_links(session).await;
+                reply(&query, stats_key.clone(), auth.encode(&report(&node, &mut st, links))).await;
                 // Only the launcher's final query lets the node go; a monitor's does not.
                 if query.parameters().contains_key(FINAL_REPORT_PARAMETER) {
                     report_served = true;
@@ -426,10 +463,12 @@ pub async fn run_node<N: ChainNode>(
             }
         }
     };
+    let links = peer_links(session).await;
     drop(token);
+    drop(subscribers);
     stop.cancel();
     shutdown_bounded(tasks).await;
-    result.map(|()| report(&node, &mut st))
+    result.map(|()| report(&node, &mut st, links))
 }
 
 /// Replies on `key`, the replier's own key (a query on `…/stats/*` gets one reply per node).
@@ -444,7 +483,12 @@ async fn reply(query: &Query, key: String, bytes: Result<Vec<u8>, CodecError>) {
     }
 }
 
-fn report<N: ChainNode>(node: &N, st: &mut NodeState) -> NodeReport {
+/// The Zenoh peers `session` is linked to directly (its routers not counted).
+async fn peer_links(session: &Session) -> u32 {
+    u32::try_from(session.info().peers_zid().await.count()).unwrap_or(u32::MAX)
+}
+
+fn report<N: ChainNode>(node: &N, st: &mut NodeState, peer_links: u32) -> NodeReport {
     let memory = crate::runtime::ProcessMemory::now().unwrap_or_default();
     let (vm_rss_kib, vm_hwm_kib) = (memory.resident_kib, memory.peak_resident_kib);
     let mut r = NodeReport {
@@ -457,6 +501,7 @@ fn report<N: ChainNode>(node: &N, st: &mut NodeState) -> NodeReport {
         input_latency: LatencySummary::of(&mut st.latencies_us.clone()),
         vm_rss_kib,
         vm_hwm_kib,
+        peer_links,
         ..NodeReport::default()
     };
     node.report(&mut r);

@@ -42,6 +42,11 @@ pub struct NodeCli {
     /// transport/link/tx/lease): how long a cut network takes to end the node [default: 10]
     #[arg(long)]
     pub link_lease_s: Option<f64>,
+    /// Before joining the trial (declaring its liveliness token), wait until the session is linked
+    /// directly to this many Zenoh peers, for at most 5 s: a launcher that starts its nodes as
+    /// peers passes 3, so that the chain's first message already takes the direct links
+    #[arg(long)]
+    pub await_peer_links: Option<u32>,
 }
 
 /// Parses the command line, joins the trial, runs the node and exits with 0 when the trial ended
@@ -103,7 +108,8 @@ fn run<N: ChainNode>(
         let cancel = CancellationToken::new();
         spawn_signal_handler(cancel.clone());
         let session = open_session(&options).await?;
-        let loop_options = NodeLoopOptions::default();
+        let loop_options =
+            NodeLoopOptions { await_peer_links: cli.await_peer_links, ..NodeLoopOptions::default() };
         let result = async {
             let spec = tokio::select! {
                 s = fetch_spec(&session, &keys, spec_timeout, Verify::Key(&trial_key)) => s?,

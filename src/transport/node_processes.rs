@@ -9,6 +9,13 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
+/// Where each node a launcher starts listens for its peers (issue 16: direct links): a port the
+/// system picks on the loopback interface, which Zenoh's gossip tells the other nodes, so that
+/// each node links to every other one and a message of the chain makes one hop instead of two
+/// through the router. A listener on loopback is reached only from this host, and every payload
+/// still has to verify under the trial's key.
+pub const NODE_PEER_LISTEN: &str = "tcp/127.0.0.1:0";
+
 /// How long a node may take to exit after SIGTERM before it is killed.
 pub const NODE_TERM_GRACE: Duration = Duration::from_secs(3);
 
@@ -38,10 +45,23 @@ impl NodeSupervisor for NodeProcesses {
     }
 }
 
+/// How the nodes a launcher starts join the Zenoh network.
+#[derive(Debug, Clone, Copy)]
+pub struct NodeNetwork<'a> {
+    /// The router's endpoint, which every node connects to.
+    pub endpoint: &'a str,
+    /// A Zenoh configuration file for the nodes (e.g. a client certificate).
+    pub zenoh_config: Option<&'a Path>,
+    /// Zenoh's link lease (see [`super::SessionOptions::link_lease`]).
+    pub link_lease: Option<Duration>,
+    /// Where each node listens for direct links to the others (peer mode; each waits for its
+    /// links to the other three before it joins the trial), or `None`: clients of the router.
+    pub peer_listen: Option<&'a str>,
+}
+
 impl NodeProcesses {
-    /// Starts `node_dir/explore-<node>` for each of [`NodeId::ALL`], connected to `endpoint` (with
-    /// the Zenoh configuration file `zenoh_config`, e.g. a client certificate, and the link lease
-    /// `link_lease`), for `trial`/`robot`, with the trial's `key` in its environment
+    /// Starts `node_dir/explore-<node>` for each of [`NodeId::ALL`], joined to the Zenoh network as
+    /// `network` says, for `trial`/`robot`, with the trial's `key` in its environment
     /// ([`TRIAL_KEY_ENV`]; not on its command line, which every user of the machine can read).
     /// Each gets SIGTERM when the calling thread dies, however it dies (`PR_SET_PDEATHSIG`): call
     /// this from a thread that lives as long as the launcher (the main thread). Nodes already
@@ -50,11 +70,10 @@ impl NodeProcesses {
         node_dir: &Path,
         trial: &str,
         robot: &str,
-        endpoint: &str,
-        zenoh_config: Option<&Path>,
-        link_lease: Option<Duration>,
+        network: &NodeNetwork<'_>,
         key: &TrialKey,
     ) -> Result<Self, NodeProcessError> {
+        let NodeNetwork { endpoint, zenoh_config, link_lease, peer_listen } = *network;
         let mut started = Self::default();
         for node in NodeId::ALL {
             let name = node.as_str();
@@ -64,6 +83,10 @@ impl NodeProcesses {
             }
             let mut cmd = Command::new(&exe);
             cmd.args(["--trial", trial, "--robot", robot, "--connect", endpoint])
+                .args(peer_listen.iter().flat_map(|l| {
+                    let peers = (NodeId::ALL.len() - 1).to_string();
+                    ["--listen".to_string(), l.to_string(), "--await-peer-links".to_string(), peers]
+                }))
                 .args(
                     zenoh_config.iter().flat_map(|c| [std::ffi::OsStr::new("--zenoh-config"), c.as_os_str()]),
                 )

@@ -54,6 +54,16 @@ impl SessionOptions {
                     None => "client".into(),
                 };
                 c.insert_json5("mode", &format!("\"{mode}\"")).map_err(|e| cfg_err("mode", e))?;
+                if mode == "peer" {
+                    // Of two peers that learn of each other by gossip, only one dials: both
+                    // dialling at once makes two links, and closing the spare one can drop what
+                    // is on it.
+                    c.insert_json5(
+                        "scouting/gossip/autoconnect_strategy",
+                        r#"{ peer: { to_router: "always", to_peer: "greater-zid" } }"#,
+                    )
+                    .map_err(|e| cfg_err("scouting/gossip/autoconnect_strategy", e))?;
+                }
                 if self.listen.is_empty() {
                     c.insert_json5("listen/endpoints", "[]").map_err(|e| cfg_err("listen/endpoints", e))?;
                 }

@@ -161,6 +161,8 @@ fn deployed_matches_in_process(world: &str, strategy: &str, localization: &str, 
         serde_json::from_str(&std::fs::read_to_string(out.join("deploy.json")).unwrap()).unwrap();
     for node in ["sensor", "drive", "slam", "explorer"] {
         assert!(deploy["nodes"][node].is_object(), "no report from {node}");
+        // The launcher's own loopback router: the nodes it starts link to each other directly.
+        assert_eq!(deploy["nodes"][node]["peer_links"], 3, "{node} is not linked to the other three nodes");
     }
     // Every tick but the last has a scan → command latency; the ticks with a new goal (one per
     // line of goals.csv after its header) are left out of the no-plan figure.

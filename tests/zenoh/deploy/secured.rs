@@ -208,6 +208,10 @@ fn a_trial_through_the_secured_router_gives_the_in_process_result_and_a_monitor_
     assert!(allowed >= ticks / 2, "the host identity forged map updates: {allowed} over {ticks} ticks");
     let deploy: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("deploy.json")).unwrap()).unwrap();
+    for node in ["sensor", "drive", "slam", "explorer"] {
+        // A configuration of their own (certificates, access rules): clients of the router only.
+        assert_eq!(deploy["nodes"][node]["peer_links"], 0, "{node} linked past the secured router");
+    }
     let unauthenticated = |node: &str| deploy["nodes"][node]["rejected"]["unauthenticated"].as_u64().unwrap();
     assert_eq!(unauthenticated("drive"), 0, "no forged explorer or pose message reached the drive");
     assert_eq!(unauthenticated("slam"), 0, "no forged scan reached the slam node");
