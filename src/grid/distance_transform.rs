@@ -261,4 +261,22 @@ mod tests {
         check(&mut dt, 5, 10, &obstacle);
         check(&mut dt, 50, 1, &obstacle);
     }
+
+    /// A side past the supported one gives the empty result even when the other side is small
+    /// (a one-cell-wide strip: a million cells, cheap to refuse and cheap to get wrong).
+    #[test]
+    fn one_side_past_the_limit_gives_an_empty_result() {
+        let mut dt = DistanceTransform::default();
+        let past = DistanceTransform::MAX_SIDE_CELLS + 1;
+        for (width, height) in [(past, 1), (1, past)] {
+            dt.compute(width, height, |flat| flat == 0);
+            assert!(dt.squared_distance_cells().is_empty(), "{width} x {height}");
+        }
+        dt.compute(DistanceTransform::MAX_SIDE_CELLS, 1, |flat| flat == 0);
+        assert_eq!(
+            dt.squared_distance_cells().len(),
+            DistanceTransform::MAX_SIDE_CELLS,
+            "the limit itself is fine"
+        );
+    }
 }

@@ -105,6 +105,26 @@ mod tests {
         assert_eq!(v[0].cell, g.cell_of(WorldPoint::new(-1.93, -1.71)));
     }
 
+    /// Entry distances in metres on a 5 cm grid, along a 3-4-5 segment: each crossing's distance
+    /// from `from` is that of the grid line it crosses, worked out by hand (x lines every 0.05 m
+    /// of x are 0.05 / 0.6 of the way, y lines 0.05 / 0.8, the segment 1 m long).
+    #[test]
+    fn entry_distances_are_metres_along_the_segment_on_a_fine_grid() {
+        let g = GridGeometry::new(WorldPoint::new(0.0, 0.0), 0.05, 40, 40);
+        // From (0.01, 0.01) to (0.61, 0.81): 0.6 m in x, 0.8 m in y, 1.0 m long.
+        let v = cells(&g, (0.01, 0.01), (0.61, 0.81));
+        let mut expected: Vec<f64> = (1..=12)
+            .map(|k| (0.05 * k as f64 - 0.01) / 0.6)
+            .chain((1..=16).map(|k| (0.05 * k as f64 - 0.01) / 0.8))
+            .collect();
+        expected.sort_by(f64::total_cmp);
+        assert_eq!(v.len(), expected.len() + 1, "the start cell and one cell per line crossed");
+        assert_eq!(v[0].t_enter_m, 0.0);
+        for (c, want) in v[1..].iter().zip(&expected) {
+            assert!((c.t_enter_m - want).abs() < 1e-9, "{c:?}: entered at {want} m");
+        }
+    }
+
     #[test]
     fn negative_direction_and_break() {
         let g = GridGeometry::new(WorldPoint::new(0.0, 0.0), 1.0, 10, 10);
