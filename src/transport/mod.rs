@@ -14,6 +14,8 @@ mod foxglove_bridge;
 mod launcher;
 mod lockstep;
 mod node_loop;
+#[cfg(test)]
+mod node_loop_tests;
 mod node_main;
 mod node_processes;
 mod node_reports;
