@@ -459,7 +459,9 @@ mod window_tests {
             }
             map.compute(&grid, &params);
             let by_counts = map.traversable().to_bools();
-            // The path a clearance too large for the obstacle counts takes.
+            // The path a clearance too large for the obstacle counts takes, on a cleared map:
+            // every cell it should set, it must set itself.
+            map.traversable.reset(grid.counts().len());
             map.traversable_from_distance_transform(&grid, 9.0);
             let obstacle: Vec<bool> =
                 grid.counts().iter().map(|c| !c.is_unknown() && c.probability() > 0.25).collect();
