@@ -161,3 +161,57 @@ fn the_journal_skips_only_misses_on_cells_without_hits() {
     out.sort_unstable();
     assert_eq!(out, vec![3, 4], "the hit cell's miss taken back, and a cell turned unknown");
 }
+
+/// A 20 × 20 grid: free cells (4 misses), a block of cells at probability 0.5 (an obstacle at
+/// p_free 0.25, free at 0.6) and unknown cells around them.
+fn half_grey_grid() -> ReflectionGrid {
+    let mut grid = ReflectionGrid::new(GridGeometry::new(WorldPoint::new(0.0, 0.0), 0.05, 20, 20));
+    for y in 2..18 {
+        for x in 2..18 {
+            let grey = (8..12).contains(&x) && (8..12).contains(&y);
+            let counts =
+                if grey { CellCounts { hits: 2, misses: 2 } } else { CellCounts { hits: 0, misses: 4 } };
+            grid.set(y * 20 + x, counts);
+        }
+    }
+    grid
+}
+
+/// An update on a map never computed, or computed under other parameters, is a computation from
+/// scratch: the same cells as `compute` under the new parameters, reported whole.
+#[test]
+fn an_update_before_any_compute_or_under_other_parameters_computes_from_scratch() {
+    let grid = half_grey_grid();
+    let strict = TraversabilityParams { p_free: 0.25, clearance_m: 0.1 };
+    let lenient = TraversabilityParams { p_free: 0.6, ..strict };
+    let computed = |params: &TraversabilityParams| {
+        let mut m = TraversabilityMap::default();
+        m.compute(&grid, params);
+        m.traversable().to_bools()
+    };
+    assert_ne!(computed(&strict), computed(&lenient), "the parameters must matter on this grid");
+    let mut out = Vec::new();
+    let mut fresh = TraversabilityMap::default();
+    assert!(fresh.update(&grid, &strict, &[210], &mut out), "a first update is whole");
+    assert_eq!(fresh.traversable().to_bools(), computed(&strict));
+    let mut map = TraversabilityMap::default();
+    map.compute(&grid, &strict);
+    assert!(map.update(&grid, &lenient, &[210], &mut out), "new parameters: whole");
+    assert_eq!(map.traversable().to_bools(), computed(&lenient));
+}
+
+/// [`TraversabilityMap::most_changes_updated`] changes are followed cell by cell (not whole);
+/// one more and the map is computed whole.
+#[test]
+fn the_change_limit_is_where_the_map_is_computed_whole() {
+    let grid = half_grey_grid();
+    let params = TraversabilityParams { p_free: 0.25, clearance_m: 0.1 };
+    let most = TraversabilityMap::most_changes_updated(grid.counts().len());
+    assert!(most > 0 && most < grid.counts().len());
+    let mut map = TraversabilityMap::default();
+    map.compute(&grid, &params);
+    let mut out = Vec::new();
+    let changed: Vec<u32> = (0..=most as u32).collect();
+    assert!(!map.update(&grid, &params, &changed[..most], &mut out), "{most} changes: cell by cell");
+    assert!(map.update(&grid, &params, &changed, &mut out), "{} changes: whole", most + 1);
+}
