@@ -36,8 +36,10 @@ fn a_full_channel_holds_samples_back_instead_of_dropping_them() {
         for i in 0..SAMPLES {
             put(&publisher, vec![i]).await.expect("a put");
         }
-        let got =
-            tokio::time::timeout(Duration::from_secs(20), reader).await.expect("the reader ends").unwrap();
+        let got = tokio::time::timeout(Duration::from_secs(20), reader)
+            .await
+            .expect("the reader ends")
+            .expect("the reader does not panic");
         assert_eq!(got, (0..SAMPLES).map(|i| vec![i]).collect::<Vec<_>>());
         drop(subscriber);
         let _ = tokio::time::timeout(Duration::from_secs(2), session.close()).await;
